@@ -1,0 +1,68 @@
+"""Static configuration (shapes, counts, choices) and traceable float hyperparameters.
+
+`Config` is hashable and fixes the compiled program; `HParams` holds floats that may be traced,
+so one program can be `vmap`ped over seeds *and* over, e.g., alpha or learning rates.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import jax.numpy as jnp
+
+
+class HParams(NamedTuple):
+    """Float hyperparameters (Table 3); each may be a traced scalar (or a [S] batch under vmap)."""
+
+    alpha: float = 1.0  # temperature: the policy reward is alpha * r, minus alpha * log(pi/u)
+    policy_lr: float = 1e-4
+    disc_lr: float = 4e-4
+    gp_coef: float = 1e-4  # eta
+    shaping_coef: float = 1e-4  # lambda
+
+    def as_arrays(self) -> "HParams":
+        return HParams(*(jnp.asarray(v, jnp.float32) for v in self))
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    env: str = "multigoal"
+    algo: str = "cairl"
+    num_envs: int = 64
+    unroll_length: int = 32  # num_envs * unroll_length transitions per rollout (paper: 2048)
+    num_iterations: int = 200
+    ppo_epochs: int = 3
+    ppo_minibatches: int = 5  # ppo_epochs * ppo_minibatches gradient steps per iteration (paper: 15)
+    disc_steps: int = 15  # gradient steps per discriminator per iteration
+    disc_minibatch: int = 512  # rows from each of the policy and expert batches per step
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_eps: float = 0.2
+    value_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    normalize_advantages: bool = True
+    policy: str = "gmm"  # "gmm" (tanh Gaussian mixture) or "gaussian" (tanh diagonal Gaussian)
+    num_modes: int = 4
+    hidden: tuple = (256, 256)
+    obs_norm_decay: float = 0.99
+
+    @property
+    def batch_size(self) -> int:
+        return self.num_envs * self.unroll_length
+
+    def validate(self) -> None:
+        """Raise ValueError naming the field for values that cannot run."""
+        positive = ["num_envs", "unroll_length", "num_iterations", "ppo_epochs", "ppo_minibatches",
+                    "disc_steps", "disc_minibatch", "num_modes"]
+        for name in positive:
+            if getattr(self, name) < 1:
+                raise ValueError(f"config field {name!r} must be >= 1, got {getattr(self, name)}")
+        if self.batch_size < self.ppo_minibatches:
+            raise ValueError(f"num_envs*unroll_length ({self.batch_size}) must be >= ppo_minibatches ({self.ppo_minibatches})")
+        for name in ["gamma", "gae_lambda"]:
+            if not 0.0 <= getattr(self, name) < 1.0 + (name == "gae_lambda"):
+                raise ValueError(f"config field {name!r} must be in [0, 1), got {getattr(self, name)}")
+        if not 0.0 < self.clip_eps < 1.0:
+            raise ValueError(f"config field 'clip_eps' must be in (0, 1), got {self.clip_eps}")
+        if self.policy not in ("gmm", "gaussian"):
+            raise ValueError(f"config field 'policy' must be one of gmm, gaussian; got {self.policy!r}")

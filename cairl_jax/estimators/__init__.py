@@ -1,0 +1,61 @@
+"""The methods of the paper as `RewardEstimator` values, and the registry the CLI uses."""
+from __future__ import annotations
+
+from typing import Callable, NamedTuple
+
+import optax
+
+from cairl_jax.config import Config, HParams
+from cairl_jax.estimators.absorbing import with_absorbing_state
+from cairl_jax.estimators.airl import airl
+from cairl_jax.estimators.base import RewardEstimator, chain, discriminator, gradient_penalty, obs_action
+from cairl_jax.estimators.cairl import cairl, reward_discriminator, state_discriminator
+from cairl_jax.estimators.gail import fairl, gail
+
+
+def disc_optimizer(lr) -> optax.GradientTransformation:
+    """Adam(beta1=0, beta2=0.99) (Table 3); `lr` may be traced."""
+    return optax.adam(lr, b1=0.0, b2=0.99)
+
+
+class Algo(NamedTuple):
+    """build(config, hparams) -> RewardEstimator (None for BC); regulariser: "kl" | "entropy" | "none"."""
+
+    build: Callable[[Config, HParams], RewardEstimator | None]
+    regulariser: str
+    description: str
+
+
+def _common(c: Config, hp: HParams) -> dict:
+    return dict(num_steps=c.disc_steps, minibatch_size=c.disc_minibatch, gp_coef=hp.gp_coef, hidden=c.hidden)
+
+
+def _cairl(softplus):
+    def build(c, hp):
+        return cairl(disc_optimizer(hp.disc_lr), disc_optimizer(hp.disc_lr), gamma=c.gamma,
+                     shaping_coef=hp.shaping_coef, softplus=softplus, **_common(c, hp))
+    return build
+
+
+def _airl(softplus=False, absorb=False):
+    def build(c, hp):
+        est = airl(disc_optimizer(hp.disc_lr), gamma=c.gamma, softplus=softplus, **_common(c, hp))
+        return with_absorbing_state(est, c.gamma) if absorb else est
+    return build
+
+
+ALGOS: dict[str, Algo] = {
+    "cairl": Algo(_cairl(True), "kl", "CAIRL, softplus r_theta, KL-to-uniform PPO"),
+    "cairl_linear": Algo(_cairl(False), "kl", "CAIRL, linear r_theta"),
+    "cairl_nokl": Algo(_cairl(True), "entropy", "CAIRL with an entropy bonus instead of the KL (survival-biased)"),
+    "airl": Algo(_airl(), "none", "AIRL, reward f - log pi"),
+    "airl_absorb": Algo(_airl(absorb=True), "none", "AIRL with absorbing states (Kostrikov et al.)"),
+    "airl_softplus": Algo(_airl(softplus=True), "none", "AIRL with a softplus reward network"),
+    "gail": Algo(lambda c, hp: gail(disc_optimizer(hp.disc_lr), **_common(c, hp)), "entropy", "GAIL, reward -log(1-D)"),
+    "fairl": Algo(lambda c, hp: fairl(disc_optimizer(hp.disc_lr), **_common(c, hp)), "entropy", "FAIRL, reward exp(d)(-d), clipped"),
+    "bc": Algo(lambda c, hp: None, "none", "behavioural cloning (max likelihood on the demos)"),
+}
+
+__all__ = ["ALGOS", "Algo", "RewardEstimator", "airl", "cairl", "chain", "discriminator", "disc_optimizer",
+           "fairl", "gail", "gradient_penalty", "obs_action", "reward_discriminator", "state_discriminator",
+           "with_absorbing_state"]

@@ -1,0 +1,73 @@
+"""AIRL (Fu et al., 2017) and its variants, on a shaped reward network.
+
+    f(s, a, s') = g(s, a) + gamma (1 - term) h(s') - h(s)
+    D = exp(f) / (exp(f) + pi(a|s))   <=>   logit = f - log pi(a|s)
+    reward = log D - log(1 - D) = f - log pi(a|s)          (Eq. 13; carries the entropy itself)
+
+`g` is linear ("airl") or ends in a softplus ("airl_softplus"); "airl_absorb" wraps AIRL in
+`absorbing.with_absorbing_state`.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import optax
+
+from cairl_jax.estimators.base import RewardEstimator, discriminator, gradient_penalty
+from cairl_jax.networks import HIDDEN, MLP
+from cairl_jax.types import Transition
+
+
+class ShapedRewardNet(nn.Module):
+    """A reward network r(s, a) (optionally softplus-activated) and a potential network h(s)."""
+
+    hidden: Sequence[int] = HIDDEN
+    softplus: bool = False
+
+    def setup(self):
+        self.reward_net = MLP(tuple(self.hidden), 1)
+        self.potential_net = MLP(tuple(self.hidden), 1)
+
+    def reward(self, obs, action):
+        r = self.reward_net(jnp.concatenate([obs, action], axis=-1))[..., 0]
+        return jax.nn.softplus(r) if self.softplus else r
+
+    def potential(self, obs):
+        return self.potential_net(obs)[..., 0]
+
+    def __call__(self, obs, action, next_obs):
+        return self.reward(obs, action), self.potential(obs), self.potential(next_obs)
+
+
+def init_shaped(net: ShapedRewardNet):
+    return lambda key, sample: net.init(key, sample.obs, sample.action, sample.next_obs)
+
+
+def sa_inputs(batch: Transition):
+    return (batch.obs, batch.action)
+
+
+def airl(optimizer: optax.GradientTransformation, *, gamma, num_steps, minibatch_size, gp_coef,
+         softplus: bool = False, hidden=HIDDEN) -> RewardEstimator:
+    net = ShapedRewardNet(tuple(hidden), softplus)
+
+    def shaped(params, batch):
+        g, h, h_next = net.apply(params, batch.obs, batch.action, batch.next_obs)
+        return g + gamma * (1.0 - batch.terminated) * h_next - h
+
+    def logits(params, batch):
+        return shaped(params, batch) - batch.log_prob
+
+    def g_minus_h(params, x):
+        obs, action = x
+        return net.apply(params, obs, action, method=ShapedRewardNet.reward) - net.apply(
+            params, obs, method=ShapedRewardNet.potential)
+
+    return discriminator(
+        init_shaped(net), logits, logits, optimizer,
+        num_steps=num_steps, minibatch_size=minibatch_size,
+        regularisers=[gradient_penalty(sa_inputs, g_minus_h, gp_coef)],
+    )

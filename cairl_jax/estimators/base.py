@@ -1,0 +1,172 @@
+"""Reward estimators as values of pure functions, composed the way optax composes transforms.
+
+A `RewardEstimator` is `(init, update, reward, annotate)`:
+    init(key, sample: Transition[B]) -> state
+    update(state, policy: Transition[B], expert: Transition[B], key) -> (state, metrics)
+    reward(state, batch: Transition[B]) -> [B]   (the learned reward handed to the policy)
+    annotate(state, batch) -> batch              (adds `extras` read by estimators chained later)
+
+Batches carry normalised observations and `log_prob` = log pi(a|s) under the current policy
+(expert batches too), so an estimator never needs the policy itself.
+
+`discriminator(...)` builds the common case - one network trained by a logistic loss plus
+regularisers - from a logit function and a reward function; `chain(...)` runs several in order.
+"""
+from __future__ import annotations
+
+from typing import Any, Callable, NamedTuple, Sequence
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from cairl_jax import losses
+from cairl_jax.types import Transition
+
+
+def _identity_annotate(state, batch):
+    return batch
+
+
+class RewardEstimator(NamedTuple):
+    init: Callable
+    update: Callable
+    reward: Callable
+    annotate: Callable = _identity_annotate
+
+
+class DiscriminatorState(NamedTuple):
+    params: Any
+    opt_state: Any
+
+
+# A regulariser adds to a discriminator's loss: (params, expert mb, policy mb, key) -> scalar.
+Regulariser = Callable[[Any, Transition, Transition, jax.Array], jax.Array]
+
+
+def sample_rows(key, batch: Transition, size: int) -> Transition:
+    """`size` rows drawn uniformly with replacement from a [N] batch."""
+    n = batch.obs.shape[0]
+    idx = jax.random.randint(key, (size,), 0, n)
+    return jax.tree_util.tree_map(lambda x: x[idx], batch)
+
+
+def discriminator(
+    init_params: Callable[[jax.Array, Transition], Any],
+    logits: Callable[[Any, Transition], jax.Array],
+    reward: Callable[[Any, Transition], jax.Array],
+    optimizer: optax.GradientTransformation,
+    *,
+    num_steps: int,
+    minibatch_size: int,
+    regularisers: Sequence[Regulariser] = (),
+    annotate: Callable[[Any, Transition], Transition] | None = None,
+    prepare: Callable[[Any, Transition], Transition] | None = None,
+) -> RewardEstimator:
+    """A logistic discriminator, expert = 1, policy = 0, trained for `num_steps` minibatch steps.
+
+    loss(params) = logistic_loss(logits(expert), logits(policy)) + sum_k reg_k(params, ...);
+    rows may carry `extras["weight"]` (e.g. absorbing self-loops), used by the logistic loss.
+    prepare(params, batch) -> batch runs once per update on both full batches with the parameters
+    from before the update, e.g. to fix a bootstrap target for all `num_steps` steps.
+    """
+
+    def init(key, sample):
+        params = init_params(key, sample)
+        return DiscriminatorState(params, optimizer.init(params))
+
+    def loss_fn(params, expert, policy, key):
+        le, lp = logits(params, expert), logits(params, policy)
+        data_loss = losses.logistic_loss(le, lp, expert.extras.get("weight"), policy.extras.get("weight"))
+        keys = jax.random.split(key, max(len(regularisers), 1))
+        reg = sum((r(params, expert, policy, k) for r, k in zip(regularisers, keys)), jnp.zeros(()))
+        metrics = {
+            "loss": data_loss,
+            "reg": reg,
+            "expert_acc": jnp.mean(le > 0),
+            "policy_acc": jnp.mean(lp < 0),
+        }
+        return data_loss + reg, metrics
+
+    def update(state, policy, expert, key):
+        if prepare is not None:
+            policy, expert = prepare(state.params, policy), prepare(state.params, expert)
+
+        def step(carry, k):
+            params, opt_state = carry
+            k_e, k_p, k_r = jax.random.split(k, 3)
+            e_mb = sample_rows(k_e, expert, minibatch_size)
+            p_mb = sample_rows(k_p, policy, minibatch_size)
+            grads, metrics = jax.grad(loss_fn, has_aux=True)(params, e_mb, p_mb, k_r)
+            updates, opt_state = optimizer.update(grads, opt_state, params)
+            return (optax.apply_updates(params, updates), opt_state), metrics
+
+        (params, opt_state), metrics = jax.lax.scan(step, tuple(state), jax.random.split(key, num_steps))
+        return DiscriminatorState(params, opt_state), jax.tree_util.tree_map(jnp.mean, metrics)
+
+    def reward_fn(state, batch):
+        return reward(state.params, batch)
+
+    def annotate_fn(state, batch):
+        return batch if annotate is None else annotate(state.params, batch)
+
+    return RewardEstimator(init, update, reward_fn, annotate_fn)
+
+
+def chain(*named: tuple[str, RewardEstimator]) -> RewardEstimator:
+    """Run estimators in order: each is updated, then annotates both batches for the next ones.
+
+    The reward is the last estimator's, after every earlier one has annotated the batch.
+    Metrics are prefixed with each estimator's name.
+    """
+    names = [n for n, _ in named]
+    ests = [e for _, e in named]
+
+    def init(key, sample):
+        keys = jax.random.split(key, len(ests))
+        states = []
+        for est, k in zip(ests, keys):
+            s = est.init(k, sample)
+            sample = est.annotate(s, sample)
+            states.append(s)
+        return tuple(states)
+
+    def update(states, policy, expert, key):
+        keys = jax.random.split(key, len(ests))
+        new_states, metrics = [], {}
+        for name, est, s, k in zip(names, ests, states, keys):
+            s, m = est.update(s, policy, expert, k)
+            policy, expert = est.annotate(s, policy), est.annotate(s, expert)
+            new_states.append(s)
+            metrics.update({f"{name}/{key_}": v for key_, v in m.items()})
+        return tuple(new_states), metrics
+
+    def annotate(states, batch):
+        for est, s in zip(ests, states):
+            batch = est.annotate(s, batch)
+        return batch
+
+    def reward(states, batch):
+        for est, s in zip(ests[:-1], states[:-1]):
+            batch = est.annotate(s, batch)
+        return ests[-1].reward(states[-1], batch)
+
+    return RewardEstimator(init, update, reward, annotate)
+
+
+def with_extras(batch: Transition, **extras) -> Transition:
+    return batch._replace(extras={**batch.extras, **extras})
+
+
+def obs_action(batch: Transition) -> jax.Array:
+    """Network input [B, o + d] for (s, a) critics."""
+    return jnp.concatenate([batch.obs, batch.action], axis=-1)
+
+
+def gradient_penalty(inputs: Callable[[Transition], Any], logit_of_inputs: Callable[[Any, Any], jax.Array], coef) -> Regulariser:
+    """A regulariser: `losses.gradient_penalty` of logit_of_inputs(params, x) at expert/policy mixes of x = inputs(batch)."""
+
+    def reg(params, expert, policy, key):
+        return losses.gradient_penalty(lambda x: logit_of_inputs(params, x), inputs(expert), inputs(policy), key, coef)
+
+    return reg

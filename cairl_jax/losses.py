@@ -1,0 +1,127 @@
+"""Pure loss pieces, rlax style: each function states its formula and its array shapes.
+
+Shapes: B is a batch of transitions, T x B a time-major rollout of B parallel envs.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+
+
+def weighted_mean(x, weight=None):
+    """sum(w x) / sum(w); plain mean when weight is None."""
+    if weight is None:
+        return jnp.mean(x)
+    return jnp.sum(weight * x) / jnp.maximum(jnp.sum(weight), 1e-8)
+
+
+def logistic_loss(expert_logits, policy_logits, expert_weight=None, policy_weight=None):
+    """Binary cross-entropy with expert = 1, policy = 0, on logits l (D = sigmoid(l)):
+
+        L = E_E[-log sigmoid(l)] + E_pi[-log(1 - sigmoid(l))]
+          = E_E[softplus(-l)] + E_pi[softplus(l)].
+
+    expert_logits: [B_E]; policy_logits: [B_pi]; optional weights of the same shapes.
+    """
+    return weighted_mean(jax.nn.softplus(-expert_logits), expert_weight) + weighted_mean(
+        jax.nn.softplus(policy_logits), policy_weight
+    )
+
+
+def gradient_penalty(logit_fn: Callable, expert_inputs, policy_inputs, key, coef):
+    """Zero-centred gradient penalty on interpolates (keeps the critic Lipschitz, Zhou et al. 2019):
+
+        GP = coef * E_{x~mix}[ ||grad_x l(x)||^2 ],  x = e x_E + (1 - e) x_pi,  e ~ U[0, 1] per row.
+
+    logit_fn maps an input pytree with leading [B] to logits [B]; rows must not interact, so the
+    gradient of sum(l) w.r.t. the inputs is the per-row gradient. inputs: pytrees of [B, ...].
+    """
+    n = jax.tree_util.tree_leaves(expert_inputs)[0].shape[0]
+    eps = jax.random.uniform(key, (n,))
+
+    def mix(xe, xp):
+        e = eps.reshape((n,) + (1,) * (xe.ndim - 1))
+        return e * xe + (1 - e) * xp
+
+    mixed = jax.tree_util.tree_map(mix, expert_inputs, policy_inputs)
+    grads = jax.grad(lambda x: jnp.sum(logit_fn(x)))(mixed)
+    sq_norm = sum(jnp.sum(g.reshape(n, -1) ** 2, axis=-1) for g in jax.tree_util.tree_leaves(grads))
+    return coef * jnp.mean(sq_norm)
+
+
+def shaping_penalty(h, h_next_target, gamma, coef, weight=None):
+    """CAIRL's shaping regulariser (App. D.1 "REG"): coef * E[(gamma h_bar(s') - h(s))^2].
+
+    h: [B] potentials h_psi(s) (differentiated); h_next_target: [B] h_bar(s') (already 0 at true
+    terminals and stop-gradient elsewhere).
+    """
+    return coef * weighted_mean((gamma * h_next_target - h) ** 2, weight)
+
+
+def target_potential(h_next, terminated):
+    """h_bar(s') = 0 at a true terminal state, stop_grad(h(s')) otherwise (time limits included).
+
+    h_next, terminated: [B] -> [B].
+    """
+    return jnp.where(terminated > 0, 0.0, jax.lax.stop_gradient(h_next))
+
+
+def policy_regularised_reward(reward, log_prob, alpha, log_u, kind: str):
+    """Per-step reward handed to PPO, [T, B] -> [T, B].
+
+    kind "kl":      alpha * r - alpha * (log pi - log u)   (Eq. 16; KL to the uniform policy)
+    kind "entropy": alpha * r - alpha * log pi             (entropy bonus: survival-biased)
+    kind "none":    alpha * r
+    """
+    if kind == "kl":
+        return alpha * (reward - (log_prob - log_u))
+    if kind == "entropy":
+        return alpha * (reward - log_prob)
+    if kind == "none":
+        return alpha * reward
+    raise ValueError(f"unknown policy regulariser {kind!r}; valid: kl, entropy, none")
+
+
+def gae(rewards, values, next_values, terminated, truncated, gamma, lam):
+    """Generalised advantage estimation that keeps terminations and truncations apart.
+
+        delta_t = r_t + gamma (1 - term_t) V(s'_t) - V(s_t)
+        A_t     = delta_t + gamma lam (1 - done_t) A_{t+1},   done_t = term_t or trunc_t
+
+    A true termination has value 0 (this removes the survival bias, Sec. 4.3); a truncation
+    bootstraps from V of the state it was cut at (`next_values` is taken before any reset).
+    All inputs [T, B]; returns (advantages [T, B], value targets [T, B]).
+    """
+    not_term = 1.0 - terminated
+    not_done = 1.0 - jnp.maximum(terminated, truncated)
+    deltas = rewards + gamma * not_term * next_values - values
+
+    def backward(carry, x):
+        delta, nd = x
+        adv = delta + gamma * lam * nd * carry
+        return adv, adv
+
+    _, advantages = jax.lax.scan(backward, jnp.zeros_like(values[0]), (deltas, not_done), reverse=True)
+    return advantages, advantages + values
+
+
+def ppo_clip_objective(log_prob, old_log_prob, advantages, clip_eps):
+    """Clipped surrogate (Eq. 15), to be maximised; all [B] -> []:
+
+        E[min(rho A, clip(rho, 1 - eps, 1 + eps) A)],  rho = pi / pi_old.
+    """
+    ratio = jnp.exp(log_prob - old_log_prob)
+    return jnp.mean(jnp.minimum(ratio * advantages, jnp.clip(ratio, 1 - clip_eps, 1 + clip_eps) * advantages))
+
+
+def kl_advantages(advantages, alpha, normalize: bool):
+    """A_alpha = A - alpha (Eq. 19), optionally standardised: (A - mean A - alpha) / std A.
+
+    The constant -alpha is the direct gradient of the -alpha log pi term; centring happens
+    before it is subtracted so that standardisation does not erase it. [N] -> [N].
+    """
+    if not normalize:
+        return advantages - alpha
+    return (advantages - jnp.mean(advantages) - alpha) / (jnp.std(advantages) + 1e-8)

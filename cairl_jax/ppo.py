@@ -1,0 +1,69 @@
+"""KL-regularised PPO (App. D.1, Eq. 15-19) and behavioural cloning, as minibatch updates.
+
+The policy and value networks share one Adam(beta1=0, beta2=0.99) optimiser over
+{"policy": ..., "value": ...}; the value network regresses GAE targets.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from cairl_jax import losses
+from cairl_jax.networks import Policy
+
+
+class PPOBatch(NamedTuple):
+    """Flat [N] training rows (obs normalised)."""
+
+    obs: jax.Array
+    action: jax.Array
+    old_log_prob: jax.Array
+    advantages: jax.Array  # A_alpha, already shifted by -alpha and standardised
+    targets: jax.Array  # value targets
+
+
+def optimizer(lr, max_grad_norm: float) -> optax.GradientTransformation:
+    return optax.chain(optax.clip_by_global_norm(max_grad_norm), optax.adam(lr, b1=0.0, b2=0.99))
+
+
+def ppo_loss(params, policy: Policy, value_apply, batch: PPOBatch, clip_eps, value_coef):
+    """-clip surrogate + value_coef * E[(V(s) - target)^2] -> (loss, metrics)."""
+    log_prob = policy.log_prob(params["policy"], batch.obs, batch.action)
+    surrogate = losses.ppo_clip_objective(log_prob, batch.old_log_prob, batch.advantages, clip_eps)
+    value = value_apply(params["value"], batch.obs)[..., 0]
+    value_loss = jnp.mean((value - batch.targets) ** 2)
+    approx_kl = jnp.mean(batch.old_log_prob - log_prob)
+    clip_frac = jnp.mean(jnp.abs(jnp.exp(log_prob - batch.old_log_prob) - 1.0) > clip_eps)
+    metrics = {"surrogate": surrogate, "value_loss": value_loss, "approx_kl": approx_kl, "clip_frac": clip_frac}
+    return -surrogate + value_coef * value_loss, metrics
+
+
+def bc_loss(params, policy: Policy, obs, action):
+    """Behavioural cloning: -E_E[log pi(a|s)] (Table 1)."""
+    nll = -jnp.mean(policy.log_prob(params["policy"], obs, action))
+    return nll, {"bc_nll": nll}
+
+
+def minibatch_epochs(loss_fn, opt: optax.GradientTransformation, params, opt_state, rows, key,
+                     num_epochs: int, num_minibatches: int):
+    """`num_epochs` passes over a random permutation of `rows` (pytree of [N]) in `num_minibatches`
+    equal minibatches (the remainder of N is dropped that epoch). Returns (params, opt_state, metrics)."""
+    n = jax.tree_util.tree_leaves(rows)[0].shape[0]
+    mb = n // num_minibatches
+
+    def sgd_step(carry, mb_rows):
+        p, s = carry
+        grads, metrics = jax.grad(loss_fn, has_aux=True)(p, mb_rows)
+        updates, s = opt.update(grads, s, p)
+        return (optax.apply_updates(p, updates), s), metrics
+
+    def epoch(carry, k):
+        perm = jax.random.permutation(k, n)[: mb * num_minibatches]
+        shuffled = jax.tree_util.tree_map(lambda x: x[perm].reshape((num_minibatches, mb) + x.shape[1:]), rows)
+        return jax.lax.scan(sgd_step, carry, shuffled)
+
+    (params, opt_state), metrics = jax.lax.scan(epoch, (params, opt_state), jax.random.split(key, num_epochs))
+    return params, opt_state, jax.tree_util.tree_map(jnp.mean, metrics)

@@ -1,0 +1,93 @@
+"""Acting: unrolls of vectorised envs with auto-reset, and evaluation episodes.
+
+Envs are single-instance brax-style (`reset(key)`, `step(state, action)`); here they are
+`vmap`ped over B parallel copies and `lax.scan`ned over T steps.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from cairl_jax import normalization
+from cairl_jax.networks import Policy
+from cairl_jax.types import Transition
+
+
+class EnvCarry(NamedTuple):
+    """What persists between unrolls: env states and running episode statistics, all [B]."""
+
+    state: object
+    episode_return: jax.Array
+    episode_length: jax.Array
+
+
+class EpisodeEnds(NamedTuple):
+    """Per step [T, B]: whether an episode ended there, with its return and length."""
+
+    done: jax.Array
+    episode_return: jax.Array
+    episode_length: jax.Array
+
+
+def init_envs(env, key, num_envs: int) -> EnvCarry:
+    state = jax.vmap(env.reset)(jax.random.split(key, num_envs))
+    zeros = jnp.zeros((num_envs,))
+    return EnvCarry(state, zeros, zeros)
+
+
+def _where(mask, a, b):
+    return jax.tree_util.tree_map(lambda x, y: jnp.where(mask.reshape(mask.shape + (1,) * (x.ndim - 1)), x, y), a, b)
+
+
+def unroll(env, policy: Policy, policy_params, obs_stats, carry: EnvCarry, key, length: int):
+    """T = `length` steps of B envs. Returns (carry, Transition [T, B], EpisodeEnds [T, B]).
+
+    `next_obs` is the successor before the auto-reset; `log_prob` is log pi_old(a|s).
+    """
+
+    def step(c: EnvCarry, k):
+        k_act, k_reset = jax.random.split(k)
+        s = c.state
+        action, log_prob = policy.sample(policy_params, normalization.normalize(obs_stats, s.obs), k_act)
+        ns = jax.vmap(env.step)(s, action)
+        truncated = ns.info["truncation"]
+        terminated = ns.done * (1.0 - truncated)
+        tr = Transition(s.obs, action, ns.reward, ns.obs, terminated, truncated, log_prob, {})
+        ep_ret, ep_len = c.episode_return + ns.reward, c.episode_length + 1
+        ends = EpisodeEnds(ns.done, ep_ret, ep_len)
+        fresh = jax.vmap(env.reset)(jax.random.split(k_reset, ns.done.shape[0]))
+        done = ns.done > 0
+        new_carry = EnvCarry(_where(done, fresh, ns), jnp.where(done, 0.0, ep_ret), jnp.where(done, 0.0, ep_len))
+        return new_carry, (tr, ends)
+
+    carry, (traj, ends) = jax.lax.scan(step, carry, jax.random.split(key, length))
+    return carry, traj, ends
+
+
+def evaluate(env, policy: Policy, policy_params, obs_stats, key, num_episodes: int, episode_length: int):
+    """Runs `num_episodes` full episodes with the stochastic policy (no resets).
+
+    Returns a dict of [E] arrays: "length", "return", and the env's metrics at the end of each
+    episode (e.g. "goal_index" for multi-goal tasks), plus "positions" [L+1, E, obs] for plots.
+    """
+    k_reset, k_run = jax.random.split(key)
+    state = jax.vmap(env.reset)(jax.random.split(k_reset, num_episodes))
+
+    def step(c, k):
+        s, alive, ret, length, metrics = c
+        action, _ = policy.sample(policy_params, normalization.normalize(obs_stats, s.obs), k)
+        ns = jax.vmap(env.step)(s, action)
+        ns = _where(alive > 0, ns, s)
+        ret = ret + alive * ns.reward
+        length = length + alive
+        metrics = jax.tree_util.tree_map(lambda m, new: jnp.where(alive > 0, new, m), metrics, ns.metrics)
+        alive = alive * (1.0 - ns.done)
+        return (ns, alive, ret, length, metrics), ns.obs
+
+    ones = jnp.ones((num_episodes,))
+    init = (state, ones, 0 * ones, 0 * ones, state.metrics)
+    (_, _, ret, length, metrics), obs = jax.lax.scan(step, init, jax.random.split(k_run, episode_length))
+    positions = jnp.concatenate([state.obs[None], obs], axis=0)
+    return {"return": ret, "length": length, **metrics, "positions": positions}

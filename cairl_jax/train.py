@@ -1,0 +1,169 @@
+"""The training loop as pure functions: one `train_step` does
+
+    rollout (lax.scan over vmapped envs) -> estimator.update (e.g. D_phi, then D_theta,psi)
+    -> reward relabel -> GAE -> PPO epochs over minibatches,
+
+all inside one jit; `run` scans it over iterations, and the whole `train(key, hparams)` can be
+`jax.vmap`ped over seeds and over float hyperparameters.
+"""
+from __future__ import annotations
+
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from cairl_jax import distributions as dist
+from cairl_jax import losses, normalization, ppo, rollout
+from cairl_jax.config import Config, HParams
+from cairl_jax.estimators import ALGOS, RewardEstimator
+from cairl_jax.estimators.base import sample_rows
+from cairl_jax.networks import MLP, Policy, tanh_gaussian_policy, tanh_gmm_policy
+from cairl_jax.types import Transition
+
+
+class TrainState(NamedTuple):
+    params: dict  # {"policy": ..., "value": ...}
+    opt_state: Any
+    estimator_state: Any
+    obs_stats: normalization.RunningStats
+    envs: rollout.EnvCarry
+    key: jax.Array
+    iteration: jax.Array
+
+
+class Trainer(NamedTuple):
+    """init(key, hparams, expert) -> TrainState
+    step(state, hparams, expert) -> (state, metrics)
+    run(state, hparams, expert, num_iterations) -> (state, metrics with a leading [num_iterations])
+    evaluate(state, key, num_episodes) -> dict of [E] arrays
+    """
+
+    init: Callable
+    step: Callable
+    run: Callable
+    evaluate: Callable
+    policy: Policy
+
+
+EstimatorFn = Callable[[HParams], RewardEstimator]
+
+
+def make_policy(config: Config, action_size: int) -> Policy:
+    if config.policy == "gmm":
+        return tanh_gmm_policy(action_size, config.num_modes, config.hidden)
+    return tanh_gaussian_policy(action_size, config.hidden)
+
+
+def _flatten(tree):
+    return jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[2:]), tree)
+
+
+def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regulariser: str | None = None) -> Trainer:
+    """Builds the pure training functions for `config` on `env`.
+
+    estimator: hparams -> RewardEstimator; defaults to the registered `config.algo`. A custom
+    method passes its own (see examples/custom_method.py). regulariser: "kl" | "entropy" | "none"
+    for the policy's per-step term; defaults to the algo's.
+    """
+    config.validate()
+    if estimator is None or regulariser is None:
+        if config.algo not in ALGOS:
+            raise ValueError(f"unknown algo {config.algo!r}; valid: {', '.join(ALGOS)}")
+        algo = ALGOS[config.algo]
+        estimator = estimator or (lambda hp: algo.build(config, hp))
+        regulariser = regulariser or algo.regulariser
+    is_bc = estimator(HParams()) is None
+    policy = make_policy(config, env.action_size)
+    value_net = MLP(tuple(config.hidden), 1)
+    log_u = dist.log_uniform_density(env.action_size)
+    episode_length = env.episode_length
+    n_rows = config.batch_size
+
+    def normalise(stats, batch: Transition) -> Transition:
+        return batch._replace(obs=normalization.normalize(stats, batch.obs),
+                              next_obs=normalization.normalize(stats, batch.next_obs))
+
+    def init(key, hp: HParams, expert: Transition) -> TrainState:
+        k_pi, k_v, k_env, k_est, k_next = jax.random.split(key, 5)
+        params = {"policy": policy.init(k_pi, env.observation_size),
+                  "value": value_net.init(k_v, jnp.zeros((1, env.observation_size)))}
+        opt_state = ppo.optimizer(hp.policy_lr, config.max_grad_norm).init(params)
+        obs_stats = normalization.init(env.observation_size)
+        sample = expert._replace(extras={})
+        est_state = None if is_bc else estimator(hp).init(k_est, jax.tree_util.tree_map(lambda x: x[:2], sample))
+        envs = rollout.init_envs(env, k_env, config.num_envs)
+        return TrainState(params, opt_state, est_state, obs_stats, envs, k_next, jnp.zeros((), jnp.int32))
+
+    def step(state: TrainState, hp: HParams, expert: Transition):
+        key, k_roll, k_exp, k_est, k_upd = jax.random.split(state.key, 5)
+        envs, traj, ends = rollout.unroll(env, policy, state.params["policy"], state.obs_stats, state.envs,
+                                          k_roll, config.unroll_length)
+        obs_stats = normalization.update(state.obs_stats, traj.obs, config.obs_norm_decay)
+        params = state.params
+        opt = ppo.optimizer(hp.policy_lr, config.max_grad_norm)
+
+        # log pi_old under the *new* normaliser, so PPO's first ratio is exactly 1.
+        pol = normalise(obs_stats, _flatten(traj))
+        pol = pol._replace(log_prob=policy.log_prob(params["policy"], pol.obs, pol.action))
+        exp = normalise(obs_stats, sample_rows(k_exp, expert._replace(extras={}), n_rows))
+        exp = exp._replace(log_prob=policy.log_prob(params["policy"], exp.obs, exp.action))
+
+        metrics = {}
+        if is_bc:
+            est_state = state.estimator_state
+            params, opt_state, upd_metrics = ppo.minibatch_epochs(
+                lambda p, rows: ppo.bc_loss(p, policy, rows.obs, rows.action), opt, params, state.opt_state,
+                exp, k_upd, config.ppo_epochs, config.ppo_minibatches)
+        else:
+            est = estimator(hp)
+            est_state, est_metrics = est.update(state.estimator_state, pol, exp, k_est)
+            metrics.update({f"est/{k}": v for k, v in est_metrics.items()})
+            learned = est.reward(est_state, pol)
+            rewards = losses.policy_regularised_reward(learned, pol.log_prob, hp.alpha, log_u, regulariser)
+            values = value_net.apply(params["value"], pol.obs)[..., 0]
+            next_values = value_net.apply(params["value"], pol.next_obs)[..., 0]
+            shape = traj.reward.shape
+            adv, targets = losses.gae(rewards.reshape(shape), values.reshape(shape), next_values.reshape(shape),
+                                      traj.terminated, traj.truncated, config.gamma, config.gae_lambda)
+            alpha_shift = hp.alpha if regulariser != "none" else 0.0
+            adv = losses.kl_advantages(adv.reshape(-1), alpha_shift, config.normalize_advantages)
+            rows = ppo.PPOBatch(pol.obs, pol.action, pol.log_prob, adv, targets.reshape(-1))
+            params, opt_state, upd_metrics = ppo.minibatch_epochs(
+                lambda p, r: ppo.ppo_loss(p, policy, value_net.apply, r, config.clip_eps, config.value_coef),
+                opt, params, state.opt_state, rows, k_upd, config.ppo_epochs, config.ppo_minibatches)
+            metrics.update({"learned_reward": jnp.mean(learned), "policy_reward": jnp.mean(rewards)})
+        metrics.update({f"ppo/{k}": v for k, v in upd_metrics.items()})
+
+        n_done = jnp.sum(ends.done)
+        metrics.update({
+            "env_reward": jnp.mean(traj.reward),
+            "entropy": -jnp.mean(pol.log_prob),
+            "expert_log_prob": jnp.mean(exp.log_prob),
+            "episodes": n_done,
+            "episode_length": jnp.sum(ends.done * ends.episode_length) / jnp.maximum(n_done, 1.0),
+            "episode_return": jnp.sum(ends.done * ends.episode_return) / jnp.maximum(n_done, 1.0),
+            "terminated_frac": jnp.sum(traj.terminated) / jnp.maximum(n_done, 1.0),
+        })
+        new_state = TrainState(params, opt_state, est_state, obs_stats, envs, key, state.iteration + 1)
+        return new_state, metrics
+
+    def run(state, hp, expert, num_iterations: int):
+        return jax.lax.scan(lambda s, _: step(s, hp, expert), state, None, length=num_iterations)
+
+    def evaluate(state: TrainState, key, num_episodes: int):
+        return rollout.evaluate(env, policy, state.params["policy"], state.obs_stats, key, num_episodes, episode_length)
+
+    return Trainer(init, step, run, evaluate, policy)
+
+
+def make_train(config: Config, env, expert: Transition, estimator: EstimatorFn | None = None,
+               regulariser: str | None = None):
+    """train(key, hparams=HParams()) -> (final TrainState, metrics [num_iterations]); jit/vmap-able."""
+    trainer = make_trainer(config, env, estimator, regulariser)
+
+    def train(key, hparams: HParams = HParams()):
+        state = trainer.init(key, hparams, expert)
+        return trainer.run(state, hparams, expert, config.num_iterations)
+
+    return train
