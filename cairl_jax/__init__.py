@@ -1,0 +1,14 @@
+"""cairl_jax: Causal Adversarial IRL and its baselines, end to end in JAX.
+
+The pieces a user composes:
+    cairl_jax.losses       pure loss functions (logistic, gradient penalty, shaping, GAE, PPO clip)
+    cairl_jax.estimators   reward estimators as values: gail, airl, fairl, cairl, chain, discriminator
+    cairl_jax.train        make_trainer / make_train: the jitted train_step and the scanned run
+"""
+from cairl_jax.config import Config, HParams
+from cairl_jax.estimators import ALGOS, RewardEstimator, chain, discriminator
+from cairl_jax.train import TrainState, Trainer, make_train, make_trainer
+from cairl_jax.types import Transition
+
+__all__ = ["ALGOS", "Config", "HParams", "RewardEstimator", "TrainState", "Trainer", "Transition", "chain",
+           "discriminator", "make_train", "make_trainer"]

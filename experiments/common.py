@@ -1,0 +1,120 @@
+"""Shared by the CLI commands: per-env defaults, vmapped multi-seed training with progress, summaries."""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import envs_mjx
+from cairl_jax.config import Config, HParams
+from cairl_jax.demos import collect_multigoal_demos, episode_stats
+from cairl_jax.train import make_trainer
+
+# Table 3 (alpha) and our budgets. "demos": expert episodes collected for training.
+ENV_DEFAULTS = {
+    "multigoal": dict(alpha=1.0, iterations=150, demos=500, policy="gmm"),
+    "multigoal_asym": dict(alpha=1.0, iterations=250, demos=500, policy="gmm"),
+}
+
+
+def env_defaults(env: str) -> dict:
+    if env not in ENV_DEFAULTS:
+        raise ValueError(f"unknown env {env!r}; valid: {', '.join(ENV_DEFAULTS)}")
+    return ENV_DEFAULTS[env]
+
+
+class Progress:
+    """A one-line progress bar with elapsed time and ETA on stderr (ETA excludes the first, compiling chunk)."""
+
+    def __init__(self, total: int, label: str = "", stream=sys.stderr, width: int = 30):
+        self.total, self.label, self.stream, self.width = total, label, stream, width
+        self.start = time.perf_counter()
+        self.first_done_at = None
+        self.first_done_n = 0
+
+    def update(self, done: int, extra: str = "") -> None:
+        now = time.perf_counter()
+        if self.first_done_at is None:
+            self.first_done_at, self.first_done_n = now, done
+        rate_n = done - self.first_done_n
+        if rate_n > 0:
+            eta = (now - self.first_done_at) / rate_n * (self.total - done)
+            eta_s = f"ETA {eta:6.1f}s"
+        else:
+            eta_s = "ETA   (compiling done)" if done < self.total else ""
+        filled = int(self.width * done / max(self.total, 1))
+        bar = "#" * filled + "." * (self.width - filled)
+        self.stream.write(f"\r{self.label} [{bar}] {done}/{self.total} it  {now - self.start:6.1f}s  {eta_s}  {extra}   ")
+        if done >= self.total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def make_expert(env_name: str, key, num_episodes: int):
+    """Expert demos for a multi-goal task: (Transition [N] as device arrays, Demos)."""
+    demos = collect_multigoal_demos(env_name, key, num_episodes)
+    return jax.tree_util.tree_map(jnp.asarray, demos.transitions), demos
+
+
+def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed: int = 0, chunk: int = 10,
+                on_chunk=None, label: str = ""):
+    """Trains `seeds` seeds as one vmapped program, in jitted chunks of `chunk` iterations.
+
+    on_chunk(first_iteration, metrics: dict of [S, chunk] numpy arrays) is called after each chunk.
+    Returns (trainer, final states with a leading [S] axis, wall seconds).
+    """
+    env = envs_mjx.make(config.env)
+    trainer = make_trainer(config, env)
+    keys = jax.random.split(jax.random.PRNGKey(base_seed), seeds)
+    hp = hparams.as_arrays()
+    init = jax.jit(jax.vmap(trainer.init, in_axes=(0, None, None)))
+    run = jax.jit(jax.vmap(trainer.run, in_axes=(0, None, None, None)), static_argnums=3, donate_argnums=0)
+    t0 = time.perf_counter()
+    states = init(keys, hp, expert)
+    progress = Progress(config.num_iterations, label)
+    done = 0
+    while done < config.num_iterations:
+        n = min(chunk, config.num_iterations - done)
+        states, metrics = run(states, hp, expert, n)
+        metrics = jax.device_get(metrics)
+        if on_chunk is not None:
+            on_chunk(done, metrics)
+        done += n
+        progress.update(done, f"ep_len {float(np.mean(metrics['episode_length'][:, -1])):.1f}")
+    jax.block_until_ready(states)
+    return trainer, states, time.perf_counter() - t0
+
+
+def evaluate_seeds(trainer, states, key, episodes: int):
+    """Evaluation episodes for each seed: dict of numpy arrays with a leading [S] axis."""
+    ev = jax.jit(jax.vmap(trainer.evaluate, in_axes=(0, None, None)), static_argnums=2)(states, key, episodes)
+    return jax.device_get(ev)
+
+
+def multigoal_summary(lengths: np.ndarray, goals: np.ndarray) -> dict:
+    """lengths, goals: [S, E]. Pooled episode-length mean/std, right-side ratio, and its spread over seeds."""
+    pooled = episode_stats(lengths.reshape(-1), goals.reshape(-1).astype(np.int64))
+    per_seed = [episode_stats(l, g.astype(np.int64))["right_ratio"] for l, g in zip(lengths, goals)]
+    return {
+        "episode_length_mean": float(pooled["episode_length_mean"]),
+        "episode_length_std": float(pooled["episode_length_std"]),
+        "right_ratio": float(pooled["right_ratio"]),
+        "right_ratio_seed_std": float(np.std(per_seed)),
+        "success": float(pooled["success"]),
+        "goal_shares": [float(np.mean(goals == g)) for g in range(int(goals.max(initial=0)) + 1)],
+        "episodes": int(lengths.size),
+    }
+
+
+def config_dict(config: Config, hparams: HParams) -> dict:
+    return {"config": dataclasses.asdict(config), "hparams": {k: float(v) for k, v in hparams._asdict().items()}}
+
+
+def finite_or_none(x):
+    x = float(x)
+    return x if math.isfinite(x) else None

@@ -1,0 +1,90 @@
+"""Figures: multi-goal trajectories (paper Fig. 2), the learned reward (Fig. 10/11), learning curves."""
+from __future__ import annotations
+
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from cairl_jax import normalization  # noqa: E402
+from cairl_jax.types import Transition  # noqa: E402
+from envs_mjx.multigoal import energy  # noqa: E402
+
+
+def _arena(env, ax, grid=120):
+    goals = np.asarray(env.unwrapped.goals)
+    lo, hi = env.unwrapped._low, env.unwrapped._high
+    xs, ys = np.linspace(lo[0], hi[0], grid), np.linspace(lo[1], hi[1], grid)
+    xx, yy = np.meshgrid(xs, ys)
+    e = np.asarray(energy(env, jnp.stack([xx, yy], -1)))
+    ax.contourf(xx, yy, e, levels=20, cmap="Greys", alpha=0.5)
+    ax.scatter(goals[:, 0], goals[:, 1], marker="*", s=200, c="gold", edgecolors="k", zorder=5)
+    ax.set_aspect("equal")
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+
+
+def trajectories(env, positions: np.ndarray, lengths: np.ndarray, path: str, title: str, max_episodes: int = 60):
+    """positions [L+1, E, 2], lengths [E] -> PNG of up to `max_episodes` paths over the reward energy."""
+    fig, ax = plt.subplots(figsize=(5, 5))
+    _arena(env, ax)
+    for e in range(min(max_episodes, positions.shape[1])):
+        n = int(lengths[e]) + 1
+        ax.plot(positions[:n, e, 0], positions[:n, e, 1], lw=0.8, alpha=0.7)
+    ax.set_title(title)
+    _save(fig, path)
+
+
+def reward_field(env, estimator, est_state, policy, policy_params, obs_stats, path: str, title: str,
+                 grid: int = 25, actions_per_axis: int = 9):
+    """Fig. 10/11: the learned reward averaged over a grid of actions, r_bar(s) = mean_a r(s, a),
+    as a contour, and the vector field v_i(s) = mean_a r(s, a) a_i as arrows."""
+    lo, hi = env.unwrapped._low, env.unwrapped._high
+    xs, ys = np.linspace(lo[0], hi[0], grid), np.linspace(lo[1], hi[1], grid)
+    xx, yy = np.meshgrid(xs, ys)
+    states = jnp.asarray(np.stack([xx.ravel(), yy.ravel()], -1), jnp.float32)  # [G, 2]
+    a1 = jnp.linspace(-0.95, 0.95, actions_per_axis)
+    acts = jnp.stack(jnp.meshgrid(a1, a1), -1).reshape(-1, 2)  # [A, 2]
+    s = jnp.repeat(states, acts.shape[0], axis=0)
+    a = jnp.tile(acts, (states.shape[0], 1))
+    obs = normalization.normalize(obs_stats, s)
+    next_obs = normalization.normalize(obs_stats, jnp.clip(s + a, lo, hi))
+    zeros = jnp.zeros(s.shape[0])
+    batch = Transition(obs, a, zeros, next_obs, zeros, zeros, policy.log_prob(policy_params, obs, a), {})
+    r = np.asarray(jax.jit(estimator.reward)(est_state, batch)).reshape(states.shape[0], acts.shape[0])
+    r_bar = r.mean(-1).reshape(grid, grid)
+    v = (r[..., None] * np.asarray(acts)[None]).mean(1).reshape(grid, grid, 2)
+    fig, ax = plt.subplots(figsize=(5.5, 5))
+    cs = ax.contourf(xx, yy, r_bar, levels=20, cmap="viridis")
+    fig.colorbar(cs, ax=ax, label="mean_a r(s, a)")
+    ax.quiver(xx, yy, v[..., 0], v[..., 1], color="w", alpha=0.8)
+    goals = np.asarray(env.unwrapped.goals)
+    ax.scatter(goals[:, 0], goals[:, 1], marker="*", s=200, c="gold", edgecolors="k", zorder=5)
+    ax.set_aspect("equal")
+    ax.set_title(title)
+    _save(fig, path)
+
+
+def learning_curves(metrics: dict, path: str, keys=("episode_length", "learned_reward", "entropy")):
+    """metrics: name -> [S, N] arrays. One panel per key, one line per seed."""
+    keys = [k for k in keys if k in metrics]
+    fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 3), squeeze=False)
+    for ax, k in zip(axes[0], keys):
+        for seed_curve in np.asarray(metrics[k]):
+            ax.plot(seed_curve, lw=1)
+        ax.set_title(k)
+        ax.set_xlabel("iteration")
+    _save(fig, path)
+
+
+def _save(fig, path):
+    fig.tight_layout()
+    tmp = path + ".tmp.png"
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
