@@ -45,9 +45,11 @@ def _airl(softplus=False, absorb=False):
 
 
 ALGOS: dict[str, Algo] = {
-    "cairl": Algo(_cairl(True), "kl", "CAIRL, softplus r_theta, KL-to-uniform PPO"),
-    "cairl_linear": Algo(_cairl(False), "kl", "CAIRL, linear r_theta"),
-    "cairl_nokl": Algo(_cairl(True), "entropy", "CAIRL with an entropy bonus instead of the KL (survival-biased)"),
+    # The paper's default ends r_theta in a softplus; in our runs that variant learned a positive
+    # per-step reward and a survival-biased policy (docs/method_notes.md), so `cairl` is linear.
+    "cairl": Algo(_cairl(False), "kl", "CAIRL (linear r_theta), KL-to-uniform PPO"),
+    "cairl_softplus": Algo(_cairl(True), "kl", "CAIRL with a softplus r_theta (the paper's App. D.2 choice)"),
+    "cairl_nokl": Algo(_cairl(False), "entropy", "CAIRL with an entropy bonus instead of the KL (survival-biased)"),
     "airl": Algo(_airl(), "none", "AIRL, reward f - log pi"),
     "airl_absorb": Algo(_airl(absorb=True), "none", "AIRL with absorbing states (Kostrikov et al.)"),
     "airl_softplus": Algo(_airl(softplus=True), "none", "AIRL with a softplus reward network"),

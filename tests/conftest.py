@@ -1,0 +1,25 @@
+"""Shared fixtures: a tiny trainer config and expert demos, built once per session."""
+import os
+
+os.environ.setdefault("JAX_PLATFORMS", "cpu")
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import pytest  # noqa: E402
+
+from cairl_jax.config import Config  # noqa: E402
+from cairl_jax.demos import collect_multigoal_demos  # noqa: E402
+
+TINY = Config(env="multigoal", algo="cairl", num_envs=8, unroll_length=8, num_iterations=3, ppo_epochs=1,
+              ppo_minibatches=2, disc_steps=2, disc_minibatch=16, hidden=(16, 16), policy="gmm")
+
+
+@pytest.fixture(scope="session")
+def tiny_config():
+    return TINY
+
+
+@pytest.fixture(scope="session")
+def expert():
+    demos = collect_multigoal_demos("multigoal", jax.random.PRNGKey(0), 50)
+    return jax.tree_util.tree_map(jnp.asarray, demos.transitions)

@@ -1,0 +1,28 @@
+"""Learning that actually happens: CAIRL's policy, trained from demos alone, reaches the goals."""
+import jax
+import numpy as np
+
+import envs_mjx
+from cairl_jax.config import Config, HParams
+from cairl_jax.demos import collect_multigoal_demos
+from cairl_jax.train import make_trainer
+
+
+def test_cairl_reaches_multigoal_targets():
+    env = envs_mjx.make("multigoal")
+    demos = collect_multigoal_demos("multigoal", jax.random.PRNGKey(0), 300)
+    expert = jax.tree_util.tree_map(jax.numpy.asarray, demos.transitions)
+    config = Config(env="multigoal", algo="cairl", num_iterations=60)
+    trainer = make_trainer(config, env)
+    hp = HParams(alpha=1.0).as_arrays()
+    evaluate = jax.jit(trainer.evaluate, static_argnums=2)
+    state = jax.jit(trainer.init)(jax.random.PRNGKey(3), hp, expert)
+    before = evaluate(state, jax.random.PRNGKey(4), 200)
+    state, _ = jax.jit(trainer.run, static_argnums=3)(state, hp, expert, config.num_iterations)
+    ev = evaluate(state, jax.random.PRNGKey(4), 200)
+    length, goal = np.asarray(ev["length"]), np.asarray(ev["goal_index"])
+    # Before training the policy wanders and takes far longer than the expert.
+    assert np.mean(np.asarray(before["length"])) > 30, np.mean(np.asarray(before["length"]))
+    # After 60 iterations it goes to a goal, about as fast as the expert (7.5 steps).
+    assert np.mean(goal >= 0) > 0.9, np.mean(goal >= 0)
+    assert np.mean(length) < 20, np.mean(length)
