@@ -1,7 +1,7 @@
 """GAIL (Ho & Ermon, 2016) and FAIRL (Ghasemipour et al., 2020): one (s, a) discriminator d(s, a).
 
 GAIL reward:  -log(1 - D(s, a)) = softplus(d)                 (positive: survival-biased)
-FAIRL reward: exp(d) * (-d), clipped below at -FAIRL_CLIP       (forward-KL density-ratio reward)
+FAIRL reward: exp(d) * (-d), clipped to [-FAIRL_CLIP, FAIRL_CLIP]      (forward-KL density-ratio reward)
 """
 from __future__ import annotations
 

@@ -1,0 +1,79 @@
+"""Every registered method (cairl_jax.estimators.ALGOS) builds from a tiny Config, runs init / update /
+reward with finite [B] outputs, and its discriminator learns a separable toy problem
+(expert obs ~ +1, policy obs ~ -1). One compiled update per method, called repeatedly."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from cairl_jax.config import Config, HParams
+from cairl_jax.estimators import ALGOS
+from cairl_jax.types import Transition
+
+O, D = 2, 2
+CONFIG = Config(hidden=(8,), disc_steps=2, disc_minibatch=4)
+CALLS = 40  # update calls of CONFIG.disc_steps Adam steps each
+
+
+def _batch(seed, n, obs_mean, term_p=0.3):
+    """A [n] Transition with obs ~ N(obs_mean, 0.3), uniform actions, log_prob 0 (the toy problem is in s)."""
+    rng = np.random.default_rng(seed)
+    return Transition(
+        obs=jnp.asarray(obs_mean + 0.3 * rng.normal(size=(n, O)), jnp.float32),
+        action=jnp.asarray(rng.uniform(-0.9, 0.9, (n, D)), jnp.float32),
+        reward=jnp.zeros((n,)),
+        next_obs=jnp.asarray(obs_mean + 0.3 * rng.normal(size=(n, O)), jnp.float32),
+        terminated=jnp.asarray(rng.uniform(size=n) < term_p, jnp.float32),
+        truncated=jnp.zeros((n,)),
+        log_prob=jnp.zeros((n,)),
+        extras={},
+    )
+
+
+def _compile(fn, *args):
+    """jit-compile fn for these argument shapes at XLA's lowest backend optimisation level: these
+    programs are tiny and run in milliseconds, so compile time is what the test pays for."""
+    return jax.jit(fn).lower(*args).compile(compiler_options={"xla_backend_optimization_level": 0})
+
+
+def _finite(tree):
+    return all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree_util.tree_leaves(tree))
+
+
+def test_registry_names_and_regularisers():
+    """The CLI's names are all there; each declares a valid policy regulariser; bc builds no estimator."""
+    assert {"cairl", "airl", "airl_absorb", "gail", "fairl", "bc"} <= set(ALGOS)
+    for name, algo in ALGOS.items():
+        assert algo.regulariser in ("kl", "entropy", "none"), name
+        assert algo.description
+    assert ALGOS["bc"].build(CONFIG, HParams()) is None
+
+
+@pytest.mark.parametrize("name", sorted(n for n in ALGOS if n != "bc"))
+def test_registered_algo_runs_and_learns_toy_problem(name):
+    """init + update + reward: finite metrics, rewards of shape [B]; the logistic loss (every discriminator's)
+    falls by half over CALLS updates and the learned reward ranks expert rows above policy rows (not for
+    FAIRL, whose reward exp(d)(-d) is not monotone in the logit d)."""
+    est = ALGOS[name].build(CONFIG, HParams(disc_lr=1e-2))
+    expert, policy = _batch(0, 32, +1.0), _batch(1, 32, -1.0)
+    sample = _batch(2, 2, 0.0)
+    state = _compile(est.init, jax.random.PRNGKey(0), sample)(jax.random.PRNGKey(0), sample)
+    update = _compile(est.update, state, policy, expert, jax.random.PRNGKey(0))
+    reward = _compile(est.reward, state, policy)
+    r0 = reward(state, policy)
+    assert r0.shape == (32,) and _finite(r0)
+    history = []
+    for i in range(CALLS):
+        state, m = update(state, policy, expert, jax.random.PRNGKey(100 + i))
+        history.append(m)
+    assert _finite(history)
+    loss_keys = [k for k in history[0] if k.split("/")[-1] == "loss"]
+    assert loss_keys, history[0].keys()
+    for k in loss_keys:  # e.g. "loss", or "state/loss" and "reward/loss" for CAIRL's chain
+        first = np.mean([float(m[k]) for m in history[:3]])
+        last = np.mean([float(m[k]) for m in history[-5:]])
+        assert last < 0.5 * first, (k, first, last)
+    r_e, r_p = reward(state, expert), reward(state, policy)
+    assert r_e.shape == (32,) and _finite(r_e) and _finite(r_p)
+    if name != "fairl":
+        assert float(jnp.mean(r_e)) > float(jnp.mean(r_p))
