@@ -136,13 +136,15 @@ def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regu
         metrics.update({f"ppo/{k}": v for k, v in upd_metrics.items()})
 
         n_done = jnp.sum(ends.done)
+        # NaN, not 0, for a rollout in which no episode ended (plots and summaries skip NaNs).
+        per_episode = jnp.where(n_done > 0, 1.0 / jnp.maximum(n_done, 1.0), jnp.nan)
         metrics.update({
             "env_reward": jnp.mean(traj.reward),
             "entropy": -jnp.mean(pol.log_prob),
             "expert_log_prob": jnp.mean(exp.log_prob),
             "episodes": n_done,
-            "episode_length": jnp.sum(ends.done * ends.episode_length) / jnp.maximum(n_done, 1.0),
-            "episode_return": jnp.sum(ends.done * ends.episode_return) / jnp.maximum(n_done, 1.0),
+            "episode_length": jnp.sum(ends.done * ends.episode_length) * per_episode,
+            "episode_return": jnp.sum(ends.done * ends.episode_return) * per_episode,
             "terminated_frac": jnp.sum(traj.terminated) / jnp.maximum(n_done, 1.0),
         })
         new_state = TrainState(params, opt_state, est_state, obs_stats, envs, key, state.iteration + 1)

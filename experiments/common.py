@@ -18,7 +18,7 @@ from cairl_jax.train import make_trainer
 # Table 3 (alpha) and our budgets. "demos": expert episodes collected for training.
 ENV_DEFAULTS = {
     "multigoal": dict(alpha=1.0, iterations=150, demos=500, policy="gmm"),
-    "multigoal_asym": dict(alpha=1.0, iterations=250, demos=500, policy="gmm"),
+    "multigoal_asym": dict(alpha=1.0, iterations=500, demos=500, policy="gmm"),
 }
 
 
@@ -85,7 +85,9 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
         if on_chunk is not None:
             on_chunk(done, metrics)
         done += n
-        progress.update(done, f"ep_len {float(np.mean(metrics['episode_length'][:, -1])):.1f}")
+        last = metrics["episode_length"][:, -1]
+        last = last[np.isfinite(last)]
+        progress.update(done, f"ep_len {float(np.mean(last)):.1f}" if last.size else "ep_len -")
     jax.block_until_ready(states)
     return trainer, states, time.perf_counter() - t0
 

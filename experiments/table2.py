@@ -90,7 +90,8 @@ def main(argv=None) -> int:
     meta = {
         "command": "python -m experiments.table2 " + " ".join(sys.argv[1:] if argv is None else argv),
         "date": datetime.date.today().isoformat(),
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()} (CPU, jax {jax.__version__})",
+        "machine": f"{jax.devices()[0].device_kind} ({jax.default_backend()}), host {platform.machine()} with "
+                   f"{os.cpu_count()} cores, jax {jax.__version__}",
         "seeds": args.seeds, "iterations": iterations, "eval_episodes_per_seed": args.eval_episodes,
         "train_seconds": timings,
     }

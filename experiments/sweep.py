@@ -1,0 +1,112 @@
+"""Seed x hyperparameter sweeps as one vmapped program per method.
+
+    python -m experiments.sweep --env multigoal --algo cairl --seeds 32
+    python -m experiments.sweep --env multigoal_asym --algo cairl,airl --seeds 5 --grid alpha=0.1,1,10
+
+Every (seed, grid value) pair is one lane of a single `jax.vmap`ped training program. Prints a
+table per grid value (episode length, right-side ratio, success) and writes --json if given.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import sys
+
+from cairl_jax.config import Config, HParams
+from cairl_jax.estimators import ALGOS
+from experiments import common
+
+
+def parse(argv=None):
+    p = argparse.ArgumentParser(prog="python -m experiments.sweep", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", default="multigoal", help=f"task; one of {', '.join(common.ENV_DEFAULTS)}")
+    p.add_argument("--algo", default="cairl", help=f"comma-separated methods from: {', '.join(ALGOS)}")
+    p.add_argument("--seeds", type=int, default=4, help="seeds per grid value (default 4)")
+    p.add_argument("--grid", default=None,
+                   help=f"one float hyperparameter and its values, e.g. alpha=0.1,1,10; fields: {', '.join(HParams._fields)}")
+    p.add_argument("--iterations", type=int, default=None, help="iterations (default: per env)")
+    p.add_argument("--eval-episodes", type=int, default=200, help="evaluation episodes per lane (default 200)")
+    p.add_argument("--json", default=None, help="write the results to this JSON file")
+    args = p.parse_args(argv)
+    if args.env not in common.ENV_DEFAULTS:
+        p.error(f"--env: unknown {args.env!r}; valid: {', '.join(common.ENV_DEFAULTS)}")
+    args.algo = [a.strip() for a in args.algo.split(",") if a.strip()]
+    bad = [a for a in args.algo if a not in ALGOS or a == "bc"]
+    if bad:
+        p.error(f"--algo: unknown or unsweepable {bad}; valid: {', '.join(a for a in ALGOS if a != 'bc')}")
+    if args.seeds < 1 or args.eval_episodes < 1 or (args.iterations is not None and args.iterations < 1):
+        p.error("--seeds, --eval-episodes and --iterations must be >= 1")
+    args.field, args.values = None, [None]
+    if args.grid:
+        field, _, vals = args.grid.partition("=")
+        if field not in HParams._fields:
+            p.error(f"--grid: unknown field {field!r}; valid: {', '.join(HParams._fields)}")
+        try:
+            args.values = [float(v) for v in vals.split(",")]
+        except ValueError:
+            p.error(f"--grid: values must be comma-separated floats, got {vals!r}")
+        if not args.values or any(v < 0 for v in args.values):
+            p.error("--grid: need at least one non-negative value")
+        args.field = field
+    return args
+
+
+def main(argv=None) -> int:
+    args = parse(argv)
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    import envs_mjx
+    from cairl_jax.train import make_trainer
+
+    defaults = common.env_defaults(args.env)
+    iterations = args.iterations or defaults["iterations"]
+    expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000), defaults["demos"])
+    n_vals = len(args.values)
+    lanes = n_vals * args.seeds
+    base = HParams(alpha=defaults["alpha"])
+    if args.field:
+        vals = jnp.repeat(jnp.asarray(args.values, jnp.float32), args.seeds)  # lane = value-major
+        hp = base.as_arrays()._replace(**{args.field: vals})
+        axes = HParams(*[0 if f == args.field else None for f in HParams._fields])
+    else:
+        hp, axes = base.as_arrays(), None
+    keys = jnp.tile(jax.random.split(jax.random.PRNGKey(0), args.seeds), (n_vals, 1))
+    out = {"env": args.env, "iterations": iterations, "seeds": args.seeds, "field": args.field,
+           "values": args.values, "expert": common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None]),
+           "results": {}}
+    for algo in args.algo:
+        config = Config(env=args.env, algo=algo, num_iterations=iterations, policy=defaults["policy"])
+        trainer = make_trainer(config, envs_mjx.make(args.env))
+        train = jax.jit(jax.vmap(lambda k, h: trainer.run(trainer.init(k, h, expert), h, expert, iterations)[0],
+                                 in_axes=(0, axes)))
+        t0 = __import__("time").perf_counter()
+        states = jax.block_until_ready(train(keys, hp))
+        wall = __import__("time").perf_counter() - t0
+        ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000), args.eval_episodes)
+        rows = []
+        for i, v in enumerate(args.values):
+            sl = slice(i * args.seeds, (i + 1) * args.seeds)
+            s = common.multigoal_summary(np.asarray(ev["length"][sl]), np.asarray(ev["goal_index"][sl]))
+            rows.append({"value": v, **s})
+            label = f"{args.field}={v:g}" if args.field else "-"
+            print(f"{algo:15s} {label:14s} len {s['episode_length_mean']:7.2f} ± {s['episode_length_std']:6.2f}  "
+                  f"right {s['right_ratio']:.3f} ± {s['right_ratio_seed_std']:.3f}  success {s['success']:.3f}  "
+                  f"goals {' '.join(f'{g:.2f}' for g in s['goal_shares'])}", flush=True)
+        out["results"][algo] = {"rows": rows, "wall_s_incl_compile": wall, "lanes": lanes}
+        print(f"{algo}: {lanes} lanes x {iterations} iterations in {wall:.1f} s (compile included)", flush=True)
+    out["meta"] = {"date": datetime.date.today().isoformat(), "jax": jax.__version__,
+                   "device": jax.devices()[0].device_kind, "command": "python -m experiments.sweep " + " ".join(sys.argv[1:])}
+    if args.json:
+        with open(args.json + ".tmp", "w") as f:
+            json.dump(out, f, indent=2)
+        os.replace(args.json + ".tmp", args.json)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
