@@ -9,6 +9,8 @@ discounted value in closed form on the terminating step:
     r'(s, a, s') = r(s, a, s_a) + term * gamma / (1 - gamma) * r(s_a, 0, s_a).
 
 Inside the absorbing state the policy is undefined, so its log-density is taken as uniform.
+The wrapped estimator's `annotate` is not forwarded (its batches have another shape), so wrap the
+last estimator of a chain, not an annotating one.
 """
 from __future__ import annotations
 

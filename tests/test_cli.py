@@ -1,0 +1,54 @@
+"""experiments.run as a user meets it: bad input fails early and clearly; a tiny run writes its outputs."""
+import json
+import os
+
+import pytest
+
+from experiments import run
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--env", "nope"], "valid choices: multigoal, multigoal_asym"),
+    (["--algo", "nope"], "valid choices: cairl"),
+    (["--seeds", "0"], "--seeds must be >= 1"),
+    (["--alpha", "-1"], "--alpha must be > 0"),
+    (["--gp-coef", "-1"], "--gp-coef must be >= 0"),
+    (["--name", "../x"], "plain directory name"),
+])
+def test_bad_flags_exit_2_with_message_and_write_nothing(argv, message, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        run.main(argv + ["--out", str(tmp_path)])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert os.listdir(tmp_path) == []
+
+
+def test_help_documents_every_flag(capsys):
+    with pytest.raises(SystemExit) as exc:
+        run.main(["--help"])
+    assert exc.value.code == 0
+    text = capsys.readouterr().out
+    for action in run.build_parser()._actions:
+        for opt in action.option_strings:
+            assert opt in text
+        assert action.help, action.option_strings
+
+
+def test_tiny_run_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
+    argv = ["--env", "multigoal", "--algo", "cairl", "--seeds", "2", "--iterations", "2", "--num-envs", "8",
+            "--unroll-length", "8", "--demos", "20", "--eval-episodes", "10", "--chunk", "1",
+            "--out", str(tmp_path), "--name", "tiny"]
+    assert run.main(argv) == 0
+    out = tmp_path / "tiny"
+    for name in ["config.json", "metrics.jsonl", "metrics.csv", "eval.json", "report.md", "trajectories.png",
+                 "reward.png", "learning_curves.png"]:
+        assert (out / name).is_file(), name
+    assert sorted(os.listdir(tmp_path)) == ["tiny"]  # no .partial left behind
+    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert len(rows) == 2 * 2 and {r["seed"] for r in rows} == {0, 1}
+    ev = json.loads((out / "eval.json").read_text())
+    assert ev["summary"]["episodes"] == 20 and len(ev["per_seed"]) == 2
+    with pytest.raises(SystemExit) as exc:
+        run.main(argv)
+    assert exc.value.code == 2
+    assert "--overwrite" in capsys.readouterr().err
