@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import os
 import platform
 import sys
@@ -99,9 +98,7 @@ def main(argv=None) -> int:
         p.error("--seeds, --iterations and --repeats must be >= 1")
     results = bench_seeds(args)
     if args.json:
-        with open(args.json + ".tmp", "w") as f:
-            json.dump(results, f, indent=2)
-        os.replace(args.json + ".tmp", args.json)
+        common.write_json(args.json, results)
     return 0
 
 

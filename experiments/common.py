@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import os
 import sys
 import time
 
@@ -115,6 +117,18 @@ def multigoal_summary(lengths: np.ndarray, goals: np.ndarray) -> dict:
 
 def config_dict(config: Config, hparams: HParams) -> dict:
     return {"config": dataclasses.asdict(config), "hparams": {k: float(v) for k, v in hparams._asdict().items()}}
+
+
+def write_atomic(path: str, text: str) -> None:
+    """Write `text` to `path` through a temporary file and a rename, so a reader never sees half a file."""
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def write_json(path: str, obj) -> None:
+    write_atomic(path, json.dumps(obj, indent=2))
 
 
 def finite_or_none(x):

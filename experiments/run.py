@@ -90,13 +90,6 @@ def parse(argv=None):
     return args, config, hparams, final_dir
 
 
-def _write_json(path, obj):
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(obj, f, indent=2)
-    os.replace(tmp, path)
-
-
 def main(argv=None) -> int:
     args, config, hparams, final_dir = parse(argv)
     import jax
@@ -108,7 +101,7 @@ def main(argv=None) -> int:
     shutil.rmtree(work_dir, ignore_errors=True)
     os.makedirs(work_dir)
     try:
-        _write_json(os.path.join(work_dir, "config.json"),
+        common.write_json(os.path.join(work_dir, "config.json"),
                     {**common.config_dict(config, hparams), "seeds": args.seeds, "seed": args.seed,
                      "demos": args.demos, "argv": sys.argv[1:] if argv is None else list(argv)})
         expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000 + args.seed), args.demos)
@@ -136,7 +129,7 @@ def main(argv=None) -> int:
         result = {"summary": summary, "expert": expert_stats, "train_seconds": wall,
                   "per_seed": [common.multigoal_summary(ev["length"][s:s + 1], ev["goal_index"][s:s + 1])
                                for s in range(args.seeds)]}
-        _write_json(os.path.join(work_dir, "eval.json"), result)
+        common.write_json(os.path.join(work_dir, "eval.json"), result)
 
         if not args.no_plots:
             env = envs_mjx.make(args.env)
@@ -145,7 +138,6 @@ def main(argv=None) -> int:
             plots.trajectories(env, ev["positions"][0], ev["length"][0], os.path.join(work_dir, "trajectories.png"), title)
             plots.learning_curves(history, os.path.join(work_dir, "learning_curves.png"))
             if first.estimator_state is not None:
-                from cairl_jax.train import make_trainer  # noqa: F401  (estimator rebuilt from the registry)
                 est = ALGOS[args.algo].build(config, hparams.as_arrays())
                 plots.reward_field(env, est, first.estimator_state, trainer.policy, first.params["policy"],
                                    first.obs_stats, os.path.join(work_dir, "reward.png"), f"learned reward: {title}")
@@ -193,9 +185,7 @@ def _write_report(path, args, result):
         "Figures: trajectories.png (evaluation paths), reward.png (learned reward, averaged over actions),",
         "learning_curves.png. Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json.", "",
     ]
-    with open(path + ".tmp", "w") as f:
-        f.write("\n".join(lines))
-    os.replace(path + ".tmp", path)
+    common.write_atomic(path, "\n".join(lines))
 
 
 if __name__ == "__main__":

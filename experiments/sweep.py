@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
-import os
+import time
 import sys
 
 from cairl_jax.config import Config, HParams
@@ -84,9 +83,9 @@ def main(argv=None) -> int:
         trainer = make_trainer(config, envs_mjx.make(args.env))
         train = jax.jit(jax.vmap(lambda k, h: trainer.run(trainer.init(k, h, expert), h, expert, iterations)[0],
                                  in_axes=(0, axes)))
-        t0 = __import__("time").perf_counter()
+        t0 = time.perf_counter()
         states = jax.block_until_ready(train(keys, hp))
-        wall = __import__("time").perf_counter() - t0
+        wall = time.perf_counter() - t0
         ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000), args.eval_episodes)
         rows = []
         for i, v in enumerate(args.values):
@@ -102,9 +101,7 @@ def main(argv=None) -> int:
     out["meta"] = {"date": datetime.date.today().isoformat(), "jax": jax.__version__,
                    "device": jax.devices()[0].device_kind, "command": "python -m experiments.sweep " + " ".join(sys.argv[1:])}
     if args.json:
-        with open(args.json + ".tmp", "w") as f:
-            json.dump(out, f, indent=2)
-        os.replace(args.json + ".tmp", args.json)
+        common.write_json(args.json, out)
     return 0
 
 

@@ -10,13 +10,11 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import os
 import platform
 import sys
 
 from cairl_jax.config import Config, HParams
-from cairl_jax.estimators import ALGOS
 from experiments import common
 
 ENV = "multigoal_asym"
@@ -95,9 +93,7 @@ def main(argv=None) -> int:
         "seeds": args.seeds, "iterations": iterations, "eval_episodes_per_seed": args.eval_episodes,
         "train_seconds": timings,
     }
-    with open(os.path.join(args.out, "table2.json.tmp"), "w") as f:
-        json.dump({"meta": meta, "rows": rows, "paper": PAPER}, f, indent=2)
-    os.replace(os.path.join(args.out, "table2.json.tmp"), os.path.join(args.out, "table2.json"))
+    common.write_json(os.path.join(args.out, "table2.json"), {"meta": meta, "rows": rows, "paper": PAPER})
     lines = [
         "# Table 2: asymmetric multi-goal (ours vs the paper)", "",
         f"Command: `{meta['command']}`  ", f"Machine: {meta['machine']}  ", f"Date: {meta['date']}  ",
@@ -114,10 +110,7 @@ def main(argv=None) -> int:
     lines += ["", "Right-side ratio: share of evaluation episodes that end at the east goal (60, 0), pooled over",
               "seeds, ± its standard deviation over seeds. Episodes that hit the 400-step limit count as",
               "400 timesteps and as not right-side. Raw numbers: table2.json; curves: table2_curves.png.", ""]
-    tmp = os.path.join(args.out, "table2.md.tmp")
-    with open(tmp, "w") as f:
-        f.write("\n".join(lines))
-    os.replace(tmp, os.path.join(args.out, "table2.md"))
+    common.write_atomic(os.path.join(args.out, "table2.md"), "\n".join(lines))
     if curves:
         plots.learning_curves({f"{r} episode length": c for r, c in curves.items()},
                               os.path.join(args.out, "table2_curves.png"),

@@ -14,7 +14,6 @@ Policy reward: r_theta(s, a) (the trainer scales it by alpha and adds the KL-to-
 from __future__ import annotations
 
 import jax
-import jax.numpy as jnp
 import optax
 
 from cairl_jax import distributions as dist
