@@ -11,6 +11,47 @@ import types
 from envs_mjx.base import Env, State, TimeLimit, Wrapper
 from envs_mjx import multigoal as _multigoal
 
+# Default time limit of the MuJoCo tasks (Gym v3); equals envs_mjx.locomotion.EPISODE_LENGTH.
+_LOCOMOTION_EPISODE_LENGTH = 1000
+
+
+def _locomotion(name: str, **params) -> Env:
+    # Imported on first use: mujoco / mujoco-mjx are the optional `mjx` extra.
+    from envs_mjx import locomotion
+
+    return locomotion.FACTORIES[name](**params)
+
+
+# The MuJoCo factories, with their keyword arguments spelled out so that `make` can check params
+# without importing mujoco (a test checks they match envs_mjx.locomotion's signatures).
+def _hopper() -> Env:
+    return _locomotion("hopper")
+
+
+def _walker2d() -> Env:
+    return _locomotion("walker2d")
+
+
+def _halfcheetah() -> Env:
+    return _locomotion("halfcheetah")
+
+
+def _ant() -> Env:
+    return _locomotion("ant")
+
+
+def _slope_hopper(theta: float = 5.0) -> Env:
+    return _locomotion("slope_hopper", theta=theta)
+
+
+def _slope_walker2d(theta: float = 5.0) -> Env:
+    return _locomotion("slope_walker2d", theta=theta)
+
+
+def _crippled_ant(k: float = 0.5) -> Env:
+    return _locomotion("crippled_ant", k=k)
+
+
 # name -> (factory, default episode length, description); read-only.
 _REGISTRY = types.MappingProxyType(
     {
@@ -23,6 +64,25 @@ _REGISTRY = types.MappingProxyType(
             _multigoal.multigoal_asym,
             _multigoal.EPISODE_LENGTH["multigoal_asym"],
             "2-D point mass, 5x bigger, east goal further at (60, 0) (CAIRL App. C.1)",
+        ),
+        "hopper": (_hopper, _LOCOMOTION_EPISODE_LENGTH, "MJX Hopper (Gym v3 obs/reward/termination), obs 11, act 3"),
+        "walker2d": (_walker2d, _LOCOMOTION_EPISODE_LENGTH, "MJX Walker2d (Gym v3), obs 17, act 6"),
+        "halfcheetah": (_halfcheetah, _LOCOMOTION_EPISODE_LENGTH, "MJX HalfCheetah (Gym v3, no termination), obs 17, act 6"),
+        "ant": (_ant, _LOCOMOTION_EPISODE_LENGTH, "MJX Ant (Gym v3 without contact forces), obs 27, act 8"),
+        "slope_hopper": (
+            _slope_hopper,
+            _LOCOMOTION_EPISODE_LENGTH,
+            "MJX Hopper on a floor tilted uphill along +x by theta in [1, 15] degrees",
+        ),
+        "slope_walker2d": (
+            _slope_walker2d,
+            _LOCOMOTION_EPISODE_LENGTH,
+            "MJX Walker2d on a floor tilted uphill along +x by theta in [1, 15] degrees",
+        ),
+        "crippled_ant": (
+            _crippled_ant,
+            _LOCOMOTION_EPISODE_LENGTH,
+            "MJX Ant, front legs' shins halved, their joint and ctrl ranges scaled by k; reward = x velocity",
         ),
     }
 )

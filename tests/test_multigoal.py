@@ -189,7 +189,7 @@ def test_load_missing_key_and_bad_version(demos, tmp_path):
 
 
 def test_registry():
-    assert set(envs_mjx.ENV_NAMES) == {"multigoal", "multigoal_asym"}
+    assert {"multigoal", "multigoal_asym"} <= set(envs_mjx.ENV_NAMES)
     assert envs_mjx.episode_length("multigoal") == 100 == mg.EPISODE_LENGTH["multigoal"]
     assert envs_mjx.episode_length("multigoal_asym") == 400
     env = envs_mjx.make("multigoal_asym", episode_length=17)

@@ -1,0 +1,455 @@
+"""MuJoCo locomotion tasks (Gym-v3 style) as pure MJX functions behind the `Env` interface.
+
+Each task compiles one MuJoCo model (brax's XML asset, optionally edited with `mujoco.MjSpec`),
+puts it on the device with `mjx.put_model` and advances it with `n_frames` calls of `mjx.step`
+per environment step, all under `jax.jit`/`jax.vmap` like any other `Env` of this package.
+`State.pipeline_state` is the `mjx.Data`; `State.done` is 1.0 on a true termination only (the
+body became unhealthy); time limits come from `TimeLimit` (see `envs_mjx.make`).
+
+Observations, rewards and terminations follow Gym's v3 MuJoCo tasks, with two brax-isms:
+Ant's observation leaves out the external contact forces (27 dims, as brax and Gym v4 with
+`use_contact_forces=False`), and Ant starts from brax's `init_qpos` (ankles bent into their
+joint ranges) instead of `qpos0`. Heights and x positions are read from `qpos` (the root
+joints sit at the torso's origin in these assets), so they are exact after a step, not the
+kinematics of the step's last substep.
+
+Tasks (factories below):
+  hopper, walker2d, halfcheetah: planar, obs = [height, qpos[2:], clip(qvel, +-10)]
+    (halfcheetah: the raw `qpos[1:]`, unclipped qvel, no termination, as Gym).
+  ant: obs = [qpos[2:], qvel], 27 dims.
+  slope_hopper, slope_walker2d: the floor tilted by `theta` degrees (uphill along +x).
+  crippled_ant: two front legs' lower segments halved, their joint ranges and motors' control
+    ranges scaled by `k`; reward = x velocity.
+"""
+from __future__ import annotations
+
+import importlib.resources
+import math
+import types
+import warnings
+from typing import Callable, Optional, Sequence
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from envs_mjx.base import Env, State
+
+# Default time limit of every task here (Gym's v3 MuJoCo tasks).
+EPISODE_LENGTH = 1000
+
+# Valid parameter values.
+SLOPE_DEGREES_RANGE = (1.0, 15.0)
+CRIPPLE_K_VALUES = (0.01, 0.25, 0.5, 0.75, 1.0)
+
+# The legs `crippled_ant` disables, by their joint names in brax's ant.xml, and the geoms of
+# their lower segments (shin capsule, foot sphere).
+CRIPPLED_LEGS = types.MappingProxyType(
+    {
+        "front_left": {"joints": ("hip_1", "ankle_1"), "shin": "left_ankle_geom", "foot": "left_foot_geom"},
+        "front_right": {"joints": ("hip_2", "ankle_2"), "shin": "right_ankle_geom", "foot": "right_foot_geom"},
+    }
+)
+
+
+def asset_path(name: str) -> str:
+    """Path of brax's MJCF asset `name` (e.g. "hopper.xml")."""
+    return str(importlib.resources.files("brax") / "envs" / "assets" / name)
+
+
+def load_spec(name: str) -> mujoco.MjSpec:
+    """A fresh, editable `MjSpec` of brax's asset `name`."""
+    return mujoco.MjSpec.from_file(asset_path(name))
+
+
+def _numeric(model: mujoco.MjModel, name: str) -> Optional[np.ndarray]:
+    """The custom numeric field `name` of `model`, or None."""
+    for i in range(model.nnumeric):
+        if model.numeric(i).name == name:
+            return np.array(model.numeric(i).data, dtype=np.float64)
+    return None
+
+
+class Locomotion(Env):
+    """A MuJoCo body rewarded for moving along +x, on MJX.
+
+    Reward per step: `forward_weight * vx + healthy_reward - ctrl_cost_weight * ||a||^2`, with
+    `vx = (x' - x) / dt` the torso's x velocity over the step (`dt = n_frames * timestep`).
+    Termination (`done = 1`): the body is unhealthy after the step, i.e. its height leaves
+    `healthy_z_range`, or (planar bodies) the torso angle `qpos[2]` leaves
+    `healthy_angle_range`, or an entry of `[qpos[2:], qvel]` leaves `healthy_state_range`.
+
+    The "height" is the torso's vertical distance above the floor, `z - x * tan(slope)`, with
+    `z` and `x` the torso position (for a flat floor, `slope = 0`, just `z`).
+
+    Args:
+      model: the compiled MuJoCo model; kept as `mj_model` (e.g. to compare with MuJoCo C).
+      n_frames: physics substeps per environment step.
+      planar: True for x-z bodies with root joints rootx, rootz, rooty (qpos[0:3]); False for a
+        free root joint (qpos[0:3] position, qpos[3:7] quaternion).
+      obs_height: planar only; True: obs[0] is the height above the floor (Gym hopper/walker2d,
+        whose rootz joint has ref = torso height); False: the raw rootz displacement `qpos[1]`.
+      qvel_clip: velocities in the observation are clipped to +-qvel_clip (None: unclipped).
+      reset_noise_scale: reset adds U(-s, s) noise to `init_qpos`, and to zero velocities
+        U(-s, s) (`qvel_noise="uniform"`) or s * N(0, 1) (`qvel_noise="normal"`).
+      init_qpos: [nq] the noise-free start pose; None: the model's `qpos0`.
+      clip_init_qpos: clip the start pose of limited hinge/slide joints into their ranges.
+      slope: floor tilt in radians about the y axis; the floor is `z = x * tan(slope)`.
+      terminate_when_unhealthy: False: never terminate, and pay the healthy bonus only while
+        healthy.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        *,
+        n_frames: int,
+        planar: bool,
+        obs_height: bool = True,
+        qvel_clip: Optional[float] = None,
+        forward_weight: float = 1.0,
+        healthy_reward: float = 1.0,
+        ctrl_cost_weight: float = 1e-3,
+        healthy_z_range: Optional[Sequence[float]] = None,
+        healthy_angle_range: Optional[Sequence[float]] = None,
+        healthy_state_range: Optional[Sequence[float]] = None,
+        terminate_when_unhealthy: bool = True,
+        reset_noise_scale: float = 5e-3,
+        qvel_noise: str = "uniform",
+        init_qpos: Optional[Sequence[float]] = None,
+        clip_init_qpos: bool = False,
+        slope: float = 0.0,
+    ):
+        if n_frames < 1:
+            raise ValueError(f"n_frames must be >= 1, got {n_frames}")
+        if qvel_noise not in ("uniform", "normal"):
+            raise ValueError(f"qvel_noise must be 'uniform' or 'normal', got {qvel_noise!r}")
+        self.mj_model = model
+        self.mjx_model = mjx.put_model(model, impl="jax")
+        self.n_frames = int(n_frames)
+        self.dt = float(model.opt.timestep) * self.n_frames
+        self.planar = bool(planar)
+        self.obs_height = bool(obs_height)
+        self.qvel_clip = qvel_clip
+        self.forward_weight = float(forward_weight)
+        self.healthy_reward = float(healthy_reward)
+        self.ctrl_cost_weight = float(ctrl_cost_weight)
+        self.healthy_z_range = None if healthy_z_range is None else tuple(map(float, healthy_z_range))
+        self.healthy_angle_range = None if healthy_angle_range is None else tuple(map(float, healthy_angle_range))
+        self.healthy_state_range = None if healthy_state_range is None else tuple(map(float, healthy_state_range))
+        self.terminate_when_unhealthy = bool(terminate_when_unhealthy)
+        self.reset_noise_scale = float(reset_noise_scale)
+        self.qvel_noise = qvel_noise
+        self.slope = float(slope)
+        self._tan_slope = math.tan(self.slope)
+        # Height of the torso origin when the root slide joints are at 0 (planar bodies).
+        self._z0 = float(model.body_pos[model.jnt_bodyid[0], 2]) if self.planar else 0.0
+
+        qpos = np.array(model.qpos0 if init_qpos is None else init_qpos, dtype=np.float64)
+        if qpos.shape != (model.nq,):
+            raise ValueError(f"init_qpos must have shape ({model.nq},), got {qpos.shape}")
+        self._joint_lo, self._joint_hi = self._limited_ranges(model)
+        self.clip_init_qpos = bool(clip_init_qpos)
+        if self.clip_init_qpos:
+            qpos = np.clip(qpos, self._joint_lo, self._joint_hi)
+        qpos.setflags(write=False)
+        self._init_qpos = qpos
+
+    @staticmethod
+    def _limited_ranges(model: mujoco.MjModel):
+        """[nq] lower and upper bounds: the ranges of limited 1-dof joints, +-inf elsewhere."""
+        lo, hi = np.full(model.nq, -np.inf), np.full(model.nq, np.inf)
+        for j in range(model.njnt):
+            one_dof = model.jnt_type[j] in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
+            if one_dof and model.jnt_limited[j]:
+                a = model.jnt_qposadr[j]
+                lo[a], hi[a] = model.jnt_range[j]
+        return lo, hi
+
+    @property
+    def init_qpos(self) -> np.ndarray:
+        """[nq] the noise-free start pose (read-only)."""
+        return self._init_qpos
+
+    @property
+    def observation_size(self) -> int:
+        m = self.mj_model
+        return (m.nq - 1 if self.planar else m.nq - 2) + m.nv
+
+    @property
+    def action_size(self) -> int:
+        return int(self.mj_model.nu)
+
+    # --- state readouts (qpos [nq], qvel [nv] -> scalars / [obs_size]) ---
+
+    def torso_x(self, qpos: jax.Array) -> jax.Array:
+        """[] the torso's x position."""
+        return qpos[0]
+
+    def torso_z(self, qpos: jax.Array) -> jax.Array:
+        """[] the torso's (world) z position."""
+        return qpos[1] + self._z0 if self.planar else qpos[2]
+
+    def height(self, qpos: jax.Array) -> jax.Array:
+        """[] the torso's vertical distance above the floor, z - x * tan(slope)."""
+        return self.torso_z(qpos) - self.torso_x(qpos) * self._tan_slope
+
+    def observe(self, qpos: jax.Array, qvel: jax.Array) -> jax.Array:
+        """qpos [nq], qvel [nv] -> obs [observation_size] float32."""
+        if self.qvel_clip is not None:
+            qvel = jnp.clip(qvel, -self.qvel_clip, self.qvel_clip)
+        if self.planar:
+            first = self.height(qpos) if self.obs_height else qpos[1]
+            pos = jnp.concatenate([first[None], qpos[2:]])
+        else:
+            pos = qpos[2:].at[0].set(self.height(qpos))
+        return jnp.concatenate([pos, qvel]).astype(jnp.float32)
+
+    def is_healthy(self, qpos: jax.Array, qvel: jax.Array) -> jax.Array:
+        """[] bool: the body is within its healthy ranges."""
+        ok = jnp.ones((), bool)
+        if self.healthy_z_range is not None:
+            z = self.height(qpos)
+            ok &= (z > self.healthy_z_range[0]) & (z < self.healthy_z_range[1])
+        if self.healthy_angle_range is not None:
+            ok &= (qpos[2] > self.healthy_angle_range[0]) & (qpos[2] < self.healthy_angle_range[1])
+        if self.healthy_state_range is not None:
+            s = jnp.concatenate([qpos[2:], qvel])
+            ok &= jnp.all((s > self.healthy_state_range[0]) & (s < self.healthy_state_range[1]))
+        return ok
+
+    # --- Env interface ---
+
+    def init_data(self, qpos: jax.Array, qvel: jax.Array) -> mjx.Data:
+        """The mjx.Data at (qpos [nq], qvel [nv]), zero controls; derived fields not computed yet."""
+        data = mjx.make_data(self.mjx_model, impl="jax")
+        return data.replace(qpos=jnp.asarray(qpos, data.qpos.dtype), qvel=jnp.asarray(qvel, data.qvel.dtype))
+
+    def reset(self, rng: jax.Array) -> State:
+        """rng: a PRNG key -> State at a noisy start pose; info["rng"] is the next key."""
+        rng, k_pos, k_vel = jax.random.split(rng, 3)
+        m, s = self.mj_model, self.reset_noise_scale
+        qpos = jnp.asarray(self._init_qpos, jnp.float32) + jax.random.uniform(k_pos, (m.nq,), minval=-s, maxval=s)
+        if self.clip_init_qpos:
+            qpos = jnp.clip(qpos, self._joint_lo, self._joint_hi)
+        if self.qvel_noise == "uniform":
+            qvel = jax.random.uniform(k_vel, (m.nv,), minval=-s, maxval=s)
+        else:
+            qvel = s * jax.random.normal(k_vel, (m.nv,))
+        data = self.init_data(qpos, qvel)
+        zero = jnp.zeros((), jnp.float32)
+        metrics = {"x_position": self.torso_x(data.qpos).astype(jnp.float32), "x_velocity": zero,
+                   "reward_forward": zero, "reward_healthy": zero, "reward_ctrl": zero,
+                   "height": self.height(data.qpos).astype(jnp.float32)}
+        return State(pipeline_state=data, obs=self.observe(data.qpos, data.qvel), reward=zero, done=zero,
+                     metrics=metrics, info={"rng": rng})
+
+    def physics_step(self, data: mjx.Data, action: jax.Array) -> mjx.Data:
+        """data, action [nu] -> data after n_frames mjx.step calls with ctrl = action.
+
+        MuJoCo clamps ctrl to the actuators' ctrlrange (all of them are ctrl-limited here)."""
+        data = data.replace(ctrl=jnp.asarray(action, data.ctrl.dtype))
+        return jax.lax.fori_loop(0, self.n_frames, lambda _, d: mjx.step(self.mjx_model, d), data)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        """action [nu] in [-1, 1] (clipped) -> State one env step (n_frames substeps) later."""
+        action = jnp.clip(jnp.asarray(action, jnp.float32), -1.0, 1.0)
+        data0 = state.pipeline_state
+        data = self.physics_step(data0, action)
+        x_velocity = (self.torso_x(data.qpos) - self.torso_x(data0.qpos)) / self.dt
+        healthy = self.is_healthy(data.qpos, data.qvel)
+        forward = self.forward_weight * x_velocity
+        if self.terminate_when_unhealthy:
+            healthy_bonus = jnp.full((), self.healthy_reward)
+            done = 1.0 - healthy.astype(jnp.float32)
+        else:
+            healthy_bonus = self.healthy_reward * healthy.astype(jnp.float32)
+            done = jnp.zeros((), jnp.float32)
+        ctrl_cost = self.ctrl_cost_weight * jnp.sum(jnp.square(action))
+        reward = forward + healthy_bonus - ctrl_cost
+        metrics = dict(state.metrics, x_position=self.torso_x(data.qpos).astype(jnp.float32),
+                       x_velocity=x_velocity.astype(jnp.float32), reward_forward=forward.astype(jnp.float32),
+                       reward_healthy=healthy_bonus.astype(jnp.float32), reward_ctrl=(-ctrl_cost).astype(jnp.float32),
+                       height=self.height(data.qpos).astype(jnp.float32))
+        return state.replace(pipeline_state=data, obs=self.observe(data.qpos, data.qvel),
+                             reward=reward.astype(jnp.float32), done=done, metrics=metrics)
+
+
+# --- model building ---
+
+
+def _set_solver(spec: mujoco.MjSpec, iterations: int, ls_iterations: int) -> None:
+    """Few solver iterations, as brax's MJX tasks use: cheap, and fixed work under vmap."""
+    spec.option.iterations = iterations
+    spec.option.ls_iterations = ls_iterations
+
+
+def tilt_floor(spec: mujoco.MjSpec, theta_degrees: float, floor: str = "floor") -> mujoco.MjSpec:
+    """Rotates the plane geom `floor` by -theta about the world y axis, in place.
+
+    The plane's normal becomes (-sin theta, 0, cos theta): the floor is `z = x * tan(theta)`,
+    uphill along +x. The orientation is the geom's quaternion, which MJX keeps in
+    `mjx.Model.geom_quat`: another angle needs no recompilation (replace that row).
+    """
+    half = math.radians(theta_degrees) / 2.0
+    spec.geom(floor).quat = [math.cos(half), 0.0, -math.sin(half), 0.0]
+    return spec
+
+
+def _check_theta(theta: float) -> float:
+    lo, hi = SLOPE_DEGREES_RANGE
+    if not (lo <= theta <= hi):
+        raise ValueError(f"theta must be in [{lo:g}, {hi:g}] degrees, got {theta}")
+    return float(theta)
+
+
+def _hopper_model(theta: float = 0.0) -> mujoco.MjModel:
+    spec = load_spec("hopper.xml")
+    _set_solver(spec, iterations=4, ls_iterations=6)
+    if theta:
+        tilt_floor(spec, theta)
+    return spec.compile()
+
+
+def _walker_model(theta: float = 0.0) -> mujoco.MjModel:
+    spec = load_spec("walker2d.xml")
+    _set_solver(spec, iterations=4, ls_iterations=6)
+    if theta:
+        tilt_floor(spec, theta)
+    return spec.compile()
+
+
+def _hopper(model: mujoco.MjModel, slope: float) -> Locomotion:
+    return Locomotion(model, n_frames=4, planar=True, qvel_clip=10.0, ctrl_cost_weight=1e-3,
+                      healthy_z_range=(0.7, math.inf), healthy_angle_range=(-0.2, 0.2),
+                      healthy_state_range=(-100.0, 100.0), reset_noise_scale=5e-3, slope=slope)
+
+
+def _walker(model: mujoco.MjModel, slope: float) -> Locomotion:
+    return Locomotion(model, n_frames=4, planar=True, qvel_clip=10.0, ctrl_cost_weight=1e-3,
+                      healthy_z_range=(0.8, 2.0), healthy_angle_range=(-1.0, 1.0), reset_noise_scale=5e-3,
+                      slope=slope)
+
+
+def hopper() -> Locomotion:
+    """Hopper (Gym v3): obs [11], action [3], dt = 4 x 0.002 s; healthy: z > 0.7, |angle| < 0.2."""
+    return _hopper(_hopper_model(), 0.0)
+
+
+def walker2d() -> Locomotion:
+    """Walker2d (Gym v3): obs [17], action [6], dt = 4 x 0.002 s; healthy: 0.8 < z < 2, |angle| < 1."""
+    return _walker(_walker_model(), 0.0)
+
+
+def slope_hopper(theta: float = 5.0) -> Locomotion:
+    """Hopper on a floor tilted uphill along +x by `theta` degrees, theta in [1, 15].
+
+    Height (obs[0] and the z > 0.7 health check) is the vertical distance from the slope,
+    `z - x * tan(theta)`; reward = x velocity + 1 (healthy) - 1e-3 ||a||^2, as `hopper`.
+    """
+    theta = _check_theta(theta)
+    return _hopper(_hopper_model(theta), math.radians(theta))
+
+
+def slope_walker2d(theta: float = 5.0) -> Locomotion:
+    """Walker2d on a floor tilted uphill along +x by `theta` degrees, theta in [1, 15].
+
+    Height (obs[0] and the 0.8 < h < 2 health check) is `z - x * tan(theta)`; reward as
+    `walker2d`: x velocity + 1 (healthy) - 1e-3 ||a||^2.
+    """
+    theta = _check_theta(theta)
+    return _walker(_walker_model(theta), math.radians(theta))
+
+
+def halfcheetah() -> Locomotion:
+    """HalfCheetah (Gym v3): obs [17], action [6], dt = 5 x 0.01 s; reward vx - 0.1 ||a||^2, never terminates."""
+    spec = load_spec("half_cheetah.xml")
+    _set_solver(spec, iterations=4, ls_iterations=6)
+    with warnings.catch_warnings():  # the asset's settotalmass="14" still works, but warns
+        warnings.filterwarnings("ignore", message=".*settotalmass.*")
+        model = spec.compile()
+    return Locomotion(model, n_frames=5, planar=True, obs_height=False, qvel_clip=None,
+                      healthy_reward=0.0, ctrl_cost_weight=0.1, terminate_when_unhealthy=False,
+                      reset_noise_scale=0.1, qvel_noise="normal")
+
+
+def _ant_spec() -> mujoco.MjSpec:
+    spec = load_spec("ant.xml")
+    # brax's MJX settings for Ant: one Newton iteration, few line-search steps, no Euler damping.
+    _set_solver(spec, iterations=1, ls_iterations=4)
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
+    return spec
+
+
+def _ant(model: mujoco.MjModel, **overrides) -> Locomotion:
+    init = _numeric(model, "init_qpos")
+    kwargs = dict(n_frames=5, planar=False, qvel_clip=None, ctrl_cost_weight=0.5, healthy_z_range=(0.2, 1.0),
+                  reset_noise_scale=0.1, qvel_noise="normal", init_qpos=init)
+    kwargs.update(overrides)
+    return Locomotion(model, **kwargs)
+
+
+def ant() -> Locomotion:
+    """Ant (Gym v3 without contact forces): obs [27], action [8], dt = 5 x 0.01 s.
+
+    Reward vx + 1 (healthy) - 0.5 ||a||^2; terminates when the torso height leaves (0.2, 1).
+    """
+    return _ant(_ant_spec().compile())
+
+
+def _scale_range(lo: float, hi: float, k: float) -> list:
+    """[lo, hi] shrunk about its midpoint to width k * (hi - lo)."""
+    mid, half = (lo + hi) / 2.0, (hi - lo) / 2.0
+    return [mid - k * half, mid + k * half]
+
+
+def crippled_ant_spec(k: float) -> mujoco.MjSpec:
+    """Ant's spec with the `CRIPPLED_LEGS` (both front legs) disabled by k:
+
+    each such leg's lower segment (the shin capsule's `fromto` end and the foot sphere's
+    position) is halved; its hip and ankle joint ranges shrink about their midpoints to k times
+    their width (the hip's [-30, 30] deg becomes [-30k, 30k]); the ctrlrange of the motors
+    driving those joints becomes k * [-1, 1] (the action stays in [-1, 1]; MuJoCo clamps).
+    """
+    if k not in CRIPPLE_K_VALUES:
+        raise ValueError(f"k must be one of {CRIPPLE_K_VALUES}, got {k}")
+    spec = _ant_spec()
+    joints = set()
+    for leg in CRIPPLED_LEGS.values():
+        shin = spec.geom(leg["shin"])
+        ft = np.array(shin.fromto, dtype=np.float64)
+        shin.fromto = np.concatenate([ft[:3], ft[:3] + 0.5 * (ft[3:] - ft[:3])])
+        foot = spec.geom(leg["foot"])
+        foot.pos = 0.5 * np.array(foot.pos, dtype=np.float64)
+        for name in leg["joints"]:
+            joint = spec.joint(name)
+            joint.range = _scale_range(*joint.range, k)
+            joints.add(name)
+    for actuator in spec.actuators:
+        if actuator.target in joints:
+            actuator.ctrlrange = [k * c for c in actuator.ctrlrange]
+    return spec
+
+
+def crippled_ant(k: float = 0.5) -> Locomotion:
+    """Ant with both front legs crippled by k in {0.01, 0.25, 0.5, 0.75, 1.0} (`crippled_ant_spec`).
+
+    Reward = x velocity only (no healthy bonus, no control cost); terminates as `ant`. The
+    start pose is Ant's, clipped into the shrunk joint ranges (also after the reset noise).
+    """
+    return _ant(crippled_ant_spec(k).compile(), healthy_reward=0.0, ctrl_cost_weight=0.0, clip_init_qpos=True)
+
+
+FACTORIES: types.MappingProxyType[str, Callable[..., Locomotion]] = types.MappingProxyType(
+    {
+        "hopper": hopper,
+        "walker2d": walker2d,
+        "halfcheetah": halfcheetah,
+        "ant": ant,
+        "slope_hopper": slope_hopper,
+        "slope_walker2d": slope_walker2d,
+        "crippled_ant": crippled_ant,
+    }
+)
