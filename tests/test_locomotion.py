@@ -1,0 +1,251 @@
+"""MJX locomotion tasks: sizes and finite rollouts, MJX == MuJoCo C, slope geometry, the
+crippled Ant's edits, TimeLimit flags, and one trainer iteration on an MJX task.
+
+MJX compiles slowly on CPU, so each task's `reset`/`step` is jitted once per module (the
+`compiled` fixture) and every test of that task reuses it; rollouts are short.
+"""
+import dataclasses
+import inspect
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+mjx = pytest.importorskip("mujoco.mjx")
+
+import envs_mjx  # noqa: E402
+from envs_mjx import locomotion as loco  # noqa: E402
+
+# name -> (observation size, action size)
+SIZES = {"hopper": (11, 3), "walker2d": (17, 6), "halfcheetah": (17, 6), "ant": (27, 8),
+         "slope_hopper": (11, 3), "slope_walker2d": (17, 6), "crippled_ant": (27, 8)}
+
+
+class Compiled:
+    """A registered (time-limited) task and its jitted reset and step."""
+
+    def __init__(self, name):
+        self.env = envs_mjx.make(name)
+        self.reset = jax.jit(self.env.reset)
+        self.step = jax.jit(self.env.step)
+
+
+@pytest.fixture(scope="module")
+def compiled():
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            cache[name] = Compiled(name)
+        return cache[name]
+
+    return get
+
+
+def test_every_locomotion_task_is_registered_with_matching_params():
+    assert set(loco.FACTORIES) <= set(envs_mjx.ENV_NAMES)
+    for name, factory in loco.FACTORIES.items():
+        registered = envs_mjx._entry(name)[0]
+        assert inspect.signature(registered) == inspect.signature(factory).replace(return_annotation="Env"), name
+        assert envs_mjx.episode_length(name) == loco.EPISODE_LENGTH == 1000
+    with pytest.raises(ValueError, match="theta"):
+        envs_mjx.make("slope_hopper", slope=3)
+
+
+@pytest.mark.parametrize("name", list(SIZES))
+def test_reset_and_short_random_rollout(compiled, name):
+    c = compiled(name)
+    obs_size, act_size = SIZES[name]
+    assert (c.env.observation_size, c.env.action_size) == (obs_size, act_size)
+    state = c.reset(jax.random.PRNGKey(0))
+    assert state.obs.shape == (obs_size,) and state.obs.dtype == jnp.float32
+    assert float(state.done) == 0.0 and float(state.info["truncation"]) == 0.0
+    # Fresh random initial states: another key, another start.
+    other = c.reset(jax.random.PRNGKey(1))
+    assert not np.allclose(np.asarray(state.obs), np.asarray(other.obs))
+    assert not np.array_equal(np.asarray(state.info["rng"]), np.asarray(other.info["rng"]))
+    actions = jax.random.uniform(jax.random.PRNGKey(2), (10, act_size), minval=-1.0, maxval=1.0)
+    for a in actions:
+        state = c.step(state, a)
+        assert state.obs.shape == (obs_size,)
+        assert np.all(np.isfinite(np.asarray(state.obs))) and np.isfinite(float(state.reward))
+        assert float(state.done) in (0.0, 1.0)
+    assert int(state.info["steps"]) == 10
+    for m in ("x_velocity", "reward_forward", "height"):
+        assert np.isfinite(float(state.metrics[m]))
+
+
+def test_crippled_ant_motors_are_clamped_to_k(compiled):
+    """Full-throttle actions: the crippled legs' motors give force k = 0.5 (times gear 150 on the
+    joint), the others 1: MJX clamps ctrl to the scaled ctrlrange."""
+    c = compiled("crippled_ant")
+    state = c.step(c.reset(jax.random.PRNGKey(0)), jnp.ones(8))
+    m = c.env.unwrapped.mj_model
+    crippled = {j for leg in loco.CRIPPLED_LEGS.values() for j in leg["joints"]}
+    for i in range(m.nu):
+        name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, m.actuator_trnid[i, 0])
+        want = 0.5 if name in crippled else 1.0
+        assert float(state.pipeline_state.actuator_force[i]) == pytest.approx(want, rel=1e-5), name
+        assert m.actuator_gear[i, 0] == 150.0
+
+
+@pytest.mark.parametrize("name", ["hopper", "slope_hopper"])
+def test_mjx_matches_mujoco_c(compiled, name):
+    """60 env steps (240 substeps) of MJX's step and MuJoCo C's mj_step from the same state."""
+    c = compiled(name)
+    env = c.env.unwrapped
+    state = c.reset(jax.random.PRNGKey(3))
+    m = env.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:] = np.asarray(state.pipeline_state.qpos)
+    d.qvel[:] = np.asarray(state.pipeline_state.qvel)
+    actions = np.asarray(jax.random.uniform(jax.random.PRNGKey(4), (60, env.action_size), minval=-0.5, maxval=0.5))
+    max_err, touched = 0.0, False
+    for a in actions:
+        state = c.step(state, a)
+        d.ctrl[:] = a
+        for _ in range(env.n_frames):
+            mujoco.mj_step(m, d)
+            touched |= d.ncon > 0
+        max_err = max(max_err, np.abs(np.asarray(state.pipeline_state.qpos) - d.qpos).max())
+        np.testing.assert_allclose(np.asarray(state.pipeline_state.qvel), d.qvel, atol=1e-3)
+    assert max_err < 1e-4
+    assert touched  # the foot touched the floor: contacts were compared too
+    np.testing.assert_allclose(float(state.obs[0]), env.height(d.qpos), atol=1e-4)
+
+
+def test_slope_floor_orientation_and_passive_ball_rolls_downhill():
+    """A free ball dropped on `tilt_floor`'s plane rolls towards -x (uphill is +x), staying on it."""
+    theta = 10.0
+    spec = mujoco.MjSpec.from_string(
+        """<mujoco><option timestep="0.005"/><worldbody>
+        <geom name="floor" type="plane" size="20 20 0.1"/>
+        <body name="ball" pos="0 0 0.1"><freejoint/><geom type="sphere" size="0.1"/></body>
+        </worldbody></mujoco>""")
+    loco.tilt_floor(spec, theta)
+    m = spec.compile()
+    mx = mjx.put_model(m, impl="jax")
+    t = math.radians(theta)
+    # The floor lives in mjx.Model.geom_quat: its normal is (-sin, 0, cos).
+    normal = np.zeros(9)
+    mujoco.mju_quat2Mat(normal, np.asarray(mx.geom_quat[0], np.float64))
+    np.testing.assert_allclose(normal.reshape(3, 3)[:, 2], [-math.sin(t), 0.0, math.cos(t)], atol=1e-6)
+
+    def run(d):
+        return jax.lax.fori_loop(0, 200, lambda _, d: mjx.step(mx, d), d)
+
+    d = jax.jit(run)(mjx.make_data(mx, impl="jax"))
+    x, z = float(d.qpos[0]), float(d.qpos[2])
+    assert x < -0.1  # rolled downhill
+    # The ball's centre stays one radius (measured along the normal) above the plane z = x tan t.
+    assert (z - x * math.tan(t)) * math.cos(t) == pytest.approx(0.1, abs=5e-3)
+
+
+def test_slope_relative_height_of_initial_pose_equals_flat(compiled):
+    flat, slope = compiled("hopper").env.unwrapped, compiled("slope_hopper").env.unwrapped
+    assert slope.slope == pytest.approx(math.radians(5.0))
+    q0 = jnp.asarray(flat.init_qpos)
+    assert float(slope.height(q0)) == pytest.approx(float(flat.height(q0))) == pytest.approx(1.25)
+    key = jax.random.PRNGKey(5)
+    s_flat, s_slope = compiled("hopper").reset(key), compiled("slope_hopper").reset(key)
+    np.testing.assert_allclose(np.asarray(s_slope.pipeline_state.qpos), np.asarray(s_flat.pipeline_state.qpos))
+    x = float(s_flat.pipeline_state.qpos[0])
+    assert float(s_slope.obs[0]) == pytest.approx(float(s_flat.obs[0]) - x * math.tan(slope.slope), abs=1e-6)
+    assert float(s_slope.obs[0]) == pytest.approx(float(s_flat.obs[0]), abs=1e-3)  # |x| <= 5e-3 at reset
+    np.testing.assert_allclose(np.asarray(s_slope.obs[1:]), np.asarray(s_flat.obs[1:]))
+    # 10 m up the slope, 1.25 m above it: healthy. 0.5 m above it (world z 1.37): unhealthy on the
+    # slope, though the same qpos is healthy on the flat floor.
+    up = q0.at[0].set(10.0).at[1].set(10.0 * math.tan(slope.slope))
+    assert float(slope.height(up)) == pytest.approx(1.25, abs=1e-5) and bool(slope.is_healthy(up, jnp.zeros(6)))
+    low = up.at[1].add(-0.75)
+    assert float(slope.height(low)) == pytest.approx(0.5, abs=1e-5)
+    assert not bool(slope.is_healthy(low, jnp.zeros(6))) and bool(flat.is_healthy(low, jnp.zeros(6)))
+
+
+@pytest.mark.parametrize("bad", [0.5, 0.0, 15.5, -5.0])
+def test_slope_angle_out_of_range_is_rejected(bad):
+    for factory in (loco.slope_hopper, loco.slope_walker2d):
+        with pytest.raises(ValueError, match=r"theta must be in \[1, 15\] degrees"):
+            factory(theta=bad)
+
+
+def _leg_geometry(model, leg):
+    g_shin = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, leg["shin"])
+    g_foot = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, leg["foot"])
+    shin_length = 2.0 * model.geom_size[g_shin, 1]  # capsule half-length
+    foot_offset = np.linalg.norm(model.geom_pos[g_foot])  # foot sphere from the ankle
+    ranges = [model.jnt_range[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)].copy() for j in leg["joints"]]
+    return shin_length, foot_offset, ranges
+
+
+@pytest.mark.parametrize("k", loco.CRIPPLE_K_VALUES)
+def test_crippled_ant_geometry_and_ranges(k):
+    base = loco._ant_spec().compile()
+    model = loco.crippled_ant_spec(k).compile()
+    for leg in loco.CRIPPLED_LEGS.values():
+        shin0, foot0, ranges0 = _leg_geometry(base, leg)
+        shin, foot, ranges = _leg_geometry(model, leg)
+        assert shin0 == pytest.approx(math.hypot(0.4, 0.4))
+        assert shin == pytest.approx(shin0 / 2) and foot == pytest.approx(foot0 / 2)
+        for r0, r in zip(ranges0, ranges):
+            assert r[1] - r[0] == pytest.approx(k * (r0[1] - r0[0]))
+            assert r.mean() == pytest.approx(r0.mean())
+    crippled = {j for leg in loco.CRIPPLED_LEGS.values() for j in leg["joints"]}
+    for i in range(model.nu):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, model.actuator_trnid[i, 0])
+        scale = k if name in crippled else 1.0
+        np.testing.assert_allclose(model.actuator_ctrlrange[i], scale * base.actuator_ctrlrange[i])
+    # The other two legs are untouched.
+    np.testing.assert_allclose(model.geom_size[-4:], base.geom_size[-4:])
+    env = loco.crippled_ant(k)
+    assert np.all(env.init_qpos >= env._joint_lo) and np.all(env.init_qpos <= env._joint_hi)
+
+
+@pytest.mark.parametrize("bad", [0.0, 0.3, 2.0])
+def test_crippled_ant_rejects_other_k(bad):
+    with pytest.raises(ValueError, match=r"k must be one of \(0.01, 0.25, 0.5, 0.75, 1.0\)"):
+        loco.crippled_ant(bad)
+
+
+def test_time_limit_truncation_versus_termination(compiled):
+    """At the 1000th step a healthy hopper is truncated (done, truncation = 1); a fallen one is
+    terminated (done = 1, truncation = 0); earlier, a fall is a termination only."""
+    c = compiled("hopper")
+    state = c.reset(jax.random.PRNGKey(6))
+    last = state.replace(info=dict(state.info, steps=jnp.asarray(999, jnp.int32)))
+    cut = c.step(last, jnp.zeros(3))
+    assert (float(cut.done), float(cut.info["truncation"]), int(cut.info["steps"])) == (1.0, 1.0, 1000)
+    data = state.pipeline_state
+    fallen = state.replace(pipeline_state=data.replace(qpos=data.qpos.at[2].set(0.5)))  # torso tilted 0.5 rad
+    end = c.step(fallen.replace(info=dict(last.info)), jnp.zeros(3))
+    assert (float(end.done), float(end.info["truncation"])) == (1.0, 0.0)
+    early = c.step(fallen, jnp.zeros(3))
+    assert (float(early.done), float(early.info["truncation"]), int(early.info["steps"])) == (1.0, 0.0, 1)
+    mid = c.step(state, jnp.zeros(3))
+    assert (float(mid.done), float(mid.info["truncation"])) == (0.0, 0.0)
+
+
+def test_trainer_runs_one_iteration_on_hopper(tiny_config):
+    """The trainer, unchanged, vmaps the MJX task: one CAIRL iteration on 4 hoppers."""
+    from cairl_jax.config import HParams
+    from cairl_jax.train import make_trainer
+    from cairl_jax.types import Transition
+
+    config = dataclasses.replace(tiny_config, env="hopper", num_envs=4, unroll_length=4, policy="gaussian")
+    env = envs_mjx.make("hopper")
+    n = 32
+    keys = jax.random.split(jax.random.PRNGKey(7), 3)
+    expert = Transition(obs=jax.random.normal(keys[0], (n, 11)), action=jax.random.uniform(keys[1], (n, 3), minval=-0.9,
+                        maxval=0.9), reward=jnp.zeros(n), next_obs=jax.random.normal(keys[2], (n, 11)),
+                        terminated=jnp.zeros(n), truncated=jnp.zeros(n), log_prob=jnp.zeros(n), extras={})
+    trainer = make_trainer(config, env)
+    hp = HParams().as_arrays()
+    state = trainer.init(jax.random.PRNGKey(8), hp, expert)
+    state, metrics = jax.jit(trainer.step)(state, hp, expert)
+    assert int(state.iteration) == 1
+    for leaf in jax.tree_util.tree_leaves(state.params):
+        assert np.all(np.isfinite(np.asarray(leaf)))
+    assert state.envs.state.obs.shape == (4, 11)
