@@ -348,6 +348,9 @@ def slope_hopper(theta: float = 5.0) -> Locomotion:
 
     Height (obs[0] and the z > 0.7 health check) is the vertical distance from the slope,
     `z - x * tan(theta)`; reward = x velocity + 1 (healthy) - 1e-3 ||a||^2, as `hopper`.
+    The start pose is `hopper`'s (same slope-relative height, x = 0), so on steep slopes the toe
+    starts inside the floor (3 cm at 15 degrees, none at 1); contact pushes it out in the first
+    substeps.
     """
     theta = _check_theta(theta)
     return _hopper(_hopper_model(theta), math.radians(theta))
@@ -357,7 +360,8 @@ def slope_walker2d(theta: float = 5.0) -> Locomotion:
     """Walker2d on a floor tilted uphill along +x by `theta` degrees, theta in [1, 15].
 
     Height (obs[0] and the 0.8 < h < 2 health check) is `z - x * tan(theta)`; reward as
-    `walker2d`: x velocity + 1 (healthy) - 1e-3 ||a||^2.
+    `walker2d`: x velocity + 1 (healthy) - 1e-3 ||a||^2. The start pose is `walker2d`'s; at 15
+    degrees the toes start 1.5 cm inside the floor.
     """
     theta = _check_theta(theta)
     return _walker(_walker_model(theta), math.radians(theta))
