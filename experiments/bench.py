@@ -70,6 +70,59 @@ def bench_seeds(args) -> dict:
     return results
 
 
+def _stepper(reset, step, action_size: int, num_envs: int, steps: int):
+    """jit: (key) -> final states after `steps` vmapped steps of uniform random actions."""
+    import jax
+
+    def run(key):
+        k_reset, k_act = jax.random.split(key)
+        state = jax.vmap(reset)(jax.random.split(k_reset, num_envs))
+
+        def body(s, k):
+            a = jax.random.uniform(k, (num_envs, action_size), minval=-1.0, maxval=1.0)
+            return jax.vmap(step)(s, a), ()
+
+        state, _ = jax.lax.scan(body, state, jax.random.split(k_act, steps))
+        return state
+
+    return jax.jit(run)
+
+
+def bench_envs(args) -> dict:
+    """Raw env-steps/s with random actions: our envs and brax's on the mjx backend, same N, same run."""
+    import jax
+    import numpy as np
+
+    import envs_mjx
+
+    rows = []
+    for name in args.envs:
+        if name.startswith("brax:"):
+            from brax import envs as brax_envs
+
+            env = brax_envs.get_environment(name[5:], backend="mjx")
+        else:
+            env = envs_mjx.make(name)
+        for n in args.num_envs:
+            fn = _stepper(env.reset, env.step, env.action_size, n, args.steps)
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn(jax.random.PRNGKey(0)))
+            compile_s = time.perf_counter() - t0
+            times = []
+            for r in range(args.repeats):
+                t0 = time.perf_counter()
+                jax.block_until_ready(fn(jax.random.PRNGKey(r + 1)))
+                times.append(time.perf_counter() - t0)
+            wall = float(np.median(times))
+            rows.append({"env": name, "num_envs": n, "steps": args.steps, "wall_s": wall, "all_s": times,
+                         "env_steps_per_s": n * args.steps / wall, "first_call_s": compile_s})
+            print(f"{name:16s} N={n:6d}: {n * args.steps / wall:12,.0f} env-steps/s  (median of {args.repeats}, "
+                  f"first call {compile_s:.1f} s)", flush=True)
+    return {"rows": rows, "meta": {"date": datetime.date.today().isoformat(), "jax": jax.__version__,
+                                   "device": str(jax.devices()[0].device_kind),
+                                   "command": "python -m experiments.bench " + " ".join(sys.argv[1:])}}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m experiments.bench", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -82,8 +135,31 @@ def main(argv=None) -> int:
     s.add_argument("--repeats", type=int, default=3, help="timed calls per seed count; the median is reported (default 3)")
     s.add_argument("--no-full-run", dest="full_run", action="store_false", help="skip the full default-length run")
     s.add_argument("--json", default=None, help="also write the figures to this JSON file")
+    e = sub.add_parser("envs", help="raw env-steps/s with random actions, ours and brax's")
+    e.add_argument("--envs", default="hopper,brax:hopper,ant,brax:ant,slope_hopper,crippled_ant",
+                   help="comma-separated env names; brax:NAME is brax's own env on the mjx backend")
+    e.add_argument("--num-envs", default="256,2048,8192,32768", help="comma-separated batch sizes")
+    e.add_argument("--steps", type=int, default=100, help="steps per timed call (default 100)")
+    e.add_argument("--repeats", type=int, default=3, help="timed calls; the median is reported (default 3)")
+    e.add_argument("--json", default=None, help="also write the figures to this JSON file")
     args = p.parse_args(argv)
     from experiments import common
+
+    if args.what == "envs":
+        args.envs = [x for x in args.envs.split(",") if x]
+        try:
+            args.num_envs = [int(x) for x in args.num_envs.split(",")]
+        except ValueError:
+            p.error(f"--num-envs: expected comma-separated integers, got {args.num_envs!r}")
+        import envs_mjx
+
+        unknown = [x for x in args.envs if not x.startswith("brax:") and x not in envs_mjx.ENV_NAMES]
+        if unknown:
+            p.error(f"--envs: unknown {unknown}; valid: {', '.join(envs_mjx.ENV_NAMES)} or brax:NAME")
+        results = bench_envs(args)
+        if args.json:
+            common.write_json(args.json, results)
+        return 0
     from cairl_jax.estimators import ALGOS
 
     if args.env not in common.ENV_DEFAULTS:
