@@ -13,6 +13,8 @@ from envs_mjx import multigoal as _multigoal
 
 # Default time limit of the MuJoCo tasks (Gym v3); equals envs_mjx.locomotion.EPISODE_LENGTH.
 _LOCOMOTION_EPISODE_LENGTH = 1000
+# multigoal_ant's (our choice); equals envs_mjx.locomotion.MULTIGOAL_ANT_EPISODE_LENGTH.
+_MULTIGOAL_ANT_EPISODE_LENGTH = 500
 
 
 def _locomotion(name: str, **params) -> Env:
@@ -52,6 +54,14 @@ def _crippled_ant(k: float = 0.5) -> Env:
     return _locomotion("crippled_ant", k=k)
 
 
+def _humanoid() -> Env:
+    return _locomotion("humanoid")
+
+
+def _multigoal_ant() -> Env:
+    return _locomotion("multigoal_ant")
+
+
 # name -> (factory, default episode length, description); read-only.
 _REGISTRY = types.MappingProxyType(
     {
@@ -83,6 +93,16 @@ _REGISTRY = types.MappingProxyType(
             _crippled_ant,
             _LOCOMOTION_EPISODE_LENGTH,
             "MJX Ant, front legs' shins halved, their joint and ctrl ranges scaled by k; reward = x velocity",
+        ),
+        "humanoid": (
+            _humanoid,
+            _LOCOMOTION_EPISODE_LENGTH,
+            "MJX Humanoid (Gym v3 reward: COM x velocity; obs qpos[2:], qvel only), obs 45, act 17",
+        ),
+        "multigoal_ant": (
+            _multigoal_ant,
+            _MULTIGOAL_ANT_EPISODE_LENGTH,
+            "MJX Ant, 4 goals at (+-30, 0), (0, +-30), obs torso xy + joint angles (10), ends at a goal",
         ),
     }
 )

@@ -17,9 +17,13 @@ Tasks (factories below):
   hopper, walker2d, halfcheetah: planar, obs = [height, qpos[2:], clip(qvel, +-10)]
     (halfcheetah: the raw `qpos[1:]`, unclipped qvel, no termination, as Gym).
   ant: obs = [qpos[2:], qvel], 27 dims.
+  humanoid: obs = [qpos[2:], qvel], 45 dims (no cinert / cvel / qfrc_actuator / cfrc_ext);
+    reward = 1.25 x the center of mass's x velocity + 5 - 0.1 ||ctrl||^2.
   slope_hopper, slope_walker2d: the floor tilted by `theta` degrees (uphill along +x).
   crippled_ant: two front legs' lower segments halved, their joint ranges and motors' control
     ranges scaled by `k`; reward = x velocity.
+  multigoal_ant: Ant with four goals at (+-30, 0), (0, +-30), obs = [torso xy, qpos[7:]] (10
+    dims), reward = speed towards the nearest goal; ends at a goal (`MultiGoalAnt`).
 """
 from __future__ import annotations
 
@@ -37,8 +41,14 @@ from mujoco import mjx
 
 from envs_mjx.base import Env, State
 
-# Default time limit of every task here (Gym's v3 MuJoCo tasks).
+# Default time limit of every task here (Gym's v3 MuJoCo tasks) but multigoal_ant.
 EPISODE_LENGTH = 1000
+# multigoal_ant's: our choice (the paper gives none). A goal is 29 m from the start; Ant's
+# dt is 0.05 s, so 500 steps (25 s) need a mean speed of ~1.2 m/s towards it.
+MULTIGOAL_ANT_EPISODE_LENGTH = 500
+# multigoal_ant's goals, in multigoal's order (east first), and the radius that ends an episode.
+MULTIGOAL_ANT_GOALS = ((30.0, 0.0), (-30.0, 0.0), (0.0, 30.0), (0.0, -30.0))
+MULTIGOAL_ANT_GOAL_RADIUS = 1.0
 
 # Valid parameter values.
 SLOPE_DEGREES_RANGE = (1.0, 15.0)
@@ -75,8 +85,10 @@ def _numeric(model: mujoco.MjModel, name: str) -> Optional[np.ndarray]:
 class Locomotion(Env):
     """A MuJoCo body rewarded for moving along +x, on MJX.
 
-    Reward per step: `forward_weight * vx + healthy_reward - ctrl_cost_weight * ||a||^2`, with
-    `vx = (x' - x) / dt` the torso's x velocity over the step (`dt = n_frames * timestep`).
+    Reward per step: `forward_weight * vx + healthy_reward - ctrl_cost_weight * ||u||^2`, with
+    `vx = (x' - x) / dt` the torso's (or, `forward_com`, the center of mass's) x velocity over
+    the step (`dt = n_frames * timestep`) and `u` the control (the action, or with
+    `action_to_ctrlrange` the action mapped onto the actuators' ranges).
     Termination (`done = 1`): the body is unhealthy after the step, i.e. its height leaves
     `healthy_z_range`, or (planar bodies) the torso angle `qpos[2]` leaves
     `healthy_angle_range`, or an entry of `[qpos[2:], qvel]` leaves `healthy_state_range`.
@@ -99,6 +111,10 @@ class Locomotion(Env):
       slope: floor tilt in radians about the y axis; the floor is `z = x * tan(slope)`.
       terminate_when_unhealthy: False: never terminate, and pay the healthy bonus only while
         healthy.
+      action_to_ctrlrange: map the action in [-1, 1] affinely onto each actuator's ctrlrange
+        (brax's Humanoid); False: ctrl = action (MuJoCo clamps it to the ctrlrange).
+      forward_com: vx and metrics["x_position"] are the whole body's center of mass (Gym's
+        Humanoid `mass_center`), from an extra `mjx.kinematics` pass on each qpos.
     """
 
     def __init__(
@@ -121,6 +137,8 @@ class Locomotion(Env):
         init_qpos: Optional[Sequence[float]] = None,
         clip_init_qpos: bool = False,
         slope: float = 0.0,
+        action_to_ctrlrange: bool = False,
+        forward_com: bool = False,
     ):
         if n_frames < 1:
             raise ValueError(f"n_frames must be >= 1, got {n_frames}")
@@ -156,6 +174,13 @@ class Locomotion(Env):
             qpos = np.clip(qpos, self._joint_lo, self._joint_hi)
         qpos.setflags(write=False)
         self._init_qpos = qpos
+        self.action_to_ctrlrange = bool(action_to_ctrlrange)
+        if self.action_to_ctrlrange and not np.all(model.actuator_ctrllimited):
+            raise ValueError("action_to_ctrlrange needs every actuator ctrl-limited")
+        self._ctrl_lo = np.array(model.actuator_ctrlrange[:, 0], dtype=np.float32)
+        self._ctrl_hi = np.array(model.actuator_ctrlrange[:, 1], dtype=np.float32)
+        self.forward_com = bool(forward_com)
+        self._body_mass = np.array(model.body_mass, dtype=np.float32)
 
     @staticmethod
     def _limited_ranges(model: mujoco.MjModel):
@@ -191,6 +216,16 @@ class Locomotion(Env):
     def torso_z(self, qpos: jax.Array) -> jax.Array:
         """[] the torso's (world) z position."""
         return qpos[1] + self._z0 if self.planar else qpos[2]
+
+    def center_of_mass(self, qpos: jax.Array) -> jax.Array:
+        """[3] the whole body's center of mass at qpos [nq] (mass-weighted body COMs, `xipos`)."""
+        data = mjx.kinematics(self.mjx_model, self.init_data(qpos, jnp.zeros(self.mj_model.nv)))
+        mass = jnp.asarray(self._body_mass, data.xipos.dtype)
+        return jnp.sum(mass[:, None] * data.xipos, axis=0) / jnp.sum(mass)
+
+    def forward_x(self, qpos: jax.Array) -> jax.Array:
+        """[] the x position whose velocity is rewarded: the torso's, or (`forward_com`) the COM's."""
+        return self.center_of_mass(qpos)[0] if self.forward_com else self.torso_x(qpos)
 
     def height(self, qpos: jax.Array) -> jax.Array:
         """[] the torso's vertical distance above the floor, z - x * tan(slope)."""
@@ -240,25 +275,32 @@ class Locomotion(Env):
             qvel = s * jax.random.normal(k_vel, (m.nv,))
         data = self.init_data(qpos, qvel)
         zero = jnp.zeros((), jnp.float32)
-        metrics = {"x_position": self.torso_x(data.qpos).astype(jnp.float32), "x_velocity": zero,
+        metrics = {"x_position": self.forward_x(data.qpos).astype(jnp.float32), "x_velocity": zero,
                    "reward_forward": zero, "reward_healthy": zero, "reward_ctrl": zero,
                    "height": self.height(data.qpos).astype(jnp.float32)}
         return State(pipeline_state=data, obs=self.observe(data.qpos, data.qvel), reward=zero, done=zero,
                      metrics=metrics, info={"rng": rng})
 
-    def physics_step(self, data: mjx.Data, action: jax.Array) -> mjx.Data:
-        """data, action [nu] -> data after n_frames mjx.step calls with ctrl = action.
+    def to_ctrl(self, action: jax.Array) -> jax.Array:
+        """action [nu] in [-1, 1] -> ctrl [nu]: the action, or mapped onto the ctrlrange."""
+        if self.action_to_ctrlrange:
+            return self._ctrl_lo + (action + 1.0) * 0.5 * (self._ctrl_hi - self._ctrl_lo)
+        return action
+
+    def physics_step(self, data: mjx.Data, ctrl: jax.Array) -> mjx.Data:
+        """data, ctrl [nu] -> data after n_frames mjx.step calls with this ctrl.
 
         MuJoCo clamps ctrl to the actuators' ctrlrange (all of them are ctrl-limited here)."""
-        data = data.replace(ctrl=jnp.asarray(action, data.ctrl.dtype))
+        data = data.replace(ctrl=jnp.asarray(ctrl, data.ctrl.dtype))
         return jax.lax.fori_loop(0, self.n_frames, lambda _, d: mjx.step(self.mjx_model, d), data)
 
     def step(self, state: State, action: jax.Array) -> State:
         """action [nu] in [-1, 1] (clipped) -> State one env step (n_frames substeps) later."""
-        action = jnp.clip(jnp.asarray(action, jnp.float32), -1.0, 1.0)
+        ctrl = self.to_ctrl(jnp.clip(jnp.asarray(action, jnp.float32), -1.0, 1.0))
         data0 = state.pipeline_state
-        data = self.physics_step(data0, action)
-        x_velocity = (self.torso_x(data.qpos) - self.torso_x(data0.qpos)) / self.dt
+        data = self.physics_step(data0, ctrl)
+        x_after = self.forward_x(data.qpos)
+        x_velocity = (x_after - self.forward_x(data0.qpos)) / self.dt
         healthy = self.is_healthy(data.qpos, data.qvel)
         forward = self.forward_weight * x_velocity
         if self.terminate_when_unhealthy:
@@ -267,9 +309,9 @@ class Locomotion(Env):
         else:
             healthy_bonus = self.healthy_reward * healthy.astype(jnp.float32)
             done = jnp.zeros((), jnp.float32)
-        ctrl_cost = self.ctrl_cost_weight * jnp.sum(jnp.square(action))
+        ctrl_cost = self.ctrl_cost_weight * jnp.sum(jnp.square(ctrl))
         reward = forward + healthy_bonus - ctrl_cost
-        metrics = dict(state.metrics, x_position=self.torso_x(data.qpos).astype(jnp.float32),
+        metrics = dict(state.metrics, x_position=x_after.astype(jnp.float32),
                        x_velocity=x_velocity.astype(jnp.float32), reward_forward=forward.astype(jnp.float32),
                        reward_healthy=healthy_bonus.astype(jnp.float32), reward_ctrl=(-ctrl_cost).astype(jnp.float32),
                        height=self.height(data.qpos).astype(jnp.float32))
@@ -387,12 +429,12 @@ def _ant_spec() -> mujoco.MjSpec:
     return spec
 
 
-def _ant(model: mujoco.MjModel, **overrides) -> Locomotion:
+def _ant(model: mujoco.MjModel, cls: type = Locomotion, **overrides) -> Locomotion:
     init = _numeric(model, "init_qpos")
     kwargs = dict(n_frames=5, planar=False, qvel_clip=None, ctrl_cost_weight=0.5, healthy_z_range=(0.2, 1.0),
                   reset_noise_scale=0.1, qvel_noise="normal", init_qpos=init)
     kwargs.update(overrides)
-    return Locomotion(model, **kwargs)
+    return cls(model, **kwargs)
 
 
 def ant() -> Locomotion:
@@ -446,6 +488,117 @@ def crippled_ant(k: float = 0.5) -> Locomotion:
     return _ant(crippled_ant_spec(k).compile(), healthy_reward=0.0, ctrl_cost_weight=0.0, clip_init_qpos=True)
 
 
+def humanoid() -> Locomotion:
+    """Humanoid (Gym v3 reward and termination): obs [45], action [17], dt = 5 x 0.003 s.
+
+    obs = [qpos[2:], qvel] (22 + 23): Gym's cinert, cvel, qfrc_actuator and cfrc_ext terms (331
+    more dims) are left out; they are derived from the state, and cost extra passes. Reward =
+    1.25 * vx + 5 (healthy) - 0.1 ||ctrl||^2, vx the x velocity of the whole body's center of mass
+    over the step (Gym's `mass_center`); the action in [-1, 1] is mapped onto the motors'
+    ctrlrange [-0.4, 0.4] (brax), and the control cost is on that ctrl, as Gym's on its action.
+    Terminates when the torso's z leaves (1.0, 2.0). Reset: `qpos0` (torso at z = 1.4) + U(-0.01,
+    0.01), qvel ~ U(-0.01, 0.01), fresh each episode. Solver: brax's MJX settings (Newton, one
+    iteration, 4 line-search steps, no Euler damping).
+    """
+    spec = load_spec("humanoid.xml")
+    spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
+    _set_solver(spec, iterations=1, ls_iterations=4)
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
+    return Locomotion(spec.compile(), n_frames=5, planar=False, qvel_clip=None, forward_weight=1.25,
+                      healthy_reward=5.0, ctrl_cost_weight=0.1, healthy_z_range=(1.0, 2.0), reset_noise_scale=1e-2,
+                      qvel_noise="uniform", action_to_ctrlrange=True, forward_com=True)
+
+
+class MultiGoalAnt(Locomotion):
+    """An Ant (free root joint) that walks to one of several absorbing goals on the floor.
+
+    obs [2 + nq - 7]: the torso's xy position and the joint angles `qpos[7:]` (no height,
+    orientation or velocities), the observation the CAIRL paper states for its multi-goal Ant.
+    Reward per step: `(d - d') / dt`, d and d' the torso's xy distance to its nearest goal before
+    and after the step (the speed towards the nearest goal, m/s; no healthy bonus, no control
+    cost). Termination (`done = 1`): the torso's xy is within `goal_radius` of a goal after the
+    step, or the body is unhealthy (`healthy_z_range`). `metrics["goal_index"]` is the (float)
+    index of the goal reached on the last step, -1.0 if none, as `envs_mjx.multigoal`.
+
+    Args:
+      model, **kwargs: as `Locomotion` (free root joint: `planar=False`).
+      goals: sequence of (x, y) goal positions, G >= 1.
+      goal_radius: the episode ends once the torso is within this xy distance of a goal.
+    """
+
+    def __init__(self, model: mujoco.MjModel, *, goals: Sequence[Sequence[float]], goal_radius: float, **kwargs):
+        super().__init__(model, **kwargs)
+        if self.planar:
+            raise ValueError("MultiGoalAnt needs a free root joint (planar=False)")
+        goals_np = np.asarray(goals, dtype=np.float32)
+        if goals_np.ndim != 2 or goals_np.shape[0] < 1 or goals_np.shape[1] != 2:
+            raise ValueError(f"goals must be a non-empty sequence of (x, y) pairs, got shape {goals_np.shape}")
+        if goal_radius <= 0:
+            raise ValueError(f"goal_radius must be > 0, got {goal_radius}")
+        goals_np.setflags(write=False)
+        self._goals = goals_np
+        self.goal_radius = float(goal_radius)
+
+    @property
+    def goals(self) -> jax.Array:
+        """[G, 2] float32 goal positions."""
+        return jnp.asarray(self._goals)
+
+    @property
+    def num_goals(self) -> int:
+        return int(self._goals.shape[0])
+
+    @property
+    def observation_size(self) -> int:
+        return 2 + self.mj_model.nq - 7
+
+    def observe(self, qpos: jax.Array, qvel: jax.Array) -> jax.Array:
+        """qpos [nq], qvel [nv] (unused) -> obs [observation_size] = [qpos[0:2], qpos[7:]] float32."""
+        return jnp.concatenate([qpos[:2], qpos[7:]]).astype(jnp.float32)
+
+    def goal_distances(self, qpos: jax.Array) -> jax.Array:
+        """qpos [nq] -> [G] the torso's xy distance to each goal."""
+        return jnp.linalg.norm(qpos[:2].astype(jnp.float32) - self.goals, axis=-1)
+
+    def _metrics(self, qpos: jax.Array, goal_index: jax.Array, progress: jax.Array) -> dict:
+        f32 = jnp.float32
+        return {"goal_index": jnp.asarray(goal_index, f32), "goal_distance": jnp.min(self.goal_distances(qpos)).astype(f32),
+                "reward_progress": jnp.asarray(progress, f32), "x_position": qpos[0].astype(f32),
+                "y_position": qpos[1].astype(f32), "height": self.height(qpos).astype(f32)}
+
+    def reset(self, rng: jax.Array) -> State:
+        """rng: a PRNG key -> State at Ant's noisy start pose (the origin); goal_index = -1."""
+        state = super().reset(rng)
+        zero = jnp.zeros((), jnp.float32)
+        return state.replace(metrics=self._metrics(state.pipeline_state.qpos, jnp.full((), -1.0), zero))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        """action [nu] in [-1, 1] (clipped) -> State one env step (n_frames substeps) later."""
+        ctrl = self.to_ctrl(jnp.clip(jnp.asarray(action, jnp.float32), -1.0, 1.0))
+        data0 = state.pipeline_state
+        data = self.physics_step(data0, ctrl)
+        dist = self.goal_distances(data.qpos)  # [G]
+        progress = (jnp.min(self.goal_distances(data0.qpos)) - jnp.min(dist)) / self.dt
+        reached = jnp.any(dist <= self.goal_radius)
+        healthy = self.is_healthy(data.qpos, data.qvel)
+        done = (reached | ~healthy).astype(jnp.float32)
+        goal_index = jnp.where(reached, jnp.argmin(dist).astype(jnp.float32), -1.0)
+        return state.replace(pipeline_state=data, obs=self.observe(data.qpos, data.qvel),
+                             reward=progress.astype(jnp.float32), done=done,
+                             metrics=dict(state.metrics, **self._metrics(data.qpos, goal_index, progress)))
+
+
+def multigoal_ant() -> MultiGoalAnt:
+    """Ant with four goals at (30, 0), (-30, 0), (0, 30), (0, -30) (`MultiGoalAnt`): obs [10]
+    (torso xy + 8 joint angles), action [8], dt = 5 x 0.01 s.
+
+    Reward = speed towards the nearest goal; terminates within 1.0 of a goal (goal_index set) or
+    when the torso height leaves Ant's (0.2, 1.0). Start pose, noise and solver are `ant`'s.
+    """
+    return _ant(_ant_spec().compile(), cls=MultiGoalAnt, goals=MULTIGOAL_ANT_GOALS,
+                goal_radius=MULTIGOAL_ANT_GOAL_RADIUS, healthy_reward=0.0, ctrl_cost_weight=0.0)
+
+
 FACTORIES: types.MappingProxyType[str, Callable[..., Locomotion]] = types.MappingProxyType(
     {
         "hopper": hopper,
@@ -455,5 +608,7 @@ FACTORIES: types.MappingProxyType[str, Callable[..., Locomotion]] = types.Mappin
         "slope_hopper": slope_hopper,
         "slope_walker2d": slope_walker2d,
         "crippled_ant": crippled_ant,
+        "humanoid": humanoid,
+        "multigoal_ant": multigoal_ant,
     }
 )
