@@ -1,5 +1,6 @@
 """MJX locomotion tasks: sizes and finite rollouts, MJX == MuJoCo C, slope geometry, the
-crippled Ant's edits, TimeLimit flags, and one trainer iteration on an MJX task.
+crippled Ant's edits, Humanoid's COM reward, multigoal_ant's goal terminations, TimeLimit flags,
+and one trainer iteration on an MJX task.
 
 MJX compiles slowly on CPU, so each task's `reset`/`step` is jitted once per module (the
 `compiled` fixture) and every test of that task reuses it; rollouts are short.
@@ -21,7 +22,10 @@ from envs_mjx import locomotion as loco  # noqa: E402
 
 # name -> (observation size, action size)
 SIZES = {"hopper": (11, 3), "walker2d": (17, 6), "halfcheetah": (17, 6), "ant": (27, 8),
-         "slope_hopper": (11, 3), "slope_walker2d": (17, 6), "crippled_ant": (27, 8)}
+         "slope_hopper": (11, 3), "slope_walker2d": (17, 6), "crippled_ant": (27, 8), "humanoid": (45, 17),
+         "multigoal_ant": (10, 8)}
+# name -> metrics every step reports (default: the `Locomotion` ones)
+METRICS = {"multigoal_ant": ("goal_index", "goal_distance", "reward_progress", "height")}
 
 
 class Compiled:
@@ -50,7 +54,9 @@ def test_every_locomotion_task_is_registered_with_matching_params():
     for name, factory in loco.FACTORIES.items():
         registered = envs_mjx._entry(name)[0]
         assert inspect.signature(registered) == inspect.signature(factory).replace(return_annotation="Env"), name
-        assert envs_mjx.episode_length(name) == loco.EPISODE_LENGTH == 1000
+        want = loco.MULTIGOAL_ANT_EPISODE_LENGTH if name == "multigoal_ant" else loco.EPISODE_LENGTH
+        assert envs_mjx.episode_length(name) == want, name
+    assert loco.EPISODE_LENGTH == 1000 and loco.MULTIGOAL_ANT_EPISODE_LENGTH == 500
     with pytest.raises(ValueError, match="theta"):
         envs_mjx.make("slope_hopper", slope=3)
 
@@ -74,8 +80,9 @@ def test_reset_and_short_random_rollout(compiled, name):
         assert np.all(np.isfinite(np.asarray(state.obs))) and np.isfinite(float(state.reward))
         assert float(state.done) in (0.0, 1.0)
     assert int(state.info["steps"]) == 10
-    for m in ("x_velocity", "reward_forward", "height"):
-        assert np.isfinite(float(state.metrics[m]))
+    assert set(METRICS.get(name, ("x_velocity", "reward_forward", "height"))) <= set(state.metrics)
+    for m, v in state.metrics.items():
+        assert np.isfinite(float(v)), m
 
 
 def test_crippled_ant_motors_are_clamped_to_k(compiled):
@@ -90,6 +97,71 @@ def test_crippled_ant_motors_are_clamped_to_k(compiled):
         want = 0.5 if name in crippled else 1.0
         assert float(state.pipeline_state.actuator_force[i]) == pytest.approx(want, rel=1e-5), name
         assert m.actuator_gear[i, 0] == 150.0
+
+
+def test_humanoid_reward_ctrl_and_termination(compiled):
+    """The action maps onto ctrlrange +-0.4; x_position is the COM (MuJoCo C's subtree_com of the
+    world); reward = 1.25 vx(COM) + 5 - 0.1 ||ctrl||^2; a torso below z = 1 terminates."""
+    c = compiled("humanoid")
+    env = c.env.unwrapped
+    m = env.mj_model
+    assert m.opt.iterations == 1 and m.opt.ls_iterations == 4 and m.opt.solver == mujoco.mjtSolver.mjSOL_NEWTON
+    state = c.reset(jax.random.PRNGKey(9))
+    qpos = np.asarray(state.pipeline_state.qpos)
+    assert np.abs(qpos - m.qpos0).max() <= 1e-2 and np.abs(np.asarray(state.pipeline_state.qvel)).max() <= 1e-2
+
+    def com_x(q):
+        d = mujoco.MjData(m)
+        d.qpos[:] = q
+        mujoco.mj_forward(m, d)
+        return d.subtree_com[0, 0]
+
+    assert float(state.metrics["x_position"]) == pytest.approx(com_x(qpos), abs=1e-5)
+    action = jnp.linspace(-1.0, 1.0, 17)
+    nxt = c.step(state, action)
+    np.testing.assert_allclose(np.asarray(nxt.pipeline_state.ctrl), 0.4 * np.asarray(action), atol=1e-6)
+    vx = (com_x(np.asarray(nxt.pipeline_state.qpos)) - com_x(qpos)) / env.dt
+    assert float(nxt.metrics["x_velocity"]) == pytest.approx(vx, abs=1e-3)
+    want = 1.25 * float(nxt.metrics["x_velocity"]) + 5.0 - 0.1 * float(jnp.sum((0.4 * action) ** 2))
+    assert float(nxt.reward) == pytest.approx(want, abs=1e-4) and float(nxt.done) == 0.0
+    data = state.pipeline_state
+    low = state.replace(pipeline_state=data.replace(qpos=data.qpos.at[2].set(0.9)))
+    assert float(c.step(low, jnp.zeros(17)).done) == 1.0
+
+
+def _placed(state, xy):
+    data = state.pipeline_state
+    return state.replace(pipeline_state=data.replace(qpos=data.qpos.at[:2].set(jnp.asarray(xy, data.qpos.dtype))))
+
+
+def test_multigoal_ant_terminates_at_goals_with_their_index(compiled):
+    c = compiled("multigoal_ant")
+    env = c.env.unwrapped
+    goals = np.asarray(env.goals)
+    np.testing.assert_allclose(goals, [[30, 0], [-30, 0], [0, 30], [0, -30]])
+    assert env.goal_radius == 1.0 and env.observation_size == 2 + 8
+    state = c.reset(jax.random.PRNGKey(10))
+    assert float(state.metrics["goal_index"]) == -1.0
+    np.testing.assert_allclose(np.asarray(state.obs), np.concatenate(
+        [np.asarray(state.pipeline_state.qpos[:2]), np.asarray(state.pipeline_state.qpos[7:])]))
+    zero = jnp.zeros(8)
+    at_origin = c.step(state, zero)
+    assert (float(at_origin.done), float(at_origin.metrics["goal_index"])) == (0.0, -1.0)
+    for i, g in enumerate(goals):
+        near = c.step(_placed(state, g + np.array([0.3, -0.3])), zero)
+        assert (float(near.done), float(near.info["truncation"])) == (1.0, 0.0), i
+        assert float(near.metrics["goal_index"]) == float(i)
+        assert float(near.metrics["goal_distance"]) <= 1.0
+    # 2 m from a goal: not there yet; the reward is the speed towards the nearest goal.
+    before = _placed(state, goals[0] - np.array([2.0, 0.0]))
+    far = c.step(before, zero)
+    assert (float(far.done), float(far.metrics["goal_index"])) == (0.0, -1.0)
+    d0, d1 = (float(jnp.min(env.goal_distances(s.pipeline_state.qpos))) for s in (before, far))
+    assert float(far.reward) == pytest.approx((d0 - d1) / env.dt, abs=1e-3)
+    # Unhealthy height (torso at z = 1.5, above 1.0) ends the episode with no goal.
+    data = state.pipeline_state
+    fallen = c.step(state.replace(pipeline_state=data.replace(qpos=data.qpos.at[2].set(1.5))), zero)
+    assert (float(fallen.done), float(fallen.metrics["goal_index"])) == (1.0, -1.0)
 
 
 @pytest.mark.parametrize("name", ["hopper", "slope_hopper"])
