@@ -126,6 +126,13 @@ def describe(name: str) -> str:
     return _entry(name)[2]
 
 
+def params(name: str) -> dict:
+    """The parameters `make(name, ...)` accepts, with their defaults (episode_length included)."""
+    factory, default_length, _ = _entry(name)
+    sig = inspect.signature(factory).parameters
+    return {"episode_length": default_length, **{k: v.default for k, v in sig.items()}}
+
+
 def make(name: str, **params) -> Env:
     """`TimeLimit(factory(**factory_params), episode_length)` for task `name`.
 
@@ -142,4 +149,4 @@ def make(name: str, **params) -> Env:
     return TimeLimit(factory(**params), length)
 
 
-__all__ = ["ENV_NAMES", "Env", "State", "TimeLimit", "Wrapper", "describe", "episode_length", "make"]
+__all__ = ["ENV_NAMES", "Env", "State", "TimeLimit", "Wrapper", "describe", "episode_length", "make", "params"]

@@ -25,9 +25,20 @@ from experiments import common
 CHOICE_ENVS = tuple(common.ENV_DEFAULTS)
 
 
+def env_table() -> str:
+    """Every registered task with its parameters; those without expert demos yet are marked."""
+    lines = ["registered tasks (envs_mjx.make(name, **params)):"]
+    for name in envs_mjx.ENV_NAMES:
+        ps = ", ".join(f"{k}={v}" for k, v in envs_mjx.params(name).items())
+        mark = "" if name in CHOICE_ENVS else "  [no expert demos yet: not trainable by this command]"
+        lines.append(f"  {name:16s} {envs_mjx.describe(name)} ({ps}){mark}")
+    return "\n".join(lines)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m experiments.run", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+        prog="python -m experiments.run", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=env_table())
     algos = "; ".join(f"{k}: {v.description}" for k, v in ALGOS.items())
     p.add_argument("--env", default="multigoal", help=f"task; one of {', '.join(CHOICE_ENVS)} (default multigoal)")
     p.add_argument("--algo", default="cairl", help=f"method (default cairl); one of: {algos}")
@@ -56,6 +67,8 @@ def parse(argv=None):
     """Parse and validate every flag; exits with status 2 and a message before anything is built."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.env in envs_mjx.ENV_NAMES and args.env not in CHOICE_ENVS:
+        parser.error(f"--env: {args.env!r} has no expert demonstrations yet; trainable now: {', '.join(CHOICE_ENVS)}")
     if args.env not in CHOICE_ENVS:
         parser.error(f"--env: unknown env {args.env!r}; valid choices: {', '.join(CHOICE_ENVS)}")
     if args.algo not in ALGOS:

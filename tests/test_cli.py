@@ -52,3 +52,22 @@ def test_tiny_run_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
         run.main(argv)
     assert exc.value.code == 2
     assert "--overwrite" in capsys.readouterr().err
+
+
+def test_registered_task_without_demos_is_refused_by_name(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        run.main(["--env", "slope_hopper", "--out", str(tmp_path)])
+    assert exc.value.code == 2
+    assert "'slope_hopper' has no expert demonstrations yet" in capsys.readouterr().err
+    assert os.listdir(tmp_path) == []
+
+
+def test_help_lists_every_registered_task_with_params(capsys):
+    import envs_mjx
+
+    with pytest.raises(SystemExit):
+        run.main(["--help"])
+    text = capsys.readouterr().out
+    for name in envs_mjx.ENV_NAMES:
+        assert name in text
+    assert "theta=5.0" in text and "k=0.5" in text
