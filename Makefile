@@ -12,7 +12,13 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 
+# Offscreen rendering on a CPU machine needs OSMesa (Debian: libosmesa6); installed where we are root.
 install: $(PY)
+	@if ! ldconfig -p 2>/dev/null | grep -q libOSMesa; then \
+	  if command -v apt-get >/dev/null && [ "$$(id -u)" = 0 ]; then \
+	    (apt-get update -qq && apt-get install -y -qq libosmesa6) >/dev/null || echo "note: could not install libosmesa6; rendering will not work"; \
+	  else echo "note: install libosmesa6 (or set MUJOCO_GL=egl on a GPU machine) to render videos"; fi; \
+	fi
 	$(PY) -m pip install -q -e ".[dev,mjx]"
 
 test:

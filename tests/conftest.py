@@ -2,6 +2,9 @@
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+# Offscreen rendering without a GPU; must be set before mujoco is first imported.
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402

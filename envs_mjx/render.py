@@ -1,0 +1,73 @@
+"""Offscreen rendering of MuJoCo-task rollouts to frames and PNG strips (mujoco's Renderer).
+
+On a machine without a GPU, set MUJOCO_GL=osmesa and PYOPENGL_PLATFORM=osmesa (Debian package
+libosmesa6, which `make install` installs where it can) before mujoco is first imported; on a GPU
+machine MUJOCO_GL=egl.
+"""
+from __future__ import annotations
+
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+
+def rollout_qpos(env, key, steps: int, action_fn=None) -> np.ndarray:
+    """qpos [steps + 1, nq] of one episode of `env` (a MuJoCo task), actions from
+    action_fn(key, obs) -> [act] (uniform random if None). Steps after a termination repeat the
+    last state."""
+    def act(k, obs):
+        if action_fn is None:
+            return jax.random.uniform(k, (env.action_size,), minval=-1.0, maxval=1.0)
+        return action_fn(k, obs)
+
+    def body(carry, k):
+        state, alive = carry
+        nxt = env.step(state, act(k, state.obs))
+        state = jax.tree_util.tree_map(lambda a, b: jnp.where(alive > 0, a, b), nxt, state)
+        return (state, alive * (1.0 - nxt.done)), state.pipeline_state.qpos
+
+    k_reset, k_run = jax.random.split(key)
+    state = env.reset(k_reset)
+    _, qpos = jax.jit(lambda s, ks: jax.lax.scan(body, (s, jnp.ones(())), ks))(state, jax.random.split(k_run, steps))
+    return np.concatenate([np.asarray(state.pipeline_state.qpos)[None], np.asarray(qpos)], axis=0)
+
+
+def render_frames(mj_model, qpos: np.ndarray, height: int = 240, width: int = 320,
+                  distance: float = 3.0, elevation: float = -15.0, azimuth: float = 90.0) -> np.ndarray:
+    """uint8 frames [T, height, width, 3] of the model at each qpos [T, nq], with a camera that
+    follows body 1 (the torso)."""
+    import mujoco
+
+    data = mujoco.MjData(mj_model)
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+    camera.distance, camera.elevation, camera.azimuth = distance, elevation, azimuth
+    renderer = mujoco.Renderer(mj_model, height, width)
+    try:
+        frames = []
+        for q in np.asarray(qpos):
+            data.qpos[:] = q
+            mujoco.mj_forward(mj_model, data)
+            camera.lookat[:] = data.xpos[1]
+            renderer.update_scene(data, camera=camera)
+            frames.append(renderer.render().copy())
+    finally:
+        renderer.close()  # explicitly: the renderer's __del__ can fail at interpreter exit
+    return np.stack(frames)
+
+
+def save_strip(frames: np.ndarray, path: str, count: int = 8) -> str:
+    """A PNG of `count` frames evenly spaced over the rollout, side by side; written atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    idx = np.linspace(0, len(frames) - 1, min(count, len(frames))).round().astype(int)
+    strip = np.concatenate([frames[i] for i in idx], axis=1)
+    tmp = path + ".tmp.png"
+    plt.imsave(tmp, strip)
+    os.replace(tmp, path)
+    return path

@@ -1,0 +1,24 @@
+"""Rendering a MuJoCo-task rollout offscreen, to frames and a PNG strip."""
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+
+import jax  # noqa: E402
+
+import envs_mjx  # noqa: E402
+from envs_mjx import render  # noqa: E402
+
+
+def test_hopper_rollout_renders_to_a_png_strip(tmp_path):
+    env = envs_mjx.make("hopper")
+    qpos = render.rollout_qpos(env, jax.random.PRNGKey(0), steps=6)
+    assert qpos.shape == (7, env.unwrapped.mj_model.nq) and np.all(np.isfinite(qpos))
+    frames = render.render_frames(env.unwrapped.mj_model, qpos[::3], height=48, width=64)
+    assert frames.shape == (3, 48, 64, 3) and frames.dtype == np.uint8
+    assert frames.std() > 1.0  # a scene, not a blank image
+    path = render.save_strip(frames, str(tmp_path / "strip.png"))
+    import matplotlib.image
+
+    img = matplotlib.image.imread(path)
+    assert img.shape[0] == 48 and img.shape[1] == 3 * 64
