@@ -63,23 +63,44 @@ def make_expert(env_name: str, key, num_episodes: int):
     return jax.tree_util.tree_map(jnp.asarray, demos.transitions), demos
 
 
-def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed: int = 0, chunk: int = 10,
-                on_chunk=None, label: str = ""):
-    """Trains `seeds` seeds as one vmapped program, in jitted chunks of `chunk` iterations.
-
-    on_chunk(first_iteration, metrics: dict of [S, chunk] numpy arrays) is called after each chunk.
-    Returns (trainer, final states with a leading [S] axis, wall seconds).
-    """
+def make_seed_functions(config: Config, seeds: int, base_seed: int = 0):
+    """(trainer, per-seed keys, jitted vmapped init, jitted vmapped run) for `seeds` seeds of `config`."""
     env = envs_mjx.make(config.env)
     trainer = make_trainer(config, env)
     keys = jax.random.split(jax.random.PRNGKey(base_seed), seeds)
-    hp = hparams.as_arrays()
     init = jax.jit(jax.vmap(trainer.init, in_axes=(0, None, None)))
     run = jax.jit(jax.vmap(trainer.run, in_axes=(0, None, None, None)), static_argnums=3, donate_argnums=0)
+    return trainer, keys, init, run
+
+
+def state_template(config: Config, hparams: HParams, expert, seeds: int, base_seed: int = 0):
+    """The vmapped TrainState's shapes and dtypes (jax.eval_shape of init; nothing is computed)."""
+    trainer, keys, init, _ = make_seed_functions(config, seeds, base_seed)
+    return jax.eval_shape(init, keys, hparams.as_arrays(), expert)
+
+
+def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed: int = 0, chunk: int = 10,
+                on_chunk=None, label: str = "", states=None, start: int = 0, after_chunk=None, after_init=None):
+    """Trains `seeds` seeds as one vmapped program, in jitted chunks of `chunk` iterations.
+
+    on_chunk(first_iteration, metrics: dict of [S, chunk] numpy arrays) is called after each chunk.
+    To continue a run, pass its `states` (leading [S] axis) and the iterations already `start`ed;
+    chunks then run from `start` to config.num_iterations with the same boundaries as a run from 0
+    (multiples of `chunk`, assuming `start` is one). after_init(states), if given, is called once
+    with the initial states; after_chunk(done, states, metrics) after each chunk (after on_chunk) --
+    a true return value stops training early.
+    Returns (trainer, final states with a leading [S] axis, wall seconds).
+    """
+    trainer, keys, init, run = make_seed_functions(config, seeds, base_seed)
+    hp = hparams.as_arrays()
     t0 = time.perf_counter()
-    states = init(keys, hp, expert)
+    if states is None:
+        states = init(keys, hp, expert)
+        start = 0
+    if after_init is not None:
+        after_init(states)
     progress = Progress(config.num_iterations, label)
-    done = 0
+    done = start
     while done < config.num_iterations:
         n = min(chunk, config.num_iterations - done)
         states, metrics = run(states, hp, expert, n)
@@ -90,6 +111,8 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
         last = metrics["episode_length"][:, -1]
         last = last[np.isfinite(last)]
         progress.update(done, f"ep_len {float(np.mean(last)):.1f}" if last.size else "ep_len -")
+        if after_chunk is not None and after_chunk(done, states, metrics):
+            break
     jax.block_until_ready(states)
     return trainer, states, time.perf_counter() - t0
 

@@ -5,6 +5,19 @@
 Seeds are one vmapped program. Outputs (runs/<name>/): config.json, metrics.jsonl, metrics.csv,
 eval.json, report.md, learning_curves.png, trajectories.png (Fig. 2) and reward.png (Fig. 10/11).
 The directory appears only when the run has finished; until then it is runs/.<name>.partial.
+
+Checkpoints (the whole vmapped training state, last 3 kept) go to <run dir>/checkpoints/ at
+iteration 0 and every --checkpoint-every chunks. Ctrl-C or SIGTERM stops after the current chunk,
+writes a checkpoint, keeps the .partial directory and exits 130 / 143; continue it with
+
+    python -m experiments.run --resume runs/.<name>.partial
+
+--resume also takes a finished run directory (e.g. with --force --iterations N to train longer).
+Flags given with --resume must match the run's saved config.json; --force lets only the safe ones
+differ: --iterations (not below the checkpoint's), --eval-episodes, --checkpoint-every, --no-plots.
+If a metric or the state becomes NaN/Inf, the run stops (exit 3) naming the quantity and the
+iteration; the last finite checkpoint is kept. A failure before the first checkpoint removes the
+.partial directory. See docs/reliability.md.
 """
 from __future__ import annotations
 
@@ -13,6 +26,7 @@ import csv
 import json
 import os
 import shutil
+import signal
 import sys
 import time
 
@@ -49,13 +63,79 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--name", default=None, help="run directory name (default <env>-<algo>-<timestamp>)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing run directory of the same name")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("--checkpoint-every", type=int, default=5,
+                   help="save a checkpoint every K chunks, in <run dir>/checkpoints/ (default 5; last 3 kept)")
+    p.add_argument("--resume", default=None, metavar="PATH",
+                   help="continue the run in PATH (a .partial or finished run directory) from its latest checkpoint")
+    p.add_argument("--force", action="store_true",
+                   help="with --resume, let the safe flags differ from the saved config: " + ", ".join(
+                       "--" + f.replace("_", "-") for f in SAFE_OVERRIDES))
     return p
+
+
+# Flags recorded in config.json["args"]; with --resume a given flag must equal its saved value.
+RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_length", "alpha", "policy_lr",
+            "disc_lr", "gp_coef", "shaping_coef", "demos", "eval_episodes", "chunk", "checkpoint_every", "no_plots")
+# ... of which these may differ under --force: they change neither the state nor the iterations done so far.
+SAFE_OVERRIDES = ("iterations", "eval_episodes", "checkpoint_every", "no_plots")
+NONFINITE_EXIT = 3
+
+
+def _explicit_flags(argv) -> dict:
+    """The flags actually present on the command line (dest -> value), without defaults."""
+    p = build_parser()
+    for action in p._actions:
+        action.default = argparse.SUPPRESS
+    return vars(p.parse_args(argv))
+
+
+def _resume_args(parser, args, argv):
+    """Fills `args` from the saved config of args.resume; exits 2 naming any flag that differs."""
+    given = _explicit_flags(argv)
+    for flag in ("out", "name", "overwrite"):
+        if flag in given:
+            parser.error(f"--{flag} cannot be combined with --resume (the run directory is PATH)")
+    path = os.path.normpath(args.resume)
+    cfg_path = os.path.join(path, "config.json")
+    if not os.path.isfile(cfg_path):
+        parser.error(f"--resume: {path} is not a run directory (no config.json)")
+    with open(cfg_path) as f:
+        saved = json.load(f).get("args")
+    if saved is None:
+        parser.error(f"--resume: {cfg_path} records no run arguments (written before checkpoints existed)")
+    differ = [k for k in RUN_ARGS if k in given and given[k] != saved.get(k)]
+    if differ:
+        detail = "; ".join(f"{k} (saved {saved.get(k)!r}, given {given[k]!r})" for k in differ)
+        unsafe = [k for k in differ if k not in SAFE_OVERRIDES]
+        if not args.force or unsafe:
+            hint = ("; --force allows only " + ", ".join(SAFE_OVERRIDES)) if args.force else \
+                "; pass --force to override the safe fields (" + ", ".join(SAFE_OVERRIDES) + ")"
+            parser.error(f"--resume: flags differ from the saved config of {path} in field(s) "
+                         f"{', '.join(unsafe if args.force else differ)}: {detail}{hint}")
+    for k in RUN_ARGS:
+        setattr(args, k, given[k] if k in given else saved[k])
+    ckpt_dir = os.path.join(path, "checkpoints")
+    if not os.path.isdir(ckpt_dir) or not any(d.isdigit() for d in os.listdir(ckpt_dir)):
+        parser.error(f"--resume: no checkpoint in {ckpt_dir}")
+    base = os.path.basename(path)
+    parent = os.path.dirname(path)
+    if base.startswith(".") and base.endswith(".partial"):
+        args.out, args.name = parent, base[1:-len(".partial")]
+    else:
+        args.out, args.name = parent, base
+        if os.path.exists(os.path.join(parent, f".{base}.partial")):
+            parser.error(f"--resume: {os.path.join(parent, f'.{base}.partial')} exists; resume that one instead")
+    return args
 
 
 def parse(argv=None):
     """Parse and validate every flag; exits with status 2 and a message before anything is built."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.resume is not None:
+        args = _resume_args(parser, args, argv)
+    elif args.force:
+        parser.error("--force only applies with --resume")
     if args.env not in CHOICE_ENVS:
         parser.error(f"--env: unknown env {args.env!r}; valid choices: {', '.join(CHOICE_ENVS)}")
     if args.algo not in ALGOS:
@@ -64,7 +144,8 @@ def parse(argv=None):
     args.iterations = defaults["iterations"] if args.iterations is None else args.iterations
     args.alpha = defaults["alpha"] if args.alpha is None else args.alpha
     args.demos = defaults["demos"] if args.demos is None else args.demos
-    for flag in ("seeds", "iterations", "num_envs", "unroll_length", "demos", "eval_episodes", "chunk"):
+    for flag in ("seeds", "iterations", "num_envs", "unroll_length", "demos", "eval_episodes", "chunk",
+                 "checkpoint_every"):
         if getattr(args, flag) < 1:
             parser.error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
     for flag in ("alpha", "policy_lr", "disc_lr"):
@@ -85,7 +166,7 @@ def parse(argv=None):
     if os.sep in name or name.startswith("."):
         parser.error(f"--name: {name!r} must be a plain directory name")
     final_dir = os.path.join(args.out, name)
-    if os.path.exists(final_dir) and not args.overwrite:
+    if os.path.exists(final_dir) and not args.overwrite and args.resume is None:
         parser.error(f"run directory {final_dir} exists; pass --overwrite or choose another --name")
     return args, config, hparams, final_dir
 
@@ -95,21 +176,71 @@ def main(argv=None) -> int:
     import jax
     import numpy as np
 
+    from cairl_jax.checkpoint import CheckpointStore, find_nonfinite
     from experiments import plots
 
     work_dir = os.path.join(args.out, f".{os.path.basename(final_dir)}.partial")
-    shutil.rmtree(work_dir, ignore_errors=True)
-    os.makedirs(work_dir)
+    ckpt_dir = os.path.join(work_dir, "checkpoints")
+    resuming = args.resume is not None
+    if resuming:
+        if os.path.normpath(args.resume) == os.path.normpath(final_dir):
+            os.replace(final_dir, work_dir)  # a finished run becomes in-progress again while it trains
+        store = CheckpointStore(ckpt_dir, create=False)
+        start = store.latest_step()
+        if start is None:
+            raise SystemExit(f"--resume: no complete checkpoint in {ckpt_dir}")
+        if start > args.iterations:
+            raise SystemExit(f"--resume: the checkpoint is at iteration {start}, past --iterations {args.iterations}")
+    else:
+        shutil.rmtree(work_dir, ignore_errors=True)
+        os.makedirs(work_dir)
+        store, start = None, 0
+    run_config = {**common.config_dict(config, hparams), "seeds": args.seeds, "seed": args.seed, "demos": args.demos,
+                  "args": {k: getattr(args, k) for k in RUN_ARGS},
+                  "argv": sys.argv[1:] if argv is None else list(argv)}
+    resume_hint = f"python -m experiments.run --resume {work_dir}"
+    stop = {"signal": None, "nonfinite": None}
+    saved = {"any": resuming}
+
+    def on_signal(signum, frame):
+        if stop["signal"] is not None:  # a second one: stop now
+            raise KeyboardInterrupt
+        stop["signal"] = signum
+        print(f"\n{signal.Signals(signum).name}: stopping after the current chunk (again to stop at once)",
+              file=sys.stderr, flush=True)
+
+    old_handlers = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        common.write_json(os.path.join(work_dir, "config.json"),
-                    {**common.config_dict(config, hparams), "seeds": args.seeds, "seed": args.seed,
-                     "demos": args.demos, "argv": sys.argv[1:] if argv is None else list(argv)})
+        common.write_json(os.path.join(work_dir, "config.json"), run_config)
+        if store is None:
+            store = CheckpointStore(ckpt_dir)
+        meta = {"run_config": run_config}
         expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000 + args.seed), args.demos)
-        history = {}
-        with open(os.path.join(work_dir, "metrics.jsonl"), "w") as jl:
+        states = None
+        jl_path = os.path.join(work_dir, "metrics.jsonl")
+        if resuming:
+            template = common.state_template(config, hparams, expert, args.seeds, args.seed)
+            states, _ = store.restore(template, start)
+            _truncate_jsonl(jl_path, start)
+
+        def after_init(states):
+            if not resuming:
+                store.save(0, states, meta)
+                saved["any"] = True
+
+        def after_chunk(done, states, metrics):
+            first = done - next(iter(metrics.values())).shape[1]
+            problem = find_nonfinite(metrics, states, first)
+            if problem is not None:  # keep the last finite checkpoint: this state is not saved
+                stop["nonfinite"] = problem
+                return True
+            if (stop["signal"] is not None or done == config.num_iterations
+                    or (done // args.chunk) % args.checkpoint_every == 0):
+                store.save(done, states, meta)
+            return stop["signal"] is not None
+
+        with open(jl_path, "a" if resuming else "w") as jl:
             def on_chunk(first, metrics):
-                for k, v in metrics.items():
-                    history.setdefault(k, []).append(np.asarray(v))
                 names = sorted(metrics)
                 for i in range(next(iter(metrics.values())).shape[1]):
                     for s in range(args.seeds):
@@ -118,9 +249,24 @@ def main(argv=None) -> int:
                         jl.write(json.dumps(row) + "\n")
                 jl.flush()
 
-            trainer, states, wall = common.train_seeds(config, hparams, expert, args.seeds, args.seed, args.chunk,
-                                                       on_chunk, label=f"{args.env}/{args.algo} x{args.seeds}")
-        history = {k: np.concatenate(v, axis=1) for k, v in history.items()}
+            trainer, states, wall = common.train_seeds(
+                config, hparams, expert, args.seeds, args.seed, args.chunk, on_chunk,
+                label=f"{args.env}/{args.algo} x{args.seeds}", states=states, start=start,
+                after_chunk=after_chunk, after_init=after_init)
+        if stop["nonfinite"] is not None:
+            print(f"error: {stop['nonfinite']}; training stopped. The last finite checkpoint (iteration "
+                  f"{store.latest_step()}) is kept in {ckpt_dir}", file=sys.stderr)
+            store.close()
+            return NONFINITE_EXIT
+        if stop["signal"] is not None:
+            print(f"interrupted after iteration {store.latest_step()}; checkpoint in {ckpt_dir}.\n"
+                  f"resume with: {resume_hint}", file=sys.stderr)
+            store.close()
+            return 128 + stop["signal"]
+        for sig, handler in old_handlers.items():  # from here on Ctrl-C interrupts at once
+            signal.signal(sig, handler)
+        store.close()
+        history = _read_history(jl_path)
         _write_csv(os.path.join(work_dir, "metrics.csv"), history)
 
         ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000 + args.seed), args.eval_episodes)
@@ -145,9 +291,18 @@ def main(argv=None) -> int:
         if os.path.exists(final_dir):
             shutil.rmtree(final_dir)
         os.replace(work_dir, final_dir)
-    except BaseException:
-        shutil.rmtree(work_dir, ignore_errors=True)
+    except BaseException as e:
+        if not saved["any"]:
+            shutil.rmtree(work_dir, ignore_errors=True)  # nothing worth keeping yet
+            raise
+        print(f"{type(e).__name__}: run directory kept in {work_dir} (checkpoints in {ckpt_dir}); "
+              f"resume with: {resume_hint}", file=sys.stderr)
+        if isinstance(e, KeyboardInterrupt):
+            return 130
         raise
+    finally:
+        for sig, handler in old_handlers.items():
+            signal.signal(sig, handler)
     s = result["summary"]
     print(f"{args.env}/{args.algo}, {args.seeds} seed(s), {wall:.1f}s: episode length "
           f"{s['episode_length_mean']:.2f} ± {s['episode_length_std']:.2f} (expert {expert_stats['episode_length_mean']:.2f} "
@@ -155,6 +310,32 @@ def main(argv=None) -> int:
           f"(expert {expert_stats['right_ratio']:.3f}), success {s['success']:.3f}")
     print(f"wrote {final_dir}")
     return 0
+
+
+def _truncate_jsonl(path, last_iteration):
+    """Drops metrics rows after `last_iteration` (written after the checkpoint the run resumes from)."""
+    lines = []
+    if os.path.exists(path):
+        with open(path) as f:
+            lines = [line for line in f if line.strip() and json.loads(line)["iteration"] <= last_iteration]
+    common.write_atomic(path, "".join(lines))
+
+
+def _read_history(path):
+    """metrics.jsonl -> {name: [S, iterations] float array} (NaN where a value was not finite)."""
+    import numpy as np
+
+    with open(path) as f:
+        rows = [json.loads(line) for line in f if line.strip()]
+    names = sorted(k for k in rows[0] if k not in ("iteration", "seed")) if rows else []
+    seeds = max(r["seed"] for r in rows) + 1 if rows else 0
+    iters = max(r["iteration"] for r in rows) if rows else 0
+    history = {k: np.full((seeds, iters), np.nan, np.float32) for k in names}
+    for r in rows:
+        for k in names:
+            if r[k] is not None:
+                history[k][r["seed"], r["iteration"] - 1] = r[k]
+    return history
 
 
 def _write_csv(path, history):

@@ -1,0 +1,160 @@
+"""Checkpoints of the whole (vmapped) TrainState, and a non-finite check for training output.
+
+A checkpoint holds every leaf of the state -- policy/value params, optimizer states, the observation
+normaliser, estimator states, env states and RNG keys -- plus a JSON `meta` dict (the run's config,
+the iteration, and the leaf paths). It is written with orbax's `CheckpointManager`, which writes
+each step into a temporary directory and renames it when complete, so a half-written step is never
+listed or restored; the last `max_to_keep` steps are kept.
+
+The state is stored flat (leaf i under the key "%05d" % i) and rebuilt on restore from a *template*
+state with the same structure, e.g. `jax.eval_shape` of the trainer's `init` under the same config:
+
+    template = jax.eval_shape(jax.vmap(trainer.init, in_axes=(0, None, None)), keys, hp, expert)
+    with CheckpointStore(directory) as store:
+        store.save(iteration, states, meta={"config": ...})
+        states, meta = store.restore(template)          # latest step
+
+Typed PRNG keys (`jax.random.key`) are stored as their key data and re-wrapped with the template's
+key implementation; raw uint32 keys (what `train.py` uses today) are plain arrays.
+"""
+from __future__ import annotations
+
+import os
+
+import jax
+import numpy as np
+import orbax.checkpoint as ocp
+
+
+def _is_typed_key(x) -> bool:
+    return hasattr(x, "dtype") and jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)
+
+
+def leaf_paths(tree) -> list[str]:
+    return [jax.tree_util.keystr(p) for p, _ in jax.tree_util.tree_leaves_with_path(tree)]
+
+
+def _to_numpy(x) -> np.ndarray:
+    if _is_typed_key(x):
+        x = jax.random.key_data(x)
+    return np.asarray(jax.device_get(x))
+
+
+class CheckpointStore:
+    """Save/restore a TrainState pytree (and a JSON meta dict) under `directory`, keeping the last `max_to_keep`."""
+
+    def __init__(self, directory: str, max_to_keep: int = 3, create: bool = True):
+        self.directory = os.path.abspath(directory)
+        options = ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, enable_async_checkpointing=False,
+                                               create=create)
+        self.manager = ocp.CheckpointManager(self.directory, options=options)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self) -> None:
+        self.manager.close()
+
+    def steps(self) -> list[int]:
+        return sorted(self.manager.all_steps())
+
+    def latest_step(self) -> int | None:
+        return self.manager.latest_step()
+
+    def save(self, step: int, state, meta: dict | None = None) -> None:
+        """Writes `state` (all leaves copied to host) as step `step`; synchronous and atomic."""
+        leaves = jax.tree_util.tree_leaves(state)
+        flat = {f"{i:05d}": _to_numpy(x) for i, x in enumerate(leaves)}
+        meta = {**(meta or {}), "step": int(step), "leaf_paths": leaf_paths(state)}
+        self.manager.save(int(step), args=ocp.args.Composite(state=ocp.args.StandardSave(flat),
+                                                             meta=ocp.args.JsonSave(meta)))
+        self.manager.wait_until_finished()
+
+    def read_meta(self, step: int | None = None) -> dict:
+        step = self._step(step)
+        return self.manager.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore())).meta
+
+    def restore(self, template, step: int | None = None):
+        """(state shaped like `template`, meta) from `step` (default: the latest complete one).
+
+        `template` is a pytree of arrays or jax.ShapeDtypeStruct with the saved structure; a checkpoint
+        of another structure, shape or dtype raises ValueError naming the first differing leaf.
+        """
+        step = self._step(step)
+        t_leaves, treedef = jax.tree_util.tree_flatten(template)
+        paths = leaf_paths(template)
+        meta = self.read_meta(step)
+        if meta.get("leaf_paths") != paths:
+            saved = meta.get("leaf_paths") or []
+            diff = next((f"{a} vs {b}" for a, b in zip(saved, paths) if a != b),
+                        f"{len(saved)} saved leaves vs {len(paths)} expected")
+            raise ValueError(f"checkpoint {self.directory}/{step} has another state structure: {diff}")
+        target = {}
+        for i, t in enumerate(t_leaves):
+            if _is_typed_key(t):
+                shape, dtype = jax.eval_shape(jax.random.key_data, t).shape, np.uint32
+            else:
+                shape, dtype = t.shape, t.dtype
+            target[f"{i:05d}"] = np.zeros(shape, dtype)
+        flat = self.manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(target))).state
+        leaves = []
+        for i, (t, path) in enumerate(zip(t_leaves, paths)):
+            x = np.asarray(flat[f"{i:05d}"])
+            want = target[f"{i:05d}"]
+            if x.shape != want.shape or x.dtype != want.dtype:
+                raise ValueError(f"checkpoint leaf {path}: saved {x.dtype}{list(x.shape)}, "
+                                 f"expected {want.dtype}{list(want.shape)}")
+            x = jax.numpy.asarray(x)
+            if _is_typed_key(t):
+                x = jax.random.wrap_key_data(x, impl=jax.random.key_impl(t))
+            leaves.append(x)
+        return jax.tree_util.tree_unflatten(treedef, leaves), meta
+
+    def _step(self, step):
+        step = self.latest_step() if step is None else step
+        if step is None:
+            raise FileNotFoundError(f"no complete checkpoint in {self.directory}")
+        return step
+
+
+# Metrics that are NaN by design when no episode ended in the rollout (see train.py).
+EPISODE_METRICS = ("episode_length", "episode_return")
+
+
+def find_nonfinite(metrics: dict, state=None, first_iteration: int = 0) -> str | None:
+    """A message naming the first non-finite quantity, or None if everything is finite.
+
+    metrics: dict of [S, n] arrays for iterations first_iteration+1 .. first_iteration+n. A NaN in
+    an episode_* metric is allowed where `episodes` is 0. `state` (e.g. the TrainState after the
+    chunk) is checked leaf by leaf; its message names the leaf path.
+    """
+    metrics = {k: np.asarray(v) for k, v in metrics.items()}
+    episodes = metrics.get("episodes")
+    worst = None  # (iteration, name, seed)
+    for name in sorted(metrics):
+        v = metrics[name]
+        if not np.issubdtype(v.dtype, np.inexact):
+            continue
+        bad = ~np.isfinite(v)
+        if name in EPISODE_METRICS and episodes is not None:
+            bad &= ~(np.isnan(v) & (episodes == 0))
+        if bad.any():
+            bad = bad.reshape(-1, bad.shape[-1]) if bad.ndim else bad.reshape(1, 1)  # [S, n]
+            i = int(np.argmax(bad.any(axis=0)))
+            cand = (first_iteration + i + 1, name, int(np.argmax(bad[:, i])))
+            worst = cand if worst is None or cand[0] < worst[0] else worst
+    if worst is not None:
+        it, name, seed = worst
+        return f"non-finite value in metric {name!r} at iteration {it} (seed {seed})"
+    if state is not None:
+        last = first_iteration + (next(iter(metrics.values())).shape[-1] if metrics else 0)
+        for path, x in jax.tree_util.tree_leaves_with_path(state):
+            if _is_typed_key(x) or not np.issubdtype(np.dtype(x.dtype), np.inexact):
+                continue
+            x = np.asarray(jax.device_get(x))
+            if not np.isfinite(x).all():
+                return f"non-finite value in state leaf {jax.tree_util.keystr(path)} after iteration {last}"
+    return None
