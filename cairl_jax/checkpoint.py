@@ -109,7 +109,7 @@ class CheckpointStore:
                                  f"expected {want.dtype}{list(want.shape)}")
             x = jax.numpy.asarray(x)
             if _is_typed_key(t):
-                x = jax.random.wrap_key_data(x, impl=jax.random.key_impl(t))
+                x = jax.random.wrap_key_data(x, impl=t.dtype._impl)  # works for arrays and ShapeDtypeStructs
             leaves.append(x)
         return jax.tree_util.tree_unflatten(treedef, leaves), meta
 

@@ -80,7 +80,7 @@ def state_template(config: Config, hparams: HParams, expert, seeds: int, base_se
 
 
 def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed: int = 0, chunk: int = 10,
-                on_chunk=None, label: str = "", states=None, start: int = 0, after_chunk=None, after_init=None):
+                on_chunk=None, label: str = "", states=None, start: int = 0, after_chunk=None, after_init=None, functions=None):
     """Trains `seeds` seeds as one vmapped program, in jitted chunks of `chunk` iterations.
 
     on_chunk(first_iteration, metrics: dict of [S, chunk] numpy arrays) is called after each chunk.
@@ -88,10 +88,11 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
     chunks then run from `start` to config.num_iterations with the same boundaries as a run from 0
     (multiples of `chunk`, assuming `start` is one). after_init(states), if given, is called once
     with the initial states; after_chunk(done, states, metrics) after each chunk (after on_chunk) --
-    a true return value stops training early.
+    a true return value stops training early. functions: make_seed_functions(config, seeds, base_seed)
+    to reuse (and not recompile) across calls.
     Returns (trainer, final states with a leading [S] axis, wall seconds).
     """
-    trainer, keys, init, run = make_seed_functions(config, seeds, base_seed)
+    trainer, keys, init, run = functions or make_seed_functions(config, seeds, base_seed)
     hp = hparams.as_arrays()
     t0 = time.perf_counter()
     if states is None:

@@ -1,0 +1,191 @@
+"""Checkpoints: bitwise resume, atomic steps, config checks on --resume, the non-finite stop, and
+Ctrl-C keeping a resumable run directory (docs/reliability.md lists which test backs which claim)."""
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import jax
+import numpy as np
+import pytest
+
+from cairl_jax.checkpoint import CheckpointStore, find_nonfinite
+from cairl_jax.config import HParams
+from experiments import common, run
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TINY_FLAGS = ["--env", "multigoal", "--algo", "cairl", "--seeds", "1", "--num-envs", "8", "--unroll-length", "8",
+              "--demos", "20", "--eval-episodes", "4", "--chunk", "1", "--no-plots"]
+
+
+def _assert_trees_equal(a, b):
+    la, lb = jax.tree_util.tree_leaves_with_path(a), jax.tree_util.tree_leaves_with_path(b)
+    assert [p for p, _ in la] == [p for p, _ in lb]
+    for (path, x), (_, y) in zip(la, lb):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y), err_msg=jax.tree_util.keystr(path))
+
+
+def test_resume_is_bitwise_identical_to_a_straight_run(tiny_config, expert, tmp_path):
+    """4 iterations straight == 2, checkpoint, restore into a fresh trainer's template, 2 more (CPU).
+
+    The three runs share one compiled `run` (compiling is the slow part on CPU); the restore target
+    comes from a separately built trainer's eval_shape'd init."""
+    config = dataclasses.replace(tiny_config, num_iterations=4)
+    hp = HParams()
+    fns = common.make_seed_functions(config, 2, 0)
+    straight_metrics = []
+    _, straight, _ = common.train_seeds(config, hp, expert, 2, 0, 2, lambda f, m: straight_metrics.append(m),
+                                        functions=fns)
+
+    split_metrics = []
+    with CheckpointStore(tmp_path / "ck") as store:
+        def stop_at_2(done, states, metrics):
+            store.save(done, states, {"note": "half"})
+            return done == 2
+        common.train_seeds(config, hp, expert, 2, 0, 2, lambda f, m: split_metrics.append(m), after_chunk=stop_at_2,
+                           functions=fns)
+        assert store.steps() == [2]
+    with CheckpointStore(tmp_path / "ck", create=False) as store:  # a fresh store, trainer and template
+        template = common.state_template(config, hp, expert, 2, 0)
+        restored, meta = store.restore(template)
+    assert meta["step"] == 2 and meta["note"] == "half"
+    assert int(restored.iteration[0]) == 2
+    _, resumed, _ = common.train_seeds(config, hp, expert, 2, 0, 2, lambda f, m: split_metrics.append(m),
+                                       states=restored, start=2, functions=fns)
+    _assert_trees_equal(straight, resumed)  # every leaf: params, optimiser/estimator/env states, keys
+    _assert_trees_equal(straight_metrics, split_metrics)
+
+
+def test_checkpoint_manager_keeps_three_and_ignores_half_written_steps(tmp_path):
+    state = {"w": np.arange(4.0, dtype=np.float32), "key": np.array([1, 2], np.uint32)}
+    with CheckpointStore(tmp_path) as store:
+        for step in range(5):
+            store.save(step, {"w": state["w"] + step, "key": state["key"]})
+        assert store.steps() == [2, 3, 4]
+    # A step orbax was still writing: it lives in a temporary directory until its final rename.
+    os.makedirs(tmp_path / "9.orbax-checkpoint-tmp-1234" / "state")
+    with CheckpointStore(tmp_path, create=False) as store:
+        assert store.latest_step() == 4
+        restored, _ = store.restore(jax.tree_util.tree_map(np.zeros_like, state))
+    np.testing.assert_array_equal(restored["w"], state["w"] + 4)
+    assert restored["key"].dtype == np.uint32
+    with CheckpointStore(tmp_path, create=False) as store, pytest.raises(ValueError, match="structure"):
+        store.restore({"other": state["w"]})
+
+
+def test_typed_prng_keys_round_trip(tmp_path):
+    state = {"key": jax.random.split(jax.random.key(3), 2), "x": np.ones(2, np.float32)}
+    with CheckpointStore(tmp_path) as store:
+        store.save(1, state)
+        restored, _ = store.restore(jax.eval_shape(lambda: state))
+    assert jax.dtypes.issubdtype(restored["key"].dtype, jax.dtypes.prng_key)
+    np.testing.assert_array_equal(jax.random.key_data(restored["key"]), jax.random.key_data(state["key"]))
+
+
+def test_find_nonfinite_names_metric_iteration_and_state_leaf():
+    ok = {"loss": np.zeros((2, 3)), "episodes": np.array([[0, 1, 1], [1, 1, 1]]),
+          "episode_length": np.array([[np.nan, 5.0, 5.0], [5.0, 5.0, 5.0]])}
+    assert find_nonfinite(ok, {"w": np.ones(2)}, 10) is None  # NaN episode_length with no episode is by design
+    bad = {**ok, "learned_reward": np.array([[0.0, 0.0, np.inf], [0.0, np.nan, 0.0]])}
+    assert find_nonfinite(bad, None, 10) == "non-finite value in metric 'learned_reward' at iteration 12 (seed 1)"
+    msg = find_nonfinite(ok, {"params": {"w": np.array([1.0, np.nan])}}, 10)
+    assert msg == "non-finite value in state leaf ['params']['w'] after iteration 13"
+
+
+def _write_saved_run(tmp_path, argv):
+    """A run directory whose config.json is what the CLI records (no training)."""
+    args, config, hparams, final_dir = run.parse(argv + ["--out", str(tmp_path), "--name", "r"])
+    os.makedirs(os.path.join(final_dir, "checkpoints", "0"))
+    common.write_json(os.path.join(final_dir, "config.json"), {"args": {k: getattr(args, k) for k in run.RUN_ARGS}})
+    return final_dir
+
+
+def test_resume_with_differing_flags_names_the_fields(tmp_path, capsys):
+    path = _write_saved_run(tmp_path, TINY_FLAGS + ["--iterations", "4"])
+    with pytest.raises(SystemExit) as exc:
+        run.main(["--resume", path, "--num-envs", "16", "--alpha", "0.5"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "num_envs (saved 8, given 16)" in err and "alpha (saved 1.0, given 0.5)" in err and "--force" in err
+    with pytest.raises(SystemExit):  # --force overrides only the safe fields
+        run.main(["--resume", path, "--force", "--iterations", "8", "--num-envs", "16"])
+    err = capsys.readouterr().err
+    assert "field(s) num_envs" in err and "iterations" not in err.split("field(s)")[1].split(":")[0]
+    with pytest.raises(SystemExit):
+        run.main(["--resume", path, "--iterations", "8"])
+    assert "field(s) iterations" in capsys.readouterr().err
+    # Equal values and --force on a safe field parse fine.
+    args, config, _, _ = run.parse(["--resume", path, "--num-envs", "8", "--force", "--iterations", "8"])
+    assert config.num_iterations == 8 and config.num_envs == 8 and args.demos == 20
+
+
+def test_nonfinite_state_stops_naming_the_leaf_and_keeps_the_last_finite_checkpoint(tmp_path, monkeypatch, capsys):
+    """The params turn NaN in iteration 3: exit 3 naming the param path; checkpoint 2 stays and restores finite."""
+    real = common.make_seed_functions
+
+    def poisoned(config, seeds, base_seed=0):
+        trainer, keys, init, run_fn = real(config, seeds, base_seed)
+
+        def run_poisoned(states, hp, expert, n):
+            states, metrics = run_fn(states, hp, expert, n)
+            if int(states.iteration[0]) >= 3:
+                bias = states.params["policy"]["mean"]["params"]["Dense_0"]["bias"]
+                params = jax.tree_util.tree_map(lambda x: x, states.params)
+                params["policy"]["mean"]["params"]["Dense_0"]["bias"] = bias.at[0, 0].set(np.nan)
+                states = states._replace(params=params)
+            return states, metrics
+        return trainer, keys, init, run_poisoned
+
+    monkeypatch.setattr(common, "make_seed_functions", poisoned)
+    argv = TINY_FLAGS + ["--iterations", "5", "--checkpoint-every", "1", "--out", str(tmp_path), "--name", "nan"]
+    assert run.main(argv) == run.NONFINITE_EXIT
+    err = capsys.readouterr().err
+    assert "non-finite value in state leaf .params['policy']['mean']['params']['Dense_0']['bias'] after iteration 3" in err
+    partial = tmp_path / ".nan.partial"
+    assert partial.is_dir() and not (tmp_path / "nan").exists()
+    monkeypatch.setattr(common, "make_seed_functions", real)
+    with CheckpointStore(partial / "checkpoints", create=False) as store:
+        assert store.latest_step() == 2
+        args, config, hparams, _ = run.parse(["--resume", str(partial)])
+        expert, _ = common.make_expert("multigoal", jax.random.PRNGKey(10_000), 20)
+        state, meta = store.restore(common.state_template(config, hparams, expert, 1, 0))
+    assert int(state.iteration[0]) == 2 and find_nonfinite({}, state) is None
+
+
+def test_sigint_keeps_a_resumable_partial_dir_and_resume_completes(tmp_path):
+    """A real Ctrl-C (SIGINT) to `python -m experiments.run` after its first chunk checkpoint: exit 130,
+    the .partial dir and a checkpoint remain; --resume finishes with every iteration exactly once."""
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONUNBUFFERED": "1"}
+    argv = [sys.executable, "-m", "experiments.run", *TINY_FLAGS, "--iterations", "400", "--checkpoint-every", "1",
+            "--out", str(tmp_path), "--name", "sig"]
+    partial = tmp_path / ".sig.partial"
+    proc = subprocess.Popen(argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 120
+        while not (partial / "checkpoints" / "1").is_dir():
+            assert proc.poll() is None, proc.communicate()
+            assert time.time() < deadline, "no checkpoint after 120 s"
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "resume with: python -m experiments.run --resume" in err
+    with CheckpointStore(partial / "checkpoints", create=False) as store:
+        stopped_at = store.latest_step()
+    assert 1 <= stopped_at < 400
+    # Finish it, shortening the run to just past the interrupt (a safe --force override).
+    target = stopped_at + 1
+    res = subprocess.run([sys.executable, "-m", "experiments.run", "--resume", str(partial), "--force",
+                          "--iterations", str(target)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=180)
+    assert res.returncode == 0, res.stderr
+    final = tmp_path / "sig"
+    assert final.is_dir() and not partial.exists()
+    rows = [json.loads(line) for line in (final / "metrics.jsonl").read_text().splitlines()]
+    assert [r["iteration"] for r in rows] == list(range(1, target + 1))
+    assert (final / "eval.json").is_file()
