@@ -179,13 +179,13 @@ def test_sigint_keeps_a_resumable_partial_dir_and_resume_completes(tmp_path):
     with CheckpointStore(partial / "checkpoints", create=False) as store:
         stopped_at = store.latest_step()
     assert 1 <= stopped_at < 400
-    # Finish it, shortening the run to just past the interrupt (a safe --force override).
+    # Finish it (in-process, to skip a second interpreter start), shortening the run to just past the
+    # interrupt: a safe --force override.
     target = stopped_at + 1
-    res = subprocess.run([sys.executable, "-m", "experiments.run", "--resume", str(partial), "--force",
-                          "--iterations", str(target)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=180)
-    assert res.returncode == 0, res.stderr
+    assert run.main(["--resume", str(partial), "--force", "--iterations", str(target)]) == 0
     final = tmp_path / "sig"
     assert final.is_dir() and not partial.exists()
     rows = [json.loads(line) for line in (final / "metrics.jsonl").read_text().splitlines()]
     assert [r["iteration"] for r in rows] == list(range(1, target + 1))
     assert (final / "eval.json").is_file()
+    assert json.loads((final / "config.json").read_text())["args"]["iterations"] == target
