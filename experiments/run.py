@@ -110,8 +110,11 @@ def _resume_args(parser, args, argv):
     cfg_path = os.path.join(path, "config.json")
     if not os.path.isfile(cfg_path):
         parser.error(f"--resume: {path} is not a run directory (no config.json)")
-    with open(cfg_path) as f:
-        saved = json.load(f).get("args")
+    try:
+        with open(cfg_path) as f:
+            saved = json.load(f).get("args")
+    except (OSError, ValueError, AttributeError) as e:
+        parser.error(f"--resume: cannot read {cfg_path}: {e}")
     if saved is None:
         parser.error(f"--resume: {cfg_path} records no run arguments (written before checkpoints existed)")
     differ = [k for k in RUN_ARGS if k in given and given[k] != saved.get(k)]
@@ -232,7 +235,10 @@ def main(argv=None) -> int:
         jl_path = os.path.join(work_dir, "metrics.jsonl")
         if resuming:
             template = common.state_template(config, hparams, expert, args.seeds, args.seed)
-            states, _ = store.restore(template, start)
+            try:
+                states, _ = store.restore(template, start)
+            except Exception as e:  # a corrupt step or one from another config: say which, keep the files
+                raise SystemExit(f"--resume: cannot restore checkpoint {ckpt_dir}/{start}: {e}") from None
             _truncate_jsonl(jl_path, start)
 
         def after_init(states):

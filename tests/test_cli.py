@@ -71,3 +71,16 @@ def test_help_lists_every_registered_task_with_params(capsys):
     for name in envs_mjx.ENV_NAMES:
         assert name in text
     assert "theta=5.0" in text and "k=0.5" in text
+
+
+def test_resume_of_missing_or_corrupt_run_dir_fails_naming_the_file(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        run.main(["--resume", str(tmp_path / "missing")])
+    assert exc.value.code == 2 and "is not a run directory" in capsys.readouterr().err
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "config.json").write_text("{")
+    with pytest.raises(SystemExit) as exc:
+        run.main(["--resume", str(bad)])
+    assert exc.value.code == 2
+    assert f"cannot read {bad / 'config.json'}" in capsys.readouterr().err
