@@ -155,9 +155,11 @@ def test_nonfinite_state_stops_naming_the_leaf_and_keeps_the_last_finite_checkpo
     assert int(state.iteration[0]) == 2 and find_nonfinite({}, state) is None
 
 
-def test_sigint_keeps_a_resumable_partial_dir_and_resume_completes(tmp_path):
-    """A real Ctrl-C (SIGINT) to `python -m experiments.run` after its first chunk checkpoint: exit 130,
-    the .partial dir and a checkpoint remain; --resume finishes with every iteration exactly once."""
+@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_keeps_a_resumable_partial_dir_and_resume_completes(tmp_path, signum, code):
+    """A real Ctrl-C (SIGINT) or SIGTERM to `python -m experiments.run` after its first chunk checkpoint:
+    exit 130 / 143, the .partial dir and a checkpoint remain; --resume (after SIGINT only, to keep the
+    suite short) finishes with every iteration exactly once."""
     env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONUNBUFFERED": "1"}
     argv = [sys.executable, "-m", "experiments.run", *TINY_FLAGS, "--iterations", "400", "--checkpoint-every", "1",
             "--out", str(tmp_path), "--name", "sig"]
@@ -169,16 +171,18 @@ def test_sigint_keeps_a_resumable_partial_dir_and_resume_completes(tmp_path):
             assert proc.poll() is None, proc.communicate()
             assert time.time() < deadline, "no checkpoint after 120 s"
             time.sleep(0.2)
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signum)
         out, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130, err
+    assert proc.returncode == code, err
     assert "resume with: python -m experiments.run --resume" in err
     with CheckpointStore(partial / "checkpoints", create=False) as store:
         stopped_at = store.latest_step()
     assert 1 <= stopped_at < 400
+    if signum != signal.SIGINT:
+        return
     # Finish it (in-process, to skip a second interpreter start), shortening the run to just past the
     # interrupt: a safe --force override.
     target = stopped_at + 1
