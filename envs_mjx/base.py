@@ -35,6 +35,13 @@ class State:
     info: dict = flax.struct.field(default_factory=dict)
 
 
+def goal_reached(distances: jax.Array, radius: float) -> tuple[jax.Array, jax.Array]:
+    """distances [G] to each goal -> (reached [] bool, goal_index [] float32: the nearest goal's
+    index where reached, -1.0 otherwise). Shared by the goal-reaching tasks."""
+    reached = jnp.any(distances <= radius)
+    return reached, jnp.where(reached, jnp.argmin(distances).astype(jnp.float32), -1.0)
+
+
 class Env(abc.ABC):
     """A single (unbatched) environment with brax's interface."""
 

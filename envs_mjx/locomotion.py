@@ -39,7 +39,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from envs_mjx.base import Env, State
+from envs_mjx.base import Env, State, goal_reached
 
 # Default time limit of every task here (Gym's v3 MuJoCo tasks) but multigoal_ant.
 EPISODE_LENGTH = 1000
@@ -579,10 +579,9 @@ class MultiGoalAnt(Locomotion):
         data = self.physics_step(data0, ctrl)
         dist = self.goal_distances(data.qpos)  # [G]
         progress = (jnp.min(self.goal_distances(data0.qpos)) - jnp.min(dist)) / self.dt
-        reached = jnp.any(dist <= self.goal_radius)
+        reached, goal_index = goal_reached(dist, self.goal_radius)
         healthy = self.is_healthy(data.qpos, data.qvel)
         done = (reached | ~healthy).astype(jnp.float32)
-        goal_index = jnp.where(reached, jnp.argmin(dist).astype(jnp.float32), -1.0)
         return state.replace(pipeline_state=data, obs=self.observe(data.qpos, data.qvel),
                              reward=progress.astype(jnp.float32), done=done,
                              metrics=dict(state.metrics, **self._metrics(data.qpos, goal_index, progress)))

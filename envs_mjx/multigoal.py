@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from envs_mjx.base import Env, State
+from envs_mjx.base import Env, State, goal_reached
 
 # Default time limits. The paper gives none; these are our choice, >= 5x the expert's longest
 # episode (measured over 1000 expert episodes: multigoal 7.6 +- 1.1 steps, max 13;
@@ -113,8 +113,7 @@ class MultiGoal(Env):
         new_pos = jnp.clip(pos + action, self._low, self._high)
         reward = self.energy(new_pos) - self.energy(pos)
         dist = jnp.linalg.norm(new_pos - self.goals, axis=-1)  # [G]
-        reached = jnp.any(dist <= self.goal_radius)
-        goal_index = jnp.where(reached, jnp.argmin(dist).astype(jnp.float32), -1.0)
+        reached, goal_index = goal_reached(dist, self.goal_radius)
         return state.replace(
             pipeline_state=new_pos,
             obs=new_pos,
