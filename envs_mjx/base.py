@@ -13,6 +13,7 @@ from typing import Any
 import flax.struct
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 
 @flax.struct.dataclass
@@ -40,6 +41,29 @@ def goal_reached(distances: jax.Array, radius: float) -> tuple[jax.Array, jax.Ar
     index where reached, -1.0 otherwise). Shared by the goal-reaching tasks."""
     reached = jnp.any(distances <= radius)
     return reached, jnp.where(reached, jnp.argmin(distances).astype(jnp.float32), -1.0)
+
+
+class GoalSet:
+    """Mixin for tasks that end at one of several 2-D goals: validates and stores them."""
+
+    def _init_goals(self, goals, goal_radius: float) -> None:
+        goals_np = np.asarray(goals, dtype=np.float32)
+        if goals_np.ndim != 2 or goals_np.shape[0] < 1 or goals_np.shape[1] != 2:
+            raise ValueError(f"goals must be a non-empty sequence of (x, y) pairs, got shape {goals_np.shape}")
+        if not goal_radius > 0:
+            raise ValueError(f"goal_radius must be > 0, got {goal_radius}")
+        goals_np.setflags(write=False)
+        self._goals = goals_np
+        self.goal_radius = float(goal_radius)
+
+    @property
+    def goals(self) -> jax.Array:
+        """[G, 2] float32 goal positions."""
+        return jnp.asarray(self._goals)
+
+    @property
+    def num_goals(self) -> int:
+        return int(self._goals.shape[0])
 
 
 class Env(abc.ABC):

@@ -39,7 +39,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from envs_mjx.base import Env, State, goal_reached
+from envs_mjx.base import Env, GoalSet, State, goal_reached
 
 # Default time limit of every task here (Gym's v3 MuJoCo tasks) but multigoal_ant.
 EPISODE_LENGTH = 1000
@@ -347,16 +347,9 @@ def _check_theta(theta: float) -> float:
     return float(theta)
 
 
-def _hopper_model(theta: float = 0.0) -> mujoco.MjModel:
-    spec = load_spec("hopper.xml")
-    _set_solver(spec, iterations=4, ls_iterations=6)
-    if theta:
-        tilt_floor(spec, theta)
-    return spec.compile()
-
-
-def _walker_model(theta: float = 0.0) -> mujoco.MjModel:
-    spec = load_spec("walker2d.xml")
+def _planar_model(xml: str, theta: float = 0.0) -> mujoco.MjModel:
+    """hopper.xml / walker2d.xml with our solver settings, its floor tilted by theta degrees if theta != 0."""
+    spec = load_spec(xml)
     _set_solver(spec, iterations=4, ls_iterations=6)
     if theta:
         tilt_floor(spec, theta)
@@ -377,12 +370,12 @@ def _walker(model: mujoco.MjModel, slope: float) -> Locomotion:
 
 def hopper() -> Locomotion:
     """Hopper (Gym v3): obs [11], action [3], dt = 4 x 0.002 s; healthy: z > 0.7, |angle| < 0.2."""
-    return _hopper(_hopper_model(), 0.0)
+    return _hopper(_planar_model("hopper.xml"), 0.0)
 
 
 def walker2d() -> Locomotion:
     """Walker2d (Gym v3): obs [17], action [6], dt = 4 x 0.002 s; healthy: 0.8 < z < 2, |angle| < 1."""
-    return _walker(_walker_model(), 0.0)
+    return _walker(_planar_model("walker2d.xml"), 0.0)
 
 
 def slope_hopper(theta: float = 5.0) -> Locomotion:
@@ -395,7 +388,7 @@ def slope_hopper(theta: float = 5.0) -> Locomotion:
     substeps.
     """
     theta = _check_theta(theta)
-    return _hopper(_hopper_model(theta), math.radians(theta))
+    return _hopper(_planar_model("hopper.xml", theta), math.radians(theta))
 
 
 def slope_walker2d(theta: float = 5.0) -> Locomotion:
@@ -406,7 +399,7 @@ def slope_walker2d(theta: float = 5.0) -> Locomotion:
     degrees the toes start 1.5 cm inside the floor.
     """
     theta = _check_theta(theta)
-    return _walker(_walker_model(theta), math.radians(theta))
+    return _walker(_planar_model("walker2d.xml", theta), math.radians(theta))
 
 
 def halfcheetah() -> Locomotion:
@@ -509,7 +502,7 @@ def humanoid() -> Locomotion:
                       qvel_noise="uniform", action_to_ctrlrange=True, forward_com=True)
 
 
-class MultiGoalAnt(Locomotion):
+class MultiGoalAnt(GoalSet, Locomotion):
     """An Ant (free root joint) that walks to one of several absorbing goals on the floor.
 
     obs [2 + nq - 7]: the torso's xy position and the joint angles `qpos[7:]` (no height,
@@ -530,23 +523,7 @@ class MultiGoalAnt(Locomotion):
         super().__init__(model, **kwargs)
         if self.planar:
             raise ValueError("MultiGoalAnt needs a free root joint (planar=False)")
-        goals_np = np.asarray(goals, dtype=np.float32)
-        if goals_np.ndim != 2 or goals_np.shape[0] < 1 or goals_np.shape[1] != 2:
-            raise ValueError(f"goals must be a non-empty sequence of (x, y) pairs, got shape {goals_np.shape}")
-        if goal_radius <= 0:
-            raise ValueError(f"goal_radius must be > 0, got {goal_radius}")
-        goals_np.setflags(write=False)
-        self._goals = goals_np
-        self.goal_radius = float(goal_radius)
-
-    @property
-    def goals(self) -> jax.Array:
-        """[G, 2] float32 goal positions."""
-        return jnp.asarray(self._goals)
-
-    @property
-    def num_goals(self) -> int:
-        return int(self._goals.shape[0])
+        self._init_goals(goals, goal_radius)
 
     @property
     def observation_size(self) -> int:

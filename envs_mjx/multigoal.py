@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from envs_mjx.base import Env, State, goal_reached
+from envs_mjx.base import Env, GoalSet, State, goal_reached
 
 # Default time limits. The paper gives none; these are our choice, >= 5x the expert's longest
 # episode (measured over 1000 expert episodes: multigoal 7.6 +- 1.1 steps, max 13;
@@ -28,7 +28,7 @@ EPISODE_LENGTH = types.MappingProxyType({"multigoal": 100, "multigoal_asym": 400
 EAST_GOAL_INDEX = 0
 
 
-class MultiGoal(Env):
+class MultiGoal(GoalSet, Env):
     """Point mass on the plane with several absorbing goals.
 
     State: `pipeline_state` and `obs` are the position [2] float32. `metrics["goal_index"]` is
@@ -52,32 +52,15 @@ class MultiGoal(Env):
         reward_sigma: float = 1.0,
         bounds: Sequence[Sequence[float]] = ((-7.0, 7.0), (-7.0, 7.0)),
     ):
-        goals_np = np.asarray(goals, dtype=np.float32)
-        if goals_np.ndim != 2 or goals_np.shape[0] < 1 or goals_np.shape[1] != 2:
-            raise ValueError(f"goals must be a non-empty sequence of (x, y) pairs, got shape {goals_np.shape}")
-        if goal_radius <= 0 or reward_sigma <= 0 or init_std < 0:
-            raise ValueError(
-                f"need goal_radius > 0, reward_sigma > 0, init_std >= 0; got "
-                f"{goal_radius=}, {reward_sigma=}, {init_std=}"
-            )
-        goals_np.setflags(write=False)
-        self._goals = goals_np
-        self.goal_radius = float(goal_radius)
+        self._init_goals(goals, goal_radius)
+        if reward_sigma <= 0 or init_std < 0:
+            raise ValueError(f"need reward_sigma > 0, init_std >= 0; got {reward_sigma=}, {init_std=}")
         self.init_std = float(init_std)
         self.reward_sigma = float(reward_sigma)
         bounds_np = np.asarray(bounds, dtype=np.float32)
         if bounds_np.shape != (2, 2) or np.any(bounds_np[:, 0] >= bounds_np[:, 1]):
             raise ValueError(f"bounds must be ((x_min, x_max), (y_min, y_max)) with min < max, got {bounds}")
         self._low, self._high = bounds_np[:, 0].copy(), bounds_np[:, 1].copy()
-
-    @property
-    def goals(self) -> jax.Array:
-        """[G, 2] float32 goal positions."""
-        return jnp.asarray(self._goals)
-
-    @property
-    def num_goals(self) -> int:
-        return int(self._goals.shape[0])
 
     @property
     def observation_size(self) -> int:
