@@ -67,7 +67,9 @@ class CheckpointStore:
     def save(self, step: int, state, meta: dict | None = None) -> None:
         """Writes `state` (all leaves copied to host) as step `step`; synchronous and atomic."""
         leaves = jax.tree_util.tree_leaves(state)
-        flat = {f"{i:05d}": _to_numpy(x) for i, x in enumerate(leaves)}
+        # Zero-size leaves (e.g. mjx.Data's empty contact/mocap arrays) carry no data and orbax
+        # refuses them; restore rebuilds them from the template.
+        flat = {f"{i:05d}": _to_numpy(x) for i, x in enumerate(leaves) if np.size(x) > 0}
         meta = {**(meta or {}), "step": int(step), "leaf_paths": leaf_paths(state)}
         self.manager.save(int(step), args=ocp.args.Composite(state=ocp.args.StandardSave(flat),
                                                              meta=ocp.args.JsonSave(meta)))
@@ -99,7 +101,10 @@ class CheckpointStore:
             else:
                 shape, dtype = t.shape, t.dtype
             target[f"{i:05d}"] = np.zeros(shape, dtype)
-        flat = self.manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(target))).state
+        empty = {k: v for k, v in target.items() if v.size == 0}
+        stored = {k: v for k, v in target.items() if v.size > 0}
+        flat = self.manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(stored))).state
+        flat = {**dict(flat), **empty}
         leaves = []
         for i, (t, path) in enumerate(zip(t_leaves, paths)):
             x = np.asarray(flat[f"{i:05d}"])

@@ -1,14 +1,25 @@
-"""Expert demonstrations for the multi-goal tasks: collection, statistics, and .npz files.
+"""Expert demonstrations: collection from any actor, statistics, and versioned .npz files.
 
-`collect_multigoal_demos` rolls out the uniformly-multi-goal expert of `envs_mjx.multigoal`
-in parallel episodes (vmap over episodes, scan over steps, no auto-reset), then keeps each
-episode's steps up to and including the one that ended it, flattened in episode order.
+`collect_demos` rolls out an actor in parallel episodes (vmap over episodes, scan over steps, no
+auto-reset) and keeps each episode's steps up to and including the one that ended it, flattened
+in episode order. `collect_multigoal_demos` does so with the scripted multi-goal expert,
+`experiments.common.expert_demos` with a trained policy file (experts/<env>.npz).
+
+File format (`FORMAT_VERSION` 2), one .npz with exactly these fields:
+    obs [N, obs_size], actions [N, action_size], next_obs [N, obs_size], rewards [N],
+    terminations [N], truncations [N] (float32; termination = true terminal, truncation = time
+    limit), episode_ids [N] (int32, 0..E-1 non-decreasing), episode_lengths [E], episode_returns [E],
+    episode_goals [E] (int32; goal index for goal tasks, -1 = none / not reached),
+    format_version (int), metadata (JSON: env, env_params, observation_size, action_size,
+    num_transitions, num_episodes, expert_return, source).
+`load_demos` checks every field before anything is built and names the file and field.
 """
 from __future__ import annotations
 
 import functools
+import json
 import os
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -18,10 +29,15 @@ import envs_mjx
 from envs_mjx import multigoal as mg
 from cairl_jax.types import Transition
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
-_TRANSITION_KEYS = ("obs", "action", "reward", "next_obs", "terminated", "truncated", "log_prob")
-_DEMO_KEYS = ("episode_id", "episode_length", "episode_goal")
+# file field -> Transition field
+_TRANSITION_FIELDS = {"obs": "obs", "actions": "action", "next_obs": "next_obs", "rewards": "reward",
+                      "terminations": "terminated", "truncations": "truncated"}
+_EPISODE_FIELDS = ("episode_lengths", "episode_returns", "episode_goals")
+FIELDS = tuple(_TRANSITION_FIELDS) + ("episode_ids",) + _EPISODE_FIELDS + ("format_version", "metadata")
+METADATA_KEYS = ("env", "env_params", "observation_size", "action_size", "num_transitions", "num_episodes",
+                 "expert_return", "source")
 
 
 class Demos(NamedTuple):
@@ -30,82 +46,102 @@ class Demos(NamedTuple):
     transitions: Transition with leading axis [N] (log_prob zeros, extras {}).
     episode_id: [N] int32, the episode each transition belongs to (0..E-1, non-decreasing).
     episode_length: [E] int32, steps of each episode; sum(episode_length) == N.
-    episode_goal: [E] int32, index of the goal the episode reached, -1 if cut by the time limit.
-    env_name: the `envs_mjx.make` name of the task.
+    episode_return: [E] float32, the sum of each episode's env rewards.
+    episode_goal: [E] int32, index of the goal the episode reached; -1 if none (or no goals).
+    env_name: the `envs_mjx.make` name of the task the demos were recorded in.
+    metadata: dict (METADATA_KEYS), written to and read from the file.
     """
 
     transitions: Transition
     episode_id: np.ndarray
     episode_length: np.ndarray
+    episode_return: np.ndarray
     episode_goal: np.ndarray
     env_name: str
+    metadata: dict
 
 
-@functools.partial(jax.jit, static_argnames=("env_name", "num_episodes", "episode_length"))
-def _rollout(key: jax.Array, env_name: str, num_episodes: int, episode_length: int) -> dict:
-    """Expert rollouts; every output is [E, T, ...] with T = episode_length."""
-    env = envs_mjx.make(env_name, episode_length=episode_length)
-    num_goals = env.unwrapped.num_goals
+# act(actor_params, episode_key, step_key, obs [obs_size]) -> action [action_size]; the episode key
+# is fixed per episode (e.g. the goal a scripted expert heads for), the step key fresh each step.
+# actor_params (a pytree, e.g. policy params and normaliser) is a traced argument, not a constant.
+Actor = Callable[[object, jax.Array, jax.Array, jax.Array], jax.Array]
+
+
+@functools.partial(jax.jit, static_argnames=("env", "act", "num_episodes"))
+def _rollout(key, actor_params, env, act: Actor, num_episodes: int) -> dict:
+    """Episodes of `env` under `act`; every output is [E, T, ...] with T = env.episode_length."""
 
     def one_episode(ep_key):
-        k_reset, k_goal, k_act = jax.random.split(ep_key, 3)
-        goal = mg.expert_goal(k_goal, num_goals)
+        k_reset, k_act, k_steps = jax.random.split(ep_key, 3)
         state0 = env.reset(k_reset)
 
         def body(carry, step_key):
             state, alive = carry
-            action = mg.expert_action(env, step_key, state.obs, goal)
+            action = act(actor_params, k_act, step_key, state.obs)
             nxt = env.step(state, action)
             truncated = nxt.info["truncation"]
-            terminated = nxt.done * (1.0 - truncated)
-            out = dict(
-                obs=state.obs,
-                action=action,
-                reward=nxt.reward,
-                next_obs=nxt.obs,
-                terminated=terminated,
-                truncated=truncated,
-                goal_index=nxt.metrics["goal_index"],
-                valid=alive,
-            )
+            out = dict(obs=state.obs, action=action, reward=nxt.reward, next_obs=nxt.obs,
+                       terminated=nxt.done * (1.0 - truncated), truncated=truncated,
+                       goal_index=nxt.metrics.get("goal_index", jnp.full((), -1, jnp.int32)), valid=alive)
             return (nxt, alive * (1.0 - nxt.done)), out
 
-        step_keys = jax.random.split(k_act, episode_length)
-        _, outs = jax.lax.scan(body, (state0, jnp.ones((), jnp.float32)), step_keys)
+        _, outs = jax.lax.scan(body, (state0, jnp.ones((), jnp.float32)),
+                               jax.random.split(k_steps, env.episode_length))
         return outs
 
     return jax.vmap(one_episode)(jax.random.split(key, num_episodes))
 
 
-def collect_multigoal_demos(
-    env_name: str, key: jax.Array, num_episodes: int, episode_length: int | None = None
-) -> Demos:
-    """Roll out `num_episodes` expert episodes of task `env_name`, each to its own uniform goal.
+def collect_demos(env, act: Actor, actor_params, key: jax.Array, num_episodes: int, env_name: str,
+                  env_params: dict | None = None, source: str = "", max_batch: int = 1000) -> Demos:
+    """Roll out `num_episodes` episodes of `env` (a TimeLimit-wrapped task) under `act(actor_params, ...)`.
 
-    key: PRNG key; the result is a deterministic function of it.
-    episode_length: time limit, defaults to `envs_mjx.episode_length(env_name)`.
-    Returns Demos with terminated = 1 at each goal-reaching step and truncated = 1 at the last
-    step of each time-limited episode.
+    Deterministic in `key`. Episodes run `max_batch` at a time (memory). terminations = 1 at each
+    true terminal step, truncations = 1 at the last step of each time-limited episode.
     """
     if num_episodes < 1:
         raise ValueError(f"num_episodes must be >= 1, got {num_episodes}")
-    length = envs_mjx.episode_length(env_name) if episode_length is None else int(episode_length)
-    outs = jax.device_get(_rollout(key, env_name, int(num_episodes), length))
-    valid = np.asarray(outs["valid"]) > 0  # [E, T], a prefix of each row
+    parts = []
+    for i, start in enumerate(range(0, num_episodes, max_batch)):
+        n = min(max_batch, num_episodes - start)
+        parts.append(jax.device_get(_rollout(jax.random.fold_in(key, i), actor_params, env, act, n)))
+    outs = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    valid = outs["valid"] > 0  # [E, T], a prefix of each row
     ep_len = valid.sum(axis=1).astype(np.int32)  # [E], >= 1
-    last = ep_len - 1
-    rows = np.arange(num_episodes)
-    ended_at_goal = np.asarray(outs["terminated"])[rows, last] > 0
-    ep_goal = np.where(ended_at_goal, np.asarray(outs["goal_index"])[rows, last], -1).astype(np.int32)
-    flat = {k: np.asarray(outs[k], np.float32)[valid] for k in _TRANSITION_KEYS if k != "log_prob"}
+    rows, last = np.arange(num_episodes), ep_len - 1
+    reached = outs["terminated"][rows, last] > 0
+    ep_goal = np.where(reached, outs["goal_index"][rows, last], -1).astype(np.int32)
+    flat = {k: np.asarray(outs[k], np.float32)[valid] for k in _TRANSITION_FIELDS.values()}
     transitions = Transition(log_prob=np.zeros(int(ep_len.sum()), np.float32), extras={}, **flat)
-    return Demos(
-        transitions=transitions,
-        episode_id=np.repeat(np.arange(num_episodes, dtype=np.int32), ep_len),
-        episode_length=ep_len,
-        episode_goal=ep_goal,
-        env_name=env_name,
-    )
+    ep_ret = np.where(valid, outs["reward"], 0.0).sum(axis=1).astype(np.float32)
+    metadata = {"env": env_name, "env_params": env_params if env_params is not None else envs_mjx.params(env_name),
+                "observation_size": int(env.observation_size), "action_size": int(env.action_size),
+                "num_transitions": int(ep_len.sum()), "num_episodes": int(num_episodes),
+                "expert_return": float(ep_ret.mean()), "source": source}
+    return Demos(transitions, np.repeat(np.arange(num_episodes, dtype=np.int32), ep_len), ep_len, ep_ret, ep_goal,
+                 env_name, metadata)
+
+
+def collect_multigoal_demos(env_name: str, key: jax.Array, num_episodes: int,
+                            episode_length: int | None = None) -> Demos:
+    """`num_episodes` episodes of the scripted multi-goal expert, each to its own uniform goal."""
+    length = envs_mjx.episode_length(env_name) if episode_length is None else int(episode_length)
+    env = _cached_env(env_name, length)
+    num_goals = env.unwrapped.num_goals
+    return collect_demos(env, _multigoal_actor(env, num_goals), (), key, num_episodes, env_name,
+                         {**envs_mjx.params(env_name), "episode_length": length}, source="scripted multi-goal expert")
+
+
+@functools.lru_cache(maxsize=None)  # the same env object each time: one compilation per task
+def _cached_env(env_name: str, episode_length: int):
+    return envs_mjx.make(env_name, episode_length=episode_length)
+
+
+@functools.lru_cache(maxsize=None)  # one actor per env: a stable static argument for the jit
+def _multigoal_actor(env, num_goals: int) -> Actor:
+    def act(params, ep_key, step_key, obs):
+        return mg.expert_action(env, step_key, obs, mg.expert_goal(ep_key, num_goals))
+    return act
 
 
 def episode_stats(episode_length, episode_goal, east_index: int = mg.EAST_GOAL_INDEX) -> dict:
@@ -128,35 +164,85 @@ def episode_stats(episode_length, episode_goal, east_index: int = mg.EAST_GOAL_I
 
 
 def save_demos(path: str | os.PathLike, demos: Demos) -> None:
-    """Write `demos` to an .npz file at exactly `path` (format_version 1; extras are not saved)."""
-    arrays = {k: np.asarray(getattr(demos.transitions, k)) for k in _TRANSITION_KEYS}
-    arrays.update({k: np.asarray(getattr(demos, k)) for k in _DEMO_KEYS})
-    with open(path, "wb") as f:
-        np.savez(f, format_version=np.int64(FORMAT_VERSION), env_name=np.str_(demos.env_name), **arrays)
+    """Write `demos` to an .npz at exactly `path` (format 2), through a temporary file and a rename."""
+    tr = demos.transitions
+    arrays = {f: np.asarray(getattr(tr, t), np.float32) for f, t in _TRANSITION_FIELDS.items()}
+    arrays.update(episode_ids=np.asarray(demos.episode_id, np.int32),
+                  episode_lengths=np.asarray(demos.episode_length, np.int32),
+                  episode_returns=np.asarray(demos.episode_return, np.float32),
+                  episode_goals=np.asarray(demos.episode_goal, np.int32))
+    path = os.fspath(path)
+    tmp = path + ".tmp.npz"
+    with open(tmp, "wb") as f:
+        np.savez(f, format_version=np.int64(FORMAT_VERSION), metadata=np.str_(json.dumps(demos.metadata)), **arrays)
+    os.replace(tmp, path)
 
 
-def load_demos(path: str | os.PathLike) -> Demos:
-    """Read a file written by `save_demos`; raises ValueError naming the file and field on problems."""
-    with np.load(path, allow_pickle=False) as data:
+def load_demos(path: str | os.PathLike, observation_size: int | None = None, action_size: int | None = None) -> Demos:
+    """Read and validate a demo file; raises ValueError naming the file and the field.
+
+    Checked: the file exists and is an .npz; exactly the fields FIELDS; a known format_version;
+    metadata JSON with METADATA_KEYS; at least one transition; consistent lengths and episode
+    bookkeeping; finite values; and, if given, obs/action widths equal to the env's.
+    """
+    name = os.fspath(path)
+    if not os.path.isfile(name):
+        raise ValueError(f"{name}: no such demo file")
+    try:
+        data = np.load(name, allow_pickle=False)
+    except Exception as e:
+        raise ValueError(f"{name}: not a demo .npz file ({e})") from None
+
+    def fail(field, msg):
+        raise ValueError(f"{name}: field {field!r} {msg}")
+
+    with data:
         files = set(data.files)
-        for k in ("format_version", "env_name") + _TRANSITION_KEYS + _DEMO_KEYS:
-            if k not in files:
-                raise ValueError(f"{os.fspath(path)}: missing field {k!r}")
+        if "format_version" not in files:
+            fail("format_version", "is missing")
         version = int(data["format_version"])
         if version != FORMAT_VERSION:
-            raise ValueError(
-                f"{os.fspath(path)}: field 'format_version' is {version}, expected {FORMAT_VERSION}"
-            )
-        fields = {k: data[k] for k in _TRANSITION_KEYS + _DEMO_KEYS}
-        env_name = str(data["env_name"])
-    n = fields["obs"].shape[0]
-    for k in _TRANSITION_KEYS + ("episode_id",):
-        if fields[k].shape[:1] != (n,):
-            raise ValueError(f"{os.fspath(path)}: field {k!r} has shape {fields[k].shape}, expected leading {n}")
-    num_ep = fields["episode_length"].shape
-    if fields["episode_goal"].shape != num_ep:
-        raise ValueError(f"{os.fspath(path)}: field 'episode_goal' has shape {fields['episode_goal'].shape}, expected {num_ep}")
-    if int(fields["episode_length"].sum()) != n:
-        raise ValueError(f"{os.fspath(path)}: field 'episode_length' sums to {int(fields['episode_length'].sum())}, expected {n}")
-    transitions = Transition(extras={}, **{k: fields[k] for k in _TRANSITION_KEYS})
-    return Demos(transitions, fields["episode_id"], fields["episode_length"], fields["episode_goal"], env_name)
+            fail("format_version", f"is {version}; this version of cairl_jax reads {FORMAT_VERSION}")
+        missing = [k for k in FIELDS if k not in files]
+        if missing:
+            fail(missing[0], "is missing" + (f" (also: {', '.join(missing[1:])})" if missing[1:] else ""))
+        extra = sorted(files - set(FIELDS))
+        if extra:
+            fail(extra[0], f"is not part of format {FORMAT_VERSION} (valid fields: {', '.join(FIELDS)})")
+        fields = {k: data[k] for k in FIELDS if k != "metadata"}
+        try:
+            metadata = json.loads(str(data["metadata"]))
+        except ValueError as e:
+            fail("metadata", f"is not JSON ({e})")
+    if not isinstance(metadata, dict) or any(k not in metadata for k in METADATA_KEYS):
+        fail("metadata", f"must be a JSON object with keys {', '.join(METADATA_KEYS)}")
+    n = fields["obs"].shape[0] if fields["obs"].ndim else 0
+    if n == 0:
+        fail("obs", "is empty: the file holds no transitions")
+    widths = {"obs": observation_size, "next_obs": observation_size, "actions": action_size}
+    for k in tuple(_TRANSITION_FIELDS) + ("episode_ids",):
+        v = fields[k]
+        want_ndim = 2 if k in widths else 1
+        if v.ndim != want_ndim or v.shape[0] != n:
+            fail(k, f"has shape {v.shape}, expected {n} rows{' of vectors' if want_ndim == 2 else ''}")
+        if k in widths and widths[k] is not None and v.shape[1] != widths[k]:
+            fail(k, f"has width {v.shape[1]}, but the env's {'action' if k == 'actions' else 'observation'} "
+                    f"size is {widths[k]}")
+        if np.issubdtype(v.dtype, np.floating) and not np.all(np.isfinite(v)):
+            fail(k, f"has {int(np.sum(~np.isfinite(v)))} non-finite (NaN/Inf) values")
+    lengths = fields["episode_lengths"]
+    num_episodes = lengths.shape[0] if lengths.ndim == 1 else -1
+    for k in _EPISODE_FIELDS:
+        if fields[k].shape != (num_episodes,) or num_episodes < 1:
+            fail(k, f"has shape {fields[k].shape}, expected one entry per episode ({lengths.shape})")
+    if not np.all(np.isfinite(fields["episode_returns"])):
+        fail("episode_returns", "has non-finite (NaN/Inf) values")
+    if np.any(lengths < 1) or int(lengths.sum()) != n:
+        fail("episode_lengths", f"must be >= 1 and sum to the {n} transitions (sums to {int(lengths.sum())})")
+    if not np.array_equal(fields["episode_ids"], np.repeat(np.arange(num_episodes), lengths)):
+        fail("episode_ids", "does not match episode_lengths (expected 0..E-1 in runs of each length)")
+    transitions = Transition(log_prob=np.zeros(n, np.float32), extras={},
+                             **{t: np.asarray(fields[f], np.float32) for f, t in _TRANSITION_FIELDS.items()})
+    return Demos(transitions, fields["episode_ids"].astype(np.int32), lengths.astype(np.int32),
+                 fields["episode_returns"].astype(np.float32), fields["episode_goals"].astype(np.int32),
+                 str(metadata["env"]), metadata)

@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
+import hashlib
 import json
 import math
 import os
@@ -14,20 +16,43 @@ import numpy as np
 
 import envs_mjx
 from cairl_jax.config import Config, HParams
-from cairl_jax.demos import collect_multigoal_demos, episode_stats
+from cairl_jax.demos import Demos, collect_demos, collect_multigoal_demos, episode_stats, load_demos, save_demos
 from cairl_jax.train import make_trainer
 
-# Table 3 (alpha) and our budgets. "demos": expert episodes collected for training.
+# Table 3 (alpha) and our budgets. "demos": expert episodes; "source": the task the expert acted in
+# (the transfer tasks learn in the target env from the source env's demos, App. C.2).
+_GOAL = dict(policy="gmm", num_envs=64, unroll_length=32, demos=500)
+_LOCO = dict(policy="gaussian", num_envs=512, unroll_length=32, iterations=300, demos=100)
 ENV_DEFAULTS = {
-    "multigoal": dict(alpha=1.0, iterations=150, demos=500, policy="gmm"),
-    "multigoal_asym": dict(alpha=1.0, iterations=500, demos=500, policy="gmm"),
+    "multigoal": dict(_GOAL, alpha=1.0, iterations=150, source="multigoal"),
+    "multigoal_asym": dict(_GOAL, alpha=1.0, iterations=500, source="multigoal_asym"),
+    "hopper": dict(_LOCO, alpha=1e-2, source="hopper"),
+    "walker2d": dict(_LOCO, alpha=1e-3, source="walker2d"),
+    "halfcheetah": dict(_LOCO, alpha=1e-2, source="halfcheetah"),
+    "ant": dict(_LOCO, alpha=1e-2, source="ant"),
+    "humanoid": dict(_LOCO, alpha=1e-3, source="humanoid"),
+    "slope_hopper": dict(_LOCO, alpha=1e-2, source="hopper", demos=1000),
+    "slope_walker2d": dict(_LOCO, alpha=1e-3, source="walker2d", demos=1000),
+    "crippled_ant": dict(_LOCO, alpha=1e-2, source="ant", demos=1000),
 }
+GOAL_TASKS = ("multigoal", "multigoal_asym")
+EXPERTS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "experts")
 
 
 def env_defaults(env: str) -> dict:
     if env not in ENV_DEFAULTS:
         raise ValueError(f"unknown env {env!r}; valid: {', '.join(ENV_DEFAULTS)}")
     return ENV_DEFAULTS[env]
+
+
+def expert_path(source: str) -> str:
+    """The shipped expert policy of a source task: experts/<source>.npz."""
+    return os.path.join(EXPERTS_DIR, f"{source}.npz")
+
+
+def cache_dir() -> str:
+    """Where generated demos are cached: $CAIRL_JAX_CACHE, else ~/.cache/cairl_jax."""
+    return os.environ.get("CAIRL_JAX_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "cairl_jax")
 
 
 class Progress:
@@ -57,10 +82,78 @@ class Progress:
         self.stream.flush()
 
 
-def make_expert(env_name: str, key, num_episodes: int):
-    """Expert demos for a multi-goal task: (Transition [N] as device arrays, Demos)."""
-    demos = collect_multigoal_demos(env_name, key, num_episodes)
+def make_expert(env_name: str, key, num_episodes: int, demos_file: str | None = None):
+    """Expert demos for training in `env_name`: (Transition [N] as device arrays, Demos).
+
+    demos_file: a demo .npz to use instead (validated against the env's sizes). Otherwise goal
+    tasks use the scripted expert, and the others the shipped expert of their source task
+    (`expert_demos`, cached on disk).
+    """
+    if demos_file is not None:
+        env = envs_mjx.make(env_name)
+        demos = load_demos(demos_file, env.observation_size, env.action_size)
+    elif env_name in GOAL_TASKS:
+        demos = collect_multigoal_demos(env_name, key, num_episodes)
+    else:
+        demos = expert_demos(env_defaults(env_name)["source"], key, num_episodes)
     return jax.tree_util.tree_map(jnp.asarray, demos.transitions), demos
+
+
+@functools.lru_cache(maxsize=None)  # stable static arguments for collect_demos' jit
+def _policy_actor(env_name: str, policy_kind: str, hidden: tuple):
+    from cairl_jax import normalization
+    from cairl_jax.train import make_policy
+
+    env = envs_mjx.make(env_name)
+    policy = make_policy(Config(env=env_name, policy=policy_kind, hidden=hidden), env.action_size)
+
+    def act(params, ep_key, step_key, obs):
+        policy_params, stats = params
+        return policy.sample(policy_params, normalization.normalize(stats, obs[None]), step_key)[0][0]
+
+    return env, policy, act
+
+
+def load_expert_policy(source: str, path: str | None = None):
+    """(env, Policy, params, obs_stats, metadata) of the expert file for task `source`, validated."""
+    from cairl_jax.policy_io import load_policy
+
+    path = path or expert_path(source)
+    if not os.path.isfile(path):
+        raise ValueError(f"{path}: no expert policy for {source!r}; train one with "
+                         f"`python -m experiments.expert --env {source}` (GPU recommended)")
+    _, _, metadata = load_policy(path)
+    if metadata["env"] != source:
+        raise ValueError(f"{path}: field 'metadata' names env {metadata['env']!r}, expected {source!r}")
+    env, policy, act = _policy_actor(source, metadata["policy"], tuple(metadata["hidden"]))
+    template = policy.init(jax.random.PRNGKey(0), env.observation_size)
+    params, stats, metadata = load_policy(path, template)
+    return env, policy, params, stats, metadata
+
+
+def expert_demos(source: str, key, num_episodes: int, expert_file: str | None = None) -> Demos:
+    """`num_episodes` episodes of the shipped expert of task `source` (stochastic actions).
+
+    Generated on first use and cached under cache_dir()/demos/, keyed by the expert file's
+    content hash, the count and the key; later calls load the cached, validated file.
+    """
+    path = expert_file or expert_path(source)
+    env, _, params, stats, metadata = load_expert_policy(source, path)
+    with open(path, "rb") as f:
+        digest = hashlib.sha256(f.read()).hexdigest()[:12]
+    key_tag = hashlib.sha256(np.asarray(key).tobytes()).hexdigest()[:8]  # a raw uint32 PRNGKey
+    cached = os.path.join(cache_dir(), "demos", f"{source}-{digest}-n{num_episodes}-k{key_tag}.npz")
+    if os.path.isfile(cached):
+        return load_demos(cached, env.observation_size, env.action_size)
+    print(f"generating {num_episodes} expert episodes of {source} from {path} (cached in {cached})",
+          file=sys.stderr, flush=True)
+    _, _, act = _policy_actor(source, metadata["policy"], tuple(metadata["hidden"]))
+    actor_params = jax.tree_util.tree_map(jnp.asarray, (params, stats))
+    demos = collect_demos(env, act, actor_params, key, num_episodes, source, metadata["env_params"],
+                          source=f"{os.path.basename(path)} (sha256 {digest})")
+    os.makedirs(os.path.dirname(cached), exist_ok=True)
+    save_demos(cached, demos)
+    return demos
 
 
 def make_seed_functions(config: Config, seeds: int, base_seed: int = 0):
@@ -80,7 +173,8 @@ def state_template(config: Config, hparams: HParams, expert, seeds: int, base_se
 
 
 def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed: int = 0, chunk: int = 10,
-                on_chunk=None, label: str = "", states=None, start: int = 0, after_chunk=None, after_init=None, functions=None):
+                on_chunk=None, label: str = "", states=None, start: int = 0, after_chunk=None, after_init=None, functions=None,
+                progress_metric: str = "episode_length"):
     """Trains `seeds` seeds as one vmapped program, in jitted chunks of `chunk` iterations.
 
     on_chunk(first_iteration, metrics: dict of [S, chunk] numpy arrays) is called after each chunk.
@@ -89,7 +183,7 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
     (multiples of `chunk`, assuming `start` is one). after_init(states), if given, is called once
     with the initial states; after_chunk(done, states, metrics) after each chunk (after on_chunk) --
     a true return value stops training early. functions: make_seed_functions(config, seeds, base_seed)
-    to reuse (and not recompile) across calls.
+    to reuse (and not recompile) across calls. progress_metric: the metric shown on the progress line.
     Returns (trainer, final states with a leading [S] axis, wall seconds).
     """
     trainer, keys, init, run = functions or make_seed_functions(config, seeds, base_seed)
@@ -109,9 +203,9 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
         if on_chunk is not None:
             on_chunk(done, metrics)
         done += n
-        last = metrics["episode_length"][:, -1]
+        last = metrics[progress_metric][:, -1]
         last = last[np.isfinite(last)]
-        progress.update(done, f"ep_len {float(np.mean(last)):.1f}" if last.size else "ep_len -")
+        progress.update(done, f"{progress_metric} {float(np.mean(last)):.1f}" if last.size else f"{progress_metric} -")
         if after_chunk is not None and after_chunk(done, states, metrics):
             break
     jax.block_until_ready(states)

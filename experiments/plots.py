@@ -70,7 +70,7 @@ def reward_field(env, estimator, est_state, policy, policy_params, obs_stats, pa
     _save(fig, path)
 
 
-def learning_curves(metrics: dict, path: str, keys=("episode_length", "learned_reward", "entropy")):
+def learning_curves(metrics: dict, path: str, keys=("episode_return", "episode_length", "learned_reward", "entropy")):
     """metrics: name -> [S, N] arrays. One panel per key, one line per seed."""
     keys = [k for k in keys if k in metrics]
     fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 3), squeeze=False)

@@ -178,8 +178,8 @@ def test_load_missing_key_and_bad_version(demos, tmp_path):
     with np.load(path) as data:
         fields = {k: data[k] for k in data.files}
     broken = tmp_path / "broken.npz"
-    np.savez(broken, **{k: v for k, v in fields.items() if k != "episode_goal"})
-    with pytest.raises(ValueError, match="episode_goal") as err:
+    np.savez(broken, **{k: v for k, v in fields.items() if k != "episode_goals"})
+    with pytest.raises(ValueError, match="episode_goals") as err:
         load_demos(broken)
     assert "broken.npz" in str(err.value)
     old = tmp_path / "old.npz"

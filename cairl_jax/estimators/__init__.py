@@ -9,6 +9,7 @@ from cairl_jax.config import Config, HParams
 from cairl_jax.estimators.absorbing import with_absorbing_state
 from cairl_jax.estimators.airl import airl
 from cairl_jax.estimators.base import RewardEstimator, chain, discriminator, gradient_penalty, obs_action
+from cairl_jax.estimators.env_reward import env_reward
 from cairl_jax.estimators.cairl import cairl, reward_discriminator, state_discriminator
 from cairl_jax.estimators.gail import fairl, gail
 
@@ -59,5 +60,5 @@ ALGOS: dict[str, Algo] = {
 }
 
 __all__ = ["ALGOS", "Algo", "RewardEstimator", "airl", "cairl", "chain", "discriminator", "disc_optimizer",
-           "fairl", "gail", "gradient_penalty", "obs_action", "reward_discriminator", "state_discriminator",
+           "env_reward", "fairl", "gail", "gradient_penalty", "obs_action", "reward_discriminator", "state_discriminator",
            "with_absorbing_state"]

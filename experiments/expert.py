@@ -1,0 +1,175 @@
+"""Train an expert with the project's own PPO on the environment's ground-truth reward.
+
+    python -m experiments.expert --env hopper            # GPU recommended
+    python -m experiments.expert --env hopper --num-envs 128 --iterations 20   # a CPU smoke run
+
+The trainer is the same one-jit `train_step` the imitation methods use, with the reward
+estimator `env_reward()` (r = alpha * r_env, alpha = --reward-scale) and a tanh-Gaussian policy.
+Writes the run under runs/expert-<env>-<time>/ (metrics.jsonl, checkpoints/, learning_curves.png,
+eval.json) and the policy file --out (default experts/<env>.npz), which `experiments.demos` and
+`experiments.run` read. The policy file is written only after training and evaluation finished
+with finite values; an existing one is replaced only with --overwrite.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import shutil
+import sys
+import time
+
+import envs_mjx
+from experiments import common
+
+# PPO settings for the locomotion experts; iterations * num_envs * unroll_length env steps.
+EXPERT_ENVS = ("hopper", "walker2d", "halfcheetah", "ant", "humanoid")
+EXPERT_DEFAULTS = {
+    "hopper": dict(iterations=300),
+    "walker2d": dict(iterations=400),
+    "halfcheetah": dict(iterations=300),
+    "ant": dict(iterations=400),
+    "humanoid": dict(iterations=600),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m experiments.expert", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", required=True, help=f"source task; one of {', '.join(EXPERT_ENVS)}")
+    p.add_argument("--iterations", type=int, default=None,
+                   help="PPO iterations (default per env: " + ", ".join(f"{k} {v['iterations']}" for k, v in EXPERT_DEFAULTS.items()) + ")")
+    p.add_argument("--num-envs", type=int, default=2048, help="parallel envs (default 2048)")
+    p.add_argument("--unroll-length", type=int, default=32, help="steps per env per iteration (default 32)")
+    p.add_argument("--ppo-epochs", type=int, default=4, help="passes over each rollout (default 4)")
+    p.add_argument("--ppo-minibatches", type=int, default=16, help="minibatches per pass (default 16)")
+    p.add_argument("--lr", type=float, default=3e-4, help="policy/value learning rate (default 3e-4)")
+    p.add_argument("--reward-scale", type=float, default=0.1,
+                   help="PPO reward = scale * env reward; keeps value targets O(10) (default 0.1)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--eval-episodes", type=int, default=64, help="final evaluation episodes (default 64)")
+    p.add_argument("--chunk", type=int, default=10, help="iterations per jitted chunk between progress updates (default 10)")
+    p.add_argument("--checkpoint-every", type=int, default=5, help="checkpoint every K chunks (default 5; last 3 kept)")
+    p.add_argument("--out", default=None, help="policy file to write (default experts/<env>.npz)")
+    p.add_argument("--runs", default="runs", help="parent directory of the run directory (default runs)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
+    p.add_argument("--no-plots", action="store_true", help="skip learning_curves.png")
+    return p
+
+
+def parse(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.env not in EXPERT_ENVS:
+        parser.error(f"--env: {args.env!r} has no expert recipe; valid choices: {', '.join(EXPERT_ENVS)}")
+    args.iterations = EXPERT_DEFAULTS[args.env]["iterations"] if args.iterations is None else args.iterations
+    for flag in ("iterations", "num_envs", "unroll_length", "ppo_epochs", "ppo_minibatches", "eval_episodes",
+                 "chunk", "checkpoint_every"):
+        if getattr(args, flag) < 1:
+            parser.error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
+    for flag in ("lr", "reward_scale"):
+        if not getattr(args, flag) > 0:
+            parser.error(f"--{flag.replace('_', '-')} must be > 0, got {getattr(args, flag)}")
+    args.out = args.out or os.path.join("experts", f"{args.env}.npz")
+    if os.path.exists(args.out) and not args.overwrite:
+        parser.error(f"--out: {args.out} exists; pass --overwrite to replace it")
+    return args
+
+
+def expert_config(args):
+    from cairl_jax.config import Config, HParams
+
+    config = Config(env=args.env, algo="env_reward", num_envs=args.num_envs, unroll_length=args.unroll_length,
+                    num_iterations=args.iterations, ppo_epochs=args.ppo_epochs, ppo_minibatches=args.ppo_minibatches,
+                    policy="gaussian")
+    return config, HParams(alpha=args.reward_scale, policy_lr=args.lr)
+
+
+def main(argv=None) -> int:
+    args = parse(argv)
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from cairl_jax.checkpoint import CheckpointStore, find_nonfinite
+    from cairl_jax.estimators import env_reward
+    from cairl_jax.policy_io import save_policy
+    from cairl_jax.train import make_trainer
+    from cairl_jax.types import Transition
+    from experiments import plots
+
+    config, hparams = expert_config(args)
+    env = envs_mjx.make(args.env)
+    trainer = make_trainer(config, env, estimator=lambda hp: env_reward(), regulariser="none")
+    # The trainer samples "expert" rows every step; PPO on the env reward ignores them.
+    dummy = Transition(*(jnp.zeros((2,) + s) for s in [(env.observation_size,), (env.action_size,), (),
+                                                        (env.observation_size,), (), (), ()]), extras={})
+    name = f"expert-{args.env}-{time.strftime('%Y%m%d-%H%M%S')}"
+    run_dir = os.path.join(args.runs, name)
+    os.makedirs(run_dir)
+    fns = (trainer, jax.random.split(jax.random.PRNGKey(args.seed), 1),
+           jax.jit(jax.vmap(trainer.init, in_axes=(0, None, None))),
+           jax.jit(jax.vmap(trainer.run, in_axes=(0, None, None, None)), static_argnums=3, donate_argnums=0))
+    history = {}
+    problem = {}
+    store = CheckpointStore(os.path.join(run_dir, "checkpoints"))
+    meta = {"run_config": {**common.config_dict(config, hparams), "argv": sys.argv[1:] if argv is None else list(argv)}}
+    common.write_json(os.path.join(run_dir, "config.json"), meta["run_config"])
+
+    def on_chunk(first, metrics):
+        for k, v in metrics.items():
+            history.setdefault(k, []).append(np.asarray(v))
+
+    def after_chunk(done, states, metrics):
+        bad = find_nonfinite(metrics, states, done - next(iter(metrics.values())).shape[1])
+        if bad is not None:
+            problem["what"] = bad
+            return True
+        if done == config.num_iterations or (done // args.chunk) % args.checkpoint_every == 0:
+            store.save(done, states, meta)
+        return False
+
+    try:
+        trainer, states, wall = common.train_seeds(config, hparams, dummy, 1, args.seed, args.chunk, on_chunk,
+                                                   label=f"expert {args.env}", after_chunk=after_chunk,
+                                                   functions=fns, progress_metric="episode_return")
+    finally:
+        store.close()
+    hist = {k: np.concatenate(v, axis=1) for k, v in history.items()}
+    with open(os.path.join(run_dir, "metrics.jsonl"), "w") as f:
+        import json
+        for i in range(hist["episode_return"].shape[1]):
+            f.write(json.dumps({"iteration": i + 1, **{k: common.finite_or_none(v[0, i]) for k, v in hist.items()}}) + "\n")
+    if problem:
+        print(f"error: {problem['what']}; no policy file written. Checkpoints: {run_dir}/checkpoints", file=sys.stderr)
+        return 3
+    ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000 + args.seed), args.eval_episodes)
+    ret, length = ev["return"][0], ev["length"][0]
+    steps = config.num_iterations * config.batch_size
+    result = {"return_mean": float(np.mean(ret)), "return_std": float(np.std(ret)),
+              "length_mean": float(np.mean(length)), "episodes": int(ret.size), "train_seconds": wall,
+              "env_steps": steps, "env_steps_per_s": steps / wall}
+    common.write_json(os.path.join(run_dir, "eval.json"), result)
+    if not args.no_plots:
+        plots.learning_curves(hist, os.path.join(run_dir, "learning_curves.png"))
+    final = jax.tree_util.tree_map(lambda x: x[0], states)
+    metadata = {
+        "env": args.env, "env_params": envs_mjx.params(args.env), "policy": config.policy,
+        "hidden": list(config.hidden), "observation_size": env.observation_size, "action_size": env.action_size,
+        "eval_return_mean": result["return_mean"], "eval_return_std": result["return_std"],
+        "eval_length_mean": result["length_mean"], "eval_episodes": result["episodes"],
+        "env_steps": steps, "train_seconds": round(wall, 1),
+        "command": "python -m experiments.expert " + " ".join(sys.argv[1:] if argv is None else argv),
+        "device": jax.devices()[0].device_kind, "jax": jax.__version__,
+        "date": datetime.date.today().isoformat(),
+    }
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    save_policy(args.out, final.params["policy"], final.obs_stats, metadata)
+    print(f"expert {args.env}: return {result['return_mean']:.1f} ± {result['return_std']:.1f} over "
+          f"{result['episodes']} episodes (length {result['length_mean']:.0f}), {steps} env steps in {wall:.1f}s; "
+          f"wrote {args.out} and {run_dir}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
