@@ -4,7 +4,10 @@ A checkpoint holds every leaf of the state -- policy/value params, optimizer sta
 normaliser, estimator states, env states and RNG keys -- plus a JSON `meta` dict (the run's config,
 the iteration, and the leaf paths). It is written with orbax's `CheckpointManager`, which writes
 each step into a temporary directory and renames it when complete, so a half-written step is never
-listed or restored; the last `max_to_keep` steps are kept.
+listed or restored; the last `max_to_keep` steps are kept. An older step is removed by renaming it
+into `.deleted/` (atomic) and only then deleting it, so a process killed at any moment -- SIGKILL
+included -- leaves only complete steps listed (orbax's own removal is an rmtree in place: a kill in
+the middle would leave a listed step with files missing).
 
 The state is stored flat (leaf i under the key "%05d" % i) and rebuilt on restore from a *template*
 state with the same structure, e.g. `jax.eval_shape` of the trainer's `init` under the same config:
@@ -20,6 +23,7 @@ key implementation; raw uint32 keys (what `train.py` uses today) are plain array
 from __future__ import annotations
 
 import os
+import shutil
 
 import jax
 import numpy as np
@@ -40,13 +44,17 @@ def _to_numpy(x) -> np.ndarray:
     return np.asarray(jax.device_get(x))
 
 
+# Steps past max_to_keep are renamed into this subdirectory (atomic), then deleted.
+TRASH_DIR = ".deleted"
+
+
 class CheckpointStore:
     """Save/restore a TrainState pytree (and a JSON meta dict) under `directory`, keeping the last `max_to_keep`."""
 
     def __init__(self, directory: str, max_to_keep: int = 3, create: bool = True):
         self.directory = os.path.abspath(directory)
         options = ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, enable_async_checkpointing=False,
-                                               create=create)
+                                               create=create, todelete_subdir=TRASH_DIR)
         self.manager = ocp.CheckpointManager(self.directory, options=options)
 
     def __enter__(self):
@@ -69,9 +77,14 @@ class CheckpointStore:
         leaves = jax.tree_util.tree_leaves(state)
         flat = {f"{i:05d}": _to_numpy(x) for i, x in enumerate(leaves)}
         meta = {**(meta or {}), "step": int(step), "leaf_paths": leaf_paths(state)}
+        self._empty_trash()  # left over if a process was killed between the rename and the delete
         self.manager.save(int(step), args=ocp.args.Composite(state=ocp.args.StandardSave(flat),
                                                              meta=ocp.args.JsonSave(meta)))
         self.manager.wait_until_finished()
+        self._empty_trash()
+
+    def _empty_trash(self) -> None:
+        shutil.rmtree(os.path.join(self.directory, TRASH_DIR), ignore_errors=True)
 
     def read_meta(self, step: int | None = None) -> dict:
         step = self._step(step)

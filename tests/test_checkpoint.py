@@ -76,6 +76,25 @@ def test_checkpoint_manager_keeps_three_and_ignores_half_written_steps(tmp_path)
         store.restore({"other": state["w"]})
 
 
+def test_old_steps_are_removed_by_an_atomic_rename(tmp_path, monkeypatch):
+    """orbax removes a step past max_to_keep with an in-place rmtree; a kill in the middle of it would
+    leave a listed step with files missing. CheckpointStore has it renamed into .deleted/ first and
+    empties that afterwards: this is the state a kill between the two leaves (nothing listed there)."""
+    from cairl_jax import checkpoint
+
+    monkeypatch.setattr(checkpoint.CheckpointStore, "_empty_trash", lambda self: None)
+    with CheckpointStore(tmp_path) as store:
+        for step in range(5):
+            store.save(step, {"w": np.full(3, step, np.float32)})
+    assert sorted(os.listdir(tmp_path / checkpoint.TRASH_DIR)) == ["0", "1"]
+    monkeypatch.undo()
+    with CheckpointStore(tmp_path, create=False) as store:
+        assert store.steps() == [2, 3, 4]
+        store.save(5, {"w": np.full(3, 5, np.float32)})
+        assert store.steps() == [3, 4, 5]
+    assert sorted(os.listdir(tmp_path)) == ["3", "4", "5"]
+
+
 def test_typed_prng_keys_round_trip(tmp_path):
     state = {"key": jax.random.split(jax.random.key(3), 2), "x": np.ones(2, np.float32)}
     with CheckpointStore(tmp_path) as store:
