@@ -76,6 +76,97 @@ def test_checkpoint_manager_keeps_three_and_ignores_half_written_steps(tmp_path)
         store.restore({"other": state["w"]})
 
 
+# The state saved at step s (a function of s, so parent and child agree bit for bit); 4M float32
+# (16 MB) makes each save take ~0.1 s, long enough to be caught in the middle.
+KILL_STATE = """
+import numpy as np
+def kill_state(step):
+    return {"w": np.arange(4_000_000, dtype=np.float32) * np.float32(step + 0.5),
+            "b": np.full((3, 5), step / 3, np.float32), "key": np.array([step, 7 * step], np.uint32)}
+"""
+# Saves kill_state(s) for s = latest + 1, latest + 2, ... until killed (numpy only: no compilation).
+KILL_CHILD = KILL_STATE + """
+import sys
+from cairl_jax.checkpoint import CheckpointStore
+with CheckpointStore(sys.argv[1]) as store:
+    step = (store.latest_step() or 0) + 1
+    while True:
+        store.save(step, kill_state(step), {"note": step})
+        step += 1
+"""
+
+
+def _assert_equal_strict(restored, saved):
+    """Two flat dicts of arrays: the same keys, values, shapes and dtypes."""
+    assert sorted(restored) == sorted(saved)
+    for k, x in saved.items():
+        np.testing.assert_array_equal(np.asarray(restored[k]), x, strict=True, err_msg=k)
+
+
+def _ckpt_entries(directory):
+    names = os.listdir(directory) if os.path.isdir(directory) else []
+    return {n for n in names if n.isdigit()}, {n for n in names if ".orbax-checkpoint-tmp" in n}
+
+
+def test_sigkill_while_saving_leaves_only_complete_steps(tmp_path):
+    """A process SIGKILLed while CheckpointStore writes a step: a fresh store lists only complete
+    steps, no completed save is lost, each listed step restores bit for bit, and saving goes on.
+
+    The parent kills the child as soon as a new `<step>.orbax-checkpoint-tmp*` directory appears
+    (after the child's 3rd save, so the save in flight also removes the oldest step). Whatever
+    moment the kill hits -- writing, renaming, removing the oldest step -- the checks below must
+    hold. A kill that hits after the rename (no tmp dir left) is retried, up to 3 children, so that
+    at least one kill is known to have hit mid-write."""
+    ns = {}
+    exec(KILL_STATE, ns)
+    kill_state = ns["kill_state"]
+    ck = tmp_path / "ck"
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": ROOT}
+    template = jax.tree_util.tree_map(np.zeros_like, kill_state(0))
+    mid_write = False
+    for attempt in range(3):
+        done_before, stale = _ckpt_entries(ck)
+        first = max(map(int, done_before), default=0) + 1
+        with open(tmp_path / f"child{attempt}.log", "w") as log:
+            proc = subprocess.Popen([sys.executable, "-c", KILL_CHILD, str(ck)], cwd=ROOT, env=env,
+                                    stdout=log, stderr=subprocess.STDOUT)
+        try:
+            deadline = time.time() + 60
+            in_flight = None
+            while in_flight is None:
+                assert proc.poll() is None, (tmp_path / f"child{attempt}.log").read_text()
+                assert time.time() < deadline, "the child made no progress in 60 s"
+                done, tmp = _ckpt_entries(ck)
+                if max(map(int, done), default=0) >= first + 2 and tmp - stale:
+                    in_flight = min(int(n.split(".")[0]) for n in tmp - stale)
+                else:
+                    time.sleep(0.002)
+            proc.send_signal(signal.SIGKILL)
+            proc.wait(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == -signal.SIGKILL
+        done, tmp = _ckpt_entries(ck)
+        with CheckpointStore(ck, create=False) as store:
+            steps = store.steps()
+            assert sorted(map(int, done)) == steps  # no other step directory, e.g. half-removed
+            assert steps[-1] >= in_flight - 1  # no completed save is lost
+            # The save after the latest was cut off while writing (rather than after its rename).
+            mid_write = any(int(n.split(".")[0]) > steps[-1] for n in tmp - stale)
+            for step in steps:
+                restored, meta = store.restore(template, step)
+                assert meta["step"] == step and meta["note"] == step
+                _assert_equal_strict(restored, kill_state(step))
+            # A resumed run saves on (maybe the very step that was in flight, next to its tmp dir).
+            store.save(steps[-1] + 1, kill_state(steps[-1] + 1), {"note": steps[-1] + 1})
+            assert store.latest_step() == steps[-1] + 1
+            _assert_equal_strict(store.restore(template)[0], kill_state(steps[-1] + 1))
+        if mid_write:
+            break
+    assert mid_write, "no kill hit a save in the middle of writing in 3 tries"
+
+
 def test_old_steps_are_removed_by_an_atomic_rename(tmp_path, monkeypatch):
     """orbax removes a step past max_to_keep with an in-place rmtree; a kill in the middle of it would
     leave a listed step with files missing. CheckpointStore has it renamed into .deleted/ first and
