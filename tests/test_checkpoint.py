@@ -76,6 +76,46 @@ def test_checkpoint_manager_keeps_three_and_ignores_half_written_steps(tmp_path)
         store.restore({"other": state["w"]})
 
 
+def _saved_leaves(store, step):
+    """The leaves of checkpoint `step` as saved (numpy, no template), and its meta."""
+    import orbax.checkpoint as ocp
+
+    flat = store.manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore())).state
+    return flat, store.read_meta(step)
+
+
+def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path):
+    """`python -m experiments.run` on multigoal (CPU): --iterations 4 straight, vs --iterations 2 and
+    then `--resume <that finished dir> --force --iterations 4`, write the same metrics.jsonl and
+    metrics.csv (byte for byte), the same eval.json (but for its wall time) and a final checkpoint
+    with bitwise-equal leaves. In-process, with TINY_FLAGS like the other CLI-level tests here, so
+    its programs (init, the 1-iteration chunk, evaluate) come from the persistent compile cache."""
+    def argv(name, iterations):
+        return TINY_FLAGS + ["--iterations", str(iterations), "--out", str(tmp_path), "--name", name]
+
+    assert run.main(argv("straight", 4)) == 0
+    assert run.main(argv("split", 2)) == 0
+    assert run.main(["--resume", str(tmp_path / "split"), "--force", "--iterations", "4"]) == 0
+    straight, split = tmp_path / "straight", tmp_path / "split"
+    assert sorted(os.listdir(tmp_path)) == ["split", "straight"]  # no .partial left
+    for name in ("metrics.jsonl", "metrics.csv"):
+        assert (straight / name).read_text() == (split / name).read_text(), name
+    rows = [json.loads(line) for line in (split / "metrics.jsonl").read_text().splitlines()]
+    assert [r["iteration"] for r in rows] == [1, 2, 3, 4]
+    ev_straight, ev_split = (json.loads((d / "eval.json").read_text()) for d in (straight, split))
+    assert ev_straight.pop("train_seconds") >= 0 and ev_split.pop("train_seconds") >= 0
+    assert ev_straight == ev_split
+    with CheckpointStore(straight / "checkpoints", create=False) as a, \
+            CheckpointStore(split / "checkpoints", create=False) as b:
+        assert a.latest_step() == b.latest_step() == 4
+        (la, ma), (lb, mb) = _saved_leaves(a, 4), _saved_leaves(b, 4)
+    assert ma["leaf_paths"] == mb["leaf_paths"] and sorted(la) == sorted(lb)
+    assert len(la) == len(ma["leaf_paths"]) > 10  # the whole TrainState
+    for k, path in zip(sorted(la), ma["leaf_paths"]):
+        x, y = la[k], lb[k]
+        assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), path
+
+
 # The state saved at step s (a function of s, so parent and child agree bit for bit); 4M float32
 # (16 MB) makes each save take ~0.1 s, long enough to be caught in the middle.
 KILL_STATE = """
