@@ -1,5 +1,6 @@
-"""Checkpoints: bitwise resume, atomic steps, config checks on --resume, the non-finite stop, and
-Ctrl-C keeping a resumable run directory (docs/reliability.md lists which test backs which claim)."""
+"""Checkpoints: bitwise resume (library and CLI level), atomic steps (a SIGKILL mid-save included), config
+checks on --resume, the non-finite stop, and Ctrl-C keeping a resumable run directory (docs/reliability.md
+lists which test backs which claim)."""
 import dataclasses
 import json
 import os
