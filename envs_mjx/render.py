@@ -71,3 +71,14 @@ def save_strip(frames: np.ndarray, path: str, count: int = 8) -> str:
     plt.imsave(tmp, strip)
     os.replace(tmp, path)
     return path
+
+
+def save_gif(frames: np.ndarray, path: str, fps: int = 25) -> str:
+    """An animated GIF of uint8 frames [T, H, W, 3] (Pillow, which matplotlib brings); written atomically."""
+    from PIL import Image
+
+    images = [Image.fromarray(f) for f in np.asarray(frames)]
+    tmp = path + ".tmp.gif"
+    images[0].save(tmp, save_all=True, append_images=images[1:], duration=max(1, round(1000 / max(fps, 1))), loop=0)
+    os.replace(tmp, path)
+    return path

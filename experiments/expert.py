@@ -46,6 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=float, default=3e-4, help="policy/value learning rate (default 3e-4)")
     p.add_argument("--reward-scale", type=float, default=0.1,
                    help="PPO reward = scale * env reward; keeps value targets O(10) (default 0.1)")
+    p.add_argument("--time-budget", type=float, default=None, metavar="SECONDS",
+                   help="stop training at the first chunk boundary after SECONDS of wall time (compile "
+                        "included), then evaluate and write the policy as usual (default: no limit)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--eval-episodes", type=int, default=64, help="final evaluation episodes (default 64)")
     p.add_argument("--chunk", type=int, default=10, help="iterations per jitted chunk between progress updates (default 10)")
@@ -67,6 +70,8 @@ def parse(argv=None):
                  "chunk", "checkpoint_every"):
         if getattr(args, flag) < 1:
             parser.error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
+    if args.time_budget is not None and not args.time_budget > 0:
+        parser.error(f"--time-budget must be > 0 seconds, got {args.time_budget}")
     for flag in ("lr", "reward_scale"):
         if not getattr(args, flag) > 0:
             parser.error(f"--{flag.replace('_', '-')} must be > 0, got {getattr(args, flag)}")
@@ -120,14 +125,21 @@ def main(argv=None) -> int:
         for k, v in metrics.items():
             history.setdefault(k, []).append(np.asarray(v))
 
+    started = time.perf_counter()
+    progress = {"done": 0}
+
     def after_chunk(done, states, metrics):
         bad = find_nonfinite(metrics, states, done - next(iter(metrics.values())).shape[1])
         if bad is not None:
             problem["what"] = bad
             return True
-        if done == config.num_iterations or (done // args.chunk) % args.checkpoint_every == 0:
+        progress["done"] = done
+        out_of_time = args.time_budget is not None and time.perf_counter() - started > args.time_budget
+        if done == config.num_iterations or out_of_time or (done // args.chunk) % args.checkpoint_every == 0:
             store.save(done, states, meta)
-        return False
+        if out_of_time and done < config.num_iterations:
+            print(f"\n--time-budget {args.time_budget:g}s reached after {done} iterations", file=sys.stderr)
+        return out_of_time
 
     try:
         trainer, states, wall = common.train_seeds(config, hparams, dummy, 1, args.seed, args.chunk, on_chunk,
@@ -145,7 +157,7 @@ def main(argv=None) -> int:
         return 3
     ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000 + args.seed), args.eval_episodes)
     ret, length = ev["return"][0], ev["length"][0]
-    steps = config.num_iterations * config.batch_size
+    steps = progress["done"] * config.batch_size
     result = {"return_mean": float(np.mean(ret)), "return_std": float(np.std(ret)),
               "length_mean": float(np.mean(length)), "episodes": int(ret.size), "train_seconds": wall,
               "env_steps": steps, "env_steps_per_s": steps / wall}
@@ -158,7 +170,7 @@ def main(argv=None) -> int:
         "hidden": list(config.hidden), "observation_size": env.observation_size, "action_size": env.action_size,
         "eval_return_mean": result["return_mean"], "eval_return_std": result["return_std"],
         "eval_length_mean": result["length_mean"], "eval_episodes": result["episodes"],
-        "env_steps": steps, "train_seconds": round(wall, 1),
+        "env_steps": steps, "iterations": progress["done"], "train_seconds": round(wall, 1),
         "command": "python -m experiments.expert " + " ".join(sys.argv[1:] if argv is None else argv),
         "device": jax.devices()[0].device_kind, "jax": jax.__version__,
         "date": datetime.date.today().isoformat(),

@@ -1,9 +1,14 @@
 """Train an imitation learner from expert demonstrations, evaluate it, and write a run directory.
 
     python -m experiments.run --env multigoal --algo cairl --seeds 4
+    python -m experiments.run --env slope_hopper          # CAIRL in the tilted env, hopper's demos
+    python -m experiments.run --env hopper --algo gail --demos 4
 
-Seeds are one vmapped program. Outputs (runs/<name>/): config.json, metrics.jsonl, metrics.csv,
-eval.json, report.md, learning_curves.png, trajectories.png (Fig. 2) and reward.png (Fig. 10/11).
+Seeds are one vmapped program. Demos: the scripted expert (goal tasks) or the shipped expert of
+the task's source env (experts/<source>.npz; generated on first use and cached, see README), or
+--demos-file. Outputs (runs/<name>/): config.json, metrics.jsonl, metrics.csv, eval.json,
+report.md, learning_curves.png, and trajectories.png (Fig. 2) + reward.png (Fig. 10/11) for goal
+tasks or policy.png (frame strip of the final policy; policy.gif with --video) for MuJoCo tasks.
 The directory appears only when the run has finished; until then it is runs/.<name>.partial.
 
 Checkpoints (the whole vmapped training state, last 3 kept) go to <run dir>/checkpoints/ at
@@ -45,6 +50,8 @@ def env_table() -> str:
     for name in envs_mjx.ENV_NAMES:
         ps = ", ".join(f"{k}={v}" for k, v in envs_mjx.params(name).items())
         mark = "" if name in CHOICE_ENVS else "  [no expert demos yet: not trainable by this command]"
+        if name in CHOICE_ENVS and name not in common.GOAL_TASKS:
+            mark = f"  [demos from {common.env_defaults(name)['source']}]"
         lines.append(f"  {name:16s} {envs_mjx.describe(name)} ({ps}){mark}")
     return "\n".join(lines)
 
@@ -59,16 +66,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, default=1, help="number of seeds, trained as one vmapped program (default 1)")
     p.add_argument("--seed", type=int, default=0, help="base random seed; seed i uses split(PRNGKey(seed))[i] (default 0)")
     p.add_argument("--iterations", type=int, default=None, help="training iterations (default: per env, see README)")
-    p.add_argument("--num-envs", type=int, default=64, help="parallel envs per seed (default 64)")
-    p.add_argument("--unroll-length", type=int, default=32,
-                   help="steps per env per iteration; num_envs*unroll_length = rollout batch (default 32 -> 2048)")
+    p.add_argument("--num-envs", type=int, default=None,
+                   help="parallel envs per seed (default: 64 for goal tasks, 512 for MuJoCo tasks)")
+    p.add_argument("--unroll-length", type=int, default=None,
+                   help="steps per env per iteration; num_envs*unroll_length = rollout batch (default 32)")
     p.add_argument("--alpha", type=float, default=None, help="temperature alpha (default: per env, Table 3)")
     p.add_argument("--policy-lr", type=float, default=1e-4, help="policy/value learning rate (default 1e-4)")
     p.add_argument("--disc-lr", type=float, default=4e-4, help="discriminator learning rate (default 4e-4)")
     p.add_argument("--gp-coef", type=float, default=1e-4, help="gradient penalty eta (default 1e-4)")
     p.add_argument("--shaping-coef", type=float, default=1e-4, help="CAIRL shaping regulariser lambda (default 1e-4)")
-    p.add_argument("--demos", type=int, default=None, help="expert episodes to collect (default: per env)")
-    p.add_argument("--eval-episodes", type=int, default=500, help="evaluation episodes per seed (default 500)")
+    p.add_argument("--demos", type=int, default=None,
+                   help="expert episodes to use (default: 500 goal tasks, 100 imitation, 1000 transfer tasks)")
+    p.add_argument("--demos-file", default=None, metavar="PATH",
+                   help="a demo .npz (format of `python -m experiments.demos`) instead of the shipped expert's")
+    p.add_argument("--eval-episodes", type=int, default=None,
+                   help="evaluation episodes per seed (default 500 goal tasks, 20 MuJoCo tasks)")
+    p.add_argument("--video", action="store_true",
+                   help="MuJoCo tasks: also write policy.gif, an animation of one episode of the final policy")
     p.add_argument("--chunk", type=int, default=10, help="iterations per jitted chunk between progress updates (default 10)")
     p.add_argument("--out", default="runs", help="parent directory of run directories (default runs)")
     p.add_argument("--name", default=None, help="run directory name (default <env>-<algo>-<timestamp>)")
@@ -86,9 +100,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 # Flags recorded in config.json["args"]; with --resume a given flag must equal its saved value.
 RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_length", "alpha", "policy_lr",
-            "disc_lr", "gp_coef", "shaping_coef", "demos", "eval_episodes", "chunk", "checkpoint_every", "no_plots")
+            "disc_lr", "gp_coef", "shaping_coef", "demos", "demos_file", "eval_episodes", "chunk", "checkpoint_every",
+            "no_plots", "video")
 # ... of which these may differ under --force: they change neither the state nor the iterations done so far.
-SAFE_OVERRIDES = ("iterations", "eval_episodes", "checkpoint_every", "no_plots")
+SAFE_OVERRIDES = ("iterations", "eval_episodes", "checkpoint_every", "no_plots", "video")
 NONFINITE_EXIT = 3
 
 
@@ -157,9 +172,16 @@ def parse(argv=None):
     if args.algo not in ALGOS:
         parser.error(f"--algo: unknown algo {args.algo!r}; valid choices: {', '.join(ALGOS)}")
     defaults = common.env_defaults(args.env)
-    args.iterations = defaults["iterations"] if args.iterations is None else args.iterations
-    args.alpha = defaults["alpha"] if args.alpha is None else args.alpha
-    args.demos = defaults["demos"] if args.demos is None else args.demos
+    goal_task = args.env in common.GOAL_TASKS
+    if args.resume is None and args.demos_file is not None and args.demos is not None:
+        parser.error("--demos and --demos-file exclude each other (the file's episodes are all used)")
+    for flag in ("iterations", "alpha", "demos", "num_envs", "unroll_length"):
+        if getattr(args, flag) is None:
+            setattr(args, flag, defaults[flag])
+    if args.eval_episodes is None:
+        args.eval_episodes = 500 if goal_task else 20
+    if args.video and goal_task:
+        parser.error(f"--video: {args.env} is not a MuJoCo task (its figures are trajectories.png and reward.png)")
     for flag in ("seeds", "iterations", "num_envs", "unroll_length", "demos", "eval_episodes", "chunk",
                  "checkpoint_every"):
         if getattr(args, flag) < 1:
@@ -176,6 +198,7 @@ def parse(argv=None):
         config.validate()
     except ValueError as e:
         parser.error(str(e))
+    _check_demos(parser, args, goal_task)
     hparams = HParams(alpha=args.alpha, policy_lr=args.policy_lr, disc_lr=args.disc_lr, gp_coef=args.gp_coef,
                       shaping_coef=args.shaping_coef)
     name = args.name or f"{args.env}-{args.algo}-{time.strftime('%Y%m%d-%H%M%S')}"
@@ -185,6 +208,26 @@ def parse(argv=None):
     if os.path.exists(final_dir) and not args.overwrite and args.resume is None:
         parser.error(f"run directory {final_dir} exists; pass --overwrite or choose another --name")
     return args, config, hparams, final_dir
+
+
+def _check_demos(parser, args, goal_task):
+    """Validates --demos-file, or that the shipped expert exists, before anything is compiled."""
+    from cairl_jax.demos import load_demos
+
+    if args.demos_file is not None:
+        env = envs_mjx.make(args.env)
+        try:
+            demos = load_demos(args.demos_file, env.observation_size, env.action_size)
+        except ValueError as e:
+            parser.error(f"--demos-file: {e}")
+        args.demos = int(demos.metadata["num_episodes"])
+    elif not goal_task:
+        source = common.env_defaults(args.env)["source"]
+        path = common.expert_path(source)
+        try:
+            common.load_expert_policy(source, path)
+        except ValueError as e:
+            parser.error(f"--env {args.env}: {e}")
 
 
 def main(argv=None) -> int:
@@ -230,7 +273,8 @@ def main(argv=None) -> int:
         if store is None:
             store = CheckpointStore(ckpt_dir)
         meta = {"run_config": run_config}
-        expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000 + args.seed), args.demos)
+        expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000 + args.seed), args.demos,
+                                           args.demos_file)
         states = None
         jl_path = os.path.join(work_dir, "metrics.jsonl")
         if resuming:
@@ -288,23 +332,26 @@ def main(argv=None) -> int:
         _write_csv(os.path.join(work_dir, "metrics.csv"), history)
 
         ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000 + args.seed), args.eval_episodes)
-        summary = common.multigoal_summary(ev["length"], ev["goal_index"])
-        expert_stats = common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None])
-        result = {"summary": summary, "expert": expert_stats, "train_seconds": wall,
-                  "per_seed": [common.multigoal_summary(ev["length"][s:s + 1], ev["goal_index"][s:s + 1])
-                               for s in range(args.seeds)]}
+        if args.env in common.GOAL_TASKS:
+            result = _goal_results(ev, demos, wall, args.seeds)
+        else:
+            result = _mujoco_results(ev, demos, wall, args.seeds)
         common.write_json(os.path.join(work_dir, "eval.json"), result)
 
         if not args.no_plots:
-            env = envs_mjx.make(args.env)
+            plots.learning_curves(history, os.path.join(work_dir, "learning_curves.png"))
             first = jax.tree_util.tree_map(lambda x: x[0], states)
             title = f"{args.algo} on {args.env} (seed 0)"
-            plots.trajectories(env, ev["positions"][0], ev["length"][0], os.path.join(work_dir, "trajectories.png"), title)
-            plots.learning_curves(history, os.path.join(work_dir, "learning_curves.png"))
-            if first.estimator_state is not None:
-                est = ALGOS[args.algo].build(config, hparams.as_arrays())
-                plots.reward_field(env, est, first.estimator_state, trainer.policy, first.params["policy"],
-                                   first.obs_stats, os.path.join(work_dir, "reward.png"), f"learned reward: {title}")
+            if args.env in common.GOAL_TASKS:
+                env = envs_mjx.make(args.env)
+                plots.trajectories(env, ev["positions"][0], ev["length"][0], os.path.join(work_dir, "trajectories.png"),
+                                   title)
+                if first.estimator_state is not None:
+                    est = ALGOS[args.algo].build(config, hparams.as_arrays())
+                    plots.reward_field(env, est, first.estimator_state, trainer.policy, first.params["policy"],
+                                       first.obs_stats, os.path.join(work_dir, "reward.png"), f"learned reward: {title}")
+            else:
+                _render_policy(args, trainer, first, work_dir)
         _write_report(os.path.join(work_dir, "report.md"), args, result)
         if os.path.exists(final_dir):
             shutil.rmtree(final_dir)
@@ -321,11 +368,16 @@ def main(argv=None) -> int:
     finally:
         for sig, handler in old_handlers.items():
             signal.signal(sig, handler)
-    s = result["summary"]
-    print(f"{args.env}/{args.algo}, {args.seeds} seed(s), {wall:.1f}s: episode length "
-          f"{s['episode_length_mean']:.2f} ± {s['episode_length_std']:.2f} (expert {expert_stats['episode_length_mean']:.2f} "
-          f"± {expert_stats['episode_length_std']:.2f}), right-side ratio {s['right_ratio']:.3f} "
-          f"(expert {expert_stats['right_ratio']:.3f}), success {s['success']:.3f}")
+    s, e = result["summary"], result["expert"]
+    if args.env in common.GOAL_TASKS:
+        print(f"{args.env}/{args.algo}, {args.seeds} seed(s), {wall:.1f}s: episode length "
+              f"{s['episode_length_mean']:.2f} ± {s['episode_length_std']:.2f} (expert {e['episode_length_mean']:.2f} "
+              f"± {e['episode_length_std']:.2f}), right-side ratio {s['right_ratio']:.3f} "
+              f"(expert {e['right_ratio']:.3f}), success {s['success']:.3f}")
+    else:
+        print(f"{args.env}/{args.algo}, {args.seeds} seed(s), {wall:.1f}s: return {s['return_mean']:.1f} ± "
+              f"{s['return_std']:.1f} (expert {e['return_mean']:.1f} in {e['env']}), normalised "
+              f"{s['normalized_return']:.3f}, episode length {s['length_mean']:.0f}")
     print(f"wrote {final_dir}")
     return 0
 
@@ -369,22 +421,87 @@ def _write_csv(path, history):
     os.replace(tmp, path)
 
 
+def _goal_results(ev, demos, wall, seeds) -> dict:
+    summary = common.multigoal_summary(ev["length"], ev["goal_index"])
+    expert = common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None])
+    return {"summary": summary, "expert": expert, "train_seconds": wall,
+            "per_seed": [common.multigoal_summary(ev["length"][s:s + 1], ev["goal_index"][s:s + 1])
+                         for s in range(seeds)]}
+
+
+def _mujoco_results(ev, demos, wall, seeds) -> dict:
+    import numpy as np
+
+    expert = {"env": demos.env_name, "return_mean": float(np.mean(demos.episode_return)),
+              "return_std": float(np.std(demos.episode_return)),
+              "length_mean": float(np.mean(demos.episode_length)), "episodes": int(demos.episode_length.size)}
+    ret, length = np.asarray(ev["return"]), np.asarray(ev["length"])  # [S, E]
+    summary = {"return_mean": float(ret.mean()), "return_std": float(ret.std()),
+               "return_seed_std": float(ret.mean(axis=1).std()), "length_mean": float(length.mean()),
+               "normalized_return": float(ret.mean() / expert["return_mean"]), "episodes": int(ret.size)}
+    per_seed = [{"return_mean": float(r.mean()), "return_std": float(r.std()), "length_mean": float(l.mean())}
+                for r, l in zip(ret, length)]
+    return {"summary": summary, "expert": expert, "train_seconds": wall, "per_seed": per_seed}
+
+
+def _render_policy(args, trainer, state, work_dir) -> None:
+    """policy.png (8 frames of one episode of the final policy, seed 0); policy.gif with --video.
+
+    Rendering needs an OpenGL backend (MUJOCO_GL=osmesa on CPU, egl on GPU machines); if none
+    works the run still finishes, with a warning."""
+    import jax
+    import numpy as np
+
+    from cairl_jax import normalization
+    from envs_mjx import render
+
+    env = envs_mjx.make(args.env)
+
+    def act(k, obs):
+        return trainer.policy.sample(state.params["policy"], normalization.normalize(state.obs_stats, obs[None]), k)[0][0]
+
+    try:
+        qpos = render.rollout_qpos(env, jax.random.PRNGKey(30_000 + args.seed), env.episode_length, act)
+        moving = np.flatnonzero(np.any(np.diff(qpos, axis=0) != 0, axis=1))  # the state freezes once done
+        qpos = qpos[: (moving[-1] + 2) if moving.size else 1]
+        model = env.unwrapped.mj_model
+        strip_idx = np.linspace(0, len(qpos) - 1, 8).round().astype(int)
+        render.save_strip(render.render_frames(model, qpos[strip_idx]), os.path.join(work_dir, "policy.png"))
+        if args.video:
+            render.save_gif(render.render_frames(model, qpos[::4]), os.path.join(work_dir, "policy.gif"),
+                            fps=round(1.0 / (4 * env.unwrapped.dt)))
+    except Exception as e:  # no GL backend: the numbers matter more than the pictures
+        print(f"warning: could not render the policy ({type(e).__name__}: {e}); set MUJOCO_GL=osmesa or egl",
+              file=sys.stderr)
+
+
 def _write_report(path, args, result):
     s, e = result["summary"], result["expert"]
-    lines = [
-        f"# {args.algo} on {args.env}", "",
-        f"{args.seeds} seed(s), {args.iterations} iterations, {result['train_seconds']:.1f} s of training "
-        f"(compile included), {args.eval_episodes} evaluation episodes per seed.", "",
-        "| | episode length | right-side ratio | success | goal shares |", "|---|---|---|---|---|",
-        f"| expert | {e['episode_length_mean']:.2f} ± {e['episode_length_std']:.2f} | {e['right_ratio']:.3f} | "
-        f"{e['success']:.3f} | {', '.join(f'{g:.2f}' for g in e['goal_shares'])} |",
-        f"| {args.algo} | {s['episode_length_mean']:.2f} ± {s['episode_length_std']:.2f} | {s['right_ratio']:.3f} "
-        f"(± {s['right_ratio_seed_std']:.3f} over seeds) | {s['success']:.3f} | "
-        f"{', '.join(f'{g:.2f}' for g in s['goal_shares'])} |", "",
-        "Figures: trajectories.png (evaluation paths), reward.png (learned reward, averaged over actions),",
-        "learning_curves.png. Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json.", "",
-    ]
-    common.write_atomic(path, "\n".join(lines))
+    head = [f"# {args.algo} on {args.env}", "",
+            f"{args.seeds} seed(s), {args.iterations} iterations of {args.num_envs} envs x {args.unroll_length} steps, "
+            f"{result['train_seconds']:.1f} s of training (compile included), {args.eval_episodes} evaluation "
+            f"episodes per seed.", ""]
+    if args.env in common.GOAL_TASKS:
+        body = [
+            "| | episode length | right-side ratio | success | goal shares |", "|---|---|---|---|---|",
+            f"| expert | {e['episode_length_mean']:.2f} ± {e['episode_length_std']:.2f} | {e['right_ratio']:.3f} | "
+            f"{e['success']:.3f} | {', '.join(f'{g:.2f}' for g in e['goal_shares'])} |",
+            f"| {args.algo} | {s['episode_length_mean']:.2f} ± {s['episode_length_std']:.2f} | {s['right_ratio']:.3f} "
+            f"(± {s['right_ratio_seed_std']:.3f} over seeds) | {s['success']:.3f} | "
+            f"{', '.join(f'{g:.2f}' for g in s['goal_shares'])} |", "",
+            "Figures: trajectories.png (evaluation paths), reward.png (learned reward, averaged over actions),",
+            "learning_curves.png. Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json.", ""]
+    else:
+        body = [
+            f"Demonstrations: {e['episodes']} episodes from {e['env']}.", "",
+            "| | return | normalised by the expert | episode length |", "|---|---|---|---|",
+            f"| expert ({e['env']}) | {e['return_mean']:.1f} ± {e['return_std']:.1f} | 1.000 | {e['length_mean']:.0f} |",
+            f"| {args.algo} ({args.env}) | {s['return_mean']:.1f} ± {s['return_std']:.1f} (± {s['return_seed_std']:.1f} "
+            f"over seeds) | {s['normalized_return']:.3f} | {s['length_mean']:.0f} |", "",
+            "Figures: learning_curves.png, policy.png (frames of one episode of the final policy)"
+            + (", policy.gif" if args.video else "") + ".",
+            "Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json.", ""]
+    common.write_atomic(path, "\n".join(head + body))
 
 
 if __name__ == "__main__":

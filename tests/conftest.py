@@ -5,6 +5,8 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 # Offscreen rendering without a GPU; must be set before mujoco is first imported.
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+# Demos generated from the shipped experts are cached here, not in the user's ~/.cache.
+os.environ.setdefault("CAIRL_JAX_CACHE", os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), ".jax_cache", "cairl_jax"))
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402

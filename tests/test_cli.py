@@ -56,10 +56,59 @@ def test_tiny_run_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
 
 def test_registered_task_without_demos_is_refused_by_name(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
-        run.main(["--env", "slope_hopper", "--out", str(tmp_path)])
+        run.main(["--env", "multigoal_ant", "--out", str(tmp_path)])
     assert exc.value.code == 2
-    assert "'slope_hopper' has no expert demonstrations yet" in capsys.readouterr().err
+    assert "'multigoal_ant' has no expert demonstrations yet" in capsys.readouterr().err
     assert os.listdir(tmp_path) == []
+
+
+def test_missing_shipped_expert_says_how_to_train_one(tmp_path, capsys, monkeypatch):
+    from experiments import common
+
+    monkeypatch.setattr(common, "EXPERTS_DIR", str(tmp_path / "no_experts"))
+    with pytest.raises(SystemExit) as exc:
+        run.main(["--env", "slope_hopper", "--out", str(tmp_path / "runs")])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "hopper.npz: no expert policy for 'hopper'" in err and "python -m experiments.expert --env hopper" in err
+    assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize("content, message", [(None, "no such demo file"), ("junk", "not a demo .npz"),
+                                              ("multigoal", "field 'obs' has width 2, but the env's observation size is 11")])
+def test_bad_demos_file_exits_2_naming_it_and_writes_nothing(content, message, tmp_path, capsys):
+    import jax
+
+    from cairl_jax.demos import collect_multigoal_demos, save_demos
+
+    path = tmp_path / "demos.npz"
+    if content == "junk":
+        path.write_text("junk")
+    elif content == "multigoal":
+        save_demos(path, collect_multigoal_demos("multigoal", jax.random.PRNGKey(0), 3))
+    with pytest.raises(SystemExit) as exc:
+        run.main(["--env", "hopper", "--demos-file", str(path), "--out", str(tmp_path / "runs")])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "--demos-file" in err and str(path) in err and message in err
+    assert not (tmp_path / "runs").exists()
+
+
+def test_tiny_slope_hopper_run_from_the_shipped_expert_writes_its_outputs(tmp_path):
+    """The headline command with a tiny budget on CPU: demos generated from experts/hopper.npz."""
+    argv = ["--env", "slope_hopper", "--iterations", "2", "--num-envs", "8", "--unroll-length", "8", "--demos", "3",
+            "--eval-episodes", "2", "--chunk", "1", "--out", str(tmp_path), "--name", "sh"]
+    assert run.main(argv) == 0
+    out = tmp_path / "sh"
+    for name in ["config.json", "metrics.jsonl", "metrics.csv", "eval.json", "report.md", "learning_curves.png",
+                 "policy.png"]:
+        assert (out / name).is_file(), name
+    assert os.listdir(out / "checkpoints")
+    ev = json.loads((out / "eval.json").read_text())
+    assert ev["expert"]["env"] == "hopper" and ev["expert"]["episodes"] == 3
+    assert ev["summary"]["episodes"] == 2 and ev["summary"]["return_mean"] == pytest.approx(
+        ev["per_seed"][0]["return_mean"])
+    assert "| cairl (slope_hopper) |" in (out / "report.md").read_text()
 
 
 def test_help_lists_every_registered_task_with_params(capsys):
