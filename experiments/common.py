@@ -13,6 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs_mjx
+from cairl_jax import sharding
 from cairl_jax.config import Config, HParams
 from cairl_jax.demos import collect_multigoal_demos, episode_stats
 from cairl_jax.train import make_trainer
@@ -63,13 +64,21 @@ def make_expert(env_name: str, key, num_episodes: int):
     return jax.tree_util.tree_map(jnp.asarray, demos.transitions), demos
 
 
-def make_seed_functions(config: Config, seeds: int, base_seed: int = 0):
-    """(trainer, per-seed keys, jitted vmapped init, jitted vmapped run) for `seeds` seeds of `config`."""
-    env = envs_mjx.make(config.env)
+def make_seed_functions(config: Config, seeds: int, base_seed: int = 0, shard: str | None = None, devices=None,
+                        env=None):
+    """(trainer, per-seed keys, jitted vmapped init, jitted vmapped run) for `seeds` seeds of `config`.
+
+    shard: None (default: one device, as JAX places it), "seeds" (the [S] axis split over all local
+    devices, or `devices`) or "envs" (each seed's env batch split over them, parameters
+    replicated); see cairl_jax.sharding. seeds resp. config.num_envs must be divisible by the
+    device count (ValueError naming the field otherwise). env: the built env (default
+    envs_mjx.make(config.env)).
+    """
+    env = envs_mjx.make(config.env) if env is None else env
     trainer = make_trainer(config, env)
     keys = jax.random.split(jax.random.PRNGKey(base_seed), seeds)
-    init = jax.jit(jax.vmap(trainer.init, in_axes=(0, None, None)))
-    run = jax.jit(jax.vmap(trainer.run, in_axes=(0, None, None, None)), static_argnums=3, donate_argnums=0)
+    mesh = None if shard is None else sharding.mesh(devices)
+    init, run = sharding.jit_functions(trainer, shard, mesh, seeds=seeds, num_envs=config.num_envs)
     return trainer, keys, init, run
 
 
@@ -80,7 +89,8 @@ def state_template(config: Config, hparams: HParams, expert, seeds: int, base_se
 
 
 def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed: int = 0, chunk: int = 10,
-                on_chunk=None, label: str = "", states=None, start: int = 0, after_chunk=None, after_init=None, functions=None):
+                on_chunk=None, label: str = "", states=None, start: int = 0, after_chunk=None, after_init=None, functions=None,
+                shard: str | None = None):
     """Trains `seeds` seeds as one vmapped program, in jitted chunks of `chunk` iterations.
 
     on_chunk(first_iteration, metrics: dict of [S, chunk] numpy arrays) is called after each chunk.
@@ -89,15 +99,19 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
     (multiples of `chunk`, assuming `start` is one). after_init(states), if given, is called once
     with the initial states; after_chunk(done, states, metrics) after each chunk (after on_chunk) --
     a true return value stops training early. functions: make_seed_functions(config, seeds, base_seed)
-    to reuse (and not recompile) across calls.
+    to reuse (and not recompile) across calls; build them with the same `shard`.
+    shard: None | "seeds" | "envs", multi-device layout over all local devices (see
+    make_seed_functions); given `states` are moved to it first. The default runs as before.
     Returns (trainer, final states with a leading [S] axis, wall seconds).
     """
-    trainer, keys, init, run = functions or make_seed_functions(config, seeds, base_seed)
+    trainer, keys, init, run = functions or make_seed_functions(config, seeds, base_seed, shard=shard)
     hp = hparams.as_arrays()
     t0 = time.perf_counter()
     if states is None:
         states = init(keys, hp, expert)
         start = 0
+    elif shard is not None:
+        states = sharding.place(states, shard, sharding.mesh())
     if after_init is not None:
         after_init(states)
     progress = Progress(config.num_iterations, label)
