@@ -2,6 +2,7 @@
 
     python -m experiments.sweep --env multigoal --algo cairl --seeds 32
     python -m experiments.sweep --env multigoal_asym --algo cairl,airl --seeds 5 --grid alpha=0.1,1,10
+    python -m experiments.sweep --env multigoal --seeds 32 --shard seeds   # lanes over all local devices
 
 Every (seed, grid value) pair is one lane of a single `jax.vmap`ped training program. Prints a
 table per grid value (episode length, right-side ratio, success) and writes --json if given.
@@ -29,6 +30,10 @@ def parse(argv=None):
     p.add_argument("--iterations", type=int, default=None, help="iterations (default: per env)")
     p.add_argument("--eval-episodes", type=int, default=200, help="evaluation episodes per lane (default 200)")
     p.add_argument("--json", default=None, help="write the results to this JSON file")
+    p.add_argument("--shard", choices=("none", "seeds", "envs"), default="none",
+                   help="run over all local devices: 'seeds' splits the lanes (seeds x grid values) over them, "
+                        "'envs' each lane's env batch (parameters replicated); the count must divide evenly. "
+                        "Same results as one device up to reduction order (default none)")
     args = p.parse_args(argv)
     if args.env not in common.ENV_DEFAULTS:
         p.error(f"--env: unknown {args.env!r}; valid: {', '.join(common.ENV_DEFAULTS)}")
@@ -60,6 +65,7 @@ def main(argv=None) -> int:
     import numpy as np
 
     import envs_mjx
+    from cairl_jax import sharding
     from cairl_jax.train import make_trainer
 
     defaults = common.env_defaults(args.env)
@@ -78,11 +84,29 @@ def main(argv=None) -> int:
     out = {"env": args.env, "iterations": iterations, "seeds": args.seeds, "field": args.field,
            "values": args.values, "expert": common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None]),
            "results": {}}
+    shard = None if args.shard == "none" else args.shard
+    mesh = None
+    if shard is not None:
+        mesh = sharding.mesh()
+        try:
+            sharding.check_divisible(shard, mesh, seeds=lanes, num_envs=Config().num_envs)
+        except ValueError as e:
+            print(f"error: --shard {shard}: {e} (here seeds = lanes = --seeds x grid values)", file=sys.stderr)
+            return 2
     for algo in args.algo:
         config = Config(env=args.env, algo=algo, num_iterations=iterations, policy=defaults["policy"])
         trainer = make_trainer(config, envs_mjx.make(args.env))
-        train = jax.jit(jax.vmap(lambda k, h: trainer.run(trainer.init(k, h, expert), h, expert, iterations)[0],
-                                 in_axes=(0, axes)))
+        if shard is None:
+            train = jax.jit(jax.vmap(lambda k, h: trainer.run(trainer.init(k, h, expert), h, expert, iterations)[0],
+                                     in_axes=(0, axes)))
+        else:
+            def lanes_fn(k, h, trainer=trainer):
+                states = jax.vmap(trainer.init, in_axes=(0, axes, None))(k, h, expert)
+                states = sharding.constrain(states, shard, mesh)
+                states = jax.vmap(trainer.run, in_axes=(0, axes, None, None))(states, h, expert, iterations)[0]
+                return sharding.constrain(states, shard, mesh)
+
+            train = jax.jit(lanes_fn)
         t0 = time.perf_counter()
         states = jax.block_until_ready(train(keys, hp))
         wall = time.perf_counter() - t0
@@ -99,7 +123,8 @@ def main(argv=None) -> int:
         out["results"][algo] = {"rows": rows, "wall_s_incl_compile": wall, "lanes": lanes}
         print(f"{algo}: {lanes} lanes x {iterations} iterations in {wall:.1f} s (compile included)", flush=True)
     out["meta"] = {"date": datetime.date.today().isoformat(), "jax": jax.__version__,
-                   "device": jax.devices()[0].device_kind, "command": "python -m experiments.sweep " + " ".join(sys.argv[1:])}
+                   "device": jax.devices()[0].device_kind, "shard": args.shard,
+                   "devices_used": 1 if shard is None else sharding.num_devices(mesh), "command": "python -m experiments.sweep " + " ".join(sys.argv[1:])}
     if args.json:
         common.write_json(args.json, out)
     return 0
