@@ -2,9 +2,22 @@
 
     python -m experiments.bench seeds [--env multigoal] [--algo cairl] [--seeds 1,16] [--iterations 20]
 
+    python -m experiments.bench envs [--envs hopper,brax:hopper] [--num-envs 2048,8192]
+    python -m experiments.bench train [--envs hopper,ant,humanoid] [--num-envs 2048,8192,32768]
+                                      [--algos cairl,gail,airl] [--shard none|seeds|envs] [--out PREFIX]
+
 `seeds`: wall time of `--iterations` training iterations (after compiling) for each seed count,
 as one vmapped program, and the ratio to one seed; plus the wall time, compile included, of one
 full default-length run of a single seed. Writes a JSON record with --json PATH.
+
+`envs`: raw env-steps/s with uniform random actions, ours and brax's (mjx backend).
+
+`train`: for each env, N and algo, training env-steps/s of the whole train step (rollout with
+auto-resets, discriminator updates, PPO epochs; policy gaussian, a dummy expert of random
+numbers), the ratio to raw stepping of the same env and N, compile time (first call minus a
+steady one), peak device memory and XLA's memory account of the program. Prints a markdown
+table; writes PREFIX.json and PREFIX.md (card, versions, date, command) after every row.
+`--quick` is a CPU smoke run.
 """
 from __future__ import annotations
 
@@ -70,17 +83,25 @@ def bench_seeds(args) -> dict:
     return results
 
 
-def _stepper(reset, step, action_size: int, num_envs: int, steps: int):
-    """jit: (key) -> final states after `steps` vmapped steps of uniform random actions."""
+def _stepper(reset, step, action_size: int, num_envs: int, steps: int, mesh=None):
+    """jit: (key) -> final states after `steps` vmapped steps of uniform random actions.
+    mesh: split the env batch over its devices (SPMD), as the training's shard="envs" does."""
     import jax
+
+    def place(s):
+        if mesh is None:
+            return s
+        from cairl_jax import sharding
+
+        return jax.lax.with_sharding_constraint(s, jax.tree_util.tree_map(lambda _: sharding.split(mesh, 0), s))
 
     def run(key):
         k_reset, k_act = jax.random.split(key)
-        state = jax.vmap(reset)(jax.random.split(k_reset, num_envs))
+        state = place(jax.vmap(reset)(jax.random.split(k_reset, num_envs)))
 
         def body(s, k):
             a = jax.random.uniform(k, (num_envs, action_size), minval=-1.0, maxval=1.0)
-            return jax.vmap(step)(s, a), ()
+            return place(jax.vmap(step)(place(s), a)), ()
 
         state, _ = jax.lax.scan(body, state, jax.random.split(k_act, steps))
         return state
@@ -123,6 +144,184 @@ def bench_envs(args) -> dict:
                                    "command": "python -m experiments.bench " + " ".join(sys.argv[1:])}}
 
 
+def _time_calls(fn, repeats: int):
+    """Seconds of each of `repeats` calls of fn() (fn blocks until its results are ready)."""
+    import numpy as np
+
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)), times
+
+
+def _memory(device) -> dict:
+    """The device allocator's figures (None where the backend keeps none, e.g. CPU). The peak is
+    over the whole process so far: JAX cannot reset it, so it bounds every program run before."""
+    try:
+        stats = device.memory_stats() or {}
+    except Exception:  # a backend without the query
+        stats = {}
+    return {"peak_bytes_in_use": stats.get("peak_bytes_in_use"), "bytes_in_use": stats.get("bytes_in_use")}
+
+
+def _program_memory(compiled) -> dict | None:
+    """XLA's own account of one compiled program: arguments, outputs, temporaries, donated aliases."""
+    try:
+        m = compiled.memory_analysis()
+    except Exception:
+        return None
+    if m is None:
+        return None
+    out = {k: int(getattr(m, k)) for k in ("argument_size_in_bytes", "output_size_in_bytes", "alias_size_in_bytes",
+                                          "temp_size_in_bytes", "generated_code_size_in_bytes")}
+    out["total_bytes"] = (out["argument_size_in_bytes"] + out["output_size_in_bytes"] - out["alias_size_in_bytes"]
+                          + out["temp_size_in_bytes"])
+    return out
+
+
+def dummy_expert(key, obs_size: int, action_size: int, rows: int = 4096):
+    """A Transition [rows] of random numbers with the env's sizes: expert *content* does not change speed."""
+    import jax
+    import jax.numpy as jnp
+
+    from cairl_jax.types import Transition
+
+    k_obs, k_next, k_act = jax.random.split(key, 3)
+    zeros = jnp.zeros((rows,))
+    return Transition(obs=jax.random.normal(k_obs, (rows, obs_size)),
+                      action=jax.random.uniform(k_act, (rows, action_size), minval=-0.99, maxval=0.99),
+                      reward=zeros, next_obs=jax.random.normal(k_next, (rows, obs_size)), terminated=zeros,
+                      truncated=zeros, log_prob=zeros, extras={})
+
+
+def _slug(text: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in text.lower()).strip("_") or "device"
+
+
+def _fmt(x, spec: str, none: str = "-") -> str:
+    return none if x is None else format(x, spec)
+
+
+def train_markdown(results: dict) -> str:
+    meta = results["meta"]
+    lines = [f"# Training throughput: `{meta['command']}`", "",
+             f"{meta['device']} x{meta['devices_used']} ({meta['platform']}), jax {meta['jax']}, mujoco {meta['mujoco']}, "
+             f"mujoco-mjx {meta['mujoco_mjx']}, {meta['date']}. shard={meta['shard']}, seeds={meta['seeds']}, "
+             f"unroll_length={meta['unroll_length']}, {meta['iterations']} iterations per timed call, median of "
+             f"{meta['repeats']} calls; policy gaussian, 2x256 networks, default PPO/discriminator settings, "
+             f"dummy expert of random numbers.", "",
+             "Steps/s count env steps of all seeds. Raw: the same env with uniform random actions, no resets, "
+             f"{results['raw_steps']} steps per call. Compile: first call minus a steady one"
+             + (" (a persistent compilation cache was set: compile times may be cache loads)" if meta["compilation_cache"] else "")
+             + ". Peak memory: the allocator's peak over the whole process so far (monotone; None on CPU); "
+             "program memory: XLA's arguments + outputs + temporaries of the train program.", "",
+             "| env | N | algo | train env-steps/s | raw env-steps/s | train/raw | compile s | peak mem GiB | program mem GiB |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    gib = lambda b: None if b is None else b / 2 ** 30
+    for r in results["rows"]:
+        prog = (r.get("program_memory") or {}).get("total_bytes")
+        lines.append(f"| {r['env']} | {r['num_envs']} | {r['algo']} | {r['train_env_steps_per_s']:,.0f} | "
+                     f"{r['raw_env_steps_per_s']:,.0f} | {r['ratio_to_raw']:.2f} | {r['compile_s']:.1f} | "
+                     f"{_fmt(gib(r['peak_bytes_in_use']), '.2f')} | {_fmt(gib(prog), '.2f')} |")
+    return "\n".join(lines) + "\n"
+
+
+def bench_train(args) -> dict:
+    """Training env-steps/s of each algo (the whole train step) against raw stepping, per env and N."""
+    import jax
+    import mujoco
+
+    import envs_mjx
+    from cairl_jax import sharding
+    from cairl_jax.config import Config, HParams
+    from experiments import common
+
+    shard = None if args.shard == "none" else args.shard
+    mesh = None if shard is None else sharding.mesh()
+    n_dev = 1 if mesh is None else sharding.num_devices(mesh)
+    device = jax.devices()[0]
+    try:
+        from importlib.metadata import version
+
+        mjx_version = version("mujoco-mjx")
+    except Exception:
+        mjx_version = None
+    steps = args.unroll_length * args.iterations
+    results = {"raw_steps": steps, "rows": [], "raw": [],
+               "meta": {"date": datetime.date.today().isoformat(), "jax": jax.__version__,
+                        "jaxlib": getattr(__import__("jaxlib"), "__version__", None), "mujoco": mujoco.__version__,
+                        "mujoco_mjx": mjx_version, "device": str(device.device_kind), "platform": device.platform,
+                        "devices_used": n_dev, "shard": args.shard, "seeds": args.seeds,
+                        "unroll_length": args.unroll_length, "iterations": args.iterations, "repeats": args.repeats,
+                        "compilation_cache": jax.config.jax_compilation_cache_dir or os.environ.get("JAX_COMPILATION_CACHE_DIR"),
+                        "command": "python -m experiments.bench " + " ".join(args.argv)}}
+    hp = HParams().as_arrays()
+
+    def save():
+        if args.out:
+            os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+            common.write_json(args.out + ".json", results)
+            common.write_atomic(args.out + ".md", train_markdown(results))
+
+    for env_name in args.envs:
+        env = envs_mjx.make(env_name)
+        expert = dummy_expert(jax.random.PRNGKey(0), env.observation_size, env.action_size)
+        for n in args.num_envs:
+            total = args.seeds * n
+            raw_mesh = mesh if (mesh is not None and total % n_dev == 0) else None
+            fn = _stepper(env.reset, env.step, env.action_size, total, steps, raw_mesh)
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn(jax.random.PRNGKey(0)))
+            raw_first = time.perf_counter() - t0
+            keys = iter(jax.random.split(jax.random.PRNGKey(1), args.repeats))
+            raw_wall, raw_all = _time_calls(lambda: jax.block_until_ready(fn(next(keys))), args.repeats)
+            raw = total * steps / raw_wall
+            results["raw"].append({"env": env_name, "num_envs": n, "seeds": args.seeds, "steps": steps,
+                                   "wall_s": raw_wall, "all_s": raw_all, "first_call_s": raw_first,
+                                   "env_steps_per_s": raw})
+            print(f"{env_name:10s} N={n:6d} raw      {raw:12,.0f} env-steps/s  (first call {raw_first:.1f} s)", flush=True)
+            del fn
+            for algo in args.algos:
+                config = Config(env=env_name, algo=algo, num_envs=n, unroll_length=args.unroll_length,
+                                num_iterations=args.iterations, policy="gaussian")
+                trainer, seed_keys, init, run = common.make_seed_functions(config, args.seeds, shard=shard, env=env)
+                t0 = time.perf_counter()
+                states = jax.block_until_ready(init(seed_keys, hp, expert))
+                init_first = time.perf_counter() - t0
+                t0 = time.perf_counter()
+                compiled = run.lower(states, hp, expert, args.iterations).compile()
+                aot_compile = time.perf_counter() - t0
+                box = {"states": states}
+                del states
+
+                def call():
+                    box["states"], metrics = compiled(box["states"], hp, expert)
+                    jax.block_until_ready((box["states"], metrics))
+
+                t1 = time.perf_counter()
+                call()
+                first_call = aot_compile + time.perf_counter() - t1
+                wall, all_s = _time_calls(call, args.repeats)
+                sps = args.seeds * config.batch_size * args.iterations / wall
+                row = {"env": env_name, "num_envs": n, "algo": algo, "seeds": args.seeds, "shard": args.shard,
+                       "unroll_length": args.unroll_length, "iterations": args.iterations,
+                       "env_steps_per_call": args.seeds * config.batch_size * args.iterations,
+                       "wall_s": wall, "all_s": all_s, "train_env_steps_per_s": sps, "raw_env_steps_per_s": raw,
+                       "ratio_to_raw": sps / raw, "compile_s": first_call - wall, "aot_compile_s": aot_compile,
+                       "first_call_s": first_call, "init_first_call_s": init_first,
+                       **_memory(device), "program_memory": _program_memory(compiled)}
+                results["rows"].append(row)
+                print(f"{env_name:10s} N={n:6d} {algo:8s} {sps:12,.0f} env-steps/s  ratio {sps / raw:.2f}  "
+                      f"compile {row['compile_s']:.1f} s  peak {_fmt(row['peak_bytes_in_use'], ',d')} B", flush=True)
+                del box, compiled, trainer, init, run
+                save()
+    print(train_markdown(results), flush=True)
+    save()
+    return results
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m experiments.bench", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -142,8 +341,70 @@ def main(argv=None) -> int:
     e.add_argument("--steps", type=int, default=100, help="steps per timed call (default 100)")
     e.add_argument("--repeats", type=int, default=3, help="timed calls; the median is reported (default 3)")
     e.add_argument("--json", default=None, help="also write the figures to this JSON file")
+    t = sub.add_parser("train", help="training env-steps/s of each algo vs raw env stepping, compile time, memory")
+    t.add_argument("--envs", default=None, help="comma-separated env names (default hopper,ant,humanoid)")
+    t.add_argument("--num-envs", default=None, help="comma-separated env batch sizes N (default 2048,8192,32768)")
+    t.add_argument("--algos", default=None, help="comma-separated methods (default cairl,gail,airl)")
+    t.add_argument("--unroll-length", type=int, default=None, help="rollout steps per iteration (default 16)")
+    t.add_argument("--iterations", type=int, default=None,
+                   help="train iterations per timed call; raw stepping times unroll_length x this many steps (default 5)")
+    t.add_argument("--repeats", type=int, default=None, help="timed calls after the first; the median is reported (default 3)")
+    t.add_argument("--seeds", type=int, default=1, help="vmapped seeds, each with N envs (default 1)")
+    t.add_argument("--shard", choices=("none", "seeds", "envs"), default="none",
+                   help="run over all local devices: split the seeds or each seed's env batch (default none)")
+    t.add_argument("--out", default=None,
+                   help="write OUT.json and OUT.md, rewritten after every row (default "
+                        "docs/results/bench_train_<device>; 'none' writes nothing)")
+    t.add_argument("--quick", action="store_true",
+                   help="a CPU smoke run: hopper, N=8, cairl, unroll 4, 1 iteration, 1 repeat (unless given)")
     args = p.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     from experiments import common
+
+    if args.what == "train":
+        defaults = (dict(envs="hopper", num_envs="8", algos="cairl", unroll_length=4, iterations=1, repeats=1)
+                    if args.quick else
+                    dict(envs="hopper,ant,humanoid", num_envs="2048,8192,32768", algos="cairl,gail,airl",
+                         unroll_length=16, iterations=5, repeats=3))
+        for attr, value in defaults.items():
+            if getattr(args, attr) is None:
+                setattr(args, attr, value)
+        args.envs = [x for x in args.envs.split(",") if x]
+        args.algos = [x for x in args.algos.split(",") if x]
+        try:
+            args.num_envs = [int(x) for x in args.num_envs.split(",")]
+        except ValueError:
+            p.error(f"--num-envs: expected comma-separated integers, got {args.num_envs!r}")
+        import envs_mjx
+        from cairl_jax.estimators import ALGOS
+
+        unknown = [x for x in args.envs if x not in envs_mjx.ENV_NAMES]
+        if unknown:
+            p.error(f"--envs: unknown {unknown}; valid: {', '.join(envs_mjx.ENV_NAMES)}")
+        bad = [a for a in args.algos if a not in ALGOS or a == "bc"]
+        if bad:
+            p.error(f"--algos: unknown {bad}; valid: {', '.join(a for a in ALGOS if a != 'bc')}")
+        if min(args.num_envs) < 1 or min(args.unroll_length, args.iterations, args.repeats, args.seeds) < 1:
+            p.error("--num-envs, --unroll-length, --iterations, --repeats and --seeds must be >= 1")
+        import jax
+
+        if args.shard != "none":
+            from cairl_jax import sharding
+
+            m = sharding.mesh()
+            try:
+                for n in args.num_envs:
+                    sharding.check_divisible(args.shard, m, seeds=args.seeds, num_envs=n)
+            except ValueError as e:
+                p.error(f"--shard {args.shard}: {e}")
+        if args.out is None:
+            args.out = os.path.join("docs", "results", f"bench_train_{_slug(jax.devices()[0].device_kind)}")
+        elif args.out == "none":
+            args.out = None
+        elif args.out.endswith((".json", ".md")):
+            args.out = os.path.splitext(args.out)[0]
+        bench_train(args)
+        return 0
 
     if args.what == "envs":
         args.envs = [x for x in args.envs.split(",") if x]

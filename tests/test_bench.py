@@ -1,0 +1,27 @@
+"""experiments.bench train as a smoke run on CPU: one tiny row, and the JSON/markdown it writes."""
+import json
+
+from experiments import bench
+
+
+def test_bench_train_quick_writes_json_and_markdown(tmp_path, capsys):
+    out = tmp_path / "bench"
+    assert bench.main(["train", "--quick", "--out", str(out) + ".json"]) == 0
+    data = json.loads((tmp_path / "bench.json").read_text())
+    (row,) = data["rows"]
+    assert (row["env"], row["num_envs"], row["algo"], row["unroll_length"], row["iterations"]) == ("hopper", 8, "cairl", 4, 1)
+    for key in ["train_env_steps_per_s", "raw_env_steps_per_s", "ratio_to_raw", "compile_s", "wall_s", "first_call_s",
+                "peak_bytes_in_use", "program_memory", "shard", "seeds"]:
+        assert key in row, key
+    assert row["train_env_steps_per_s"] > 0 and row["raw_env_steps_per_s"] > 0
+    assert abs(row["ratio_to_raw"] - row["train_env_steps_per_s"] / row["raw_env_steps_per_s"]) < 1e-9
+    assert row["env_steps_per_call"] == 8 * 4 * 1
+    assert row["program_memory"]["total_bytes"] > 0  # XLA's account; the allocator's peak is None on CPU
+    assert data["raw"][0]["env_steps_per_s"] == row["raw_env_steps_per_s"]
+    meta = data["meta"]
+    for key in ["device", "jax", "mujoco", "date", "command", "devices_used"]:
+        assert meta[key], key
+    assert "--quick" in meta["command"]
+    md = (tmp_path / "bench.md").read_text()
+    assert "| hopper | 8 | cairl |" in md and meta["device"] in md
+    assert "| hopper | 8 | cairl |" in capsys.readouterr().out
