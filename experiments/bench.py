@@ -7,8 +7,9 @@
                                       [--algos cairl,gail,airl] [--shard none|seeds|envs] [--out PREFIX]
 
 `seeds`: wall time of `--iterations` training iterations (after compiling) for each seed count,
-as one vmapped program, and the ratio to one seed; plus the wall time, compile included, of one
-full default-length run of a single seed. Writes a JSON record with --json PATH.
+as one vmapped program, its ratio to the first count, seed-iterations/s and total env-steps/s
+against the first count (e.g. 8 seeds at x4 = half the per-seed speed); plus the wall time,
+compile included, of one full default-length run of a single seed. Writes a JSON record with --json PATH.
 
 `envs`: raw env-steps/s with uniform random actions, ours and brax's (mjx backend).
 
@@ -65,10 +66,14 @@ def bench_seeds(args) -> dict:
                                 "env_steps_per_s": steps / wall})
         print(f"{n_seeds:3d} seed(s): {args.iterations} iterations in {wall:.2f} s (median of {args.repeats}), "
               f"{steps / wall:,.0f} env-steps/s, first call incl. compile {compile_and_first:.1f} s", flush=True)
-    base = results["runs"][0]["wall_s"]
+    first = results["runs"][0]
     for r in results["runs"]:
-        r["wall_ratio_to_first"] = r["wall_s"] / base
-        print(f"{r['seeds']:3d} seeds / {results['runs'][0]['seeds']} seed wall-time ratio: {r['wall_ratio_to_first']:.2f}")
+        r["wall_ratio_to_first"] = r["wall_s"] / first["wall_s"]
+        # Seeds trained per second (seed-iterations/s) and total env-steps/s, relative to the first seed count.
+        r["seed_iterations_per_s"] = r["seeds"] * args.iterations / r["wall_s"]
+        r["throughput_ratio_to_first"] = r["env_steps_per_s"] / first["env_steps_per_s"]
+        print(f"{r['seeds']:3d} seeds vs {first['seeds']}: wall-time ratio {r['wall_ratio_to_first']:.2f}, "
+              f"{r['seed_iterations_per_s']:.2f} seed-iterations/s, total steps/s x{r['throughput_ratio_to_first']:.2f}")
     if args.full_run:
         config = Config(env=args.env, algo=args.algo, policy=defaults["policy"], num_iterations=defaults["iterations"])
         t0 = time.perf_counter()
