@@ -5,6 +5,7 @@
     python -m experiments.bench envs [--envs hopper,brax:hopper] [--num-envs 2048,8192]
     python -m experiments.bench train [--envs hopper,ant,humanoid] [--num-envs 2048,8192,32768]
                                       [--algos cairl,gail,airl] [--shard none|seeds|envs] [--out PREFIX]
+    python -m experiments.bench merge A.json B.json --out PREFIX
 
 `seeds`: wall time of `--iterations` training iterations (after compiling) for each seed count,
 as one vmapped program, its ratio to the first count, seed-iterations/s and total env-steps/s
@@ -18,7 +19,8 @@ auto-resets, discriminator updates, PPO epochs; policy gaussian, a dummy expert 
 numbers), the ratio to raw stepping of the same env and N, compile time (first call minus a
 steady one), peak device memory and XLA's memory account of the program. Prints a markdown
 table; writes PREFIX.json and PREFIX.md (card, versions, date, command) after every row.
-`--quick` is a CPU smoke run.
+`--quick` is a CPU smoke run. `merge A.json B.json --out PREFIX` joins records of separate
+commands (e.g. one per env, to stay inside a time limit) into one table.
 """
 from __future__ import annotations
 
@@ -211,7 +213,9 @@ def _fmt(x, spec: str, none: str = "-") -> str:
 
 def train_markdown(results: dict) -> str:
     meta = results["meta"]
-    lines = [f"# Training throughput: `{meta['command']}`", "",
+    commands = meta.get("commands") or [meta["command"]]
+    lines = ["# Training throughput (`python -m experiments.bench train`)", "",
+             *[f"- `{c}`" for c in commands], "",
              f"{meta['device']} x{meta['devices_used']} ({meta['platform']}), jax {meta['jax']}, mujoco {meta['mujoco']}, "
              f"mujoco-mjx {meta['mujoco_mjx']}, {meta['date']}. shard={meta['shard']}, seeds={meta['seeds']}, "
              f"unroll_length={meta['unroll_length']}, {meta['iterations']} iterations per timed call, median of "
@@ -221,7 +225,7 @@ def train_markdown(results: dict) -> str:
              f"{results['raw_steps']} steps per call. Compile: first call minus a steady one"
              + (" (a persistent compilation cache was set: compile times may be cache loads)" if meta["compilation_cache"] else "")
              + ". Peak memory: the allocator's peak over the whole process so far (monotone; None on CPU); "
-             "program memory: XLA's arguments + outputs + temporaries of the train program.", "",
+             "program memory: XLA's arguments + outputs + temporaries of the train program, per device.", "",
              "| env | N | algo | train env-steps/s | raw env-steps/s | train/raw | compile s | peak mem GiB | program mem GiB |",
              "|---|---|---|---|---|---|---|---|---|"]
     gib = lambda b: None if b is None else b / 2 ** 30
@@ -231,6 +235,29 @@ def train_markdown(results: dict) -> str:
                      f"{r['raw_env_steps_per_s']:,.0f} | {r['ratio_to_raw']:.2f} | {r['compile_s']:.1f} | "
                      f"{_fmt(gib(r['peak_bytes_in_use']), '.2f')} | {_fmt(gib(prog), '.2f')} |")
     return "\n".join(lines) + "\n"
+
+
+def merge_train(paths) -> dict:
+    """One `bench train` record from several (e.g. one command per env): rows and raw figures
+    concatenated, the commands listed. All must come from the same card and settings."""
+    import json
+
+    records = []
+    for path in paths:
+        with open(path) as f:
+            records.append(json.load(f))
+    out = {"raw_steps": records[0]["raw_steps"], "rows": [], "raw": [], "meta": dict(records[0]["meta"])}
+    same = ("device", "devices_used", "shard", "seeds", "unroll_length", "iterations", "repeats", "jax")
+    for path, r in zip(paths, records):
+        diff = [k for k in same if r["meta"].get(k) != out["meta"].get(k)]
+        if diff or r["raw_steps"] != out["raw_steps"]:
+            raise ValueError(f"{path}: other {', '.join(diff) or 'raw_steps'} than {paths[0]}; not merged")
+        out["rows"] += r["rows"]
+        out["raw"] += r["raw"]
+    out["meta"]["commands"] = [c for r in records for c in (r["meta"].get("commands") or [r["meta"]["command"]])]
+    out["meta"]["command"] = " ; ".join(out["meta"]["commands"])
+    out["meta"]["date"] = max(r["meta"]["date"] for r in records)
+    return out
 
 
 def bench_train(args) -> dict:
@@ -362,9 +389,23 @@ def main(argv=None) -> int:
                         "docs/results/bench_train_<device>; 'none' writes nothing)")
     t.add_argument("--quick", action="store_true",
                    help="a CPU smoke run: hopper, N=8, cairl, unroll 4, 1 iteration, 1 repeat (unless given)")
+    g = sub.add_parser("merge", help="merge `bench train` JSON files (e.g. one command per env) into one record")
+    g.add_argument("files", nargs="+", help="JSON files written by `bench train --out`")
+    g.add_argument("--out", required=True, help="write OUT.json and OUT.md")
     args = p.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
     from experiments import common
+
+    if args.what == "merge":
+        try:
+            results = merge_train(args.files)
+        except (OSError, ValueError, KeyError) as e:
+            p.error(f"merge: {e}")
+        out = os.path.splitext(args.out)[0] if args.out.endswith((".json", ".md")) else args.out
+        common.write_json(out + ".json", results)
+        common.write_atomic(out + ".md", train_markdown(results))
+        print(train_markdown(results))
+        return 0
 
     if args.what == "train":
         defaults = (dict(envs="hopper", num_envs="8", algos="cairl", unroll_length=4, iterations=1, repeats=1)

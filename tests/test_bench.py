@@ -25,3 +25,9 @@ def test_bench_train_quick_writes_json_and_markdown(tmp_path, capsys):
     md = (tmp_path / "bench.md").read_text()
     assert "| hopper | 8 | cairl |" in md and meta["device"] in md
     assert "| hopper | 8 | cairl |" in capsys.readouterr().out
+
+    # Records of separate commands (e.g. one per env) join into one table.
+    assert bench.main(["merge", str(tmp_path / "bench.json"), str(tmp_path / "bench.json"), "--out", str(tmp_path / "all")]) == 0
+    merged = json.loads((tmp_path / "all.json").read_text())
+    assert len(merged["rows"]) == 2 and len(merged["meta"]["commands"]) == 2
+    assert (tmp_path / "all.md").read_text().count("| hopper | 8 | cairl |") == 2
