@@ -214,10 +214,11 @@ def _fmt(x, spec: str, none: str = "-") -> str:
 def train_markdown(results: dict) -> str:
     meta = results["meta"]
     commands = meta.get("commands") or [meta["command"]]
+    seeds = meta["seeds"] if isinstance(meta["seeds"], list) else [meta["seeds"]]
     lines = ["# Training throughput (`python -m experiments.bench train`)", "",
              *[f"- `{c}`" for c in commands], "",
              f"{meta['device']} x{meta['devices_used']} ({meta['platform']}), jax {meta['jax']}, mujoco {meta['mujoco']}, "
-             f"mujoco-mjx {meta['mujoco_mjx']}, {meta['date']}. shard={meta['shard']}, seeds={meta['seeds']}, "
+             f"mujoco-mjx {meta['mujoco_mjx']}, {meta['date']}. shard={meta['shard']}, seeds={','.join(map(str, seeds))}, "
              f"unroll_length={meta['unroll_length']}, {meta['iterations']} iterations per timed call, median of "
              f"{meta['repeats']} calls; policy gaussian, 2x256 networks, default PPO/discriminator settings, "
              f"dummy expert of random numbers.", "",
@@ -226,13 +227,17 @@ def train_markdown(results: dict) -> str:
              + (" (a persistent compilation cache was set: compile times may be cache loads)" if meta["compilation_cache"] else "")
              + ". Peak memory: the allocator's peak over the whole process so far (monotone; None on CPU); "
              "program memory: XLA's arguments + outputs + temporaries of the train program, per device.", "",
-             "| env | N | algo | train env-steps/s | raw env-steps/s | train/raw | compile s | peak mem GiB | program mem GiB |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             f"Seeds: vmapped seeds of N envs each; 'vs first seeds' is the total train steps/s over that of "
+             f"{seeds[0]} seed(s) with the same env, N and algo.", "",
+             "| env | N | algo | seeds | train env-steps/s | raw env-steps/s | train/raw | vs first seeds | compile s "
+             "| peak mem GiB | program mem GiB |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     gib = lambda b: None if b is None else b / 2 ** 30
     for r in results["rows"]:
         prog = (r.get("program_memory") or {}).get("total_bytes")
-        lines.append(f"| {r['env']} | {r['num_envs']} | {r['algo']} | {r['train_env_steps_per_s']:,.0f} | "
-                     f"{r['raw_env_steps_per_s']:,.0f} | {r['ratio_to_raw']:.2f} | {r['compile_s']:.1f} | "
+        lines.append(f"| {r['env']} | {r['num_envs']} | {r['algo']} | {r['seeds']} | {r['train_env_steps_per_s']:,.0f} | "
+                     f"{r['raw_env_steps_per_s']:,.0f} | {r['ratio_to_raw']:.2f} | "
+                     f"{_fmt(r.get('throughput_ratio_to_first_seeds'), '.2f')} | {r['compile_s']:.1f} | "
                      f"{_fmt(gib(r['peak_bytes_in_use']), '.2f')} | {_fmt(gib(prog), '.2f')} |")
     return "\n".join(lines) + "\n"
 
@@ -260,6 +265,65 @@ def merge_train(paths) -> dict:
     return out
 
 
+def _bench_raw(env, env_name: str, n: int, n_seeds: int, steps: int, mesh, repeats: int, results: dict) -> float:
+    """Raw env-steps/s of n_seeds * n envs with random actions (split over `mesh` if given)."""
+    import jax
+
+    from cairl_jax import sharding
+
+    total = n_seeds * n
+    raw_mesh = mesh if (mesh is not None and total % sharding.num_devices(mesh) == 0) else None
+    fn = _stepper(env.reset, env.step, env.action_size, total, steps, raw_mesh)
+    t0 = time.perf_counter()
+    jax.block_until_ready(fn(jax.random.PRNGKey(0)))
+    first = time.perf_counter() - t0
+    keys = iter(jax.random.split(jax.random.PRNGKey(1), repeats))
+    wall, all_s = _time_calls(lambda: jax.block_until_ready(fn(next(keys))), repeats)
+    raw = total * steps / wall
+    results["raw"].append({"env": env_name, "num_envs": n, "seeds": n_seeds, "steps": steps, "wall_s": wall,
+                           "all_s": all_s, "first_call_s": first, "env_steps_per_s": raw})
+    print(f"{env_name:10s} N={n:6d} S={n_seeds:3d} raw      {raw:12,.0f} env-steps/s  (first call {first:.1f} s)", flush=True)
+    return raw
+
+
+def _bench_train_row(env, env_name: str, n: int, n_seeds: int, algo: str, raw: float, hp, expert, mesh, args,
+                     device) -> dict:
+    """One timed training configuration: AOT compile, a first call, then `repeats` steady calls."""
+    import jax
+
+    from cairl_jax.config import Config
+    from experiments import common
+
+    shard = None if args.shard == "none" else args.shard
+    config = Config(env=env_name, algo=algo, num_envs=n, unroll_length=args.unroll_length,
+                    num_iterations=args.iterations, policy="gaussian")
+    trainer, seed_keys, init, run = common.make_seed_functions(config, n_seeds, shard=shard, env=env,
+                                                               devices=None if mesh is None else list(mesh.devices.flat))
+    t0 = time.perf_counter()
+    box = {"states": jax.block_until_ready(init(seed_keys, hp, expert))}
+    init_first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    compiled = run.lower(box["states"], hp, expert, args.iterations).compile()
+    aot_compile = time.perf_counter() - t0
+
+    def call():
+        box["states"], metrics = compiled(box["states"], hp, expert)  # the state is donated
+        jax.block_until_ready((box["states"], metrics))
+
+    t0 = time.perf_counter()
+    call()
+    first_call = aot_compile + time.perf_counter() - t0
+    wall, all_s = _time_calls(call, args.repeats)
+    steps = n_seeds * config.batch_size * args.iterations
+    sps = steps / wall
+    return {"env": env_name, "num_envs": n, "algo": algo, "seeds": n_seeds, "shard": args.shard,
+            "unroll_length": args.unroll_length, "iterations": args.iterations, "env_steps_per_call": steps,
+            "wall_s": wall, "all_s": all_s, "train_env_steps_per_s": sps, "raw_env_steps_per_s": raw,
+            "ratio_to_raw": sps / raw, "compile_s": first_call - wall, "aot_compile_s": aot_compile,
+            "first_call_s": first_call, "init_first_call_s": init_first, **_memory(device),
+            "program_memory": _program_memory(compiled)}
+
+
 def bench_train(args) -> dict:
     """Training env-steps/s of each algo (the whole train step) against raw stepping, per env and N."""
     import jax
@@ -267,7 +331,7 @@ def bench_train(args) -> dict:
 
     import envs_mjx
     from cairl_jax import sharding
-    from cairl_jax.config import Config, HParams
+    from cairl_jax.config import HParams
     from experiments import common
 
     shard = None if args.shard == "none" else args.shard
@@ -301,54 +365,19 @@ def bench_train(args) -> dict:
         env = envs_mjx.make(env_name)
         expert = dummy_expert(jax.random.PRNGKey(0), env.observation_size, env.action_size)
         for n in args.num_envs:
-            total = args.seeds * n
-            raw_mesh = mesh if (mesh is not None and total % n_dev == 0) else None
-            fn = _stepper(env.reset, env.step, env.action_size, total, steps, raw_mesh)
-            t0 = time.perf_counter()
-            jax.block_until_ready(fn(jax.random.PRNGKey(0)))
-            raw_first = time.perf_counter() - t0
-            keys = iter(jax.random.split(jax.random.PRNGKey(1), args.repeats))
-            raw_wall, raw_all = _time_calls(lambda: jax.block_until_ready(fn(next(keys))), args.repeats)
-            raw = total * steps / raw_wall
-            results["raw"].append({"env": env_name, "num_envs": n, "seeds": args.seeds, "steps": steps,
-                                   "wall_s": raw_wall, "all_s": raw_all, "first_call_s": raw_first,
-                                   "env_steps_per_s": raw})
-            print(f"{env_name:10s} N={n:6d} raw      {raw:12,.0f} env-steps/s  (first call {raw_first:.1f} s)", flush=True)
-            del fn
-            for algo in args.algos:
-                config = Config(env=env_name, algo=algo, num_envs=n, unroll_length=args.unroll_length,
-                                num_iterations=args.iterations, policy="gaussian")
-                trainer, seed_keys, init, run = common.make_seed_functions(config, args.seeds, shard=shard, env=env)
-                t0 = time.perf_counter()
-                states = jax.block_until_ready(init(seed_keys, hp, expert))
-                init_first = time.perf_counter() - t0
-                t0 = time.perf_counter()
-                compiled = run.lower(states, hp, expert, args.iterations).compile()
-                aot_compile = time.perf_counter() - t0
-                box = {"states": states}
-                del states
-
-                def call():
-                    box["states"], metrics = compiled(box["states"], hp, expert)
-                    jax.block_until_ready((box["states"], metrics))
-
-                t1 = time.perf_counter()
-                call()
-                first_call = aot_compile + time.perf_counter() - t1
-                wall, all_s = _time_calls(call, args.repeats)
-                sps = args.seeds * config.batch_size * args.iterations / wall
-                row = {"env": env_name, "num_envs": n, "algo": algo, "seeds": args.seeds, "shard": args.shard,
-                       "unroll_length": args.unroll_length, "iterations": args.iterations,
-                       "env_steps_per_call": args.seeds * config.batch_size * args.iterations,
-                       "wall_s": wall, "all_s": all_s, "train_env_steps_per_s": sps, "raw_env_steps_per_s": raw,
-                       "ratio_to_raw": sps / raw, "compile_s": first_call - wall, "aot_compile_s": aot_compile,
-                       "first_call_s": first_call, "init_first_call_s": init_first,
-                       **_memory(device), "program_memory": _program_memory(compiled)}
-                results["rows"].append(row)
-                print(f"{env_name:10s} N={n:6d} {algo:8s} {sps:12,.0f} env-steps/s  ratio {sps / raw:.2f}  "
-                      f"compile {row['compile_s']:.1f} s  peak {_fmt(row['peak_bytes_in_use'], ',d')} B", flush=True)
-                del box, compiled, trainer, init, run
-                save()
+            for n_seeds in args.seeds:
+                raw = _bench_raw(env, env_name, n, n_seeds, steps, mesh, args.repeats, results)
+                for algo in args.algos:
+                    row = _bench_train_row(env, env_name, n, n_seeds, algo, raw, hp, expert, mesh, args, device)
+                    base = next((r for r in results["rows"] if (r["env"], r["num_envs"], r["algo"], r["seeds"])
+                                 == (env_name, n, algo, args.seeds[0])), row)
+                    row["throughput_ratio_to_first_seeds"] = row["train_env_steps_per_s"] / base["train_env_steps_per_s"]
+                    results["rows"].append(row)
+                    print(f"{env_name:10s} N={n:6d} S={n_seeds:3d} {algo:8s} {row['train_env_steps_per_s']:12,.0f} "
+                          f"env-steps/s  ratio {row['ratio_to_raw']:.2f}  x{row['throughput_ratio_to_first_seeds']:.2f} "
+                          f"vs {args.seeds[0]} seed(s)  compile {row['compile_s']:.1f} s  "
+                          f"peak {_fmt(row['peak_bytes_in_use'], ',d')} B", flush=True)
+                    save()
     print(train_markdown(results), flush=True)
     save()
     return results
@@ -381,7 +410,9 @@ def main(argv=None) -> int:
     t.add_argument("--iterations", type=int, default=None,
                    help="train iterations per timed call; raw stepping times unroll_length x this many steps (default 5)")
     t.add_argument("--repeats", type=int, default=None, help="timed calls after the first; the median is reported (default 3)")
-    t.add_argument("--seeds", type=int, default=1, help="vmapped seeds, each with N envs (default 1)")
+    t.add_argument("--seeds", default="1",
+                   help="comma-separated vmapped seed counts, each seed with N envs; rows report total steps/s "
+                        "against the first count, e.g. 1,8 (default 1)")
     t.add_argument("--shard", choices=("none", "seeds", "envs"), default="none",
                    help="run over all local devices: split the seeds or each seed's env batch (default none)")
     t.add_argument("--out", default=None,
@@ -430,7 +461,11 @@ def main(argv=None) -> int:
         bad = [a for a in args.algos if a not in ALGOS or a == "bc"]
         if bad:
             p.error(f"--algos: unknown {bad}; valid: {', '.join(a for a in ALGOS if a != 'bc')}")
-        if min(args.num_envs) < 1 or min(args.unroll_length, args.iterations, args.repeats, args.seeds) < 1:
+        try:
+            args.seeds = [int(x) for x in args.seeds.split(",")]
+        except ValueError:
+            p.error(f"--seeds: expected comma-separated integers, got {args.seeds!r}")
+        if min(args.num_envs + args.seeds) < 1 or min(args.unroll_length, args.iterations, args.repeats) < 1:
             p.error("--num-envs, --unroll-length, --iterations, --repeats and --seeds must be >= 1")
         import jax
 
@@ -440,7 +475,8 @@ def main(argv=None) -> int:
             m = sharding.mesh()
             try:
                 for n in args.num_envs:
-                    sharding.check_divisible(args.shard, m, seeds=args.seeds, num_envs=n)
+                    for n_seeds in args.seeds:
+                        sharding.check_divisible(args.shard, m, seeds=n_seeds, num_envs=n)
             except ValueError as e:
                 p.error(f"--shard {args.shard}: {e}")
         if args.out is None:

@@ -11,11 +11,11 @@ def test_bench_train_quick_writes_json_and_markdown(tmp_path, capsys):
     (row,) = data["rows"]
     assert (row["env"], row["num_envs"], row["algo"], row["unroll_length"], row["iterations"]) == ("hopper", 8, "cairl", 4, 1)
     for key in ["train_env_steps_per_s", "raw_env_steps_per_s", "ratio_to_raw", "compile_s", "wall_s", "first_call_s",
-                "peak_bytes_in_use", "program_memory", "shard", "seeds"]:
+                "peak_bytes_in_use", "program_memory", "shard", "throughput_ratio_to_first_seeds"]:
         assert key in row, key
     assert row["train_env_steps_per_s"] > 0 and row["raw_env_steps_per_s"] > 0
     assert abs(row["ratio_to_raw"] - row["train_env_steps_per_s"] / row["raw_env_steps_per_s"]) < 1e-9
-    assert row["env_steps_per_call"] == 8 * 4 * 1
+    assert row["env_steps_per_call"] == 8 * 4 * 1 and row["seeds"] == 1 and row["throughput_ratio_to_first_seeds"] == 1.0
     assert row["program_memory"]["total_bytes"] > 0  # XLA's account; the allocator's peak is None on CPU
     assert data["raw"][0]["env_steps_per_s"] == row["raw_env_steps_per_s"]
     meta = data["meta"]
