@@ -104,7 +104,10 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
     make_seed_functions); given `states` are moved to it first. The default runs as before.
     Returns (trainer, final states with a leading [S] axis, wall seconds).
     """
-    trainer, keys, init, run = functions or make_seed_functions(config, seeds, base_seed, shard=shard)
+    if functions is None:  # (without shard=, as before, when there is none: tests patch make_seed_functions)
+        functions = (make_seed_functions(config, seeds, base_seed) if shard is None
+                     else make_seed_functions(config, seeds, base_seed, shard=shard))
+    trainer, keys, init, run = functions
     hp = hparams.as_arrays()
     t0 = time.perf_counter()
     if states is None:
