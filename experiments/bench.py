@@ -2,9 +2,25 @@
 
     python -m experiments.bench seeds [--env multigoal] [--algo cairl] [--seeds 1,16] [--iterations 20]
 
+    python -m experiments.bench envs [--envs hopper,brax:hopper] [--num-envs 2048,8192]
+    python -m experiments.bench train [--envs hopper,ant,humanoid] [--num-envs 2048,8192,32768]
+                                      [--algos cairl,gail,airl] [--shard none|seeds|envs] [--out PREFIX]
+    python -m experiments.bench merge A.json B.json --out PREFIX
+
 `seeds`: wall time of `--iterations` training iterations (after compiling) for each seed count,
-as one vmapped program, and the ratio to one seed; plus the wall time, compile included, of one
-full default-length run of a single seed. Writes a JSON record with --json PATH.
+as one vmapped program, its ratio to the first count, seed-iterations/s and total env-steps/s
+against the first count (e.g. 8 seeds at x4 = half the per-seed speed); plus the wall time,
+compile included, of one full default-length run of a single seed. Writes a JSON record with --json PATH.
+
+`envs`: raw env-steps/s with uniform random actions, ours and brax's (mjx backend).
+
+`train`: for each env, N and algo, training env-steps/s of the whole train step (rollout with
+auto-resets, discriminator updates, PPO epochs; policy gaussian, a dummy expert of random
+numbers), the ratio to raw stepping of the same env and N, compile time (first call minus a
+steady one), peak device memory and XLA's memory account of the program. Prints a markdown
+table; writes PREFIX.json and PREFIX.md (card, versions, date, command) after every row.
+`--quick` is a CPU smoke run. `merge A.json B.json --out PREFIX` joins records of separate
+commands (e.g. one per env, to stay inside a time limit) into one table.
 """
 from __future__ import annotations
 
@@ -52,10 +68,14 @@ def bench_seeds(args) -> dict:
                                 "env_steps_per_s": steps / wall})
         print(f"{n_seeds:3d} seed(s): {args.iterations} iterations in {wall:.2f} s (median of {args.repeats}), "
               f"{steps / wall:,.0f} env-steps/s, first call incl. compile {compile_and_first:.1f} s", flush=True)
-    base = results["runs"][0]["wall_s"]
+    first = results["runs"][0]
     for r in results["runs"]:
-        r["wall_ratio_to_first"] = r["wall_s"] / base
-        print(f"{r['seeds']:3d} seeds / {results['runs'][0]['seeds']} seed wall-time ratio: {r['wall_ratio_to_first']:.2f}")
+        r["wall_ratio_to_first"] = r["wall_s"] / first["wall_s"]
+        # Seeds trained per second (seed-iterations/s) and total env-steps/s, relative to the first seed count.
+        r["seed_iterations_per_s"] = r["seeds"] * args.iterations / r["wall_s"]
+        r["throughput_ratio_to_first"] = r["env_steps_per_s"] / first["env_steps_per_s"]
+        print(f"{r['seeds']:3d} seeds vs {first['seeds']}: wall-time ratio {r['wall_ratio_to_first']:.2f}, "
+              f"{r['seed_iterations_per_s']:.2f} seed-iterations/s, total steps/s x{r['throughput_ratio_to_first']:.2f}")
     if args.full_run:
         config = Config(env=args.env, algo=args.algo, policy=defaults["policy"], num_iterations=defaults["iterations"])
         t0 = time.perf_counter()
@@ -70,17 +90,25 @@ def bench_seeds(args) -> dict:
     return results
 
 
-def _stepper(reset, step, action_size: int, num_envs: int, steps: int):
-    """jit: (key) -> final states after `steps` vmapped steps of uniform random actions."""
+def _stepper(reset, step, action_size: int, num_envs: int, steps: int, mesh=None):
+    """jit: (key) -> final states after `steps` vmapped steps of uniform random actions.
+    mesh: split the env batch over its devices (SPMD), as the training's shard="envs" does."""
     import jax
+
+    def place(s):
+        if mesh is None:
+            return s
+        from cairl_jax import sharding
+
+        return jax.lax.with_sharding_constraint(s, jax.tree_util.tree_map(lambda _: sharding.split(mesh, 0), s))
 
     def run(key):
         k_reset, k_act = jax.random.split(key)
-        state = jax.vmap(reset)(jax.random.split(k_reset, num_envs))
+        state = place(jax.vmap(reset)(jax.random.split(k_reset, num_envs)))
 
         def body(s, k):
             a = jax.random.uniform(k, (num_envs, action_size), minval=-1.0, maxval=1.0)
-            return jax.vmap(step)(s, a), ()
+            return place(jax.vmap(step)(place(s), a)), ()
 
         state, _ = jax.lax.scan(body, state, jax.random.split(k_act, steps))
         return state
@@ -123,6 +151,238 @@ def bench_envs(args) -> dict:
                                    "command": "python -m experiments.bench " + " ".join(sys.argv[1:])}}
 
 
+def _time_calls(fn, repeats: int):
+    """Seconds of each of `repeats` calls of fn() (fn blocks until its results are ready)."""
+    import numpy as np
+
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)), times
+
+
+def _memory(device) -> dict:
+    """The device allocator's figures (None where the backend keeps none, e.g. CPU). The peak is
+    over the whole process so far: JAX cannot reset it, so it bounds every program run before."""
+    try:
+        stats = device.memory_stats() or {}
+    except Exception:  # a backend without the query
+        stats = {}
+    return {"peak_bytes_in_use": stats.get("peak_bytes_in_use"), "bytes_in_use": stats.get("bytes_in_use")}
+
+
+def _program_memory(compiled) -> dict | None:
+    """XLA's own account of one compiled program: arguments, outputs, temporaries, donated aliases."""
+    try:
+        m = compiled.memory_analysis()
+    except Exception:
+        return None
+    if m is None:
+        return None
+    out = {k: int(getattr(m, k)) for k in ("argument_size_in_bytes", "output_size_in_bytes", "alias_size_in_bytes",
+                                          "temp_size_in_bytes", "generated_code_size_in_bytes")}
+    out["total_bytes"] = (out["argument_size_in_bytes"] + out["output_size_in_bytes"] - out["alias_size_in_bytes"]
+                          + out["temp_size_in_bytes"])
+    return out
+
+
+def dummy_expert(key, obs_size: int, action_size: int, rows: int = 4096):
+    """A Transition [rows] of random numbers with the env's sizes: expert *content* does not change speed."""
+    import jax
+    import jax.numpy as jnp
+
+    from cairl_jax.types import Transition
+
+    k_obs, k_next, k_act = jax.random.split(key, 3)
+    zeros = jnp.zeros((rows,))
+    return Transition(obs=jax.random.normal(k_obs, (rows, obs_size)),
+                      action=jax.random.uniform(k_act, (rows, action_size), minval=-0.99, maxval=0.99),
+                      reward=zeros, next_obs=jax.random.normal(k_next, (rows, obs_size)), terminated=zeros,
+                      truncated=zeros, log_prob=zeros, extras={})
+
+
+def _slug(text: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in text.lower()).strip("_") or "device"
+
+
+def _fmt(x, spec: str, none: str = "-") -> str:
+    return none if x is None else format(x, spec)
+
+
+def train_markdown(results: dict) -> str:
+    meta = results["meta"]
+    commands = meta.get("commands") or [meta["command"]]
+    seeds = meta["seeds"] if isinstance(meta["seeds"], list) else [meta["seeds"]]
+    lines = ["# Training throughput (`python -m experiments.bench train`)", "",
+             *[f"- `{c}`" for c in commands], "",
+             f"{meta['device']} x{meta['devices_used']} ({meta['platform']}), jax {meta['jax']}, mujoco {meta['mujoco']}, "
+             f"mujoco-mjx {meta['mujoco_mjx']}, {meta['date']}. shard={meta['shard']}, seeds={','.join(map(str, seeds))}, "
+             f"unroll_length={meta['unroll_length']}, {meta['iterations']} iterations per timed call, median of "
+             f"{meta['repeats']} calls; policy gaussian, 2x256 networks, default PPO/discriminator settings, "
+             f"dummy expert of random numbers.", "",
+             "Steps/s count env steps of all seeds. Raw: the same env with uniform random actions, no resets, "
+             f"{results['raw_steps']} steps per call. Compile: first call minus a steady one"
+             + (" (a persistent compilation cache was set: compile times may be cache loads)" if meta["compilation_cache"] else "")
+             + ". Peak memory: the allocator's peak over the whole process so far (monotone; None on CPU); "
+             "program memory: XLA's arguments + outputs + temporaries of the train program, per device.", "",
+             f"Seeds: vmapped seeds of N envs each; 'vs first seeds' is the total train steps/s over that of "
+             f"{seeds[0]} seed(s) with the same env, N and algo.", "",
+             "| env | N | algo | seeds | train env-steps/s | raw env-steps/s | train/raw | vs first seeds | compile s "
+             "| peak mem GiB | program mem GiB |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    gib = lambda b: None if b is None else b / 2 ** 30
+    for r in results["rows"]:
+        prog = (r.get("program_memory") or {}).get("total_bytes")
+        lines.append(f"| {r['env']} | {r['num_envs']} | {r['algo']} | {r['seeds']} | {r['train_env_steps_per_s']:,.0f} | "
+                     f"{r['raw_env_steps_per_s']:,.0f} | {r['ratio_to_raw']:.2f} | "
+                     f"{_fmt(r.get('throughput_ratio_to_first_seeds'), '.2f')} | {r['compile_s']:.1f} | "
+                     f"{_fmt(gib(r['peak_bytes_in_use']), '.2f')} | {_fmt(gib(prog), '.2f')} |")
+    return "\n".join(lines) + "\n"
+
+
+def merge_train(paths) -> dict:
+    """One `bench train` record from several (e.g. one command per env): rows and raw figures
+    concatenated, the commands listed. All must come from the same card and settings."""
+    import json
+
+    records = []
+    for path in paths:
+        with open(path) as f:
+            records.append(json.load(f))
+    out = {"raw_steps": records[0]["raw_steps"], "rows": [], "raw": [], "meta": dict(records[0]["meta"])}
+    same = ("device", "devices_used", "shard", "seeds", "unroll_length", "iterations", "repeats", "jax")
+    for path, r in zip(paths, records):
+        diff = [k for k in same if r["meta"].get(k) != out["meta"].get(k)]
+        if diff or r["raw_steps"] != out["raw_steps"]:
+            raise ValueError(f"{path}: other {', '.join(diff) or 'raw_steps'} than {paths[0]}; not merged")
+        out["rows"] += r["rows"]
+        out["raw"] += r["raw"]
+    out["meta"]["commands"] = [c for r in records for c in (r["meta"].get("commands") or [r["meta"]["command"]])]
+    out["meta"]["command"] = " ; ".join(out["meta"]["commands"])
+    out["meta"]["date"] = max(r["meta"]["date"] for r in records)
+    return out
+
+
+def _bench_raw(env, env_name: str, n: int, n_seeds: int, steps: int, mesh, repeats: int, results: dict) -> float:
+    """Raw env-steps/s of n_seeds * n envs with random actions (split over `mesh` if given)."""
+    import jax
+
+    from cairl_jax import sharding
+
+    total = n_seeds * n
+    raw_mesh = mesh if (mesh is not None and total % sharding.num_devices(mesh) == 0) else None
+    fn = _stepper(env.reset, env.step, env.action_size, total, steps, raw_mesh)
+    t0 = time.perf_counter()
+    jax.block_until_ready(fn(jax.random.PRNGKey(0)))
+    first = time.perf_counter() - t0
+    keys = iter(jax.random.split(jax.random.PRNGKey(1), repeats))
+    wall, all_s = _time_calls(lambda: jax.block_until_ready(fn(next(keys))), repeats)
+    raw = total * steps / wall
+    results["raw"].append({"env": env_name, "num_envs": n, "seeds": n_seeds, "steps": steps, "wall_s": wall,
+                           "all_s": all_s, "first_call_s": first, "env_steps_per_s": raw})
+    print(f"{env_name:10s} N={n:6d} S={n_seeds:3d} raw      {raw:12,.0f} env-steps/s  (first call {first:.1f} s)", flush=True)
+    return raw
+
+
+def _bench_train_row(env, env_name: str, n: int, n_seeds: int, algo: str, raw: float, hp, expert, mesh, args,
+                     device) -> dict:
+    """One timed training configuration: AOT compile, a first call, then `repeats` steady calls."""
+    import jax
+
+    from cairl_jax.config import Config
+    from experiments import common
+
+    shard = None if args.shard == "none" else args.shard
+    config = Config(env=env_name, algo=algo, num_envs=n, unroll_length=args.unroll_length,
+                    num_iterations=args.iterations, policy="gaussian")
+    trainer, seed_keys, init, run = common.make_seed_functions(config, n_seeds, shard=shard, env=env,
+                                                               devices=None if mesh is None else list(mesh.devices.flat))
+    t0 = time.perf_counter()
+    box = {"states": jax.block_until_ready(init(seed_keys, hp, expert))}
+    init_first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    compiled = run.lower(box["states"], hp, expert, args.iterations).compile()
+    aot_compile = time.perf_counter() - t0
+
+    def call():
+        box["states"], metrics = compiled(box["states"], hp, expert)  # the state is donated
+        jax.block_until_ready((box["states"], metrics))
+
+    t0 = time.perf_counter()
+    call()
+    first_call = aot_compile + time.perf_counter() - t0
+    wall, all_s = _time_calls(call, args.repeats)
+    steps = n_seeds * config.batch_size * args.iterations
+    sps = steps / wall
+    return {"env": env_name, "num_envs": n, "algo": algo, "seeds": n_seeds, "shard": args.shard,
+            "unroll_length": args.unroll_length, "iterations": args.iterations, "env_steps_per_call": steps,
+            "wall_s": wall, "all_s": all_s, "train_env_steps_per_s": sps, "raw_env_steps_per_s": raw,
+            "ratio_to_raw": sps / raw, "compile_s": first_call - wall, "aot_compile_s": aot_compile,
+            "first_call_s": first_call, "init_first_call_s": init_first, **_memory(device),
+            "program_memory": _program_memory(compiled)}
+
+
+def bench_train(args) -> dict:
+    """Training env-steps/s of each algo (the whole train step) against raw stepping, per env and N."""
+    import jax
+    import mujoco
+
+    import envs_mjx
+    from cairl_jax import sharding
+    from cairl_jax.config import HParams
+    from experiments import common
+
+    shard = None if args.shard == "none" else args.shard
+    mesh = None if shard is None else sharding.mesh()
+    n_dev = 1 if mesh is None else sharding.num_devices(mesh)
+    device = jax.devices()[0]
+    try:
+        from importlib.metadata import version
+
+        mjx_version = version("mujoco-mjx")
+    except Exception:
+        mjx_version = None
+    steps = args.unroll_length * args.iterations
+    results = {"raw_steps": steps, "rows": [], "raw": [],
+               "meta": {"date": datetime.date.today().isoformat(), "jax": jax.__version__,
+                        "jaxlib": getattr(__import__("jaxlib"), "__version__", None), "mujoco": mujoco.__version__,
+                        "mujoco_mjx": mjx_version, "device": str(device.device_kind), "platform": device.platform,
+                        "devices_used": n_dev, "shard": args.shard, "seeds": args.seeds,
+                        "unroll_length": args.unroll_length, "iterations": args.iterations, "repeats": args.repeats,
+                        "compilation_cache": jax.config.jax_compilation_cache_dir or os.environ.get("JAX_COMPILATION_CACHE_DIR"),
+                        "command": "python -m experiments.bench " + " ".join(args.argv)}}
+    hp = HParams().as_arrays()
+
+    def save():
+        if args.out:
+            os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+            common.write_json(args.out + ".json", results)
+            common.write_atomic(args.out + ".md", train_markdown(results))
+
+    for env_name in args.envs:
+        env = envs_mjx.make(env_name)
+        expert = dummy_expert(jax.random.PRNGKey(0), env.observation_size, env.action_size)
+        for n in args.num_envs:
+            for n_seeds in args.seeds:
+                raw = _bench_raw(env, env_name, n, n_seeds, steps, mesh, args.repeats, results)
+                for algo in args.algos:
+                    row = _bench_train_row(env, env_name, n, n_seeds, algo, raw, hp, expert, mesh, args, device)
+                    base = next((r for r in results["rows"] if (r["env"], r["num_envs"], r["algo"], r["seeds"])
+                                 == (env_name, n, algo, args.seeds[0])), row)
+                    row["throughput_ratio_to_first_seeds"] = row["train_env_steps_per_s"] / base["train_env_steps_per_s"]
+                    results["rows"].append(row)
+                    print(f"{env_name:10s} N={n:6d} S={n_seeds:3d} {algo:8s} {row['train_env_steps_per_s']:12,.0f} "
+                          f"env-steps/s  ratio {row['ratio_to_raw']:.2f}  x{row['throughput_ratio_to_first_seeds']:.2f} "
+                          f"vs {args.seeds[0]} seed(s)  compile {row['compile_s']:.1f} s  "
+                          f"peak {_fmt(row['peak_bytes_in_use'], ',d')} B", flush=True)
+                    save()
+    print(train_markdown(results), flush=True)
+    save()
+    return results
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m experiments.bench", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -142,8 +402,91 @@ def main(argv=None) -> int:
     e.add_argument("--steps", type=int, default=100, help="steps per timed call (default 100)")
     e.add_argument("--repeats", type=int, default=3, help="timed calls; the median is reported (default 3)")
     e.add_argument("--json", default=None, help="also write the figures to this JSON file")
+    t = sub.add_parser("train", help="training env-steps/s of each algo vs raw env stepping, compile time, memory")
+    t.add_argument("--envs", default=None, help="comma-separated env names (default hopper,ant,humanoid)")
+    t.add_argument("--num-envs", default=None, help="comma-separated env batch sizes N (default 2048,8192,32768)")
+    t.add_argument("--algos", default=None, help="comma-separated methods (default cairl,gail,airl)")
+    t.add_argument("--unroll-length", type=int, default=None, help="rollout steps per iteration (default 16)")
+    t.add_argument("--iterations", type=int, default=None,
+                   help="train iterations per timed call; raw stepping times unroll_length x this many steps (default 5)")
+    t.add_argument("--repeats", type=int, default=None, help="timed calls after the first; the median is reported (default 3)")
+    t.add_argument("--seeds", default="1",
+                   help="comma-separated vmapped seed counts, each seed with N envs; rows report total steps/s "
+                        "against the first count, e.g. 1,8 (default 1)")
+    t.add_argument("--shard", choices=("none", "seeds", "envs"), default="none",
+                   help="run over all local devices: split the seeds or each seed's env batch (default none)")
+    t.add_argument("--out", default=None,
+                   help="write OUT.json and OUT.md, rewritten after every row (default "
+                        "docs/results/bench_train_<device>; 'none' writes nothing)")
+    t.add_argument("--quick", action="store_true",
+                   help="a CPU smoke run: hopper, N=8, cairl, unroll 4, 1 iteration, 1 repeat (unless given)")
+    g = sub.add_parser("merge", help="merge `bench train` JSON files (e.g. one command per env) into one record")
+    g.add_argument("files", nargs="+", help="JSON files written by `bench train --out`")
+    g.add_argument("--out", required=True, help="write OUT.json and OUT.md")
     args = p.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     from experiments import common
+
+    if args.what == "merge":
+        try:
+            results = merge_train(args.files)
+        except (OSError, ValueError, KeyError) as e:
+            p.error(f"merge: {e}")
+        out = os.path.splitext(args.out)[0] if args.out.endswith((".json", ".md")) else args.out
+        common.write_json(out + ".json", results)
+        common.write_atomic(out + ".md", train_markdown(results))
+        print(train_markdown(results))
+        return 0
+
+    if args.what == "train":
+        defaults = (dict(envs="hopper", num_envs="8", algos="cairl", unroll_length=4, iterations=1, repeats=1)
+                    if args.quick else
+                    dict(envs="hopper,ant,humanoid", num_envs="2048,8192,32768", algos="cairl,gail,airl",
+                         unroll_length=16, iterations=5, repeats=3))
+        for attr, value in defaults.items():
+            if getattr(args, attr) is None:
+                setattr(args, attr, value)
+        args.envs = [x for x in args.envs.split(",") if x]
+        args.algos = [x for x in args.algos.split(",") if x]
+        try:
+            args.num_envs = [int(x) for x in args.num_envs.split(",")]
+        except ValueError:
+            p.error(f"--num-envs: expected comma-separated integers, got {args.num_envs!r}")
+        import envs_mjx
+        from cairl_jax.estimators import ALGOS
+
+        unknown = [x for x in args.envs if x not in envs_mjx.ENV_NAMES]
+        if unknown:
+            p.error(f"--envs: unknown {unknown}; valid: {', '.join(envs_mjx.ENV_NAMES)}")
+        bad = [a for a in args.algos if a not in ALGOS or a == "bc"]
+        if bad:
+            p.error(f"--algos: unknown {bad}; valid: {', '.join(a for a in ALGOS if a != 'bc')}")
+        try:
+            args.seeds = [int(x) for x in args.seeds.split(",")]
+        except ValueError:
+            p.error(f"--seeds: expected comma-separated integers, got {args.seeds!r}")
+        if min(args.num_envs + args.seeds) < 1 or min(args.unroll_length, args.iterations, args.repeats) < 1:
+            p.error("--num-envs, --unroll-length, --iterations, --repeats and --seeds must be >= 1")
+        import jax
+
+        if args.shard != "none":
+            from cairl_jax import sharding
+
+            m = sharding.mesh()
+            try:
+                for n in args.num_envs:
+                    for n_seeds in args.seeds:
+                        sharding.check_divisible(args.shard, m, seeds=n_seeds, num_envs=n)
+            except ValueError as e:
+                p.error(f"--shard {args.shard}: {e}")
+        if args.out is None:
+            args.out = os.path.join("docs", "results", f"bench_train_{_slug(jax.devices()[0].device_kind)}")
+        elif args.out == "none":
+            args.out = None
+        elif args.out.endswith((".json", ".md")):
+            args.out = os.path.splitext(args.out)[0]
+        bench_train(args)
+        return 0
 
     if args.what == "envs":
         args.envs = [x for x in args.envs.split(",") if x]
