@@ -183,11 +183,7 @@ def state_template(config: Config, hparams: HParams, expert, seeds: int, base_se
 
 def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed: int = 0, chunk: int = 10,
                 on_chunk=None, label: str = "", states=None, start: int = 0, after_chunk=None, after_init=None, functions=None,
-<<<<<<< HEAD
-                progress_metric: str = "episode_length"):
-=======
-                shard: str | None = None):
->>>>>>> issue6
+                shard: str | None = None, progress_metric: str = "episode_length"):
     """Trains `seeds` seeds as one vmapped program, in jitted chunks of `chunk` iterations.
 
     on_chunk(first_iteration, metrics: dict of [S, chunk] numpy arrays) is called after each chunk.
@@ -196,13 +192,10 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
     (multiples of `chunk`, assuming `start` is one). after_init(states), if given, is called once
     with the initial states; after_chunk(done, states, metrics) after each chunk (after on_chunk) --
     a true return value stops training early. functions: make_seed_functions(config, seeds, base_seed)
-<<<<<<< HEAD
-    to reuse (and not recompile) across calls. progress_metric: the metric shown on the progress line.
-=======
     to reuse (and not recompile) across calls; build them with the same `shard`.
     shard: None | "seeds" | "envs", multi-device layout over all local devices (see
     make_seed_functions); given `states` are moved to it first. The default runs as before.
->>>>>>> issue6
+    progress_metric: the metric shown on the progress line.
     Returns (trainer, final states with a leading [S] axis, wall seconds).
     """
     if functions is None:  # (without shard=, as before, when there is none: tests patch make_seed_functions)
