@@ -22,8 +22,11 @@ from cairl_jax.train import make_trainer
 
 # Table 3 (alpha) and our budgets. "demos": expert episodes; "source": the task the expert acted in
 # (the transfer tasks learn in the target env from the source env's demos, App. C.2).
-_GOAL = dict(policy="gmm", num_envs=64, unroll_length=32, demos=500)
-_LOCO = dict(policy="gaussian", num_envs=512, unroll_length=32, iterations=300, demos=100)
+# "algo": the default method. MuJoCo tasks use the paper's softplus r_theta (App. D.2): with a linear
+# r_theta the early, negative learned reward makes ending an episode attractive (the policy learnt
+# to fall: docs/method_notes.md); goal tasks use the linear one (Table 2).
+_GOAL = dict(policy="gmm", num_envs=64, unroll_length=32, demos=500, algo="cairl")
+_LOCO = dict(policy="gaussian", num_envs=512, unroll_length=32, iterations=300, demos=100, algo="cairl_softplus")
 ENV_DEFAULTS = {
     "multigoal": dict(_GOAL, alpha=1.0, iterations=150, source="multigoal"),
     "multigoal_asym": dict(_GOAL, alpha=1.0, iterations=500, source="multigoal_asym"),

@@ -62,7 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=env_table())
     algos = "; ".join(f"{k}: {v.description}" for k, v in ALGOS.items())
     p.add_argument("--env", default="multigoal", help=f"task; one of {', '.join(CHOICE_ENVS)} (default multigoal)")
-    p.add_argument("--algo", default="cairl", help=f"method (default cairl); one of: {algos}")
+    p.add_argument("--algo", default=None, help=f"method (default: cairl on goal tasks, cairl_softplus -- the "
+                   f"paper's r_theta -- on MuJoCo tasks); one of: {algos}")
     p.add_argument("--seeds", type=int, default=1, help="number of seeds, trained as one vmapped program (default 1)")
     p.add_argument("--seed", type=int, default=0, help="base random seed; seed i uses split(PRNGKey(seed))[i] (default 0)")
     p.add_argument("--iterations", type=int, default=None, help="training iterations (default: per env, see README)")
@@ -83,6 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="evaluation episodes per seed (default 500 goal tasks, 20 MuJoCo tasks)")
     p.add_argument("--video", action="store_true",
                    help="MuJoCo tasks: also write policy.gif, an animation of one episode of the final policy")
+    p.add_argument("--time-budget", type=float, default=None, metavar="SECONDS",
+                   help="stop training at the first chunk boundary after SECONDS of wall time (compile included), "
+                        "then evaluate and finish as usual; eval.json records the iterations done (default: none)")
     p.add_argument("--chunk", type=int, default=10, help="iterations per jitted chunk between progress updates (default 10)")
     p.add_argument("--out", default="runs", help="parent directory of run directories (default runs)")
     p.add_argument("--name", default=None, help="run directory name (default <env>-<algo>-<timestamp>)")
@@ -101,9 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
 # Flags recorded in config.json["args"]; with --resume a given flag must equal its saved value.
 RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_length", "alpha", "policy_lr",
             "disc_lr", "gp_coef", "shaping_coef", "demos", "demos_file", "eval_episodes", "chunk", "checkpoint_every",
-            "no_plots", "video")
+            "no_plots", "video", "time_budget")
 # ... of which these may differ under --force: they change neither the state nor the iterations done so far.
-SAFE_OVERRIDES = ("iterations", "eval_episodes", "checkpoint_every", "no_plots", "video")
+SAFE_OVERRIDES = ("iterations", "eval_episodes", "checkpoint_every", "no_plots", "video", "time_budget")
 NONFINITE_EXIT = 3
 
 
@@ -169,6 +173,8 @@ def parse(argv=None):
         parser.error(f"--env: {args.env!r} has no expert demonstrations yet; trainable now: {', '.join(CHOICE_ENVS)}")
     if args.env not in CHOICE_ENVS:
         parser.error(f"--env: unknown env {args.env!r}; valid choices: {', '.join(CHOICE_ENVS)}")
+    if args.algo is None:
+        args.algo = common.env_defaults(args.env)["algo"]
     if args.algo not in ALGOS:
         parser.error(f"--algo: unknown algo {args.algo!r}; valid choices: {', '.join(ALGOS)}")
     defaults = common.env_defaults(args.env)
@@ -186,6 +192,8 @@ def parse(argv=None):
                  "checkpoint_every"):
         if getattr(args, flag) < 1:
             parser.error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
+    if args.time_budget is not None and not args.time_budget > 0:
+        parser.error(f"--time-budget must be > 0 seconds, got {args.time_budget}")
     for flag in ("alpha", "policy_lr", "disc_lr"):
         if not getattr(args, flag) > 0:
             parser.error(f"--{flag.replace('_', '-')} must be > 0, got {getattr(args, flag)}")
@@ -257,7 +265,8 @@ def main(argv=None) -> int:
                   "args": {k: getattr(args, k) for k in RUN_ARGS},
                   "argv": sys.argv[1:] if argv is None else list(argv)}
     resume_hint = f"python -m experiments.run --resume {work_dir}"
-    stop = {"signal": None, "nonfinite": None}
+    stop = {"signal": None, "nonfinite": None, "done": start}
+    started = time.perf_counter()
     saved = {"any": resuming}
 
     def on_signal(signum, frame):
@@ -296,10 +305,14 @@ def main(argv=None) -> int:
             if problem is not None:  # keep the last finite checkpoint: this state is not saved
                 stop["nonfinite"] = problem
                 return True
-            if (stop["signal"] is not None or done == config.num_iterations
+            stop["done"] = done
+            out_of_time = args.time_budget is not None and time.perf_counter() - started > args.time_budget
+            if (stop["signal"] is not None or done == config.num_iterations or out_of_time
                     or (done // args.chunk) % args.checkpoint_every == 0):
                 store.save(done, states, meta)
-            return stop["signal"] is not None
+            if out_of_time and done < config.num_iterations:
+                print(f"\n--time-budget {args.time_budget:g}s reached after iteration {done}", file=sys.stderr)
+            return stop["signal"] is not None or out_of_time
 
         with open(jl_path, "a" if resuming else "w") as jl:
             def on_chunk(first, metrics):
@@ -336,6 +349,8 @@ def main(argv=None) -> int:
             result = _goal_results(ev, demos, wall, args.seeds)
         else:
             result = _mujoco_results(ev, demos, wall, args.seeds)
+        result["iterations_done"] = stop["done"]
+        result["env_steps"] = stop["done"] * config.batch_size * args.seeds
         common.write_json(os.path.join(work_dir, "eval.json"), result)
 
         if not args.no_plots:
@@ -478,7 +493,7 @@ def _render_policy(args, trainer, state, work_dir) -> None:
 def _write_report(path, args, result):
     s, e = result["summary"], result["expert"]
     head = [f"# {args.algo} on {args.env}", "",
-            f"{args.seeds} seed(s), {args.iterations} iterations of {args.num_envs} envs x {args.unroll_length} steps, "
+            f"{args.seeds} seed(s), {result['iterations_done']} iterations of {args.num_envs} envs x {args.unroll_length} steps, "
             f"{result['train_seconds']:.1f} s of training (compile included), {args.eval_episodes} evaluation "
             f"episodes per seed.", ""]
     if args.env in common.GOAL_TASKS:
