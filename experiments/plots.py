@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 
 import matplotlib
 
@@ -79,6 +80,28 @@ def learning_curves(metrics: dict, path: str, keys=("episode_return", "episode_l
             ax.plot(seed_curve, lw=1)
         ax.set_title(k)
         ax.set_xlabel("iteration")
+    _save(fig, path)
+
+
+def transfer_curves(curves: dict, path: str):
+    """curves: "env / algo" -> [S, N] training episode returns. One panel per env, one line per
+    algo (mean over seeds, band = min..max over seeds)."""
+    envs = sorted({k.split(" / ")[0] for k in curves})
+    fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.4), squeeze=False)
+    for ax, env in zip(axes[0], envs):
+        for label, c in curves.items():
+            if label.split(" / ")[0] != env:
+                continue
+            c = np.asarray(c, np.float64)
+            x = np.arange(1, c.shape[1] + 1)
+            with warnings.catch_warnings():  # iterations in which no episode ended are NaN for every seed
+                warnings.simplefilter("ignore", RuntimeWarning)
+                ax.plot(x, np.nanmean(c, axis=0), lw=1.3, label=label.split(" / ")[1])
+                ax.fill_between(x, np.nanmin(c, axis=0), np.nanmax(c, axis=0), alpha=0.2)
+        ax.set_title(env)
+        ax.set_xlabel("iteration")
+        ax.set_ylabel("training episode return")
+        ax.legend(fontsize=8)
     _save(fig, path)
 
 

@@ -454,6 +454,8 @@ def _mujoco_results(ev, demos, wall, seeds) -> dict:
     summary = {"return_mean": float(ret.mean()), "return_std": float(ret.std()),
                "return_seed_std": float(ret.mean(axis=1).std()), "length_mean": float(length.mean()),
                "normalized_return": float(ret.mean() / expert["return_mean"]), "episodes": int(ret.size)}
+    if "x_position" in ev:  # the distance travelled along +x (each episode starts near x = 0): Fig. 5's measure
+        summary.update(distance_mean=float(np.mean(ev["x_position"])), distance_std=float(np.std(ev["x_position"])))
     per_seed = [{"return_mean": float(r.mean()), "return_std": float(r.std()), "length_mean": float(l.mean())}
                 for r, l in zip(ret, length)]
     return {"summary": summary, "expert": expert, "train_seconds": wall, "per_seed": per_seed}

@@ -236,6 +236,18 @@ def test_typed_prng_keys_round_trip(tmp_path):
     np.testing.assert_array_equal(jax.random.key_data(restored["key"]), jax.random.key_data(state["key"]))
 
 
+def test_zero_size_leaves_round_trip(tmp_path):
+    """mjx.Data has empty arrays (e.g. no mocap bodies); orbax refuses them, so they are rebuilt."""
+    state = {"empty": np.zeros((4, 0, 3), np.float32), "x": np.arange(3, dtype=np.float32),
+             "none": np.zeros((0,), np.int32)}
+    with CheckpointStore(tmp_path) as store:
+        store.save(1, state)
+        restored, _ = store.restore(jax.eval_shape(lambda: state))
+    for k, v in state.items():
+        assert restored[k].shape == v.shape and restored[k].dtype == v.dtype
+    np.testing.assert_array_equal(restored["x"], state["x"])
+
+
 def test_find_nonfinite_names_metric_iteration_and_state_leaf():
     ok = {"loss": np.zeros((2, 3)), "episodes": np.array([[0, 1, 1], [1, 1, 1]]),
           "episode_length": np.array([[np.nan, 5.0, 5.0], [5.0, 5.0, 5.0]])}

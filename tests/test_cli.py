@@ -133,3 +133,15 @@ def test_resume_of_missing_or_corrupt_run_dir_fails_naming_the_file(tmp_path, ca
         run.main(["--resume", str(bad)])
     assert exc.value.code == 2
     assert f"cannot read {bad / 'config.json'}" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, message", [(["--envs", "hopper"], "--envs: unknown ['hopper']"),
+                                           (["--algos", "nope"], "--algos: unknown ['nope']"),
+                                           (["--seeds", "0"], "--seeds must be >= 1")])
+def test_transfer_command_bad_flags(argv, message, tmp_path, capsys):
+    from experiments import transfer
+
+    with pytest.raises(SystemExit) as exc:
+        transfer.main(argv + ["--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")])
+    assert exc.value.code == 2 and message in capsys.readouterr().err
+    assert os.listdir(tmp_path) == []
