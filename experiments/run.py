@@ -150,6 +150,7 @@ def _resume_args(parser, args, argv):
     ckpt_dir = os.path.join(path, "checkpoints")
     if not os.path.isdir(ckpt_dir) or not any(d.isdigit() for d in os.listdir(ckpt_dir)):
         parser.error(f"--resume: no checkpoint in {ckpt_dir}")
+    _check_checkpoint_belongs(parser, ckpt_dir, saved)
     base = os.path.basename(path)
     parent = os.path.dirname(path)
     if base.startswith(".") and base.endswith(".partial"):
@@ -159,6 +160,33 @@ def _resume_args(parser, args, argv):
         if os.path.exists(os.path.join(parent, f".{base}.partial")):
             parser.error(f"--resume: {os.path.join(parent, f'.{base}.partial')} exists; resume that one instead")
     return args
+
+
+# Fields of the saved args that fix what a checkpoint holds; a checkpoint of another run is refused.
+STATE_ARGS = ("env", "algo", "seeds", "seed", "num_envs", "unroll_length", "demos", "demos_file", "chunk")
+
+
+def _check_checkpoint_belongs(parser, ckpt_dir, saved):
+    """The latest checkpoint's recorded run arguments must match config.json's (e.g. not copied in
+    from a run on another env); read from its JSON metadata only, before anything is built."""
+    from cairl_jax.checkpoint import CheckpointStore
+
+    try:
+        with CheckpointStore(ckpt_dir, create=False) as store:
+            step = store.latest_step()
+            if step is None:
+                parser.error(f"--resume: no complete checkpoint in {ckpt_dir}")
+            meta = store.read_meta(step)
+    except SystemExit:
+        raise
+    except Exception as e:
+        parser.error(f"--resume: cannot read the metadata of the latest checkpoint in {ckpt_dir}: {e}")
+    ck_args = (meta.get("run_config") or {}).get("args") or {}
+    differ = [k for k in STATE_ARGS if k in saved and ck_args.get(k) != saved.get(k)]
+    if differ:
+        detail = "; ".join(f"{k} (checkpoint {ck_args.get(k)!r}, run {saved.get(k)!r})" for k in differ)
+        parser.error(f"--resume: checkpoint {ckpt_dir}/{step} belongs to another run; field(s) "
+                     f"{', '.join(differ)} differ from config.json: {detail}")
 
 
 def parse(argv=None):

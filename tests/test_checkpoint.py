@@ -4,6 +4,7 @@ lists which test backs which claim)."""
 import dataclasses
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -115,6 +116,29 @@ def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path):
     for k, path in zip(sorted(la), ma["leaf_paths"]):
         x, y = la[k], lb[k]
         assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), path
+
+    # Bad checkpoint directories, reusing these runs (no new compilation). A checkpoint that belongs
+    # to another run (here: config.json says another env) is refused before anything is touched.
+    foreign = tmp_path / "foreign"
+    shutil.copytree(straight, foreign)
+    cfg = json.loads((foreign / "config.json").read_text())
+    cfg["args"]["env"] = "multigoal_asym"
+    (foreign / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(SystemExit) as exc:
+        run.main(["--resume", str(foreign), "--force", "--iterations", "5"])
+    assert exc.value.code == 2
+    assert os.path.isdir(foreign / "checkpoints" / "4") and not (tmp_path / ".foreign.partial").exists()
+    # A corrupt step: the restore fails naming the step, and the files are kept for inspection.
+    corrupt = tmp_path / "corrupt"
+    shutil.copytree(straight, corrupt)
+    for root, _, files in os.walk(corrupt / "checkpoints" / "4" / "state"):
+        for f in files:
+            with open(os.path.join(root, f), "wb") as fh:
+                fh.write(b"garbage")
+    with pytest.raises(SystemExit) as exc:
+        run.main(["--resume", str(corrupt), "--force", "--iterations", "5"])
+    assert f"cannot restore checkpoint {tmp_path / '.corrupt.partial' / 'checkpoints'}/4" in str(exc.value.code)
+    assert os.path.isdir(tmp_path / ".corrupt.partial" / "checkpoints" / "4")
 
 
 # The state saved at step s (a function of s, so parent and child agree bit for bit); 4M float32
