@@ -189,6 +189,54 @@ def test_mjx_matches_mujoco_c(compiled, name):
     np.testing.assert_allclose(float(state.obs[0]), env.height(d.qpos), atol=1e-4)
 
 
+def _max_qvel_error(env, reset, step, steps):
+    """Per env step, max |qvel_MJX - qvel_C| from the same reset state and actions."""
+    u = env.unwrapped
+    state = reset(jax.random.PRNGKey(3))
+    m = u.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:] = np.asarray(state.pipeline_state.qpos)
+    d.qvel[:] = np.asarray(state.pipeline_state.qvel)
+    actions = np.asarray(jax.random.uniform(jax.random.PRNGKey(4), (steps, u.action_size), minval=-0.5, maxval=0.5))
+    errors, touched = [], False
+    for a in actions:
+        state = step(state, a)
+        d.ctrl[:] = np.asarray(u.to_ctrl(jnp.asarray(a)))
+        for _ in range(u.n_frames):
+            mujoco.mj_step(m, d)
+            touched |= d.ncon > 0
+        errors.append(np.abs(np.asarray(state.pipeline_state.qvel) - d.qvel).max())
+    return np.array(errors), touched
+
+
+@pytest.mark.parametrize("name", ["walker2d", "slope_walker2d", "halfcheetah"])
+def test_mjx_matches_mujoco_c_planar_100_steps(compiled, name):
+    """The other planar bodies at the tasks' own solver settings: 100 env steps agree."""
+    c = compiled(name)
+    errors, touched = _max_qvel_error(c.env, c.reset, c.step, 100)
+    assert errors.max() < 2e-3 and touched
+
+
+# name -> env steps compared. The free bodies' tasks take 1 Newton iteration per substep (cheap,
+# as brax's); MJX's and C's single iteration differ, and the states part after ~12 steps. With a
+# converged solver they agree until chaotic contact dynamics amplify float32 rounding.
+CONVERGED_STEPS = {"ant": 40, "crippled_ant": 25, "humanoid": 60}
+
+
+@pytest.mark.parametrize("name", sorted(CONVERGED_STEPS))
+def test_mjx_matches_mujoco_c_with_a_converged_solver(compiled, name):
+    env = envs_mjx.make(name)
+    u = env.unwrapped
+    u.mj_model.opt.iterations, u.mj_model.opt.ls_iterations = 50, 50
+    u.mjx_model = mjx.put_model(u.mj_model)
+    errors, touched = _max_qvel_error(env, jax.jit(env.reset), jax.jit(env.step), CONVERGED_STEPS[name])
+    assert errors.max() < 1e-2 and touched
+    # ... and at the task's own setting they agree over the first 10 steps.
+    c = compiled(name)
+    errors, _ = _max_qvel_error(c.env, c.reset, c.step, 10)
+    assert errors.max() < 1e-2
+
+
 def test_slope_floor_orientation_and_passive_ball_rolls_downhill():
     """A free ball dropped on `tilt_floor`'s plane rolls towards -x (uphill is +x), staying on it."""
     theta = 10.0
