@@ -161,17 +161,17 @@ def expert_demos(source: str, key, num_episodes: int, expert_file: str | None = 
 
 
 def make_seed_functions(config: Config, seeds: int, base_seed: int = 0, shard: str | None = None, devices=None,
-                        env=None):
+                        env=None, estimator=None, regulariser: str | None = None):
     """(trainer, per-seed keys, jitted vmapped init, jitted vmapped run) for `seeds` seeds of `config`.
 
     shard: None (default: one device, as JAX places it), "seeds" (the [S] axis split over all local
     devices, or `devices`) or "envs" (each seed's env batch split over them, parameters
     replicated); see cairl_jax.sharding. seeds resp. config.num_envs must be divisible by the
     device count (ValueError naming the field otherwise). env: the built env (default
-    envs_mjx.make(config.env)).
+    envs_mjx.make(config.env)). estimator, regulariser: as for `make_trainer` (default: config.algo's).
     """
     env = envs_mjx.make(config.env) if env is None else env
-    trainer = make_trainer(config, env)
+    trainer = make_trainer(config, env, estimator, regulariser)
     keys = jax.random.split(jax.random.PRNGKey(base_seed), seeds)
     mesh = None if shard is None else sharding.mesh(devices)
     init, run = sharding.jit_functions(trainer, shard, mesh, seeds=seeds, num_envs=config.num_envs)

@@ -99,22 +99,20 @@ def main(argv=None) -> int:
     from cairl_jax.checkpoint import CheckpointStore, find_nonfinite
     from cairl_jax.estimators import env_reward
     from cairl_jax.policy_io import save_policy
-    from cairl_jax.train import make_trainer
     from cairl_jax.types import Transition
     from experiments import plots
 
     config, hparams = expert_config(args)
     env = envs_mjx.make(args.env)
-    trainer = make_trainer(config, env, estimator=lambda hp: env_reward(), regulariser="none")
     # The trainer samples "expert" rows every step; PPO on the env reward ignores them.
     dummy = Transition(*(jnp.zeros((2,) + s) for s in [(env.observation_size,), (env.action_size,), (),
                                                         (env.observation_size,), (), (), ()]), extras={})
     name = f"expert-{args.env}-{time.strftime('%Y%m%d-%H%M%S')}"
     run_dir = os.path.join(args.runs, name)
     os.makedirs(run_dir)
-    fns = (trainer, jax.random.split(jax.random.PRNGKey(args.seed), 1),
-           jax.jit(jax.vmap(trainer.init, in_axes=(0, None, None))),
-           jax.jit(jax.vmap(trainer.run, in_axes=(0, None, None, None)), static_argnums=3, donate_argnums=0))
+    fns = common.make_seed_functions(config, 1, args.seed, env=env, estimator=lambda hp: env_reward(),
+                                     regulariser="none")
+    trainer = fns[0]
     history = {}
     problem = {}
     store = CheckpointStore(os.path.join(run_dir, "checkpoints"))
