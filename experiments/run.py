@@ -276,15 +276,27 @@ def main(argv=None) -> int:
     work_dir = os.path.join(args.out, f".{os.path.basename(final_dir)}.partial")
     ckpt_dir = os.path.join(work_dir, "checkpoints")
     resuming = args.resume is not None
+    expert = demos = states = None
     if resuming:
+        # Restore first, from where the run lies now: a corrupt step changes nothing on disk.
+        src_ckpt = os.path.join(os.path.normpath(args.resume), "checkpoints")
+        with CheckpointStore(src_ckpt, create=False) as src:
+            start = src.latest_step()
+            if start is None:
+                raise SystemExit(f"--resume: no complete checkpoint in {src_ckpt}")
+            if start > args.iterations:
+                raise SystemExit(f"--resume: the checkpoint is at iteration {start}, past --iterations {args.iterations}")
+            expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000 + args.seed), args.demos,
+                                               args.demos_file)
+            template = common.state_template(config, hparams, expert, args.seeds, args.seed)
+            try:
+                states, _ = src.restore(template, start)
+            except Exception as e:  # a corrupt step or one from another config: say which, keep the files
+                raise SystemExit(f"--resume: cannot restore checkpoint {src_ckpt}/{start}: {e}; "
+                                 "nothing was changed") from None
         if os.path.normpath(args.resume) == os.path.normpath(final_dir):
             os.replace(final_dir, work_dir)  # a finished run becomes in-progress again while it trains
         store = CheckpointStore(ckpt_dir, create=False)
-        start = store.latest_step()
-        if start is None:
-            raise SystemExit(f"--resume: no complete checkpoint in {ckpt_dir}")
-        if start > args.iterations:
-            raise SystemExit(f"--resume: the checkpoint is at iteration {start}, past --iterations {args.iterations}")
     else:
         shutil.rmtree(work_dir, ignore_errors=True)
         os.makedirs(work_dir)
@@ -310,16 +322,11 @@ def main(argv=None) -> int:
         if store is None:
             store = CheckpointStore(ckpt_dir)
         meta = {"run_config": run_config}
-        expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000 + args.seed), args.demos,
-                                           args.demos_file)
-        states = None
+        if expert is None:
+            expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000 + args.seed), args.demos,
+                                               args.demos_file)
         jl_path = os.path.join(work_dir, "metrics.jsonl")
         if resuming:
-            template = common.state_template(config, hparams, expert, args.seeds, args.seed)
-            try:
-                states, _ = store.restore(template, start)
-            except Exception as e:  # a corrupt step or one from another config: say which, keep the files
-                raise SystemExit(f"--resume: cannot restore checkpoint {ckpt_dir}/{start}: {e}") from None
             _truncate_jsonl(jl_path, start)
 
         def after_init(states):

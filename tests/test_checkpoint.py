@@ -128,7 +128,7 @@ def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path):
         run.main(["--resume", str(foreign), "--force", "--iterations", "5"])
     assert exc.value.code == 2
     assert os.path.isdir(foreign / "checkpoints" / "4") and not (tmp_path / ".foreign.partial").exists()
-    # A corrupt step: the restore fails naming the step, and the files are kept for inspection.
+    # A corrupt step: the restore fails naming the step; the run directory stays as it was.
     corrupt = tmp_path / "corrupt"
     shutil.copytree(straight, corrupt)
     for root, _, files in os.walk(corrupt / "checkpoints" / "4" / "state"):
@@ -137,8 +137,8 @@ def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path):
                 fh.write(b"garbage")
     with pytest.raises(SystemExit) as exc:
         run.main(["--resume", str(corrupt), "--force", "--iterations", "5"])
-    assert f"cannot restore checkpoint {tmp_path / '.corrupt.partial' / 'checkpoints'}/4" in str(exc.value.code)
-    assert os.path.isdir(tmp_path / ".corrupt.partial" / "checkpoints" / "4")
+    assert f"cannot restore checkpoint {corrupt / 'checkpoints'}/4" in str(exc.value.code)
+    assert os.path.isdir(corrupt / "checkpoints" / "4") and not (tmp_path / ".corrupt.partial").exists()
 
 
 # The state saved at step s (a function of s, so parent and child agree bit for bit); 4M float32
@@ -285,8 +285,10 @@ def test_find_nonfinite_names_metric_iteration_and_state_leaf():
 def _write_saved_run(tmp_path, argv):
     """A run directory whose config.json is what the CLI records (no training)."""
     args, config, hparams, final_dir = run.parse(argv + ["--out", str(tmp_path), "--name", "r"])
-    os.makedirs(os.path.join(final_dir, "checkpoints", "0"))
-    common.write_json(os.path.join(final_dir, "config.json"), {"args": {k: getattr(args, k) for k in run.RUN_ARGS}})
+    saved_args = {k: getattr(args, k) for k in run.RUN_ARGS}
+    with CheckpointStore(os.path.join(final_dir, "checkpoints")) as store:  # a stand-in state, real metadata
+        store.save(0, {"x": np.zeros(1, np.float32)}, {"run_config": {"args": saved_args}})
+    common.write_json(os.path.join(final_dir, "config.json"), {"args": saved_args})
     return final_dir
 
 
