@@ -8,7 +8,9 @@ estimator `env_reward()` (r = alpha * r_env, alpha = --reward-scale) and a tanh-
 Writes the run under runs/expert-<env>-<time>/ (metrics.jsonl, checkpoints/, learning_curves.png,
 eval.json) and the policy file --out (default experts/<env>.npz), which `experiments.demos` and
 `experiments.run` read. The policy file is written only after training and evaluation finished
-with finite values; an existing one is replaced only with --overwrite.
+with finite values; an existing one is replaced only with --overwrite. It holds the better, by
+evaluation, of the final policy and the one of the chunk with the best mean training return
+(PPO's return can fall back after a peak); its metadata says which ("policy_chosen").
 """
 from __future__ import annotations
 
@@ -125,6 +127,10 @@ def main(argv=None) -> int:
 
     started = time.perf_counter()
     progress = {"done": 0}
+    # PPO's return can fall back after a peak (no lr decay); keep, on the host, the policy of the
+    # chunk with the best mean training return, and ship whichever of it and the final one
+    # evaluates better.
+    best = {"return": -np.inf, "policy": None, "obs_stats": None, "iteration": 0}
 
     def after_chunk(done, states, metrics):
         bad = find_nonfinite(metrics, states, done - next(iter(metrics.values())).shape[1])
@@ -132,6 +138,10 @@ def main(argv=None) -> int:
             problem["what"] = bad
             return True
         progress["done"] = done
+        chunk_return = np.asarray(metrics["episode_return"])
+        if np.isfinite(chunk_return).any() and np.nanmean(chunk_return) > best["return"]:
+            best.update({"return": float(np.nanmean(chunk_return)), "iteration": done,
+                         "policy": jax.device_get(states.params["policy"]), "obs_stats": jax.device_get(states.obs_stats)})
         out_of_time = args.time_budget is not None and time.perf_counter() - started > args.time_budget
         if done == config.num_iterations or out_of_time or (done // args.chunk) % args.checkpoint_every == 0:
             store.save(done, states, meta)
@@ -153,12 +163,22 @@ def main(argv=None) -> int:
     if problem:
         print(f"error: {problem['what']}; no policy file written. Checkpoints: {run_dir}/checkpoints", file=sys.stderr)
         return 3
-    ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000 + args.seed), args.eval_episodes)
+    eval_key = jax.random.PRNGKey(20_000 + args.seed)
+    ev = common.evaluate_seeds(trainer, states, eval_key, args.eval_episodes)
+    chosen, chosen_at = "final", progress["done"]
+    if best["policy"] is not None and best["iteration"] != progress["done"]:
+        best_states = states._replace(params={**states.params, "policy": best["policy"]}, obs_stats=best["obs_stats"])
+        ev_best = common.evaluate_seeds(trainer, best_states, eval_key, args.eval_episodes)
+        print(f"evaluation: final policy {np.mean(ev['return']):.1f}, best-training-return policy (iteration "
+              f"{best['iteration']}) {np.mean(ev_best['return']):.1f}", file=sys.stderr)
+        if np.mean(ev_best["return"]) > np.mean(ev["return"]):
+            states, ev, chosen, chosen_at = best_states, ev_best, "best training return", best["iteration"]
     ret, length = ev["return"][0], ev["length"][0]
     steps = progress["done"] * config.batch_size
     result = {"return_mean": float(np.mean(ret)), "return_std": float(np.std(ret)),
               "length_mean": float(np.mean(length)), "episodes": int(ret.size), "train_seconds": wall,
-              "env_steps": steps, "env_steps_per_s": steps / wall}
+              "env_steps": steps, "env_steps_per_s": steps / wall, "policy_chosen": chosen,
+              "policy_iteration": chosen_at}
     common.write_json(os.path.join(run_dir, "eval.json"), result)
     if not args.no_plots:
         plots.learning_curves(hist, os.path.join(run_dir, "learning_curves.png"))
@@ -169,6 +189,7 @@ def main(argv=None) -> int:
         "eval_return_mean": result["return_mean"], "eval_return_std": result["return_std"],
         "eval_length_mean": result["length_mean"], "eval_episodes": result["episodes"],
         "env_steps": steps, "iterations": progress["done"], "train_seconds": round(wall, 1),
+        "policy_chosen": chosen, "policy_iteration": chosen_at,
         "command": "python -m experiments.expert " + " ".join(sys.argv[1:] if argv is None else argv),
         "device": jax.devices()[0].device_kind, "jax": jax.__version__,
         "date": datetime.date.today().isoformat(),
