@@ -169,10 +169,17 @@ def find_nonfinite(metrics: dict, state=None, first_iteration: int = 0) -> str |
         return f"non-finite value in metric {name!r} at iteration {it} (seed {seed})"
     if state is not None:
         last = first_iteration + (next(iter(metrics.values())).shape[-1] if metrics else 0)
-        for path, x in jax.tree_util.tree_leaves_with_path(state):
-            if _is_typed_key(x) or not np.issubdtype(np.dtype(x.dtype), np.inexact):
-                continue
-            x = np.asarray(jax.device_get(x))
-            if not np.isfinite(x).all():
+        floats = [(path, x) for path, x in jax.tree_util.tree_leaves_with_path(state)
+                  if not _is_typed_key(x) and np.issubdtype(np.dtype(x.dtype), np.inexact)]
+        if floats:
+            # Reduced where the state lives: one small bool vector comes back, not the whole state.
+            finite = np.asarray(_leaves_finite([x for _, x in floats]))
+            if not finite.all():
+                path = floats[int(np.argmin(finite))][0]
                 return f"non-finite value in state leaf {jax.tree_util.keystr(path)} after iteration {last}"
     return None
+
+
+@jax.jit
+def _leaves_finite(leaves):
+    return jax.numpy.stack([jax.numpy.all(jax.numpy.isfinite(x)) for x in leaves])
