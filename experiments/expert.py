@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import os
-import shutil
 import sys
 import time
 
@@ -157,7 +157,6 @@ def main(argv=None) -> int:
         store.close()
     hist = {k: np.concatenate(v, axis=1) for k, v in history.items()}
     with open(os.path.join(run_dir, "metrics.jsonl"), "w") as f:
-        import json
         for i in range(hist["episode_return"].shape[1]):
             f.write(json.dumps({"iteration": i + 1, **{k: common.finite_or_none(v[0, i]) for k, v in hist.items()}}) + "\n")
     if problem:

@@ -19,7 +19,8 @@ writes a checkpoint, keeps the .partial directory and exits 130 / 143; continue 
 
 --resume also takes a finished run directory (e.g. with --force --iterations N to train longer).
 Flags given with --resume must match the run's saved config.json; --force lets only the safe ones
-differ: --iterations (not below the checkpoint's), --eval-episodes, --checkpoint-every, --no-plots.
+differ: --iterations (not below the checkpoint's), --eval-episodes, --checkpoint-every, --no-plots,
+--video, --time-budget.
 If a metric or the state becomes NaN/Inf, the run stops (exit 3) naming the quantity and the
 iteration; the last finite checkpoint is kept. A failure before the first checkpoint removes the
 .partial directory. See docs/reliability.md.
@@ -145,8 +146,8 @@ def _resume_args(parser, args, argv):
                 "; pass --force to override the safe fields (" + ", ".join(SAFE_OVERRIDES) + ")"
             parser.error(f"--resume: flags differ from the saved config of {path} in field(s) "
                          f"{', '.join(unsafe if args.force else differ)}: {detail}{hint}")
-    for k in RUN_ARGS:
-        setattr(args, k, given[k] if k in given else saved[k])
+    for k in RUN_ARGS:  # a flag added after the run was made takes its default
+        setattr(args, k, given[k] if k in given else saved.get(k, parser.get_default(k)))
     ckpt_dir = os.path.join(path, "checkpoints")
     if not os.path.isdir(ckpt_dir) or not any(d.isdigit() for d in os.listdir(ckpt_dir)):
         parser.error(f"--resume: no checkpoint in {ckpt_dir}")

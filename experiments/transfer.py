@@ -68,8 +68,6 @@ def parse(argv=None):
 
 def main(argv=None) -> int:
     args = parse(argv)
-    import numpy as np
-
     from experiments import plots, run
 
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
