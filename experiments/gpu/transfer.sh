@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
-# The GPU session behind docs/results/transfer_h100.md and bench_train_h100_quick.*: on one GPU,
+# A one-GPU session for the transfer experiment and a quick training benchmark:
 #   1. `experiments.bench train` alone on the card (hopper, ant; 2048 envs; CAIRL) -- timings;
 #   2. 1000 expert episodes each of hopper and ant from the shipped experts;
-#   3. the transfer runs of Fig. 5 -- slope_hopper and crippled_ant x {cairl_softplus, gail, airl} -- all six
-#      at once on the card, each stopped by the same --time-budget (so their timings mean nothing).
+#   3. the transfer runs of Fig. 5 -- slope_hopper and crippled_ant x {cairl_softplus, gail, airl} --
+#      all six at once on the card, each stopped by the same --time-budget (so their timings mean nothing).
+# Not yet completed on a GPU (2026-12-12: no device time was left); its results would go to $OUT.
 # Usage (repo root, deps installed): OUT=out BUDGET=240 bash experiments/gpu/transfer.sh
 set -u
 OUT=${OUT:-out}; BUDGET=${BUDGET:-240}
