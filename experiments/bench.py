@@ -116,7 +116,7 @@ def _stepper(reset, step, action_size: int, num_envs: int, steps: int, mesh=None
     return jax.jit(run)
 
 
-def bench_envs(args) -> dict:
+def bench_envs(args, on_row=None) -> dict:
     """Raw env-steps/s with random actions: our envs and brax's on the mjx backend, same N, same run."""
     import jax
     import numpy as np
@@ -124,6 +124,9 @@ def bench_envs(args) -> dict:
     import envs_mjx
 
     rows = []
+    result = {"rows": rows, "meta": {"date": datetime.date.today().isoformat(), "jax": jax.__version__,
+                                     "device": str(jax.devices()[0].device_kind),
+                                     "command": "python -m experiments.bench " + " ".join(args.argv)}}
     for name in args.envs:
         if name.startswith("brax:"):
             from brax import envs as brax_envs
@@ -146,9 +149,9 @@ def bench_envs(args) -> dict:
                          "env_steps_per_s": n * args.steps / wall, "first_call_s": compile_s})
             print(f"{name:16s} N={n:6d}: {n * args.steps / wall:12,.0f} env-steps/s  (median of {args.repeats}, "
                   f"first call {compile_s:.1f} s)", flush=True)
-    return {"rows": rows, "meta": {"date": datetime.date.today().isoformat(), "jax": jax.__version__,
-                                   "device": str(jax.devices()[0].device_kind),
-                                   "command": "python -m experiments.bench " + " ".join(sys.argv[1:])}}
+            if on_row is not None:  # so a run stopped by a time limit keeps its finished rows
+                on_row(result)
+    return result
 
 
 def _time_calls(fn, repeats: int):
@@ -239,6 +242,14 @@ def train_markdown(results: dict) -> str:
                      f"{r['raw_env_steps_per_s']:,.0f} | {r['ratio_to_raw']:.2f} | "
                      f"{_fmt(r.get('throughput_ratio_to_first_seeds'), '.2f')} | {r['compile_s']:.1f} | "
                      f"{_fmt(gib(r['peak_bytes_in_use']), '.2f')} | {_fmt(gib(prog), '.2f')} |")
+    if results.get("rollout"):
+        raw = {(r["env"], r["num_envs"]): r["env_steps_per_s"] for r in results["raw"] if r["seeds"] == seeds[0]}
+        lines += ["", "Acting stage alone (`--stages`): policy sampling + env steps + auto-resets, no updates.", "",
+                  "| env | N | rollout env-steps/s | rollout/raw |", "|---|---|---|---|"]
+        for r in results["rollout"]:
+            base = raw.get((r["env"], r["num_envs"]))
+            lines.append(f"| {r['env']} | {r['num_envs']} | {r['env_steps_per_s']:,.0f} | "
+                         f"{_fmt(None if base is None else r['env_steps_per_s'] / base, '.2f')} |")
     return "\n".join(lines) + "\n"
 
 
@@ -251,7 +262,7 @@ def merge_train(paths) -> dict:
     for path in paths:
         with open(path) as f:
             records.append(json.load(f))
-    out = {"raw_steps": records[0]["raw_steps"], "rows": [], "raw": [], "meta": dict(records[0]["meta"])}
+    out = {"raw_steps": records[0]["raw_steps"], "rows": [], "raw": [], "rollout": [], "meta": dict(records[0]["meta"])}
     same = ("device", "devices_used", "shard", "seeds", "unroll_length", "iterations", "repeats", "jax")
     for path, r in zip(paths, records):
         diff = [k for k in same if r["meta"].get(k) != out["meta"].get(k)]
@@ -259,6 +270,7 @@ def merge_train(paths) -> dict:
             raise ValueError(f"{path}: other {', '.join(diff) or 'raw_steps'} than {paths[0]}; not merged")
         out["rows"] += r["rows"]
         out["raw"] += r["raw"]
+        out["rollout"] += r.get("rollout", [])
     out["meta"]["commands"] = [c for r in records for c in (r["meta"].get("commands") or [r["meta"]["command"]])]
     out["meta"]["command"] = " ; ".join(out["meta"]["commands"])
     out["meta"]["date"] = max(r["meta"]["date"] for r in records)
@@ -284,6 +296,47 @@ def _bench_raw(env, env_name: str, n: int, n_seeds: int, steps: int, mesh, repea
                            "all_s": all_s, "first_call_s": first, "env_steps_per_s": raw})
     print(f"{env_name:10s} N={n:6d} S={n_seeds:3d} raw      {raw:12,.0f} env-steps/s  (first call {first:.1f} s)", flush=True)
     return raw
+
+
+def _bench_rollout(env, env_name: str, n: int, steps: int, unroll_length: int, repeats: int, results: dict) -> float:
+    """Env-steps/s of the acting stage alone: policy sampling, env steps and auto-resets, as in training.
+
+    Between raw stepping and the full train step, it splits the overhead into acting and updates.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    from cairl_jax import normalization, rollout
+    from cairl_jax.config import Config
+    from cairl_jax.train import make_policy
+
+    config = Config(env=env_name, num_envs=n, unroll_length=unroll_length, policy="gaussian")
+    policy = make_policy(config, env.action_size)
+    params = policy.init(jax.random.PRNGKey(0), env.observation_size)
+    stats = normalization.init(env.observation_size)
+
+    @jax.jit
+    def run(key):
+        def body(carry, k):
+            carry, traj, _ = rollout.unroll(env, policy, params, stats, carry, k, unroll_length)
+            return carry, jnp.sum(traj.reward)
+
+        k_init, k_run = jax.random.split(key)
+        carry = rollout.init_envs(env, k_init, n)
+        return jax.lax.scan(body, carry, jax.random.split(k_run, steps // unroll_length))[1]
+
+    t0 = time.perf_counter()
+    jax.block_until_ready(run(jax.random.PRNGKey(0)))
+    first = time.perf_counter() - t0
+    keys = iter(jax.random.split(jax.random.PRNGKey(1), repeats))
+    wall, all_s = _time_calls(lambda: jax.block_until_ready(run(next(keys))), repeats)
+    # The init's reset is inside the timed call; it is one reset per env against `steps` steps.
+    sps = n * (steps // unroll_length) * unroll_length / wall
+    results["rollout"].append({"env": env_name, "num_envs": n, "steps": steps, "wall_s": wall, "all_s": all_s,
+                               "first_call_s": first, "env_steps_per_s": sps})
+    print(f"{env_name:10s} N={n:6d} rollout (policy + env + resets) {sps:12,.0f} env-steps/s  (first call {first:.1f} s)",
+          flush=True)
+    return sps
 
 
 def _bench_train_row(env, env_name: str, n: int, n_seeds: int, algo: str, raw: float, hp, expert, mesh, args,
@@ -345,7 +398,7 @@ def bench_train(args) -> dict:
     except Exception:
         mjx_version = None
     steps = args.unroll_length * args.iterations
-    results = {"raw_steps": steps, "rows": [], "raw": [],
+    results = {"raw_steps": steps, "rows": [], "raw": [], "rollout": [],
                "meta": {"date": datetime.date.today().isoformat(), "jax": jax.__version__,
                         "jaxlib": getattr(__import__("jaxlib"), "__version__", None), "mujoco": mujoco.__version__,
                         "mujoco_mjx": mjx_version, "device": str(device.device_kind), "platform": device.platform,
@@ -367,6 +420,9 @@ def bench_train(args) -> dict:
         for n in args.num_envs:
             for n_seeds in args.seeds:
                 raw = _bench_raw(env, env_name, n, n_seeds, steps, mesh, args.repeats, results)
+                if args.stages and n_seeds == args.seeds[0]:
+                    _bench_rollout(env, env_name, n, steps, args.unroll_length, args.repeats, results)
+                    save()
                 for algo in args.algos:
                     row = _bench_train_row(env, env_name, n, n_seeds, algo, raw, hp, expert, mesh, args, device)
                     base = next((r for r in results["rows"] if (r["env"], r["num_envs"], r["algo"], r["seeds"])
@@ -418,6 +474,9 @@ def main(argv=None) -> int:
     t.add_argument("--out", default=None,
                    help="write OUT.json and OUT.md, rewritten after every row (default "
                         "docs/results/bench_train_<device>; 'none' writes nothing)")
+    t.add_argument("--stages", action="store_true",
+                   help="also time the acting stage alone (policy, env steps, auto-resets) per env and N, to split "
+                        "the train step's overhead over raw stepping into acting and updates")
     t.add_argument("--quick", action="store_true",
                    help="a CPU smoke run: hopper, N=8, cairl, unroll 4, 1 iteration, 1 repeat (unless given)")
     g = sub.add_parser("merge", help="merge `bench train` JSON files (e.g. one command per env) into one record")
@@ -499,9 +558,7 @@ def main(argv=None) -> int:
         unknown = [x for x in args.envs if not x.startswith("brax:") and x not in envs_mjx.ENV_NAMES]
         if unknown:
             p.error(f"--envs: unknown {unknown}; valid: {', '.join(envs_mjx.ENV_NAMES)} or brax:NAME")
-        results = bench_envs(args)
-        if args.json:
-            common.write_json(args.json, results)
+        bench_envs(args, on_row=(lambda r: common.write_json(args.json, r)) if args.json else None)
         return 0
     from cairl_jax.estimators import ALGOS
 

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# One-GPU benchmark session (issues 3 and 6), each part alone on the card, each under its own
+# time limit; every part writes its JSON after each row, so a part cut short keeps what it finished.
+#   1. `bench train`: CAIRL on hopper, ant, humanoid x N in {2048, 8192, 32768}, with the acting stage timed alone;
+#   2. `bench train`: GAIL and AIRL on the same grid, then 8 vmapped seeds of CAIRL on hopper at 2048 envs;
+#   3. `bench envs`: raw stepping, ours and brax's, N in {256, 2048, 8192, 32768}.
+# Usage (repo root, deps installed): OUT=out bash experiments/gpu/bench.sh
+set -u
+OUT=${OUT:-out}; mkdir -p "$OUT"
+T1=${T1:-190}; T2=${T2:-140}; T3=${T3:-140}
+timeout "$T1" python3 -m experiments.bench train --envs hopper,ant,humanoid --num-envs 2048,8192,32768 --algos cairl \
+    --iterations 3 --repeats 2 --stages --out "$OUT/bench_train_cairl" > "$OUT/bench_train_cairl.log" 2>&1
+timeout "$T2" python3 -m experiments.bench train --envs hopper,ant,humanoid --num-envs 2048,32768 --algos gail,airl \
+    --iterations 3 --repeats 2 --out "$OUT/bench_train_baselines" > "$OUT/bench_train_baselines.log" 2>&1
+timeout 80 python3 -m experiments.bench train --envs hopper --num-envs 2048 --algos cairl --seeds 1,8 \
+    --iterations 3 --repeats 2 --out "$OUT/bench_train_seeds" > "$OUT/bench_train_seeds.log" 2>&1
+timeout "$T3" python3 -m experiments.bench envs --envs hopper,brax:hopper,ant,brax:ant,slope_hopper,crippled_ant \
+    --num-envs 256,2048,8192,32768 --repeats 3 --json "$OUT/bench_envs.json" > "$OUT/bench_envs.log" 2>&1
+for f in "$OUT"/*.log; do echo "== $f"; grep -v "warp" "$f" | grep -v "^$" | tail -40; done
