@@ -79,6 +79,10 @@ def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regu
     log_u = dist.log_uniform_density(env.action_size)
     episode_length = env.episode_length
     n_rows = config.batch_size
+    # Expert rows drawn per iteration. The discriminators draw disc_steps minibatches from them, so
+    # more would only be normalised, scored by the policy and annotated for nothing (at 32768 envs
+    # x 16 steps that was 524k rows of which 7.7k were used). BC trains on a full batch of them.
+    n_expert_rows = n_rows if is_bc else min(n_rows, config.disc_steps * config.disc_minibatch)
 
     def normalise(stats, batch: Transition) -> Transition:
         return batch._replace(obs=normalization.normalize(stats, batch.obs),
@@ -106,7 +110,7 @@ def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regu
         # log pi_old under the *new* normaliser, so PPO's first ratio is exactly 1.
         pol = normalise(obs_stats, _flatten(traj))
         pol = pol._replace(log_prob=policy.log_prob(params["policy"], pol.obs, pol.action))
-        exp = normalise(obs_stats, sample_rows(k_exp, expert._replace(extras={}), n_rows))
+        exp = normalise(obs_stats, sample_rows(k_exp, expert._replace(extras={}), n_expert_rows))
         exp = exp._replace(log_prob=policy.log_prob(params["policy"], exp.obs, exp.action))
 
         metrics = {}

@@ -4,13 +4,15 @@
 #   1. `bench train`: CAIRL on hopper, ant, humanoid x N in {2048, 8192, 32768}, with the acting stage timed alone;
 #   2. `bench train`: GAIL and AIRL on the same grid, then 8 vmapped seeds of CAIRL on hopper at 2048 envs;
 #   3. `bench envs`: raw stepping, ours and brax's, N in {256, 2048, 8192, 32768}.
-# Usage (repo root, deps installed): OUT=out bash experiments/gpu/bench.sh
+# Run 2026-12-12 on one H100: each part reached only hopper (and brax's hopper) inside its limit
+# (docs/results/bench_train_*_h100.md); for ant and humanoid run it with ENVS=ant or ENVS=humanoid.
+# Usage (repo root, deps installed): OUT=out [ENVS=hopper,ant,humanoid] bash experiments/gpu/bench.sh
 set -u
 OUT=${OUT:-out}; mkdir -p "$OUT"
-T1=${T1:-190}; T2=${T2:-140}; T3=${T3:-140}
-timeout "$T1" python3 -m experiments.bench train --envs hopper,ant,humanoid --num-envs 2048,8192,32768 --algos cairl \
+T1=${T1:-190}; T2=${T2:-140}; T3=${T3:-140}; ENVS=${ENVS:-hopper,ant,humanoid}
+timeout "$T1" python3 -m experiments.bench train --envs "$ENVS" --num-envs 2048,8192,32768 --algos cairl \
     --iterations 3 --repeats 2 --stages --out "$OUT/bench_train_cairl" > "$OUT/bench_train_cairl.log" 2>&1
-timeout "$T2" python3 -m experiments.bench train --envs hopper,ant,humanoid --num-envs 2048,32768 --algos gail,airl \
+timeout "$T2" python3 -m experiments.bench train --envs "$ENVS" --num-envs 2048,32768 --algos gail,airl \
     --iterations 3 --repeats 2 --out "$OUT/bench_train_baselines" > "$OUT/bench_train_baselines.log" 2>&1
 timeout 80 python3 -m experiments.bench train --envs hopper --num-envs 2048 --algos cairl --seeds 1,8 \
     --iterations 3 --repeats 2 --out "$OUT/bench_train_seeds" > "$OUT/bench_train_seeds.log" 2>&1

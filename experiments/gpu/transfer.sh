@@ -6,6 +6,8 @@
 #   3. Fig. 5's comparison: slope_hopper, slope_walker2d, crippled_ant x {cairl_softplus, gail, airl},
 #      all nine at once on the card, each stopped by the same --time-budget $BUDGET (so their wall times
 #      and speeds mean nothing; the iterations and env steps each reached are in its eval.json).
+# Run 2026-12-12 on one H100 with HEADLINE=110 BUDGET=190: docs/results/transfer_gpu.md. Nine processes
+# on one card compile for ~2 minutes and time-slice the card; a fair comparison runs them one at a time.
 # Usage (repo root, deps installed): OUT=out HEADLINE=120 BUDGET=200 bash experiments/gpu/transfer.sh
 set -u
 OUT=${OUT:-out}; BUDGET=${BUDGET:-200}; HEADLINE=${HEADLINE:-120}
@@ -28,3 +30,6 @@ done
 wait
 rm -rf "$OUT"/runs/*/checkpoints "$OUT"/runs/.*.partial/checkpoints
 for f in "$OUT"/logs/*.log; do echo "== $f"; tr '\r' '\n' < "$f" | grep -v "warp" | grep -v "^$" | tail -2; done
+# One archive: the device tool returns only a limited number of files from $OUT (2026-12-12: the
+# run directories of the first session of this script were lost that way).
+tar czf "$OUT/transfer.tgz" -C "$OUT" runs logs && rm -rf "$OUT/runs" "$OUT/logs"
