@@ -32,6 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--algos", default="cairl_softplus,gail,airl",
                    help=f"comma-separated methods (default cairl_softplus,gail,airl); of {', '.join(ALGOS)}")
     p.add_argument("--seeds", type=int, default=2, help="seeds per run, vmapped (default 2)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="base random seed of every run (experiments.run --seed); another value gives other seeds (default 0)")
     p.add_argument("--iterations", type=int, default=None, help="iterations per run (default: the env's, see README)")
     p.add_argument("--num-envs", type=int, default=None, help="envs per seed (default: the env's)")
     p.add_argument("--unroll-length", type=int, default=None, help="steps per env per iteration (default: the env's)")
@@ -57,6 +59,8 @@ def parse(argv=None):
         v = getattr(args, flag)
         if v is not None and v < 1:
             p.error(f"--{flag.replace('_', '-')} must be >= 1, got {v}")
+    if args.seed < 0:
+        p.error(f"--seed must be >= 0, got {args.seed}")
     for env in args.envs:  # every source expert exists, before anything is trained
         source = common.env_defaults(env)["source"]
         try:
@@ -75,7 +79,8 @@ def main(argv=None) -> int:
     for env in args.envs:
         for algo in args.algos:
             name = f"transfer-{env}-{algo}-{stamp}"
-            flags = ["--env", env, "--algo", algo, "--seeds", str(args.seeds), "--eval-episodes", str(args.eval_episodes),
+            flags = ["--env", env, "--algo", algo, "--seeds", str(args.seeds), "--seed", str(args.seed),
+                     "--eval-episodes", str(args.eval_episodes),
                      "--out", args.runs, "--name", name, "--no-plots"]
             for flag in ("iterations", "num_envs", "unroll_length"):
                 if getattr(args, flag) is not None:

@@ -137,7 +137,8 @@ def test_resume_of_missing_or_corrupt_run_dir_fails_naming_the_file(tmp_path, ca
 
 @pytest.mark.parametrize("argv, message", [(["--envs", "hopper"], "--envs: unknown ['hopper']"),
                                            (["--algos", "nope"], "--algos: unknown ['nope']"),
-                                           (["--seeds", "0"], "--seeds must be >= 1")])
+                                           (["--seeds", "0"], "--seeds must be >= 1"),
+                                           (["--seed", "-1"], "--seed must be >= 0")])
 def test_transfer_command_bad_flags(argv, message, tmp_path, capsys):
     from experiments import transfer
 
