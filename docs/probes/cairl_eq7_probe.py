@@ -2,19 +2,19 @@
 
 Usage (repo root, venv active, JAX_PLATFORMS=cpu):
     python docs/probes/cairl_eq7_probe.py ALGO ITERATIONS CHUNK ['{"shaping_coef": 0.1, "env": "slope_hopper"}']
-Prints mean [5th, 95th percentile] of d_phi(s), h_psi(s), log pi(a|s), r_theta(s, a) on 4096 fresh policy
-rows (E: expert rows) and the discriminators' losses/accuracies. 128 envs x 32 steps per iteration.
+Prints mean [5th, 95th percentile] of d_phi(s), h_psi(s), log pi(a|s), r_theta(s, a) on num_envs x unroll_length fresh policy
+rows (E: expert rows) and the discriminators' losses/accuracies. 128 envs x 32 steps per iteration
+unless OVERRIDES set num_envs / unroll_length (any Config or HParams field, plus env and demos).
 Used for docs/method_notes.md ("CAIRL on slope_hopper"); not part of the library.
 """
 import sys, time, json
 import jax, jax.numpy as jnp, numpy as np
 import envs_mjx
-from cairl_jax import normalization, rollout, losses
-from cairl_jax import distributions as dist
+from cairl_jax import normalization, rollout
 from cairl_jax.config import Config, HParams
 from cairl_jax.train import make_trainer, _flatten
 from cairl_jax.estimators import ALGOS
-from cairl_jax.estimators.cairl import STATE_LOGIT, TARGET_POTENTIAL, ShapedRewardNet
+from cairl_jax.estimators.cairl import STATE_LOGIT, ShapedRewardNet
 from experiments import common
 
 algo = sys.argv[1]; iters = int(sys.argv[2]); chunk = int(sys.argv[3])
@@ -24,19 +24,19 @@ hp_over = {k: v for k, v in over.items() if k in HParams._fields}
 env_name = over.get("env", "slope_hopper")
 d = common.env_defaults(env_name)
 env = envs_mjx.make(env_name)
-expert, demos = common.make_expert(env_name, jax.random.PRNGKey(0), over.get("demos", 1000))
-config = Config(env=env_name, algo=algo, policy="gaussian", num_envs=128, unroll_length=32, num_iterations=iters, **cfg_over)
+expert, _ = common.make_expert(env_name, jax.random.PRNGKey(0), over.get("demos", 1000))
+config = Config(**{"env": env_name, "algo": algo, "policy": "gaussian", "num_envs": 128, "unroll_length": 32,
+                   "num_iterations": iters, **cfg_over})
 hp = HParams(**{"alpha": d["alpha"], **hp_over}).as_arrays()
 tr = make_trainer(config, env)
 state = jax.jit(tr.init)(jax.random.PRNGKey(1), hp, expert)
 run = jax.jit(tr.run, static_argnums=3)
 est = ALGOS[algo].build(config, hp)
-log_u = dist.log_uniform_density(env.action_size)
 
 @jax.jit
 def probe(state, key):
     k1, k2 = jax.random.split(key)
-    _, traj, _ = rollout.unroll(env, tr.policy, state.params["policy"], state.obs_stats, state.envs, k1, 32)
+    _, traj, _ = rollout.unroll(env, tr.policy, state.params["policy"], state.obs_stats, state.envs, k1, config.unroll_length)
     pol = _flatten(traj)
     n = pol.obs.shape[0]
     idx = jax.random.randint(k2, (n,), 0, expert.obs.shape[0])
@@ -47,7 +47,7 @@ def probe(state, key):
         b = b._replace(log_prob=tr.policy.log_prob(state.params["policy"], b.obs, b.action))
         out[f"logpi_{name}"] = b.log_prob
         if algo.startswith("cairl"):
-            s_state, r_state = state.estimator_state
+            r_state = state.estimator_state[1]
             b = est.annotate(state.estimator_state, b)
             out[f"dphi_{name}"] = b.extras[STATE_LOGIT]
             out[f"r_{name}"] = est.reward(state.estimator_state, b)
