@@ -67,9 +67,9 @@ class Demos(NamedTuple):
 Actor = Callable[[object, jax.Array, jax.Array, jax.Array], jax.Array]
 
 
-@functools.partial(jax.jit, static_argnames=("env", "act", "num_episodes"))
-def _rollout(key, actor_params, env, act: Actor, num_episodes: int) -> dict:
-    """Episodes of `env` under `act`; every output is [E, T, ...] with T = env.episode_length."""
+@functools.partial(jax.jit, static_argnames=("env", "act"))
+def _rollout(episode_keys, actor_params, env, act: Actor) -> dict:
+    """One episode of `env` under `act` per key of episode_keys [E, 2]; outputs [E, T, ...], T = episode_length."""
 
     def one_episode(ep_key):
         k_reset, k_act, k_steps = jax.random.split(ep_key, 3)
@@ -89,22 +89,22 @@ def _rollout(key, actor_params, env, act: Actor, num_episodes: int) -> dict:
                                jax.random.split(k_steps, env.episode_length))
         return outs
 
-    return jax.vmap(one_episode)(jax.random.split(key, num_episodes))
+    return jax.vmap(one_episode)(episode_keys)
 
 
 def collect_demos(env, act: Actor, actor_params, key: jax.Array, num_episodes: int, env_name: str,
-                  env_params: dict | None = None, source: str = "", max_batch: int = 1000) -> Demos:
+                  env_params: dict | None = None, source: str = "", max_batch: int = 250) -> Demos:
     """Roll out `num_episodes` episodes of `env` (a TimeLimit-wrapped task) under `act(actor_params, ...)`.
 
-    Deterministic in `key`. Episodes run `max_batch` at a time (memory). terminations = 1 at each
+    Deterministic in `key` (not in `max_batch`). Episodes run `max_batch` at a time: memory, and on a 2-core CPU
+    1000 walker2d episodes in one batch never returned (README, known problems). terminations = 1 at each
     true terminal step, truncations = 1 at the last step of each time-limited episode.
     """
     if num_episodes < 1:
         raise ValueError(f"num_episodes must be >= 1, got {num_episodes}")
-    parts = []
-    for i, start in enumerate(range(0, num_episodes, max_batch)):
-        n = min(max_batch, num_episodes - start)
-        parts.append(jax.device_get(_rollout(jax.random.fold_in(key, i), actor_params, env, act, n)))
+    episode_keys = jax.random.split(key, num_episodes)  # fixed per episode, whatever max_batch is
+    parts = [jax.device_get(_rollout(episode_keys[start:start + max_batch], actor_params, env, act))
+             for start in range(0, num_episodes, max_batch)]
     outs = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     valid = outs["valid"] > 0  # [E, T], a prefix of each row
     ep_len = valid.sum(axis=1).astype(np.int32)  # [E], >= 1
@@ -161,6 +161,25 @@ def episode_stats(episode_length, episode_goal, east_index: int = mg.EAST_GOAL_I
         "success": float(np.mean(goal >= 0)),
         "num_episodes": int(length.size),
     }
+
+
+def bound_actions(transitions: Transition, bound: float) -> Transition:
+    """Expert transitions with each action component clipped to [-bound, bound].
+
+    a_E <- clip(a_E, -bound, bound), elementwise over actions [N, action_size]; nothing else changes.
+
+    Why: a confident tanh-Gaussian expert acts at the bounds (the shipped hopper expert: 70% of its
+    action components have |a| > 0.995, median |atanh a| = 4.7). The learner's density at such an
+    action, log pi(a_E|s), is then -10^1..-10^3, and every estimator that scores expert rows with it
+    (CAIRL's Eq. 7 scaffold, AIRL's f - log pi, BC) sees mostly that term instead of the reward
+    (docs/method_notes.md). A bound of 0.97 (atanh = 2.1) changes the actions by at most 3%.
+    bound = 1.0 returns the transitions unchanged.
+    """
+    if not 0.0 < bound <= 1.0:
+        raise ValueError(f"action bound must be in (0, 1], got {bound}")
+    if bound == 1.0:
+        return transitions
+    return transitions._replace(action=jnp.clip(transitions.action, -bound, bound))
 
 
 def save_demos(path: str | os.PathLike, demos: Demos) -> None:

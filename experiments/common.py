@@ -17,7 +17,7 @@ import numpy as np
 import envs_mjx
 from cairl_jax import sharding
 from cairl_jax.config import Config, HParams
-from cairl_jax.demos import Demos, collect_demos, collect_multigoal_demos, episode_stats, load_demos, save_demos
+from cairl_jax.demos import Demos, bound_actions, collect_demos, collect_multigoal_demos, episode_stats, load_demos, save_demos
 from cairl_jax.train import make_trainer
 
 # Table 3 (alpha) and our budgets. "demos": expert episodes; "source": the task the expert acted in
@@ -25,8 +25,11 @@ from cairl_jax.train import make_trainer
 # "algo": the default method. MuJoCo tasks use the paper's softplus r_theta (App. D.2): with a linear
 # r_theta the early, negative learned reward makes ending an episode attractive (the policy learnt
 # to fall: docs/method_notes.md); goal tasks use the linear one (Table 2).
-_GOAL = dict(policy="gmm", num_envs=64, unroll_length=32, demos=500, algo="cairl")
-_LOCO = dict(policy="gaussian", num_envs=512, unroll_length=32, iterations=300, demos=100, algo="cairl_softplus")
+# "demo_action_bound": expert actions are clipped to +-bound before training (demos.bound_actions): the
+# MuJoCo experts act at the tanh bounds, where the learner's log pi(a_E|s) swamps Eq. 7 (method_notes.md).
+_GOAL = dict(policy="gmm", num_envs=64, unroll_length=32, demos=500, algo="cairl", demo_action_bound=1.0)
+_LOCO = dict(policy="gaussian", num_envs=512, unroll_length=32, iterations=300, demos=100, algo="cairl_softplus",
+             demo_action_bound=0.97)
 ENV_DEFAULTS = {
     "multigoal": dict(_GOAL, alpha=1.0, iterations=150, source="multigoal"),
     "multigoal_asym": dict(_GOAL, alpha=1.0, iterations=500, source="multigoal_asym"),
@@ -86,12 +89,15 @@ class Progress:
         self.stream.flush()
 
 
-def make_expert(env_name: str, key, num_episodes: int, demos_file: str | None = None):
+def make_expert(env_name: str, key, num_episodes: int, demos_file: str | None = None,
+                action_bound: float | None = None):
     """Expert demos for training in `env_name`: (Transition [N] as device arrays, Demos).
 
     demos_file: a demo .npz to use instead (validated against the env's sizes). Otherwise goal
     tasks use the scripted expert, and the others the shipped expert of their source task
     (`expert_demos`, cached on disk).
+    action_bound: the training Transition's actions are clipped to +-action_bound
+    (`demos.bound_actions`; default: the env's "demo_action_bound"). Demos keeps the recorded actions.
     """
     if demos_file is not None:
         env = envs_mjx.make(env_name)
@@ -100,7 +106,8 @@ def make_expert(env_name: str, key, num_episodes: int, demos_file: str | None = 
         demos = collect_multigoal_demos(env_name, key, num_episodes)
     else:
         demos = expert_demos(env_defaults(env_name)["source"], key, num_episodes)
-    return jax.tree_util.tree_map(jnp.asarray, demos.transitions), demos
+    bound = env_defaults(env_name)["demo_action_bound"] if action_bound is None else action_bound
+    return bound_actions(jax.tree_util.tree_map(jnp.asarray, demos.transitions), bound), demos
 
 
 @functools.lru_cache(maxsize=None)  # stable static arguments for collect_demos' jit

@@ -81,6 +81,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="expert episodes to use (default: 500 goal tasks, 100 imitation, 1000 transfer tasks)")
     p.add_argument("--demos-file", default=None, metavar="PATH",
                    help="a demo .npz (format of `python -m experiments.demos`) instead of the shipped expert's")
+    p.add_argument("--demo-action-bound", type=float, default=None, metavar="B",
+                   help="clip the expert's actions to [-B, B] before training, 0 < B <= 1; 1 keeps them as recorded "
+                        "(default 0.97 on MuJoCo tasks, whose experts act at the tanh bounds; 1 on goal tasks)")
     p.add_argument("--eval-episodes", type=int, default=None,
                    help="evaluation episodes per seed (default 500 goal tasks, 20 MuJoCo tasks)")
     p.add_argument("--video", action="store_true",
@@ -105,7 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 # Flags recorded in config.json["args"]; with --resume a given flag must equal its saved value.
 RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_length", "alpha", "policy_lr",
-            "disc_lr", "gp_coef", "shaping_coef", "demos", "demos_file", "eval_episodes", "chunk", "checkpoint_every",
+            "disc_lr", "gp_coef", "shaping_coef", "demos", "demos_file", "demo_action_bound", "eval_episodes", "chunk", "checkpoint_every",
             "no_plots", "video", "time_budget")
 # ... of which these may differ under --force: they change neither the state nor the iterations done so far.
 SAFE_OVERRIDES = ("iterations", "eval_episodes", "checkpoint_every", "no_plots", "video", "time_budget")
@@ -147,7 +150,7 @@ def _resume_args(parser, args, argv):
             parser.error(f"--resume: flags differ from the saved config of {path} in field(s) "
                          f"{', '.join(unsafe if args.force else differ)}: {detail}{hint}")
     for k in RUN_ARGS:  # a flag added after the run was made takes its default
-        setattr(args, k, given[k] if k in given else saved.get(k, parser.get_default(k)))
+        setattr(args, k, given[k] if k in given else saved.get(k, LEGACY_ARGS.get(k, parser.get_default(k))))
     ckpt_dir = os.path.join(path, "checkpoints")
     if not os.path.isdir(ckpt_dir) or not any(d.isdigit() for d in os.listdir(ckpt_dir)):
         parser.error(f"--resume: no checkpoint in {ckpt_dir}")
@@ -165,6 +168,8 @@ def _resume_args(parser, args, argv):
 
 # Fields of the saved args that fix what a checkpoint holds; a checkpoint of another run is refused.
 STATE_ARGS = ("env", "algo", "seeds", "seed", "num_envs", "unroll_length", "demos", "demos_file", "chunk")
+# What a flag added after a run was made meant for that run (not today's default).
+LEGACY_ARGS = {"demo_action_bound": 1.0}
 
 
 def _check_checkpoint_belongs(parser, ckpt_dir, saved):
@@ -210,7 +215,7 @@ def parse(argv=None):
     goal_task = args.env in common.GOAL_TASKS
     if args.resume is None and args.demos_file is not None and args.demos is not None:
         parser.error("--demos and --demos-file exclude each other (the file's episodes are all used)")
-    for flag in ("iterations", "alpha", "demos", "num_envs", "unroll_length"):
+    for flag in ("iterations", "alpha", "demos", "num_envs", "unroll_length", "demo_action_bound"):
         if getattr(args, flag) is None:
             setattr(args, flag, defaults[flag])
     if args.eval_episodes is None:
@@ -221,6 +226,8 @@ def parse(argv=None):
                  "checkpoint_every"):
         if getattr(args, flag) < 1:
             parser.error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
+    if not 0 < args.demo_action_bound <= 1:
+        parser.error(f"--demo-action-bound must be in (0, 1], got {args.demo_action_bound}")
     if args.time_budget is not None and not args.time_budget > 0:
         parser.error(f"--time-budget must be > 0 seconds, got {args.time_budget}")
     for flag in ("alpha", "policy_lr", "disc_lr"):
@@ -288,7 +295,7 @@ def main(argv=None) -> int:
             if start > args.iterations:
                 raise SystemExit(f"--resume: the checkpoint is at iteration {start}, past --iterations {args.iterations}")
             expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000 + args.seed), args.demos,
-                                               args.demos_file)
+                                               args.demos_file, args.demo_action_bound)
             template = common.state_template(config, hparams, expert, args.seeds, args.seed)
             try:
                 states, _ = src.restore(template, start)
@@ -325,7 +332,7 @@ def main(argv=None) -> int:
         meta = {"run_config": run_config}
         if expert is None:
             expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000 + args.seed), args.demos,
-                                               args.demos_file)
+                                               args.demos_file, args.demo_action_bound)
         jl_path = os.path.join(work_dir, "metrics.jsonl")
         if resuming:
             _truncate_jsonl(jl_path, start)

@@ -37,6 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=int, default=None, help="iterations per run (default: the env's, see README)")
     p.add_argument("--num-envs", type=int, default=None, help="envs per seed (default: the env's)")
     p.add_argument("--unroll-length", type=int, default=None, help="steps per env per iteration (default: the env's)")
+    p.add_argument("--demo-action-bound", type=float, default=None, metavar="B",
+                   help="passed to every run: clip expert actions to [-B, B] (default: the run's, 0.97 on MuJoCo tasks)")
     p.add_argument("--eval-episodes", type=int, default=20, help="evaluation episodes per seed (default 20)")
     p.add_argument("--runs", default="runs", help="parent of the run directories (default runs)")
     p.add_argument("--out", default="docs/results", help="where the table and plot go (default docs/results)")
@@ -61,6 +63,8 @@ def parse(argv=None):
             p.error(f"--{flag.replace('_', '-')} must be >= 1, got {v}")
     if args.seed < 0:
         p.error(f"--seed must be >= 0, got {args.seed}")
+    if args.demo_action_bound is not None and not 0 < args.demo_action_bound <= 1:
+        p.error(f"--demo-action-bound must be in (0, 1], got {args.demo_action_bound}")
     for env in args.envs:  # every source expert exists, before anything is trained
         source = common.env_defaults(env)["source"]
         try:
@@ -82,7 +86,7 @@ def main(argv=None) -> int:
             flags = ["--env", env, "--algo", algo, "--seeds", str(args.seeds), "--seed", str(args.seed),
                      "--eval-episodes", str(args.eval_episodes),
                      "--out", args.runs, "--name", name, "--no-plots"]
-            for flag in ("iterations", "num_envs", "unroll_length"):
+            for flag in ("iterations", "num_envs", "unroll_length", "demo_action_bound"):
                 if getattr(args, flag) is not None:
                     flags += ["--" + flag.replace("_", "-"), str(getattr(args, flag))]
             print(f"== {env} / {algo}: python -m experiments.run {' '.join(flags)}", file=sys.stderr, flush=True)

@@ -13,6 +13,8 @@ from experiments import run
     (["--seeds", "0"], "--seeds must be >= 1"),
     (["--alpha", "-1"], "--alpha must be > 0"),
     (["--gp-coef", "-1"], "--gp-coef must be >= 0"),
+    (["--demo-action-bound", "0"], "--demo-action-bound must be in (0, 1]"),
+    (["--demo-action-bound", "1.5"], "--demo-action-bound must be in (0, 1]"),
     (["--name", "../x"], "plain directory name"),
 ])
 def test_bad_flags_exit_2_with_message_and_write_nothing(argv, message, tmp_path, capsys):
@@ -138,7 +140,8 @@ def test_resume_of_missing_or_corrupt_run_dir_fails_naming_the_file(tmp_path, ca
 @pytest.mark.parametrize("argv, message", [(["--envs", "hopper"], "--envs: unknown ['hopper']"),
                                            (["--algos", "nope"], "--algos: unknown ['nope']"),
                                            (["--seeds", "0"], "--seeds must be >= 1"),
-                                           (["--seed", "-1"], "--seed must be >= 0")])
+                                           (["--seed", "-1"], "--seed must be >= 0"),
+                                           (["--demo-action-bound", "2"], "--demo-action-bound must be in (0, 1]")])
 def test_transfer_command_bad_flags(argv, message, tmp_path, capsys):
     from experiments import transfer
 
@@ -146,3 +149,13 @@ def test_transfer_command_bad_flags(argv, message, tmp_path, capsys):
         transfer.main(argv + ["--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")])
     assert exc.value.code == 2 and message in capsys.readouterr().err
     assert os.listdir(tmp_path) == []
+
+
+def test_demo_action_bound_defaults_per_task_and_is_recorded(tmp_path):
+    args, *_ = run.parse(["--env", "slope_hopper", "--out", str(tmp_path)])
+    assert args.demo_action_bound == 0.97  # MuJoCo experts act at the tanh bounds
+    args, *_ = run.parse(["--env", "multigoal", "--out", str(tmp_path)])
+    assert args.demo_action_bound == 1.0
+    args, *_ = run.parse(["--env", "hopper", "--demo-action-bound", "1", "--out", str(tmp_path)])
+    assert args.demo_action_bound == 1.0
+    assert "demo_action_bound" in run.RUN_ARGS

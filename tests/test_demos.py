@@ -5,7 +5,7 @@ import jax
 import numpy as np
 import pytest
 
-from cairl_jax.demos import FIELDS, FORMAT_VERSION, collect_multigoal_demos, load_demos, save_demos
+from cairl_jax.demos import FIELDS, bound_actions, FORMAT_VERSION, collect_multigoal_demos, load_demos, save_demos
 
 
 @pytest.fixture(scope="module")
@@ -79,3 +79,33 @@ def test_missing_and_non_npz_file(tmp_path):
     junk.write_text("not a zip")
     with pytest.raises(ValueError, match="junk.npz: not a demo"):
         load_demos(junk)
+
+
+def test_bound_actions_clips_only_the_actions():
+    from cairl_jax.types import Transition
+
+    a = np.array([[-1.0, -0.5, 0.0, 0.99, 1.0]], np.float32)
+    t = Transition(obs=np.ones((1, 2), np.float32), action=a, reward=np.zeros(1), terminated=np.zeros(1),
+                   next_obs=np.full((1, 2), 2.0, np.float32), truncated=np.zeros(1), log_prob=np.zeros(1), extras={})
+    out = bound_actions(t, 0.97)
+    np.testing.assert_array_equal(np.asarray(out.action), np.float32([[-0.97, -0.5, 0.0, 0.97, 0.97]]))
+    np.testing.assert_array_equal(out.obs, t.obs)
+    np.testing.assert_array_equal(out.next_obs, t.next_obs)
+    assert bound_actions(t, 1.0) is t
+    for bad in (0.0, -0.5, 1.01):
+        with pytest.raises(ValueError, match="action bound must be in"):
+            bound_actions(t, bad)
+
+
+def test_demos_do_not_depend_on_the_batch_they_ran_in():
+    from cairl_jax.demos import _cached_env, _multigoal_actor, collect_demos
+
+    env = _cached_env("multigoal", 100)
+    act = _multigoal_actor(env, env.unwrapped.num_goals)
+    key = jax.random.PRNGKey(7)
+    whole = collect_demos(env, act, (), key, 10, "multigoal", max_batch=10)
+    chunked = collect_demos(env, act, (), key, 10, "multigoal", max_batch=4)  # 4 + 4 + 2
+    for a, b in zip(whole.transitions, chunked.transitions):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    np.testing.assert_array_equal(whole.episode_length, chunked.episode_length)
+    assert whole.episode_length.sum() > 10  # several steps per episode, not a trivial set

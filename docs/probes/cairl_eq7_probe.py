@@ -25,6 +25,8 @@ env_name = over.get("env", "slope_hopper")
 d = common.env_defaults(env_name)
 env = envs_mjx.make(env_name)
 expert, _ = common.make_expert(env_name, jax.random.PRNGKey(0), over.get("demos", 1000))
+if "action_bound" in over:  # probe: pull saturated expert actions in to |a| <= bound
+    expert = expert._replace(action=jnp.clip(expert.action, -over["action_bound"], over["action_bound"]))
 config = Config(**{"env": env_name, "algo": algo, "policy": "gaussian", "num_envs": 128, "unroll_length": 32,
                    "num_iterations": iters, **cfg_over})
 hp = HParams(**{"alpha": d["alpha"], **hp_over}).as_arrays()
