@@ -93,18 +93,23 @@ def _rollout(episode_keys, actor_params, env, act: Actor) -> dict:
 
 
 def collect_demos(env, act: Actor, actor_params, key: jax.Array, num_episodes: int, env_name: str,
-                  env_params: dict | None = None, source: str = "", max_batch: int = 250) -> Demos:
+                  env_params: dict | None = None, source: str = "", max_batch: int = 250,
+                  on_batch: Callable[[int, int], None] | None = None) -> Demos:
     """Roll out `num_episodes` episodes of `env` (a TimeLimit-wrapped task) under `act(actor_params, ...)`.
 
     Deterministic in `key` (not in `max_batch`). Episodes run `max_batch` at a time: memory, and on a 2-core CPU
     1000 walker2d episodes in one batch never returned (README, known problems). terminations = 1 at each
     true terminal step, truncations = 1 at the last step of each time-limited episode.
+    on_batch(done, total), if given, is called after each batch (progress).
     """
     if num_episodes < 1:
         raise ValueError(f"num_episodes must be >= 1, got {num_episodes}")
     episode_keys = jax.random.split(key, num_episodes)  # fixed per episode, whatever max_batch is
-    parts = [jax.device_get(_rollout(episode_keys[start:start + max_batch], actor_params, env, act))
-             for start in range(0, num_episodes, max_batch)]
+    parts = []
+    for start in range(0, num_episodes, max_batch):
+        parts.append(jax.device_get(_rollout(episode_keys[start:start + max_batch], actor_params, env, act)))
+        if on_batch is not None:
+            on_batch(min(start + max_batch, num_episodes), num_episodes)
     outs = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     valid = outs["valid"] > 0  # [E, T], a prefix of each row
     ep_len = valid.sum(axis=1).astype(np.int32)  # [E], >= 1

@@ -160,8 +160,15 @@ def expert_demos(source: str, key, num_episodes: int, expert_file: str | None = 
           file=sys.stderr, flush=True)
     _, _, act = _policy_actor(source, metadata["policy"], tuple(metadata["hidden"]))
     actor_params = jax.tree_util.tree_map(jnp.asarray, (params, stats))
+    started = time.perf_counter()
+
+    def progress(done, total):
+        spent = time.perf_counter() - started
+        print(f"  {done}/{total} episodes, {spent:.0f} s, ETA {spent / done * (total - done):.0f} s "
+              "(the first batch includes compilation)", file=sys.stderr, flush=True)
+
     demos = collect_demos(env, act, actor_params, key, num_episodes, source, metadata["env_params"],
-                          source=f"{os.path.basename(path)} (sha256 {digest})")
+                          source=f"{os.path.basename(path)} (sha256 {digest})", on_batch=progress)
     os.makedirs(os.path.dirname(cached), exist_ok=True)
     save_demos(cached, demos)
     return demos

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # A one-GPU session for issue 4:
-#   1. 1000 expert episodes each of hopper, walker2d and ant from the shipped experts (in parallel);
-#   2. the headline run `experiments.run --env slope_hopper` at its defaults, alone on the card (its wall time);
+#   1. 1000 expert episodes of each source task in $ENVS from the shipped experts (in parallel);
+#   2. the headline run `experiments.run --env slope_hopper` at its defaults, alone on the card (its wall time;
+#      HEADLINE=0 skips it);
 #   3. Fig. 5's comparison: $ENVS x $ALGOS, one run at a time (alone on the card, so each gets the whole
 #      card and the same --time-budget $BUDGET), $SEEDS vmapped seeds each;
 #   4. everything in one archive, $OUT/transfer.tgz (the device tool returns a limited number of files).
@@ -13,13 +14,16 @@ set -u
 OUT=${OUT:-out}; BUDGET=${BUDGET:-60}; HEADLINE=${HEADLINE:-150}; SEEDS=${SEEDS:-1}
 ENVS=${ENVS:-slope_hopper:hopper slope_walker2d:walker2d crippled_ant:ant}; ALGOS=${ALGOS:-cairl_softplus gail airl}
 mkdir -p "$OUT/logs" "$OUT/runs" /tmp/demos
-for src in hopper walker2d ant; do
+for pair in $ENVS; do
+  src=${pair##*:}
   XLA_PYTHON_CLIENT_MEM_FRACTION=0.2 python3 -m experiments.demos --env "$src" --n 1000 --out "/tmp/demos/$src.npz" \
       > "$OUT/logs/demos_$src.log" 2>&1 &
 done
 wait
-python3 -m experiments.run --env slope_hopper --demos-file /tmp/demos/hopper.npz \
-    --time-budget "$HEADLINE" --out "$OUT/runs" --name headline-slope_hopper > "$OUT/logs/headline.log" 2>&1
+if [ "$HEADLINE" != 0 ]; then
+  python3 -m experiments.run --env slope_hopper --demos-file /tmp/demos/hopper.npz \
+      --time-budget "$HEADLINE" --out "$OUT/runs" --name headline-slope_hopper > "$OUT/logs/headline.log" 2>&1
+fi
 for pair in $ENVS; do
   env=${pair%%:*}; src=${pair##*:}
   for algo in $ALGOS; do
