@@ -553,7 +553,9 @@ def _write_report(path, args, result):
             "learning_curves.png. Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json.", ""]
     else:
         body = [
-            f"Demonstrations: {e['episodes']} episodes from {e['env']}.", "",
+            f"Demonstrations: {e['episodes']} episodes from {e['env']}"
+            + (f"; actions clipped to ±{args.demo_action_bound:g} for training." if args.demo_action_bound < 1 else "."),
+            "",
             "| | return | normalised by the expert | episode length |", "|---|---|---|---|",
             f"| expert ({e['env']}) | {e['return_mean']:.1f} ± {e['return_std']:.1f} | 1.000 | {e['length_mean']:.0f} |",
             f"| {args.algo} ({args.env}) | {s['return_mean']:.1f} ± {s['return_std']:.1f} (± {s['return_seed_std']:.1f} "
