@@ -39,6 +39,7 @@ class Config:
     gae_lambda: float = 0.95
     clip_eps: float = 0.2
     value_coef: float = 0.5
+    value_gp_coef: float = 1e-4  # App. D.2: the gradient penalty is applied to the value network too
     max_grad_norm: float = 0.5
     normalize_advantages: bool = True
     policy: str = "gmm"  # "gmm" (tanh Gaussian mixture) or "gaussian" (tanh diagonal Gaussian)
@@ -62,6 +63,8 @@ class Config:
         for name in ["gamma", "gae_lambda"]:
             if not 0.0 <= getattr(self, name) < 1.0 + (name == "gae_lambda"):
                 raise ValueError(f"config field {name!r} must be in [0, 1), got {getattr(self, name)}")
+        if not self.value_gp_coef >= 0.0:
+            raise ValueError(f"config field 'value_gp_coef' must be >= 0, got {self.value_gp_coef}")
         if not 0.0 < self.clip_eps < 1.0:
             raise ValueError(f"config field 'clip_eps' must be in (0, 1), got {self.clip_eps}")
         if self.policy not in ("gmm", "gaussian"):

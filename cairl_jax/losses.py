@@ -45,8 +45,17 @@ def gradient_penalty(logit_fn: Callable, expert_inputs, policy_inputs, key, coef
         e = eps.reshape((n,) + (1,) * (xe.ndim - 1))
         return e * xe + (1 - e) * xp
 
-    mixed = jax.tree_util.tree_map(mix, expert_inputs, policy_inputs)
-    grads = jax.grad(lambda x: jnp.sum(logit_fn(x)))(mixed)
+    return input_gradient_penalty(logit_fn, jax.tree_util.tree_map(mix, expert_inputs, policy_inputs), coef)
+
+
+def input_gradient_penalty(fn: Callable, inputs, coef):
+    """Zero-centred gradient penalty at the given inputs: coef * E_x[ ||grad_x fn(x)||^2 ].
+
+    fn maps an input pytree with leading [B] to [B] outputs, rows independent. Used on the
+    interpolates of `gradient_penalty`, and on policy states for the value network (App. D.2).
+    """
+    n = jax.tree_util.tree_leaves(inputs)[0].shape[0]
+    grads = jax.grad(lambda x: jnp.sum(fn(x)))(inputs)
     sq_norm = sum(jnp.sum(g.reshape(n, -1) ** 2, axis=-1) for g in jax.tree_util.tree_leaves(grads))
     return coef * jnp.mean(sq_norm)
 

@@ -29,16 +29,22 @@ def optimizer(lr, max_grad_norm: float) -> optax.GradientTransformation:
     return optax.chain(optax.clip_by_global_norm(max_grad_norm), optax.adam(lr, b1=0.0, b2=0.99))
 
 
-def ppo_loss(params, policy: Policy, value_apply, batch: PPOBatch, clip_eps, value_coef):
-    """-clip surrogate + value_coef * E[(V(s) - target)^2] -> (loss, metrics)."""
+def ppo_loss(params, policy: Policy, value_apply, batch: PPOBatch, clip_eps, value_coef, value_gp_coef=0.0):
+    """-clip surrogate + value_coef * E[(V(s) - target)^2] + value_gp_coef * E[||grad_s V(s)||^2] -> (loss, metrics).
+
+    The last term is App. D.2's gradient penalty on the value network, at the batch's states.
+    """
     log_prob = policy.log_prob(params["policy"], batch.obs, batch.action)
     surrogate = losses.ppo_clip_objective(log_prob, batch.old_log_prob, batch.advantages, clip_eps)
-    value = value_apply(params["value"], batch.obs)[..., 0]
+    value_fn = lambda obs: value_apply(params["value"], obs)[..., 0]
+    value = value_fn(batch.obs)
     value_loss = jnp.mean((value - batch.targets) ** 2)
+    value_gp = losses.input_gradient_penalty(value_fn, batch.obs, value_gp_coef)
     approx_kl = jnp.mean(batch.old_log_prob - log_prob)
     clip_frac = jnp.mean(jnp.abs(jnp.exp(log_prob - batch.old_log_prob) - 1.0) > clip_eps)
-    metrics = {"surrogate": surrogate, "value_loss": value_loss, "approx_kl": approx_kl, "clip_frac": clip_frac}
-    return -surrogate + value_coef * value_loss, metrics
+    metrics = {"surrogate": surrogate, "value_loss": value_loss, "value_gp": value_gp, "approx_kl": approx_kl,
+               "clip_frac": clip_frac}
+    return -surrogate + value_coef * value_loss + value_gp, metrics
 
 
 def bc_loss(params, policy: Policy, obs, action):

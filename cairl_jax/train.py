@@ -134,7 +134,8 @@ def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regu
             adv = losses.kl_advantages(adv.reshape(-1), alpha_shift, config.normalize_advantages)
             rows = ppo.PPOBatch(pol.obs, pol.action, pol.log_prob, adv, targets.reshape(-1))
             params, opt_state, upd_metrics = ppo.minibatch_epochs(
-                lambda p, r: ppo.ppo_loss(p, policy, value_net.apply, r, config.clip_eps, config.value_coef),
+                lambda p, r: ppo.ppo_loss(p, policy, value_net.apply, r, config.clip_eps, config.value_coef,
+                                             config.value_gp_coef),
                 opt, params, state.opt_state, rows, k_upd, config.ppo_epochs, config.ppo_minibatches)
             metrics.update({"learned_reward": jnp.mean(learned), "policy_reward": jnp.mean(rewards)})
         metrics.update({f"ppo/{k}": v for k, v in upd_metrics.items()})

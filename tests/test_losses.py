@@ -83,6 +83,33 @@ def test_gradient_penalty_quadratic_logit_matches_analytic_gradient():
     assert float(gp) == pytest.approx(ref, rel=1e-5)
 
 
+def test_input_gradient_penalty_quadratic_is_at_the_points():
+    """fn(x) = sum(x^3): grad = 3 x^2 per row, taken at x itself (no interpolation)."""
+    x = np.random.default_rng(5).normal(size=(6, 3)).astype(np.float32)
+    ref = 0.2 * np.mean(np.sum((3 * x.astype(np.float64) ** 2) ** 2, axis=-1))
+    gp = losses.input_gradient_penalty(lambda v: jnp.sum(v**3, axis=-1), jnp.asarray(x), 0.2)
+    assert float(gp) == pytest.approx(ref, rel=1e-5)
+
+
+def test_ppo_loss_adds_the_value_gradient_penalty():
+    """V(s) = s.w: the value GP is coef * ||w||^2, and the loss grows by exactly that."""
+    from cairl_jax import ppo
+    from cairl_jax.networks import tanh_gaussian_policy
+
+    rng = np.random.default_rng(6)
+    obs = jnp.asarray(rng.normal(size=(8, 3)), jnp.float32)
+    w = jnp.asarray([1.0, -2.0, 0.5])
+    policy = tanh_gaussian_policy(2, (8,))
+    params = {"policy": policy.init(jax.random.PRNGKey(0), 3), "value": w}
+    action = jnp.zeros((8, 2))
+    batch = ppo.PPOBatch(obs, action, policy.log_prob(params["policy"], obs, action), jnp.ones(8), jnp.zeros(8))
+    value_apply = lambda v, s: (s @ v)[..., None]
+    base, _ = ppo.ppo_loss(params, policy, value_apply, batch, 0.2, 0.5)
+    with_gp, m = ppo.ppo_loss(params, policy, value_apply, batch, 0.2, 0.5, 0.1)
+    assert float(m["value_gp"]) == pytest.approx(0.1 * 5.25, rel=1e-5)
+    assert float(with_gp - base) == pytest.approx(0.1 * 5.25, rel=1e-4)
+
+
 def test_gradient_penalty_mix_broadcasts_per_row_for_3d_inputs():
     """For 3-D inputs [n, 2, 2] the mixing weight broadcasts per row: GP of sum(x^2) is still 4 E||x_mix||^2."""
     rng = np.random.default_rng(3)
