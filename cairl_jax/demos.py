@@ -98,7 +98,8 @@ def collect_demos(env, act: Actor, actor_params, key: jax.Array, num_episodes: i
     """Roll out `num_episodes` episodes of `env` (a TimeLimit-wrapped task) under `act(actor_params, ...)`.
 
     Deterministic in `key` (not in `max_batch`). Episodes run `max_batch` at a time: memory, and on a 2-core CPU
-    1000 walker2d episodes in one batch never returned (README, known problems). terminations = 1 at each
+    1000 walker2d episodes in one batch never returned (README, "Expert demos are generated 250 episodes
+    at a time"). terminations = 1 at each
     true terminal step, truncations = 1 at the last step of each time-limited episode.
     on_batch(done, total), if given, is called after each batch (progress).
     """
