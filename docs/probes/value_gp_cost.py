@@ -1,7 +1,7 @@
 """CPU cost of the value-network gradient penalty: hopper, 256 envs x 16 steps, env-steps/s with value_gp_coef 0 vs 1e-4.
 
 Usage (repo root, venv active, JAX_PLATFORMS=cpu): python docs/probes/value_gp_cost.py. Used for docs/performance.md, change 2."""
-import time, dataclasses, jax, numpy as np
+import time, jax, numpy as np
 from cairl_jax.config import Config, HParams
 from experiments import common
 
