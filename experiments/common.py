@@ -153,7 +153,8 @@ def expert_demos(source: str, key, num_episodes: int, expert_file: str | None = 
     with open(path, "rb") as f:
         digest = hashlib.sha256(f.read()).hexdigest()[:12]
     key_tag = hashlib.sha256(np.asarray(key).tobytes()).hexdigest()[:8]  # a raw uint32 PRNGKey
-    cached = os.path.join(cache_dir(), "demos", f"{source}-{digest}-n{num_episodes}-k{key_tag}.npz")
+    # "-e": drawn with per-episode keys (collect_demos since the fourth session); older files differ.
+    cached = os.path.join(cache_dir(), "demos", f"{source}-{digest}-n{num_episodes}-k{key_tag}-e.npz")
     if os.path.isfile(cached):
         return load_demos(cached, env.observation_size, env.action_size)
     print(f"generating {num_episodes} expert episodes of {source} from {path} (cached in {cached})",
