@@ -4,7 +4,10 @@ Usage (repo root, venv active, JAX_PLATFORMS=cpu):
     python docs/probes/cairl_eq7_probe.py ALGO ITERATIONS CHUNK ['{"shaping_coef": 0.1, "env": "slope_hopper"}']
 Prints mean [5th, 95th percentile] of d_phi(s), h_psi(s), log pi(a|s), r_theta(s, a) on num_envs x unroll_length fresh policy
 rows (E: expert rows) and the discriminators' losses/accuracies. 128 envs x 32 steps per iteration
-unless OVERRIDES set num_envs / unroll_length (any Config or HParams field, plus env and demos).
+unless OVERRIDES set num_envs / unroll_length (any Config or HParams field, plus env, demos and action_bound).
+The expert's actions are clipped to +-action_bound as in experiments.run (default 0.97 on MuJoCo tasks);
+the third session's probes and the "1 (no clip)" row of method_notes ran unclipped: pass {"action_bound": 1}.
+They also ran on demos drawn before collect_demos used per-episode keys, so fresh demos give other numbers.
 Used for docs/method_notes.md ("CAIRL on slope_hopper"); not part of the library.
 """
 import sys, time, json
@@ -24,9 +27,9 @@ hp_over = {k: v for k, v in over.items() if k in HParams._fields}
 env_name = over.get("env", "slope_hopper")
 d = common.env_defaults(env_name)
 env = envs_mjx.make(env_name)
-expert, _ = common.make_expert(env_name, jax.random.PRNGKey(0), over.get("demos", 1000))
-if "action_bound" in over:  # probe: pull saturated expert actions in to |a| <= bound
-    expert = expert._replace(action=jnp.clip(expert.action, -over["action_bound"], over["action_bound"]))
+# action_bound: as experiments.run --demo-action-bound (default: the env's, 0.97 on MuJoCo tasks).
+expert, _ = common.make_expert(env_name, jax.random.PRNGKey(0), over.get("demos", 1000),
+                               action_bound=over.get("action_bound"))
 config = Config(**{"env": env_name, "algo": algo, "policy": "gaussian", "num_envs": 128, "unroll_length": 32,
                    "num_iterations": iters, **cfg_over})
 hp = HParams(**{"alpha": d["alpha"], **hp_over}).as_arrays()
