@@ -69,6 +69,16 @@ def shaping_penalty(h, h_next_target, gamma, coef, weight=None):
     return coef * weighted_mean((gamma * h_next_target - h) ** 2, weight)
 
 
+def activation_penalty(expert_preactivation, policy_preactivation, coef):
+    """coef * (E_E[x^2] + E_pi[x^2]) / 2 on a unit's pre-activations x: [B_E], [B_pi] -> [].
+
+    Keeps a softplus reward unit off its floor: the logistic loss drives x -> -inf on rows whose
+    target lies below the floor, where softplus'(x) = sigmoid(x) vanishes and the unit stops
+    learning on every row (docs/method_notes.md, "the softplus floor").
+    """
+    return coef * 0.5 * (jnp.mean(expert_preactivation ** 2) + jnp.mean(policy_preactivation ** 2))
+
+
 def target_potential(h_next, terminated):
     """h_bar(s') = 0 at a true terminal state, stop_grad(h(s')) otherwise (time limits included).
 

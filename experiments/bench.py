@@ -37,13 +37,13 @@ def bench_seeds(args) -> dict:
     import numpy as np
 
     import envs_mjx
-    from cairl_jax.config import Config, HParams
+    from cairl_jax.config import Config
     from cairl_jax.train import make_trainer
     from experiments import common
 
     defaults = common.env_defaults(args.env)
     expert, _ = common.make_expert(args.env, jax.random.PRNGKey(0), defaults["demos"])
-    hp = HParams(alpha=defaults["alpha"]).as_arrays()
+    hp = common.default_hparams(args.env).as_arrays()
     results = {"env": args.env, "algo": args.algo, "iterations_timed": args.iterations, "runs": []}
     for n_seeds in args.seeds:
         config = Config(env=args.env, algo=args.algo, policy=defaults["policy"])
@@ -79,7 +79,7 @@ def bench_seeds(args) -> dict:
     if args.full_run:
         config = Config(env=args.env, algo=args.algo, policy=defaults["policy"], num_iterations=defaults["iterations"])
         t0 = time.perf_counter()
-        common.train_seeds(config, HParams(alpha=defaults["alpha"]), expert, 1, 0, 25, label="full run")
+        common.train_seeds(config, common.default_hparams(args.env), expert, 1, 0, 25, label="full run")
         results["full_run"] = {"iterations": defaults["iterations"], "wall_s_incl_compile": time.perf_counter() - t0}
         print(f"one full default run ({defaults['iterations']} iterations, 1 seed): "
               f"{results['full_run']['wall_s_incl_compile']:.1f} s including compilation")
@@ -406,8 +406,6 @@ def bench_train(args) -> dict:
                         "unroll_length": args.unroll_length, "iterations": args.iterations, "repeats": args.repeats,
                         "compilation_cache": jax.config.jax_compilation_cache_dir or os.environ.get("JAX_COMPILATION_CACHE_DIR"),
                         "command": "python -m experiments.bench " + " ".join(args.argv)}}
-    hp = HParams().as_arrays()
-
     def save():
         if args.out:
             os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
@@ -417,6 +415,8 @@ def bench_train(args) -> dict:
     for env_name in args.envs:
         env = envs_mjx.make(env_name)
         expert = dummy_expert(jax.random.PRNGKey(0), env.observation_size, env.action_size)
+        # alpha does not change the work done; activation_coef adds a term to the reward discriminator's loss
+        hp = (common.default_hparams(env_name) if env_name in common.ENV_DEFAULTS else HParams()).as_arrays()
         for n in args.num_envs:
             for n_seeds in args.seeds:
                 raw = _bench_raw(env, env_name, n, n_seeds, steps, mesh, args.repeats, results)

@@ -27,9 +27,12 @@ from cairl_jax.train import make_trainer
 # to fall: docs/method_notes.md); goal tasks use the linear one (Table 2).
 # "demo_action_bound": expert actions are clipped to +-bound before training (demos.bound_actions): the
 # MuJoCo experts act at the tanh bounds, where the learner's log pi(a_E|s) swamps Eq. 7 (method_notes.md).
-_GOAL = dict(policy="gmm", num_envs=64, unroll_length=32, demos=500, algo="cairl", demo_action_bound=1.0)
+# "activation_coef": HParams.activation_coef, the L2 on r_theta's pre-softplus output that keeps the softplus
+# unit alive on MuJoCo tasks (without it, half the slope_hopper seeds lost their reward: method_notes.md).
+_GOAL = dict(policy="gmm", num_envs=64, unroll_length=32, demos=500, algo="cairl", demo_action_bound=1.0,
+             activation_coef=0.0)
 _LOCO = dict(policy="gaussian", num_envs=512, unroll_length=32, iterations=300, demos=100, algo="cairl_softplus",
-             demo_action_bound=0.97)
+             demo_action_bound=0.97, activation_coef=1e-3)
 ENV_DEFAULTS = {
     "multigoal": dict(_GOAL, alpha=1.0, iterations=150, source="multigoal"),
     "multigoal_asym": dict(_GOAL, alpha=1.0, iterations=500, source="multigoal_asym"),
@@ -50,6 +53,12 @@ def env_defaults(env: str) -> dict:
     if env not in ENV_DEFAULTS:
         raise ValueError(f"unknown env {env!r}; valid: {', '.join(ENV_DEFAULTS)}")
     return ENV_DEFAULTS[env]
+
+
+def default_hparams(env: str, **overrides) -> HParams:
+    """The task's float hyperparameters: Table 3's alpha and our activation_coef, the rest HParams' defaults."""
+    d = env_defaults(env)
+    return HParams(**{"alpha": d["alpha"], "activation_coef": d["activation_coef"], **overrides})
 
 
 def expert_path(source: str) -> str:

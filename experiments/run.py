@@ -77,6 +77,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--disc-lr", type=float, default=4e-4, help="discriminator learning rate (default 4e-4)")
     p.add_argument("--gp-coef", type=float, default=1e-4, help="gradient penalty eta (default 1e-4)")
     p.add_argument("--shaping-coef", type=float, default=1e-4, help="CAIRL shaping regulariser lambda (default 1e-4)")
+    p.add_argument("--activation-coef", type=float, default=None,
+                   help="CAIRL: L2 coefficient on r_theta's pre-softplus output, which keeps the softplus unit from dying "
+                        "at its floor; not in the paper (default 1e-3 on MuJoCo tasks, 0 on goal tasks)")
     p.add_argument("--demos", type=int, default=None,
                    help="expert episodes to use (default: 500 goal tasks, 100 imitation, 1000 transfer tasks)")
     p.add_argument("--demos-file", default=None, metavar="PATH",
@@ -108,7 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 # Flags recorded in config.json["args"]; with --resume a given flag must equal its saved value.
 RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_length", "alpha", "policy_lr",
-            "disc_lr", "gp_coef", "shaping_coef", "demos", "demos_file", "demo_action_bound", "eval_episodes", "chunk", "checkpoint_every",
+            "disc_lr", "gp_coef", "shaping_coef", "activation_coef", "demos", "demos_file", "demo_action_bound", "eval_episodes", "chunk", "checkpoint_every",
             "no_plots", "video", "time_budget")
 # ... of which these may differ under --force: they change neither the state nor the iterations done so far.
 SAFE_OVERRIDES = ("iterations", "eval_episodes", "checkpoint_every", "no_plots", "video", "time_budget")
@@ -169,7 +172,7 @@ def _resume_args(parser, args, argv):
 # Fields of the saved args that fix what a checkpoint holds; a checkpoint of another run is refused.
 STATE_ARGS = ("env", "algo", "seeds", "seed", "num_envs", "unroll_length", "demos", "demos_file", "chunk")
 # What a flag added after a run was made meant for that run (not today's default).
-LEGACY_ARGS = {"demo_action_bound": 1.0}
+LEGACY_ARGS = {"demo_action_bound": 1.0, "activation_coef": 0.0}
 
 
 def _check_checkpoint_belongs(parser, ckpt_dir, saved):
@@ -215,7 +218,7 @@ def parse(argv=None):
     goal_task = args.env in common.GOAL_TASKS
     if args.resume is None and args.demos_file is not None and args.demos is not None:
         parser.error("--demos and --demos-file exclude each other (the file's episodes are all used)")
-    for flag in ("iterations", "alpha", "demos", "num_envs", "unroll_length", "demo_action_bound"):
+    for flag in ("iterations", "alpha", "demos", "num_envs", "unroll_length", "demo_action_bound", "activation_coef"):
         if getattr(args, flag) is None:
             setattr(args, flag, defaults[flag])
     if args.eval_episodes is None:
@@ -233,7 +236,7 @@ def parse(argv=None):
     for flag in ("alpha", "policy_lr", "disc_lr"):
         if not getattr(args, flag) > 0:
             parser.error(f"--{flag.replace('_', '-')} must be > 0, got {getattr(args, flag)}")
-    for flag in ("gp_coef", "shaping_coef"):
+    for flag in ("gp_coef", "shaping_coef", "activation_coef"):
         if not getattr(args, flag) >= 0:
             parser.error(f"--{flag.replace('_', '-')} must be >= 0, got {getattr(args, flag)}")
     config = Config(env=args.env, algo=args.algo, num_envs=args.num_envs, unroll_length=args.unroll_length,
@@ -244,7 +247,7 @@ def parse(argv=None):
         parser.error(str(e))
     _check_demos(parser, args, goal_task)
     hparams = HParams(alpha=args.alpha, policy_lr=args.policy_lr, disc_lr=args.disc_lr, gp_coef=args.gp_coef,
-                      shaping_coef=args.shaping_coef)
+                      shaping_coef=args.shaping_coef, activation_coef=args.activation_coef)
     name = args.name or f"{args.env}-{args.algo}-{time.strftime('%Y%m%d-%H%M%S')}"
     if os.sep in name or name.startswith("."):
         parser.error(f"--name: {name!r} must be a plain directory name")

@@ -73,7 +73,7 @@ def main(argv=None) -> int:
     expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000), defaults["demos"])
     n_vals = len(args.values)
     lanes = n_vals * args.seeds
-    base = HParams(alpha=defaults["alpha"])
+    base = common.default_hparams(args.env)
     if args.field:
         vals = jnp.repeat(jnp.asarray(args.values, jnp.float32), args.seeds)  # lane = value-major
         hp = base.as_arrays()._replace(**{args.field: vals})

@@ -14,7 +14,7 @@ import os
 import platform
 import sys
 
-from cairl_jax.config import Config, HParams
+from cairl_jax.config import Config
 from experiments import common
 
 ENV = "multigoal_asym"
@@ -72,7 +72,7 @@ def main(argv=None) -> int:
     for row in args.methods:
         algo = ROWS[row]
         config = Config(env=ENV, algo=algo, num_iterations=iterations, policy=defaults["policy"])
-        hp = HParams(alpha=defaults["alpha"])
+        hp = common.default_hparams(ENV)
         lengths = []
         trainer, states, wall = common.train_seeds(
             config, hp, expert, args.seeds, 0, 25, lambda first, m: lengths.append(np.asarray(m["episode_length"])),

@@ -39,6 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--unroll-length", type=int, default=None, help="steps per env per iteration (default: the env's)")
     p.add_argument("--demo-action-bound", type=float, default=None, metavar="B",
                    help="passed to every run: clip expert actions to [-B, B] (default: the run's, 0.97 on MuJoCo tasks)")
+    p.add_argument("--activation-coef", type=float, default=None,
+                   help="passed to every run: CAIRL's L2 on r_theta's pre-softplus output (default: the run's, 1e-3 on MuJoCo tasks)")
     p.add_argument("--eval-episodes", type=int, default=20, help="evaluation episodes per seed (default 20)")
     p.add_argument("--runs", default="runs", help="parent of the run directories (default runs)")
     p.add_argument("--out", default="docs/results", help="where the table and plot go (default docs/results)")
@@ -65,6 +67,8 @@ def parse(argv=None):
         p.error(f"--seed must be >= 0, got {args.seed}")
     if args.demo_action_bound is not None and not 0 < args.demo_action_bound <= 1:
         p.error(f"--demo-action-bound must be in (0, 1], got {args.demo_action_bound}")
+    if args.activation_coef is not None and not args.activation_coef >= 0:
+        p.error(f"--activation-coef must be >= 0, got {args.activation_coef}")
     for env in args.envs:  # every source expert exists, before anything is trained
         source = common.env_defaults(env)["source"]
         try:
@@ -86,7 +90,7 @@ def main(argv=None) -> int:
             flags = ["--env", env, "--algo", algo, "--seeds", str(args.seeds), "--seed", str(args.seed),
                      "--eval-episodes", str(args.eval_episodes),
                      "--out", args.runs, "--name", name, "--no-plots"]
-            for flag in ("iterations", "num_envs", "unroll_length", "demo_action_bound"):
+            for flag in ("iterations", "num_envs", "unroll_length", "demo_action_bound", "activation_coef"):
                 if getattr(args, flag) is not None:
                     flags += ["--" + flag.replace("_", "-"), str(getattr(args, flag))]
             print(f"== {env} / {algo}: python -m experiments.run {' '.join(flags)}", file=sys.stderr, flush=True)

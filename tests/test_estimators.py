@@ -129,12 +129,13 @@ def test_cairl_reward_disc_loss_and_update_follow_eq7():
         np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-6)
 
 
-def test_cairl_gradient_penalty_of_r_minus_h():
+def test_cairl_gradient_penalty_of_r_minus_h_and_activation_penalty():
     """With expert and policy sharing (s, a), the interpolate is that point whatever the mixing weight, so
-    reg = shaping + gp_coef ||grad_(s,a) [r_theta(s,a) - h_psi(s)]||^2 computed with jax.grad here."""
-    gp, coef = 0.5, 0.2
+    reg = shaping + gp_coef ||grad_(s,a) [r_theta(s,a) - h_psi(s)]||^2 computed with jax.grad here,
+    + activation_coef (x_E^2 + x_pi^2) / 2 on r_theta's pre-softplus outputs x."""
+    gp, coef, act = 0.5, 0.2, 0.4
     est = reward_discriminator(optax.sgd(0.0), gamma=GAMMA, num_steps=1, minibatch_size=1, gp_coef=gp,
-                               shaping_coef=coef, softplus=True, hidden=H)
+                               shaping_coef=coef, softplus=True, activation_coef=act, hidden=H)
     net = ShapedRewardNet(H, True)
     state = est.init(jax.random.PRNGKey(5), _batch(0, (2,)))
     n = 5
@@ -148,7 +149,9 @@ def test_cairl_gradient_penalty_of_r_minus_h():
         r_minus_h = lambda s, a: (net.apply(state.params, s, a, method=ShapedRewardNet.reward)
                                   - net.apply(state.params, s, method=ShapedRewardNet.potential))[0]
         gs, ga = jax.grad(r_minus_h, argnums=(0, 1))(e.obs, e.action)
-        return shaping + gp * (jnp.sum(gs**2) + jnp.sum(ga**2)), l_e[0], l_p[0]
+        x = lambda b: net.apply(state.params, b.obs, b.action, method=ShapedRewardNet.reward_preactivation)[0]
+        activation = act * 0.5 * (x(e) ** 2 + x(p) ** 2)
+        return shaping + gp * (jnp.sum(gs**2) + jnp.sum(ga**2)) + activation, l_e[0], l_p[0]
 
     @jax.jit
     def run(E, P, keys):

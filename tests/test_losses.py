@@ -125,6 +125,17 @@ def test_gradient_penalty_mix_broadcasts_per_row_for_3d_inputs():
 
 
 # ----------------------------------------------------------------------------- shaping / target
+def test_activation_penalty_closed_form_and_gradient():
+    """coef/2 * (mean x_E^2 + mean x_pi^2); its gradient 2 coef x / (2 n) points back towards 0."""
+    xe = np.array([1.0, -2.0], np.float32)
+    xp = np.array([-6.0, 0.5, 3.0], np.float32)
+    c = 0.3
+    ref = c * 0.5 * (np.mean(xe ** 2) + np.mean(xp ** 2))
+    assert float(losses.activation_penalty(jnp.asarray(xe), jnp.asarray(xp), c)) == pytest.approx(ref, rel=1e-6)
+    g = jax.grad(lambda x: losses.activation_penalty(jnp.asarray(xe), x, c))(jnp.asarray(xp))
+    np.testing.assert_allclose(np.asarray(g), c * xp / len(xp), rtol=1e-6)
+
+
 def test_shaping_penalty_closed_form():
     """coef * mean((gamma h_bar' - h)^2), and the weighted version."""
     h = np.array([0.5, -1.0, 2.0], np.float32)

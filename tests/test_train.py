@@ -54,7 +54,7 @@ def test_vmap_over_float_hyperparameters(tiny_config, expert):
     train = make_train(tiny_config, envs_mjx.make("multigoal"), expert)
     hp = HParams(alpha=jnp.array([1.0, 0.1]), policy_lr=jnp.array([1e-4, 3e-4]), disc_lr=jnp.array([4e-4, 1e-3]),
                  gp_coef=jnp.asarray(1e-4), shaping_coef=jnp.array([1e-4, 1e-2]))
-    axes = HParams(alpha=0, policy_lr=0, disc_lr=0, gp_coef=None, shaping_coef=0)
+    axes = HParams(alpha=0, policy_lr=0, disc_lr=0, gp_coef=None, shaping_coef=0, activation_coef=None)
     key = jax.random.PRNGKey(2)
     batched, _ = jax.jit(jax.vmap(train, in_axes=(None, axes)))(key, hp)
     second = HParams(alpha=0.1, policy_lr=3e-4, disc_lr=1e-3, gp_coef=1e-4, shaping_coef=1e-2).as_arrays()

@@ -34,7 +34,8 @@ def _common(c: Config, hp: HParams) -> dict:
 def _cairl(softplus):
     def build(c, hp):
         return cairl(disc_optimizer(hp.disc_lr), disc_optimizer(hp.disc_lr), gamma=c.gamma,
-                     shaping_coef=hp.shaping_coef, softplus=softplus, **_common(c, hp))
+                     shaping_coef=hp.shaping_coef, softplus=softplus, activation_coef=hp.activation_coef,
+                     **_common(c, hp))
     return build
 
 

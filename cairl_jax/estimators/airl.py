@@ -31,8 +31,12 @@ class ShapedRewardNet(nn.Module):
         self.reward_net = MLP(tuple(self.hidden), 1)
         self.potential_net = MLP(tuple(self.hidden), 1)
 
+    def reward_preactivation(self, obs, action):
+        """The reward network's output before the (optional) softplus."""
+        return self.reward_net(jnp.concatenate([obs, action], axis=-1))[..., 0]
+
     def reward(self, obs, action):
-        r = self.reward_net(jnp.concatenate([obs, action], axis=-1))[..., 0]
+        r = self.reward_preactivation(obs, action)
         return jax.nn.softplus(r) if self.softplus else r
 
     def potential(self, obs):

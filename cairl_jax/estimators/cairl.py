@@ -54,7 +54,7 @@ def cairl_logit(f, state_logit, log_prob, log_u):
 
 
 def reward_discriminator(optimizer, *, gamma, num_steps, minibatch_size, gp_coef, shaping_coef,
-                         softplus: bool = True, hidden=HIDDEN) -> RewardEstimator:
+                         softplus: bool = True, activation_coef=0.0, hidden=HIDDEN) -> RewardEstimator:
     net = ShapedRewardNet(tuple(hidden), softplus)
 
     def prepare(params, batch: Transition):
@@ -79,6 +79,11 @@ def reward_discriminator(optimizer, *, gamma, num_steps, minibatch_size, gp_coef
         return 0.5 * (losses.shaping_penalty(h_e, hb_e, gamma, shaping_coef)
                       + losses.shaping_penalty(h_p, hb_p, gamma, shaping_coef))
 
+    def activation(params, expert, policy, key):
+        del key
+        pre = lambda b: net.apply(params, b.obs, b.action, method=ShapedRewardNet.reward_preactivation)
+        return losses.activation_penalty(pre(expert), pre(policy), activation_coef)
+
     def r_minus_h(params, x):
         obs, action = x
         return net.apply(params, obs, action, method=ShapedRewardNet.reward) - net.apply(
@@ -90,16 +95,17 @@ def reward_discriminator(optimizer, *, gamma, num_steps, minibatch_size, gp_coef
     return discriminator(
         init_shaped(net), logits, reward, optimizer,
         num_steps=num_steps, minibatch_size=minibatch_size,
-        regularisers=[shaping, gradient_penalty(sa_inputs, r_minus_h, gp_coef)],
+        regularisers=[shaping, activation, gradient_penalty(sa_inputs, r_minus_h, gp_coef)],
         prepare=prepare,
     )
 
 
 def cairl(state_optimizer: optax.GradientTransformation, reward_optimizer: optax.GradientTransformation, *,
-          gamma, num_steps, minibatch_size, gp_coef, shaping_coef, softplus=True, hidden=HIDDEN) -> RewardEstimator:
+          gamma, num_steps, minibatch_size, gp_coef, shaping_coef, softplus=True, activation_coef=0.0,
+          hidden=HIDDEN) -> RewardEstimator:
     common = dict(num_steps=num_steps, minibatch_size=minibatch_size, gp_coef=gp_coef, hidden=hidden)
     return chain(
         ("state", state_discriminator(state_optimizer, **common)),
         ("reward", reward_discriminator(reward_optimizer, gamma=gamma, shaping_coef=shaping_coef,
-                                        softplus=softplus, **common)),
+                                        softplus=softplus, activation_coef=activation_coef, **common)),
     )

@@ -32,7 +32,7 @@ expert, _ = common.make_expert(env_name, jax.random.PRNGKey(0), over.get("demos"
                                action_bound=over.get("action_bound"))
 config = Config(**{"env": env_name, "algo": algo, "policy": "gaussian", "num_envs": 128, "unroll_length": 32,
                    "num_iterations": iters, **cfg_over})
-hp = HParams(**{"alpha": d["alpha"], **hp_over}).as_arrays()
+hp = common.default_hparams(env_name, **hp_over).as_arrays()
 tr = make_trainer(config, env)
 state = jax.jit(tr.init)(jax.random.PRNGKey(1), hp, expert)
 run = jax.jit(tr.run, static_argnums=3)

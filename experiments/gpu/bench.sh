@@ -6,16 +6,18 @@
 #   3. `bench envs`: raw stepping, ours and brax's, N in {256, 2048, 8192, 32768}.
 # Run 2026-12-12 on one H100: each part reached only hopper (and brax's hopper) inside its limit
 # (docs/results/bench_train_*_h100.md); for ant and humanoid run it with ENVS=ant or ENVS=humanoid.
-# Usage (repo root, deps installed): OUT=out [ENVS=hopper,ant,humanoid] bash experiments/gpu/bench.sh
+# Usage (repo root, deps installed): OUT=out [ENVS=hopper,ant,humanoid] [RAW_ENVS=...] [T1=..] bash experiments/gpu/bench.sh
+# A part whose time limit (T1, T2, TS, T3) is 0 is skipped.
 set -u
 OUT=${OUT:-out}; mkdir -p "$OUT"
-T1=${T1:-190}; T2=${T2:-140}; T3=${T3:-140}; ENVS=${ENVS:-hopper,ant,humanoid}
-timeout "$T1" python3 -m experiments.bench train --envs "$ENVS" --num-envs 2048,8192,32768 --algos cairl \
+T1=${T1:-190}; T2=${T2:-140}; TS=${TS:-80}; T3=${T3:-140}; ENVS=${ENVS:-hopper,ant,humanoid}
+RAW_ENVS=${RAW_ENVS:-hopper,brax:hopper,ant,brax:ant,slope_hopper,crippled_ant}
+[ "$T1" != 0 ] && timeout "$T1" python3 -m experiments.bench train --envs "$ENVS" --num-envs 2048,8192,32768 --algos cairl \
     --iterations 3 --repeats 2 --stages --out "$OUT/bench_train_cairl" > "$OUT/bench_train_cairl.log" 2>&1
-timeout "$T2" python3 -m experiments.bench train --envs "$ENVS" --num-envs 2048,32768 --algos gail,airl \
+[ "$T2" != 0 ] && timeout "$T2" python3 -m experiments.bench train --envs "$ENVS" --num-envs 2048,32768 --algos gail,airl \
     --iterations 3 --repeats 2 --out "$OUT/bench_train_baselines" > "$OUT/bench_train_baselines.log" 2>&1
-timeout 80 python3 -m experiments.bench train --envs hopper --num-envs 2048 --algos cairl --seeds 1,8 \
+[ "$TS" != 0 ] && timeout "$TS" python3 -m experiments.bench train --envs hopper --num-envs 2048 --algos cairl --seeds 1,8 \
     --iterations 3 --repeats 2 --out "$OUT/bench_train_seeds" > "$OUT/bench_train_seeds.log" 2>&1
-timeout "$T3" python3 -m experiments.bench envs --envs hopper,brax:hopper,ant,brax:ant,slope_hopper,crippled_ant \
+[ "$T3" != 0 ] && timeout "$T3" python3 -m experiments.bench envs --envs "$RAW_ENVS" \
     --num-envs 256,2048,8192,32768 --repeats 3 --json "$OUT/bench_envs.json" > "$OUT/bench_envs.log" 2>&1
 for f in "$OUT"/*.log; do echo "== $f"; grep -v "warp" "$f" | grep -v "^$" | tail -40; done
