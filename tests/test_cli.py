@@ -15,6 +15,7 @@ from experiments import run
     (["--gp-coef", "-1"], "--gp-coef must be >= 0"),
     (["--demo-action-bound", "0"], "--demo-action-bound must be in (0, 1]"),
     (["--demo-action-bound", "1.5"], "--demo-action-bound must be in (0, 1]"),
+    (["--activation-coef", "-1"], "--activation-coef must be >= 0"),
     (["--name", "../x"], "plain directory name"),
 ])
 def test_bad_flags_exit_2_with_message_and_write_nothing(argv, message, tmp_path, capsys):
@@ -141,7 +142,8 @@ def test_resume_of_missing_or_corrupt_run_dir_fails_naming_the_file(tmp_path, ca
                                            (["--algos", "nope"], "--algos: unknown ['nope']"),
                                            (["--seeds", "0"], "--seeds must be >= 1"),
                                            (["--seed", "-1"], "--seed must be >= 0"),
-                                           (["--demo-action-bound", "2"], "--demo-action-bound must be in (0, 1]")])
+                                           (["--demo-action-bound", "2"], "--demo-action-bound must be in (0, 1]"),
+                                           (["--activation-coef", "-0.1"], "--activation-coef must be >= 0")])
 def test_transfer_command_bad_flags(argv, message, tmp_path, capsys):
     from experiments import transfer
 
@@ -159,3 +161,14 @@ def test_demo_action_bound_defaults_per_task_and_is_recorded(tmp_path):
     args, *_ = run.parse(["--env", "hopper", "--demo-action-bound", "1", "--out", str(tmp_path)])
     assert args.demo_action_bound == 1.0
     assert "demo_action_bound" in run.RUN_ARGS
+
+
+def test_activation_coef_defaults_per_task_and_reaches_hparams(tmp_path):
+    """1e-3 on MuJoCo tasks (keeps the softplus r_theta alive), 0 on goal tasks (Table 2 as measured)."""
+    args, _, hp, _ = run.parse(["--env", "slope_hopper", "--out", str(tmp_path)])
+    assert args.activation_coef == hp.activation_coef == 1e-3
+    args, _, hp, _ = run.parse(["--env", "multigoal", "--out", str(tmp_path)])
+    assert args.activation_coef == hp.activation_coef == 0.0
+    args, _, hp, _ = run.parse(["--env", "hopper", "--activation-coef", "0", "--out", str(tmp_path)])
+    assert hp.activation_coef == 0.0
+    assert "activation_coef" in run.RUN_ARGS and run.LEGACY_ARGS["activation_coef"] == 0.0
