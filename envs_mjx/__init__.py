@@ -82,12 +82,12 @@ _REGISTRY = types.MappingProxyType(
         "slope_hopper": (
             _slope_hopper,
             _LOCOMOTION_EPISODE_LENGTH,
-            "MJX Hopper on a floor tilted uphill along +x by theta in [1, 15] degrees",
+            "MJX Hopper on a floor tilted uphill along +x by theta in [1, 15] degrees; reward = x velocity",
         ),
         "slope_walker2d": (
             _slope_walker2d,
             _LOCOMOTION_EPISODE_LENGTH,
-            "MJX Walker2d on a floor tilted uphill along +x by theta in [1, 15] degrees",
+            "MJX Walker2d on a floor tilted uphill along +x by theta in [1, 15] degrees; reward = x velocity",
         ),
         "crippled_ant": (
             _crippled_ant,

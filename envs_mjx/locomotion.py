@@ -19,7 +19,7 @@ Tasks (factories below):
   ant: obs = [qpos[2:], qvel], 27 dims.
   humanoid: obs = [qpos[2:], qvel], 45 dims (no cinert / cvel / qfrc_actuator / cfrc_ext);
     reward = 1.25 x the center of mass's x velocity + 5 - 0.1 ||ctrl||^2.
-  slope_hopper, slope_walker2d: the floor tilted by `theta` degrees (uphill along +x).
+  slope_hopper, slope_walker2d: the floor tilted by `theta` degrees (uphill along +x); reward = x velocity.
   crippled_ant: two front legs' lower segments halved, their joint ranges and motors' control
     ranges scaled by `k`; reward = x velocity.
   multigoal_ant: Ant with four goals at (+-30, 0), (0, +-30), obs = [torso xy, qpos[7:]] (10
@@ -356,50 +356,56 @@ def _planar_model(xml: str, theta: float = 0.0) -> mujoco.MjModel:
     return spec.compile()
 
 
-def _hopper(model: mujoco.MjModel, slope: float) -> Locomotion:
-    return Locomotion(model, n_frames=4, planar=True, qvel_clip=10.0, ctrl_cost_weight=1e-3,
+# The slope tasks' reward is the forward velocity alone (DESIGN.md section 3): no healthy bonus, so a
+# policy that merely stays up scores 0, and no control cost.
+_GYM_REWARD = dict(healthy_reward=1.0, ctrl_cost_weight=1e-3)
+_VELOCITY_REWARD = dict(healthy_reward=0.0, ctrl_cost_weight=0.0)
+
+
+def _hopper(model: mujoco.MjModel, slope: float, reward: dict) -> Locomotion:
+    return Locomotion(model, n_frames=4, planar=True, qvel_clip=10.0,
                       healthy_z_range=(0.7, math.inf), healthy_angle_range=(-0.2, 0.2),
-                      healthy_state_range=(-100.0, 100.0), reset_noise_scale=5e-3, slope=slope)
+                      healthy_state_range=(-100.0, 100.0), reset_noise_scale=5e-3, slope=slope, **reward)
 
 
-def _walker(model: mujoco.MjModel, slope: float) -> Locomotion:
-    return Locomotion(model, n_frames=4, planar=True, qvel_clip=10.0, ctrl_cost_weight=1e-3,
+def _walker(model: mujoco.MjModel, slope: float, reward: dict) -> Locomotion:
+    return Locomotion(model, n_frames=4, planar=True, qvel_clip=10.0,
                       healthy_z_range=(0.8, 2.0), healthy_angle_range=(-1.0, 1.0), reset_noise_scale=5e-3,
-                      slope=slope)
+                      slope=slope, **reward)
 
 
 def hopper() -> Locomotion:
     """Hopper (Gym v3): obs [11], action [3], dt = 4 x 0.002 s; healthy: z > 0.7, |angle| < 0.2."""
-    return _hopper(_planar_model("hopper.xml"), 0.0)
+    return _hopper(_planar_model("hopper.xml"), 0.0, _GYM_REWARD)
 
 
 def walker2d() -> Locomotion:
     """Walker2d (Gym v3): obs [17], action [6], dt = 4 x 0.002 s; healthy: 0.8 < z < 2, |angle| < 1."""
-    return _walker(_planar_model("walker2d.xml"), 0.0)
+    return _walker(_planar_model("walker2d.xml"), 0.0, _GYM_REWARD)
 
 
 def slope_hopper(theta: float = 5.0) -> Locomotion:
     """Hopper on a floor tilted uphill along +x by `theta` degrees, theta in [1, 15].
 
     Height (obs[0] and the z > 0.7 health check) is the vertical distance from the slope,
-    `z - x * tan(theta)`; reward = x velocity + 1 (healthy) - 1e-3 ||a||^2, as `hopper`.
+    `z - x * tan(theta)`; reward = x velocity (no healthy bonus, no control cost; termination as `hopper`).
     The start pose is `hopper`'s (same slope-relative height, x = 0), so on steep slopes the toe
     starts inside the floor (3 cm at 15 degrees, none at 1); contact pushes it out in the first
     substeps.
     """
     theta = _check_theta(theta)
-    return _hopper(_planar_model("hopper.xml", theta), math.radians(theta))
+    return _hopper(_planar_model("hopper.xml", theta), math.radians(theta), _VELOCITY_REWARD)
 
 
 def slope_walker2d(theta: float = 5.0) -> Locomotion:
     """Walker2d on a floor tilted uphill along +x by `theta` degrees, theta in [1, 15].
 
-    Height (obs[0] and the 0.8 < h < 2 health check) is `z - x * tan(theta)`; reward as
-    `walker2d`: x velocity + 1 (healthy) - 1e-3 ||a||^2. The start pose is `walker2d`'s; at 15
+    Height (obs[0] and the 0.8 < h < 2 health check) is `z - x * tan(theta)`; reward = x velocity
+    (no healthy bonus, no control cost; termination as `walker2d`). The start pose is `walker2d`'s; at 15
     degrees the toes start 1.5 cm inside the floor.
     """
     theta = _check_theta(theta)
-    return _walker(_planar_model("walker2d.xml", theta), math.radians(theta))
+    return _walker(_planar_model("walker2d.xml", theta), math.radians(theta), _VELOCITY_REWARD)
 
 
 def halfcheetah() -> Locomotion:

@@ -285,6 +285,21 @@ def test_slope_relative_height_of_initial_pose_equals_flat(compiled):
     assert not bool(slope.is_healthy(low, jnp.zeros(6))) and bool(flat.is_healthy(low, jnp.zeros(6)))
 
 
+@pytest.mark.parametrize("flat, slope", [("hopper", "slope_hopper"), ("walker2d", "slope_walker2d")])
+def test_slope_reward_is_forward_velocity_alone(compiled, flat, slope):
+    """Slope tasks: reward = x velocity (DESIGN.md section 3); the flat tasks keep Gym's +1 healthy and
+    -1e-3 ||a||^2. The x velocity is (x' - x) / dt of the torso, from MuJoCo's qpos."""
+    for name, bonus, ctrl_w in ((flat, 1.0, 1e-3), (slope, 0.0, 0.0)):
+        c = compiled(name)
+        state = c.reset(jax.random.PRNGKey(2))
+        action = jnp.linspace(-0.8, 0.8, c.env.action_size)
+        nxt = c.step(state, action)
+        vx = (float(nxt.pipeline_state.qpos[0]) - float(state.pipeline_state.qpos[0])) / c.env.unwrapped.dt
+        assert float(nxt.metrics["x_velocity"]) == pytest.approx(vx, abs=1e-4)
+        want = vx + bonus - ctrl_w * float(jnp.sum(action ** 2))
+        assert float(nxt.reward) == pytest.approx(want, abs=1e-4) and float(nxt.done) == 0.0, name
+
+
 @pytest.mark.parametrize("bad", [0.5, 0.0, 15.5, -5.0])
 def test_slope_angle_out_of_range_is_rejected(bad):
     for factory in (loco.slope_hopper, loco.slope_walker2d):
