@@ -20,7 +20,7 @@ class HParams(NamedTuple):
     gp_coef: float = 1e-4  # eta
     shaping_coef: float = 1e-4  # lambda
     # CAIRL: coef * E[x^2] on r_theta's pre-softplus output x, so the softplus unit cannot die at its
-    # floor (not in the paper; experiments.run uses 1e-3 on MuJoCo tasks, docs/method_notes.md).
+    # floor (not in the paper; experiments.run uses 1e-4 on MuJoCo tasks, docs/method_notes.md).
     activation_coef: float = 0.0
 
     def as_arrays(self) -> "HParams":

@@ -32,7 +32,7 @@ from cairl_jax.train import make_trainer
 _GOAL = dict(policy="gmm", num_envs=64, unroll_length=32, demos=500, algo="cairl", demo_action_bound=1.0,
              activation_coef=0.0)
 _LOCO = dict(policy="gaussian", num_envs=512, unroll_length=32, iterations=300, demos=100, algo="cairl_softplus",
-             demo_action_bound=0.97, activation_coef=1e-3)
+             demo_action_bound=0.97, activation_coef=1e-4)
 ENV_DEFAULTS = {
     "multigoal": dict(_GOAL, alpha=1.0, iterations=150, source="multigoal"),
     "multigoal_asym": dict(_GOAL, alpha=1.0, iterations=500, source="multigoal_asym"),

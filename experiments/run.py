@@ -79,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--shaping-coef", type=float, default=1e-4, help="CAIRL shaping regulariser lambda (default 1e-4)")
     p.add_argument("--activation-coef", type=float, default=None,
                    help="CAIRL: L2 coefficient on r_theta's pre-softplus output, which keeps the softplus unit from dying "
-                        "at its floor; not in the paper (default 1e-3 on MuJoCo tasks, 0 on goal tasks)")
+                        "at its floor; not in the paper (default 1e-4 on MuJoCo tasks, 0 on goal tasks)")
     p.add_argument("--demos", type=int, default=None,
                    help="expert episodes to use (default: 500 goal tasks, 100 imitation, 1000 transfer tasks)")
     p.add_argument("--demos-file", default=None, metavar="PATH",

@@ -40,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--demo-action-bound", type=float, default=None, metavar="B",
                    help="passed to every run: clip expert actions to [-B, B] (default: the run's, 0.97 on MuJoCo tasks)")
     p.add_argument("--activation-coef", type=float, default=None,
-                   help="passed to every run: CAIRL's L2 on r_theta's pre-softplus output (default: the run's, 1e-3 on MuJoCo tasks)")
+                   help="passed to every run: CAIRL's L2 on r_theta's pre-softplus output (default: the run's, 1e-4 on MuJoCo tasks)")
     p.add_argument("--eval-episodes", type=int, default=20, help="evaluation episodes per seed (default 20)")
     p.add_argument("--runs", default="runs", help="parent of the run directories (default runs)")
     p.add_argument("--out", default="docs/results", help="where the table and plot go (default docs/results)")

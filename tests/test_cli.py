@@ -164,9 +164,9 @@ def test_demo_action_bound_defaults_per_task_and_is_recorded(tmp_path):
 
 
 def test_activation_coef_defaults_per_task_and_reaches_hparams(tmp_path):
-    """1e-3 on MuJoCo tasks (keeps the softplus r_theta alive), 0 on goal tasks (Table 2 as measured)."""
+    """1e-4 on MuJoCo tasks (keeps the softplus r_theta alive), 0 on goal tasks (Table 2 as measured)."""
     args, _, hp, _ = run.parse(["--env", "slope_hopper", "--out", str(tmp_path)])
-    assert args.activation_coef == hp.activation_coef == 1e-3
+    assert args.activation_coef == hp.activation_coef == 1e-4
     args, _, hp, _ = run.parse(["--env", "multigoal", "--out", str(tmp_path)])
     assert args.activation_coef == hp.activation_coef == 0.0
     args, _, hp, _ = run.parse(["--env", "hopper", "--activation-coef", "0", "--out", str(tmp_path)])
