@@ -563,8 +563,10 @@ def _write_report(path, args, result):
             f"| expert ({e['env']}) | {e['return_mean']:.1f} ± {e['return_std']:.1f} | 1.000 | {e['length_mean']:.0f} |",
             f"| {args.algo} ({args.env}) | {s['return_mean']:.1f} ± {s['return_std']:.1f} (± {s['return_seed_std']:.1f} "
             f"over seeds) | {s['normalized_return']:.3f} | {s['length_mean']:.0f} |", "",
-            "Figures: learning_curves.png, policy.png (frames of one episode of the final policy)"
-            + (", policy.gif" if args.video else "") + ".",
+            "Figures: " + ", ".join(["learning_curves.png"] + [
+                label for name, label in (("policy.png", "policy.png (frames of one episode of the final policy)"),
+                                          ("policy.gif", "policy.gif"))
+                if os.path.exists(os.path.join(os.path.dirname(path), name))]) + ".",
             "Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json.", ""]
     common.write_atomic(path, "\n".join(head + body))
 

@@ -111,7 +111,9 @@ def test_tiny_slope_hopper_run_from_the_shipped_expert_writes_its_outputs(tmp_pa
     assert ev["expert"]["env"] == "hopper" and ev["expert"]["episodes"] == 3
     assert ev["summary"]["episodes"] == 2 and ev["summary"]["return_mean"] == pytest.approx(
         ev["per_seed"][0]["return_mean"])
-    assert "| cairl_softplus (slope_hopper) |" in (out / "report.md").read_text()  # the MuJoCo default
+    report = (out / "report.md").read_text()
+    assert "| cairl_softplus (slope_hopper) |" in report  # the MuJoCo default
+    assert "policy.png (frames" in report and "policy.gif" not in report  # names only the figures written
 
 
 def test_help_lists_every_registered_task_with_params(capsys):
