@@ -7,7 +7,9 @@ rows (E: expert rows) and the discriminators' losses/accuracies. 128 envs x 32 s
 unless OVERRIDES set num_envs / unroll_length (any Config or HParams field, plus env, demos and action_bound).
 The expert's actions are clipped to +-action_bound as in experiments.run (default 0.97 on MuJoCo tasks);
 the third session's probes and the "1 (no clip)" row of method_notes ran unclipped: pass {"action_bound": 1}.
-They also ran on demos drawn before collect_demos used per-episode keys, so fresh demos give other numbers.
+They also ran on demos drawn before collect_demos used per-episode keys, so fresh demos give other numbers,
+and before HParams.activation_coef existed: the hyperparameters are the task's defaults (common.default_hparams,
+activation_coef 1e-4 on MuJoCo tasks), so add {"activation_coef": 0} to reproduce those rows.
 Used for docs/method_notes.md ("CAIRL on slope_hopper"); not part of the library.
 """
 import sys, time, json
