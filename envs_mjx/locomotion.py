@@ -422,6 +422,11 @@ def halfcheetah() -> Locomotion:
 
 def _ant_spec() -> mujoco.MjSpec:
     spec = load_spec("ant.xml")
+    # Each leg's first body has no joint. The compiler fuses it into the torso, as brax's loader
+    # does: MJX's kinematics run over 10 bodies instead of 14. The dynamics are the same, because
+    # the fused bodies hold no colliding geom (`test_fused_ant_is_the_same_body`). Humanoid is left
+    # unfused, because there fusion moves the feet's contacts to the shins and changes their softness.
+    spec.compiler.fusestatic = True
     # brax's MJX settings for Ant: one Newton iteration, few line-search steps, no Euler damping.
     _set_solver(spec, iterations=1, ls_iterations=4)
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP

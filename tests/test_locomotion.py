@@ -339,6 +339,31 @@ def test_crippled_ant_geometry_and_ranges(k):
     assert np.all(env.init_qpos >= env._joint_lo) and np.all(env.init_qpos <= env._joint_hi)
 
 
+def test_fused_ant_is_the_same_body():
+    """Ant's jointless leg bodies are fused into the torso (as brax's loader does): 4 fewer bodies,
+    the same mass, and MuJoCo C steps both models to the same states through floor contacts."""
+    fused = loco._ant_spec().compile()
+    spec = loco._ant_spec()
+    spec.compiler.fusestatic = False
+    unfused = spec.compile()
+    assert (fused.nbody, unfused.nbody) == (10, 14) and fused.nq == unfused.nq and fused.nv == unfused.nv
+    assert fused.body_mass.sum() == pytest.approx(unfused.body_mass.sum(), rel=1e-12)
+    rng = np.random.default_rng(0)
+    d_fused, d_unfused = mujoco.MjData(fused), mujoco.MjData(unfused)
+    for d in (d_fused, d_unfused):
+        d.qpos[:] = fused.qpos0
+    touched = False
+    for _ in range(40):
+        a = rng.uniform(-1.0, 1.0, fused.nu)
+        for d, m in ((d_fused, fused), (d_unfused, unfused)):
+            d.ctrl[:] = a
+            for _ in range(5):
+                mujoco.mj_step(m, d)
+        touched |= d_fused.ncon > 0
+        np.testing.assert_allclose(d_fused.qvel, d_unfused.qvel, atol=1e-8)
+    assert touched
+
+
 @pytest.mark.parametrize("bad", [0.0, 0.3, 2.0])
 def test_crippled_ant_rejects_other_k(bad):
     with pytest.raises(ValueError, match=r"k must be one of \(0.01, 0.25, 0.5, 0.75, 1.0\)"):
