@@ -1,8 +1,9 @@
 """Offscreen rendering of MuJoCo-task rollouts to frames and PNG strips (mujoco's Renderer).
 
-On a machine without a GPU, set MUJOCO_GL=osmesa and PYOPENGL_PLATFORM=osmesa (Debian package
-libosmesa6, which `make install` installs where it can) before mujoco is first imported; on a GPU
-machine MUJOCO_GL=egl.
+On a machine without a display, mujoco needs MUJOCO_GL=osmesa and PYOPENGL_PLATFORM=osmesa (Debian
+package libosmesa6, which `make install` installs where it can), or MUJOCO_GL=egl on a GPU machine,
+set before mujoco is first imported. The `experiments` commands set them by themselves
+(`experiments.choose_gl_backend`); a script of your own must set them.
 """
 from __future__ import annotations
 

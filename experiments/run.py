@@ -510,8 +510,9 @@ def _mujoco_results(ev, demos, wall, seeds) -> dict:
 def _render_policy(args, trainer, state, work_dir) -> None:
     """policy.png (8 frames of one episode of the final policy, seed 0); policy.gif with --video.
 
-    Rendering needs an OpenGL backend (MUJOCO_GL=osmesa on CPU, egl on GPU machines); if none
-    works the run still finishes, with a warning."""
+    Rendering needs an OpenGL backend; on a headless machine `experiments.choose_gl_backend` has
+    picked one (egl with an NVIDIA GPU, else osmesa) unless MUJOCO_GL was set. If none works the
+    run still finishes, with a warning."""
     import jax
     import numpy as np
 
@@ -534,7 +535,8 @@ def _render_policy(args, trainer, state, work_dir) -> None:
             render.save_gif(render.render_frames(model, qpos[::4]), os.path.join(work_dir, "policy.gif"),
                             fps=round(1.0 / (4 * env.unwrapped.dt)))
     except Exception as e:  # no GL backend: the numbers matter more than the pictures
-        print(f"warning: could not render the policy ({type(e).__name__}: {e}); set MUJOCO_GL=osmesa or egl",
+        print(f"warning: could not render the policy ({type(e).__name__}: {e}); "
+              f"MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r}: install libosmesa6 or set MUJOCO_GL=egl / osmesa",
               file=sys.stderr)
 
 
