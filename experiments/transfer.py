@@ -12,10 +12,7 @@ written to --out (transfer<tag>.md / .json / _curves.png), with the command, mac
 from __future__ import annotations
 
 import argparse
-import datetime
-import json
 import os
-import platform
 import sys
 
 from cairl_jax.estimators import ALGOS
@@ -80,33 +77,16 @@ def parse(argv=None):
 
 def main(argv=None) -> int:
     args = parse(argv)
-    from experiments import plots, run
+    from experiments import grid, plots
 
-    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    results, curves = {}, {}
-    for env in args.envs:
-        for algo in args.algos:
-            name = f"transfer-{env}-{algo}-{stamp}"
-            flags = ["--env", env, "--algo", algo, "--seeds", str(args.seeds), "--seed", str(args.seed),
-                     "--eval-episodes", str(args.eval_episodes),
-                     "--out", args.runs, "--name", name, "--no-plots"]
-            for flag in ("iterations", "num_envs", "unroll_length", "demo_action_bound", "activation_coef"):
-                if getattr(args, flag) is not None:
-                    flags += ["--" + flag.replace("_", "-"), str(getattr(args, flag))]
-            print(f"== {env} / {algo}: python -m experiments.run {' '.join(flags)}", file=sys.stderr, flush=True)
-            code = run.main(flags)
-            if code != 0:
-                print(f"error: the run of {algo} on {env} exited {code}; stopping", file=sys.stderr)
-                return code
-            run_dir = os.path.join(args.runs, name)
-            with open(os.path.join(run_dir, "eval.json")) as f:
-                ev = json.load(f)
-            history = run._read_history(os.path.join(run_dir, "metrics.jsonl"))
-            results[(env, algo)] = {**ev, "run_dir": run_dir, "flags": flags}
-            curves[(env, algo)] = history["episode_return"]
-    meta = {"command": "python -m experiments.transfer " + " ".join(sys.argv[1:] if argv is None else argv),
-            "machine": f"{platform.node()} ({platform.processor() or platform.machine()})",
-            "device": _device(), "date": datetime.date.today().isoformat()}
+    stamp = grid.stamp()
+    cells = [((env, algo), grid.run_flags(args, env, algo, f"transfer-{env}-{algo}-{stamp}"))
+             for env in args.envs for algo in args.algos]
+    done = grid.run_cells(cells, args.runs)
+    if isinstance(done, int):
+        return done
+    results, curves = done
+    meta = grid.meta("experiments.transfer", argv)
     os.makedirs(args.out, exist_ok=True)
     base = os.path.join(args.out, f"transfer{args.tag}")
     common.write_json(base + ".json", {"meta": meta, "runs": [
@@ -119,13 +99,6 @@ def main(argv=None) -> int:
               + f" (best {best})")
     print(f"wrote {base}.md, .json, _curves.png")
     return 0
-
-
-def _device() -> str:
-    import jax
-
-    d = jax.devices()[0]
-    return f"{d.platform}: {d.device_kind}"
 
 
 def _table(args, results, meta) -> str:

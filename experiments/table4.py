@@ -1,0 +1,165 @@
+"""The imitation benchmark of the paper's Table 4: learn each MuJoCo task from its own expert's demos.
+
+    python -m experiments.table4                                   # the paper's grid, 5 seeds (GPU)
+    python -m experiments.table4 --envs hopper --demos 4 --seeds 2 --iterations 150 --num-envs 128
+
+Every (demos, env, algo) cell is one `experiments.run --env E --algo A --demos N` (its seeds one
+vmapped program) at the same budget; the run directories go under --runs. The table (ours and the
+paper's side by side), the raw evaluations and the learning curves are written to --out
+(table4<tag>.md / .json / _curves.png) with the command, machine and date. A cell is the mean ±
+std over seeds of each seed's mean evaluation return, and (in brackets) that mean over the expert's
+return in the same demos.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+import numpy as np
+
+from cairl_jax.estimators import ALGOS
+from experiments import common
+
+TABLE4_ENVS = ("hopper", "halfcheetah", "walker2d", "ant", "humanoid")
+
+# The paper's Table 4 (5 seeds): {demos: {row: {env: (mean, std)}}}; its rows are GAIL, AIRL,
+# FAIRL, CAIRL, and we compare its CAIRL with our default MuJoCo variant, cairl_softplus.
+_EXPERT = {"hopper": (3688.9, 358), "halfcheetah": (3580.3, 135), "walker2d": (5297.0, 696),
+           "ant": (4030.8, 839), "humanoid": (9049.0, 3114)}
+PAPER = {
+    4: {"expert": _EXPERT,
+        "gail": {"hopper": (3227.6, 403), "halfcheetah": (3431.9, 251), "walker2d": (2369.8, 507), "ant": (4090.8, 252), "humanoid": (8816.5, 504)},
+        "airl": {"hopper": (3229.8, 341), "halfcheetah": (3127.6, 296), "walker2d": (3326.7, 1231), "ant": (3956.5, 302), "humanoid": (538.8, 580)},
+        "fairl": {"hopper": (374.1, 300), "halfcheetah": (1147.4, 330), "walker2d": (281.4, 116), "ant": (1501.3, 371), "humanoid": (351.9, 30)},
+        "cairl_softplus": {"hopper": (3565.4, 233), "halfcheetah": (3163.5, 297), "walker2d": (5089.6, 339), "ant": (3990.9, 254), "humanoid": (9644.6, 385)}},
+    100: {"expert": _EXPERT,
+          "gail": {"hopper": (3513.1, 273), "halfcheetah": (3493.9, 279), "walker2d": (4392.4, 391), "ant": (4093.2, 258), "humanoid": (9199.4, 443)},
+          "airl": {"hopper": (3349.0, 318), "halfcheetah": (3482.6, 202), "walker2d": (5165.7, 205), "ant": (4027.0, 282), "humanoid": (8532.5, 720)},
+          "fairl": {"hopper": (236.2, 10), "halfcheetah": (744.2, 249), "walker2d": (281.4, 116), "ant": (2106.0, 372), "humanoid": (375.2, 22)},
+          "cairl_softplus": {"hopper": (3571.6, 309), "halfcheetah": (3246.4, 244), "walker2d": (5268.1, 194), "ant": (3979.6, 296), "humanoid": (9469.5, 374)}},
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m experiments.table4", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--envs", default=",".join(TABLE4_ENVS),
+                   help=f"comma-separated tasks, of {', '.join(TABLE4_ENVS)} (default all)")
+    p.add_argument("--algos", default="gail,airl,fairl,cairl_softplus",
+                   help=f"comma-separated methods (default gail,airl,fairl,cairl_softplus); of {', '.join(ALGOS)}")
+    p.add_argument("--demos", default="4,100", help="comma-separated numbers of expert episodes (default 4,100)")
+    p.add_argument("--seeds", type=int, default=5, help="seeds per run, vmapped (default 5, as the paper)")
+    p.add_argument("--seed", type=int, default=0, help="base random seed of every run (default 0)")
+    p.add_argument("--iterations", type=int, default=None, help="iterations per run (default: the env's, see README)")
+    p.add_argument("--num-envs", type=int, default=None, help="envs per seed (default: the env's)")
+    p.add_argument("--unroll-length", type=int, default=None, help="steps per env per iteration (default: the env's)")
+    p.add_argument("--demo-action-bound", type=float, default=None, metavar="B",
+                   help="passed to every run: clip expert actions to [-B, B] (default: the run's, 0.97)")
+    p.add_argument("--activation-coef", type=float, default=None,
+                   help="passed to every run: CAIRL's L2 on r_theta's pre-softplus output (default: the run's, 1e-4)")
+    p.add_argument("--eval-episodes", type=int, default=20, help="evaluation episodes per seed (default 20)")
+    p.add_argument("--runs", default="runs", help="parent of the run directories (default runs)")
+    p.add_argument("--out", default="docs/results", help="where the table and plot go (default docs/results)")
+    p.add_argument("--tag", default="", help="suffix of the output names, e.g. _cpu (default none)")
+    return p
+
+
+def parse(argv=None):
+    p = build_parser()
+    args = p.parse_args(argv)
+    args.envs = [e.strip() for e in args.envs.split(",") if e.strip()]
+    args.algos = [a.strip() for a in args.algos.split(",") if a.strip()]
+    bad = [e for e in args.envs if e not in TABLE4_ENVS]
+    if bad or not args.envs:
+        p.error(f"--envs: unknown {bad}; valid: {', '.join(TABLE4_ENVS)}")
+    bad = [a for a in args.algos if a not in ALGOS]
+    if bad or not args.algos:
+        p.error(f"--algos: unknown {bad}; valid: {', '.join(ALGOS)}")
+    try:
+        args.demos = [int(d) for d in args.demos.split(",") if d.strip()]
+    except ValueError:
+        p.error(f"--demos must be comma-separated integers, got {args.demos!r}")
+    if not args.demos or min(args.demos) < 1:
+        p.error(f"--demos must be integers >= 1, got {args.demos}")
+    for flag in ("seeds", "eval_episodes", "iterations", "num_envs", "unroll_length"):
+        v = getattr(args, flag)
+        if v is not None and v < 1:
+            p.error(f"--{flag.replace('_', '-')} must be >= 1, got {v}")
+    if args.seed < 0:
+        p.error(f"--seed must be >= 0, got {args.seed}")
+    if args.demo_action_bound is not None and not 0 < args.demo_action_bound <= 1:
+        p.error(f"--demo-action-bound must be in (0, 1], got {args.demo_action_bound}")
+    if args.activation_coef is not None and not args.activation_coef >= 0:
+        p.error(f"--activation-coef must be >= 0, got {args.activation_coef}")
+    for env in args.envs:  # every expert exists, before anything is trained
+        try:
+            common.load_expert_policy(env)
+        except ValueError as e:
+            p.error(f"--envs {env}: {e}")
+    return args
+
+
+def seed_stats(ev: dict):
+    """eval.json -> (mean, std over seeds of the per-seed mean return, that mean / the expert's)."""
+    per_seed = np.array([s["return_mean"] for s in ev["per_seed"]], np.float64)
+    mean = float(per_seed.mean())
+    return mean, float(per_seed.std()), mean / ev["expert"]["return_mean"]
+
+
+def main(argv=None) -> int:
+    args = parse(argv)
+    from experiments import grid, plots
+
+    stamp = grid.stamp()
+    cells = [((n, env, algo), grid.run_flags(args, env, algo, f"table4-{env}-{algo}-d{n}-{stamp}", ["--demos", str(n)]))
+             for n in args.demos for env in args.envs for algo in args.algos]
+    done = grid.run_cells(cells, args.runs)
+    if isinstance(done, int):
+        return done
+    results, curves = done
+    meta = grid.meta("experiments.table4", argv)
+    os.makedirs(args.out, exist_ok=True)
+    base = os.path.join(args.out, f"table4{args.tag}")
+    common.write_json(base + ".json", {"meta": meta, "paper": {str(n): rows for n, rows in PAPER.items()}, "runs": [
+        {"demos": n, "env": e, "algo": a, **r} for (n, e, a), r in results.items()]})
+    common.write_atomic(base + ".md", table(args, results, meta))
+    plots.transfer_curves({f"{e} / {a} / {n} demos": c for (n, e, a), c in curves.items()}, base + "_curves.png")
+    print(f"wrote {base}.md, .json, _curves.png")
+    return 0
+
+
+def table(args, results, meta) -> str:
+    """The markdown table: per demos count, ours and (where the paper has the cell) the paper's."""
+    lines = ["# Table 4 (imitation benchmark)", "",
+             f"`{meta['command']}` on {meta['device']} ({meta['machine']}), {meta['date']}.", "",
+             "Each method learns in the task from that many episodes of the task's own shipped expert, with the",
+             "same budget. Ours: mean ± std over seeds of the per-seed mean evaluation return, and in brackets",
+             "that mean over the expert's return in the same demos. Expert: the demos' mean return ± std over",
+             "episodes. Paper: its Table 4 (5 seeds; its CAIRL row beside our cairl_softplus).", ""]
+    for n in args.demos:
+        lines += [f"## {n} expert episodes", "", "| method | " + " | ".join(args.envs) + " |",
+                  "|---|" + "---|" * len(args.envs)]
+        expert = {e: results[(n, e, args.algos[0])]["expert"] for e in args.envs}
+        lines.append("| expert (ours) | " + " | ".join(
+            f"{expert[e]['return_mean']:.1f} ± {expert[e]['return_std']:.1f}" for e in args.envs) + " |")
+        for algo in args.algos:
+            cells = []
+            for e in args.envs:
+                mean, std, norm = seed_stats(results[(n, e, algo)])
+                cells.append(f"{mean:.1f} ± {std:.1f} ({norm:.2f})")
+            lines.append(f"| {algo} | " + " | ".join(cells) + " |")
+        paper = PAPER.get(n)
+        if paper:
+            for row in ["expert"] + [a for a in args.algos if a in paper]:
+                lines.append(f"| {row} (paper) | " + " | ".join(
+                    "{:.1f} ± {:.0f}".format(*paper[row][e]) for e in args.envs) + " |")
+        lines.append("")
+    lines += ["Budget per run: " + "; ".join(sorted({
+        f"{r['iterations_done']} iterations, {r['env_steps']} env steps per seed" for r in results.values()})),
+        "", f"Curves: table4{args.tag}_curves.png (training episode return per iteration: mean over seeds, band = min..max).", ""]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,91 @@
+"""experiments.table4 (and the grid it shares with experiments.transfer): bad flags fail before any
+run; the table's cells are the per-seed statistics of each run's eval.json, with the paper's beside."""
+import json
+import os
+
+import pytest
+
+from experiments import run, table4, transfer
+
+
+@pytest.mark.parametrize("argv, message", [(["--envs", "multigoal"], "--envs: unknown ['multigoal']"),
+                                           (["--algos", "nope"], "--algos: unknown ['nope']"),
+                                           (["--demos", "0"], "--demos must be integers >= 1"),
+                                           (["--demos", "four"], "--demos must be comma-separated integers"),
+                                           (["--seeds", "0"], "--seeds must be >= 1"),
+                                           (["--iterations", "0"], "--iterations must be >= 1")])
+def test_bad_flags_exit_2_before_any_run(argv, message, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        table4.main(argv + ["--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")])
+    assert exc.value.code == 2 and message in capsys.readouterr().err
+    assert os.listdir(tmp_path) == []
+
+
+# Per-seed mean returns the fake run reports, by (env, algo, demos).
+RETURNS = {("hopper", "gail", 4): [10.0, 30.0], ("hopper", "cairl_softplus", 4): [50.0, 70.0],
+           ("hopper", "gail", 100): [1.0, 3.0], ("hopper", "cairl_softplus", 100): [5.0, 5.0]}
+
+
+@pytest.fixture
+def fake_run(monkeypatch):
+    """run.main replaced by one that writes what a finished run writes, and records its argv."""
+    calls = []
+
+    def fake_main(argv):
+        calls.append(list(argv))
+        get = lambda flag, default=None: argv[argv.index(flag) + 1] if flag in argv else default
+        env, algo = get("--env"), get("--algo")
+        returns = RETURNS.get((env, algo, int(get("--demos", "100"))), [1.0, 2.0])
+        run_dir = os.path.join(get("--out"), get("--name"))
+        os.makedirs(run_dir)
+        ev = {"summary": {"return_mean": sum(returns) / 2, "return_std": 1.0, "return_seed_std": 1.0,
+                          "length_mean": 10.0, "distance_mean": 0.5},
+              "per_seed": [{"return_mean": r} for r in returns],
+              "expert": {"env": env, "return_mean": 100.0, "return_std": 5.0},
+              "iterations_done": 2, "env_steps": 128, "train_seconds": 1.0}
+        with open(os.path.join(run_dir, "eval.json"), "w") as f:
+            json.dump(ev, f)
+        with open(os.path.join(run_dir, "metrics.jsonl"), "w") as f:
+            for it in (1, 2):
+                for seed, r in enumerate(returns):
+                    f.write(json.dumps({"iteration": it, "seed": seed, "episode_return": r}) + "\n")
+        return 0
+
+    monkeypatch.setattr(run, "main", fake_main)
+    return calls
+
+
+def test_table_cells_are_seed_mean_and_std_over_the_expert(fake_run, tmp_path):
+    out = tmp_path / "out"
+    code = table4.main(["--envs", "hopper", "--algos", "gail,cairl_softplus", "--demos", "4,100", "--seeds", "2",
+                        "--iterations", "2", "--runs", str(tmp_path / "runs"), "--out", str(out), "--tag", "_t"])
+    assert code == 0
+    # One run per (demos, env, algo), each with its demos count and the shared budget.
+    assert [(c[c.index("--algo") + 1], c[c.index("--demos") + 1]) for c in fake_run] == [
+        ("gail", "4"), ("cairl_softplus", "4"), ("gail", "100"), ("cairl_softplus", "100")]
+    assert all(c[c.index("--iterations") + 1] == "2" and c[c.index("--seeds") + 1] == "2" for c in fake_run)
+    md = (out / "table4_t.md").read_text()
+    assert "| gail | 20.0 ± 10.0 (0.20) |" in md                  # mean, population std over seeds, / expert 100
+    assert "| cairl_softplus | 60.0 ± 10.0 (0.60) |" in md
+    assert "| cairl_softplus | 5.0 ± 0.0 (0.05) |" in md
+    assert "| expert (ours) | 100.0 ± 5.0 |" in md
+    assert "| cairl_softplus (paper) | 3565.4 ± 233 |" in md       # the paper's 4-demo CAIRL on Hopper
+    assert "| cairl_softplus (paper) | 3571.6 ± 309 |" in md       # and its 100-demo one
+    raw = json.loads((out / "table4_t.json").read_text())
+    assert len(raw["runs"]) == 4 and raw["paper"]["4"]["gail"]["hopper"] == [3227.6, 403]
+    assert (out / "table4_t_curves.png").stat().st_size > 0
+
+
+def test_transfer_runs_through_the_same_grid(fake_run, tmp_path):
+    out = tmp_path / "out"
+    code = transfer.main(["--envs", "slope_hopper", "--algos", "gail", "--seeds", "2", "--iterations", "2",
+                          "--runs", str(tmp_path / "runs"), "--out", str(out)])
+    assert code == 0 and len(fake_run) == 1 and "--demos" not in fake_run[0]
+    assert "| slope_hopper | gail | 1.5 ± 1.0 |" in (out / "transfer.md").read_text()
+
+
+def test_a_failed_run_stops_the_grid_and_writes_no_table(monkeypatch, tmp_path):
+    monkeypatch.setattr(run, "main", lambda argv: 3)
+    code = table4.main(["--envs", "hopper", "--algos", "gail", "--demos", "4", "--runs", str(tmp_path / "runs"),
+                        "--out", str(tmp_path / "out")])
+    assert code == 3 and not (tmp_path / "out").exists()
