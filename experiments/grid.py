@@ -16,6 +16,61 @@ import sys
 PASSED_FLAGS = ("iterations", "num_envs", "unroll_length", "demo_action_bound", "activation_coef")
 
 
+def add_flags(p, *, envs, envs_default: str, algos_default: str, seeds_default: int) -> None:
+    """The flags every grid command has: envs and methods, seeds, the budget, outputs."""
+    from cairl_jax.estimators import ALGOS
+
+    p.add_argument("--envs", default=envs_default,
+                   help=f"comma-separated tasks, of {', '.join(envs)} (default {envs_default})")
+    p.add_argument("--algos", default=algos_default,
+                   help=f"comma-separated methods (default {algos_default}); of {', '.join(ALGOS)}")
+    p.add_argument("--seeds", type=int, default=seeds_default, help=f"seeds per run, vmapped (default {seeds_default})")
+    p.add_argument("--seed", type=int, default=0,
+                   help="base random seed of every run (experiments.run --seed); another value gives other seeds (default 0)")
+    p.add_argument("--iterations", type=int, default=None, help="iterations per run (default: the env's, see README)")
+    p.add_argument("--num-envs", type=int, default=None, help="envs per seed (default: the env's)")
+    p.add_argument("--unroll-length", type=int, default=None, help="steps per env per iteration (default: the env's)")
+    p.add_argument("--demo-action-bound", type=float, default=None, metavar="B",
+                   help="passed to every run: clip expert actions to [-B, B] (default: the run's, 0.97 on MuJoCo tasks)")
+    p.add_argument("--activation-coef", type=float, default=None,
+                   help="passed to every run: CAIRL's L2 on r_theta's pre-softplus output (default: the run's, 1e-4 on MuJoCo tasks)")
+    p.add_argument("--eval-episodes", type=int, default=20, help="evaluation episodes per seed (default 20)")
+    p.add_argument("--runs", default="runs", help="parent of the run directories (default runs)")
+    p.add_argument("--out", default="docs/results", help="where the table and plot go (default docs/results)")
+    p.add_argument("--tag", default="", help="suffix of the output names, e.g. _cpu (default none)")
+
+
+def check_flags(p, args, *, envs, expert_of) -> None:
+    """Split --envs / --algos into lists and check every flag of `add_flags`, and that the expert
+    `expert_of(env)` of each env is shipped, before anything is trained (p.error: exit 2)."""
+    from cairl_jax.estimators import ALGOS
+    from experiments import common
+
+    args.envs = [e.strip() for e in args.envs.split(",") if e.strip()]
+    args.algos = [a.strip() for a in args.algos.split(",") if a.strip()]
+    bad = [e for e in args.envs if e not in envs]
+    if bad or not args.envs:
+        p.error(f"--envs: unknown {bad}; valid: {', '.join(envs)}")
+    bad = [a for a in args.algos if a not in ALGOS]
+    if bad or not args.algos:
+        p.error(f"--algos: unknown {bad}; valid: {', '.join(ALGOS)}")
+    for flag in ("seeds", "eval_episodes", "iterations", "num_envs", "unroll_length"):
+        v = getattr(args, flag)
+        if v is not None and v < 1:
+            p.error(f"--{flag.replace('_', '-')} must be >= 1, got {v}")
+    if args.seed < 0:
+        p.error(f"--seed must be >= 0, got {args.seed}")
+    if args.demo_action_bound is not None and not 0 < args.demo_action_bound <= 1:
+        p.error(f"--demo-action-bound must be in (0, 1], got {args.demo_action_bound}")
+    if args.activation_coef is not None and not args.activation_coef >= 0:
+        p.error(f"--activation-coef must be >= 0, got {args.activation_coef}")
+    for env in args.envs:
+        try:
+            common.load_expert_policy(expert_of(env))
+        except ValueError as e:
+            p.error(f"--envs {env}: {e}")
+
+
 def run_flags(args, env: str, algo: str, name: str, extra=()) -> list:
     """The `experiments.run` argv of one cell: the env, algo, seeds and budget of the grid's args."""
     flags = ["--env", env, "--algo", algo, "--seeds", str(args.seeds), "--seed", str(args.seed),

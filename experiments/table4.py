@@ -18,8 +18,7 @@ import sys
 
 import numpy as np
 
-from cairl_jax.estimators import ALGOS
-from experiments import common
+from experiments import common, grid
 
 TABLE4_ENVS = ("hopper", "halfcheetah", "walker2d", "ant", "humanoid")
 
@@ -44,59 +43,22 @@ PAPER = {
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m experiments.table4", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--envs", default=",".join(TABLE4_ENVS),
-                   help=f"comma-separated tasks, of {', '.join(TABLE4_ENVS)} (default all)")
-    p.add_argument("--algos", default="gail,airl,fairl,cairl_softplus",
-                   help=f"comma-separated methods (default gail,airl,fairl,cairl_softplus); of {', '.join(ALGOS)}")
+    grid.add_flags(p, envs=TABLE4_ENVS, envs_default=",".join(TABLE4_ENVS),
+                   algos_default="gail,airl,fairl,cairl_softplus", seeds_default=5)
     p.add_argument("--demos", default="4,100", help="comma-separated numbers of expert episodes (default 4,100)")
-    p.add_argument("--seeds", type=int, default=5, help="seeds per run, vmapped (default 5, as the paper)")
-    p.add_argument("--seed", type=int, default=0, help="base random seed of every run (default 0)")
-    p.add_argument("--iterations", type=int, default=None, help="iterations per run (default: the env's, see README)")
-    p.add_argument("--num-envs", type=int, default=None, help="envs per seed (default: the env's)")
-    p.add_argument("--unroll-length", type=int, default=None, help="steps per env per iteration (default: the env's)")
-    p.add_argument("--demo-action-bound", type=float, default=None, metavar="B",
-                   help="passed to every run: clip expert actions to [-B, B] (default: the run's, 0.97)")
-    p.add_argument("--activation-coef", type=float, default=None,
-                   help="passed to every run: CAIRL's L2 on r_theta's pre-softplus output (default: the run's, 1e-4)")
-    p.add_argument("--eval-episodes", type=int, default=20, help="evaluation episodes per seed (default 20)")
-    p.add_argument("--runs", default="runs", help="parent of the run directories (default runs)")
-    p.add_argument("--out", default="docs/results", help="where the table and plot go (default docs/results)")
-    p.add_argument("--tag", default="", help="suffix of the output names, e.g. _cpu (default none)")
     return p
 
 
 def parse(argv=None):
     p = build_parser()
     args = p.parse_args(argv)
-    args.envs = [e.strip() for e in args.envs.split(",") if e.strip()]
-    args.algos = [a.strip() for a in args.algos.split(",") if a.strip()]
-    bad = [e for e in args.envs if e not in TABLE4_ENVS]
-    if bad or not args.envs:
-        p.error(f"--envs: unknown {bad}; valid: {', '.join(TABLE4_ENVS)}")
-    bad = [a for a in args.algos if a not in ALGOS]
-    if bad or not args.algos:
-        p.error(f"--algos: unknown {bad}; valid: {', '.join(ALGOS)}")
     try:
         args.demos = [int(d) for d in args.demos.split(",") if d.strip()]
     except ValueError:
         p.error(f"--demos must be comma-separated integers, got {args.demos!r}")
     if not args.demos or min(args.demos) < 1:
         p.error(f"--demos must be integers >= 1, got {args.demos}")
-    for flag in ("seeds", "eval_episodes", "iterations", "num_envs", "unroll_length"):
-        v = getattr(args, flag)
-        if v is not None and v < 1:
-            p.error(f"--{flag.replace('_', '-')} must be >= 1, got {v}")
-    if args.seed < 0:
-        p.error(f"--seed must be >= 0, got {args.seed}")
-    if args.demo_action_bound is not None and not 0 < args.demo_action_bound <= 1:
-        p.error(f"--demo-action-bound must be in (0, 1], got {args.demo_action_bound}")
-    if args.activation_coef is not None and not args.activation_coef >= 0:
-        p.error(f"--activation-coef must be >= 0, got {args.activation_coef}")
-    for env in args.envs:  # every expert exists, before anything is trained
-        try:
-            common.load_expert_policy(env)
-        except ValueError as e:
-            p.error(f"--envs {env}: {e}")
+    grid.check_flags(p, args, envs=TABLE4_ENVS, expert_of=lambda env: env)
     return args
 
 
@@ -109,7 +71,7 @@ def seed_stats(ev: dict):
 
 def main(argv=None) -> int:
     args = parse(argv)
-    from experiments import grid, plots
+    from experiments import plots
 
     stamp = grid.stamp()
     cells = [((n, env, algo), grid.run_flags(args, env, algo, f"table4-{env}-{algo}-d{n}-{stamp}", ["--demos", str(n)]))

@@ -15,8 +15,7 @@ import argparse
 import os
 import sys
 
-from cairl_jax.estimators import ALGOS
-from experiments import common
+from experiments import common, grid
 
 TRANSFER_ENVS = ("slope_hopper", "slope_walker2d", "crippled_ant")
 
@@ -24,60 +23,21 @@ TRANSFER_ENVS = ("slope_hopper", "slope_walker2d", "crippled_ant")
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m experiments.transfer", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--envs", default="slope_hopper,crippled_ant",
-                   help=f"comma-separated target envs, of {', '.join(TRANSFER_ENVS)} (default slope_hopper,crippled_ant)")
-    p.add_argument("--algos", default="cairl_softplus,gail,airl",
-                   help=f"comma-separated methods (default cairl_softplus,gail,airl); of {', '.join(ALGOS)}")
-    p.add_argument("--seeds", type=int, default=2, help="seeds per run, vmapped (default 2)")
-    p.add_argument("--seed", type=int, default=0,
-                   help="base random seed of every run (experiments.run --seed); another value gives other seeds (default 0)")
-    p.add_argument("--iterations", type=int, default=None, help="iterations per run (default: the env's, see README)")
-    p.add_argument("--num-envs", type=int, default=None, help="envs per seed (default: the env's)")
-    p.add_argument("--unroll-length", type=int, default=None, help="steps per env per iteration (default: the env's)")
-    p.add_argument("--demo-action-bound", type=float, default=None, metavar="B",
-                   help="passed to every run: clip expert actions to [-B, B] (default: the run's, 0.97 on MuJoCo tasks)")
-    p.add_argument("--activation-coef", type=float, default=None,
-                   help="passed to every run: CAIRL's L2 on r_theta's pre-softplus output (default: the run's, 1e-4 on MuJoCo tasks)")
-    p.add_argument("--eval-episodes", type=int, default=20, help="evaluation episodes per seed (default 20)")
-    p.add_argument("--runs", default="runs", help="parent of the run directories (default runs)")
-    p.add_argument("--out", default="docs/results", help="where the table and plot go (default docs/results)")
-    p.add_argument("--tag", default="", help="suffix of the output names, e.g. _cpu (default none)")
+    grid.add_flags(p, envs=TRANSFER_ENVS, envs_default="slope_hopper,crippled_ant",
+                   algos_default="cairl_softplus,gail,airl", seeds_default=2)
     return p
 
 
 def parse(argv=None):
     p = build_parser()
     args = p.parse_args(argv)
-    args.envs = [e.strip() for e in args.envs.split(",") if e.strip()]
-    args.algos = [a.strip() for a in args.algos.split(",") if a.strip()]
-    bad = [e for e in args.envs if e not in TRANSFER_ENVS]
-    if bad or not args.envs:
-        p.error(f"--envs: unknown {bad}; valid: {', '.join(TRANSFER_ENVS)}")
-    bad = [a for a in args.algos if a not in ALGOS]
-    if bad or not args.algos:
-        p.error(f"--algos: unknown {bad}; valid: {', '.join(ALGOS)}")
-    for flag in ("seeds", "eval_episodes", "iterations", "num_envs", "unroll_length"):
-        v = getattr(args, flag)
-        if v is not None and v < 1:
-            p.error(f"--{flag.replace('_', '-')} must be >= 1, got {v}")
-    if args.seed < 0:
-        p.error(f"--seed must be >= 0, got {args.seed}")
-    if args.demo_action_bound is not None and not 0 < args.demo_action_bound <= 1:
-        p.error(f"--demo-action-bound must be in (0, 1], got {args.demo_action_bound}")
-    if args.activation_coef is not None and not args.activation_coef >= 0:
-        p.error(f"--activation-coef must be >= 0, got {args.activation_coef}")
-    for env in args.envs:  # every source expert exists, before anything is trained
-        source = common.env_defaults(env)["source"]
-        try:
-            common.load_expert_policy(source)
-        except ValueError as e:
-            p.error(f"--envs {env}: {e}")
+    grid.check_flags(p, args, envs=TRANSFER_ENVS, expert_of=lambda env: common.env_defaults(env)["source"])
     return args
 
 
 def main(argv=None) -> int:
     args = parse(argv)
-    from experiments import grid, plots
+    from experiments import plots
 
     stamp = grid.stamp()
     cells = [((env, algo), grid.run_flags(args, env, algo, f"transfer-{env}-{algo}-{stamp}"))
