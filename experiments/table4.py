@@ -118,7 +118,7 @@ def table(args, results, meta) -> str:
                     "{:.1f} ± {:.0f}".format(*paper[row][e]) for e in args.envs) + " |")
         lines.append("")
     lines += ["Budget per run: " + "; ".join(sorted({
-        f"{r['iterations_done']} iterations, {r['env_steps']} env steps per seed" for r in results.values()})),
+        f"{r['iterations_done']} iterations, {r['env_steps']} env steps over all seeds" for r in results.values()})),
         "", f"Curves: table4{args.tag}_curves.png (training episode return per iteration: mean over seeds, band = min..max).", ""]
     return "\n".join(lines)
 
