@@ -1,5 +1,8 @@
-"""experiments.bench train as a smoke run on CPU: one tiny row, and the JSON/markdown it writes."""
+"""experiments.bench: `train` as a smoke run on CPU (one tiny row, and the JSON/markdown it writes);
+`brax-ppo`'s flag checks and its JAX shim."""
 import json
+
+import pytest
 
 from experiments import bench
 
@@ -36,3 +39,31 @@ def test_bench_train_quick_writes_json_and_markdown(tmp_path, capsys):
     merged = json.loads((tmp_path / "all.json").read_text())
     assert len(merged["rows"]) == 2 and len(merged["meta"]["commands"]) == 2 and len(merged["rollout"]) == 2
     assert (tmp_path / "all.md").read_text().count("| hopper | 8 | cairl |") == 2
+
+
+def test_device_put_replicated_shim_stacks_one_copy_per_device():
+    """brax.training's jax.device_put_replicated, where newer JAX removed it: what pmap expects."""
+    import types
+
+    import jax
+    import numpy as np
+
+    fake_jax = types.SimpleNamespace(tree_util=jax.tree_util, sharding=jax.sharding, device_put=jax.device_put)
+    assert bench._shim_device_put_replicated(fake_jax) is True
+    x = {"w": np.arange(3.0), "b": np.float32(2.0)}
+    y = fake_jax.device_put_replicated(x, jax.devices())
+    n = len(jax.devices())
+    assert y["w"].shape == (n, 3) and y["b"].shape == (n,)
+    np.testing.assert_array_equal(jax.pmap(lambda t: t["w"] * t["b"])(y), np.tile(np.arange(3.0) * 2, (n, 1)))
+    assert bench._shim_device_put_replicated(fake_jax) is False  # present now: left alone
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--env", "nope"], "--env: unknown brax env 'nope'"),
+    (["--num-envs", "0"], "must be >= 1"),
+    (["--num-envs", "100", "--batch-size", "16", "--num-minibatches", "4"], "must be a multiple of --num-envs (100)"),
+])
+def test_brax_ppo_bad_flags_exit_2_before_training(argv, message, capsys):
+    with pytest.raises(SystemExit) as exc:
+        bench.main(["brax-ppo", *argv])
+    assert exc.value.code == 2 and message in capsys.readouterr().err
