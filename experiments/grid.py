@@ -102,6 +102,19 @@ def run_cells(cells, runs_dir: str):
     return results, curves
 
 
+def write_outputs(args, name: str, record: dict, markdown: str, curves: dict) -> str:
+    """Write <out>/<name><tag>.json (record), .md (markdown) and _curves.png (curves: {label: [S, T]
+    returns}); returns the path without extension."""
+    from experiments import common, plots
+
+    os.makedirs(args.out, exist_ok=True)
+    base = os.path.join(args.out, f"{name}{args.tag}")
+    common.write_json(base + ".json", record)
+    common.write_atomic(base + ".md", markdown)
+    plots.transfer_curves(curves, base + "_curves.png")
+    return base
+
+
 def stamp() -> str:
     """A timestamp for run names, so that a second grid does not collide with the first."""
     return datetime.datetime.now().strftime("%Y%m%d-%H%M%S")

@@ -13,12 +13,11 @@ return in the same demos.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
 import numpy as np
 
-from experiments import common, grid
+from experiments import grid
 
 TABLE4_ENVS = ("hopper", "halfcheetah", "walker2d", "ant", "humanoid")
 
@@ -71,8 +70,6 @@ def seed_stats(ev: dict):
 
 def main(argv=None) -> int:
     args = parse(argv)
-    from experiments import plots
-
     stamp = grid.stamp()
     cells = [((n, env, algo), grid.run_flags(args, env, algo, f"table4-{env}-{algo}-d{n}-{stamp}", ["--demos", str(n)]))
              for n in args.demos for env in args.envs for algo in args.algos]
@@ -81,12 +78,10 @@ def main(argv=None) -> int:
         return done
     results, curves = done
     meta = grid.meta("experiments.table4", argv)
-    os.makedirs(args.out, exist_ok=True)
-    base = os.path.join(args.out, f"table4{args.tag}")
-    common.write_json(base + ".json", {"meta": meta, "paper": {str(n): rows for n, rows in PAPER.items()}, "runs": [
-        {"demos": n, "env": e, "algo": a, **r} for (n, e, a), r in results.items()]})
-    common.write_atomic(base + ".md", table(args, results, meta))
-    plots.transfer_curves({f"{e} / {a} / {n} demos": c for (n, e, a), c in curves.items()}, base + "_curves.png")
+    record = {"meta": meta, "paper": {str(n): rows for n, rows in PAPER.items()},
+              "runs": [{"demos": n, "env": e, "algo": a, **r} for (n, e, a), r in results.items()]}
+    base = grid.write_outputs(args, "table4", record, table(args, results, meta),
+                              {f"{e} / {a} / {n} demos": c for (n, e, a), c in curves.items()})
     print(f"wrote {base}.md, .json, _curves.png")
     return 0
 

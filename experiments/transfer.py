@@ -12,7 +12,6 @@ written to --out (transfer<tag>.md / .json / _curves.png), with the command, mac
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
 from experiments import common, grid
@@ -37,8 +36,6 @@ def parse(argv=None):
 
 def main(argv=None) -> int:
     args = parse(argv)
-    from experiments import plots
-
     stamp = grid.stamp()
     cells = [((env, algo), grid.run_flags(args, env, algo, f"transfer-{env}-{algo}-{stamp}"))
              for env in args.envs for algo in args.algos]
@@ -47,12 +44,9 @@ def main(argv=None) -> int:
         return done
     results, curves = done
     meta = grid.meta("experiments.transfer", argv)
-    os.makedirs(args.out, exist_ok=True)
-    base = os.path.join(args.out, f"transfer{args.tag}")
-    common.write_json(base + ".json", {"meta": meta, "runs": [
-        {"env": e, "algo": a, **r} for (e, a), r in results.items()]})
-    common.write_atomic(base + ".md", _table(args, results, meta))
-    plots.transfer_curves({f"{e} / {a}": c for (e, a), c in curves.items()}, base + "_curves.png")
+    base = grid.write_outputs(
+        args, "transfer", {"meta": meta, "runs": [{"env": e, "algo": a, **r} for (e, a), r in results.items()]},
+        _table(args, results, meta), {f"{e} / {a}": c for (e, a), c in curves.items()})
     for env in args.envs:
         best = max(args.algos, key=lambda a: results[(env, a)]["summary"]["return_mean"])
         print(f"{env}: " + ", ".join(f"{a} {results[(env, a)]['summary']['return_mean']:.1f}" for a in args.algos)
