@@ -21,8 +21,11 @@ install: $(PY)
 	fi
 	$(PY) -m pip install -q -e ".[dev,mjx]"
 
+# Two test processes: while one compiles (single-threaded XLA), the other runs. On the 2-core CI
+# machine like CI's, cold compile cache: 644 s with 2 workers, 862 s serially (2026-12-12).
+TEST_WORKERS ?= 2
 test:
-	$(PY) -m pytest
+	$(PY) -m pytest -n $(TEST_WORKERS)
 
 table2:
 	$(PY) -m experiments.table2

@@ -197,7 +197,7 @@ def save_demos(path: str | os.PathLike, demos: Demos) -> None:
                   episode_returns=np.asarray(demos.episode_return, np.float32),
                   episode_goals=np.asarray(demos.episode_goal, np.int32))
     path = os.fspath(path)
-    tmp = path + ".tmp.npz"
+    tmp = f"{path}.{os.getpid()}.tmp.npz"  # per process: concurrent writers of one cache file
     with open(tmp, "wb") as f:
         np.savez(f, format_version=np.int64(FORMAT_VERSION), metadata=np.str_(json.dumps(demos.metadata)), **arrays)
     os.replace(tmp, path)

@@ -283,7 +283,7 @@ def config_dict(config: Config, hparams: HParams) -> dict:
 
 def write_atomic(path: str, text: str) -> None:
     """Write `text` to `path` through a temporary file and a rename, so a reader never sees half a file."""
-    tmp = path + ".tmp"
+    tmp = f"{path}.{os.getpid()}.tmp"
     with open(tmp, "w") as f:
         f.write(text)
     os.replace(tmp, path)
