@@ -209,14 +209,17 @@ def bench_brax_ppo(args) -> dict:
     wall = time.perf_counter() - t0
     sps = [e["sps"] for e in evals if e["sps"]]
     result = {"env": f"brax:{args.env}", "num_envs": args.num_envs, "timesteps": args.timesteps,
-              "wall_s_with_compile": wall, "train_steps_per_s_median": (sorted(sps)[len(sps) // 2] if sps else None),
+              "wall_s_with_compile": wall, "train_steps_per_s_median": float(np.median(sps)) if sps else None,
+              # The first interval includes the compilation of brax's training epoch; the last is the steadiest.
+              "train_steps_per_s_last": sps[-1] if sps else None,
               "final_eval_return": evals[-1]["eval_return"] if evals else None, "evals": evals,
               "shimmed_device_put_replicated": shimmed,
               "meta": {"date": datetime.date.today().isoformat(), "jax": jax.__version__,
                        "device": str(jax.devices()[0].device_kind),
                        "command": "python -m experiments.bench " + " ".join(args.argv)}}
     median = result["train_steps_per_s_median"]
-    print(f"brax PPO, {args.env}, {args.num_envs} envs: {median or 0:,.0f} train-steps/s (median between evals), "
+    print(f"brax PPO, {args.env}, {args.num_envs} envs: {median or 0:,.0f} train-steps/s (median between evals; "
+          f"{result['train_steps_per_s_last'] or 0:,.0f} in the last interval), "
           f"{wall:.1f} s for {args.timesteps:,} steps with compilation, final eval return {result['final_eval_return']}")
     return result
 
