@@ -44,6 +44,31 @@ class Trainer(NamedTuple):
     run: Callable
     evaluate: Callable
     policy: Policy
+    stages: "TrainStages"
+
+
+class Acted(NamedTuple):
+    """The acting stage's output: T = unroll_length steps of B envs."""
+
+    envs: rollout.EnvCarry  # env states and episode statistics after the unroll, [B]
+    traj: Transition  # [T, B], raw observations
+    ends: rollout.EpisodeEnds  # [T, B]
+    obs_stats: normalization.RunningStats  # updated with traj.obs
+    policy_rows: Transition  # [T*B] rows of traj, normalised by obs_stats, log_prob = log pi_old(a|s)
+    expert_rows: Transition  # the iteration's expert rows, normalised the same way, with log pi_old(a|s)
+
+
+class TrainStages(NamedTuple):
+    """The pure stages that `step` chains (each separately jit-able, e.g. to time them apart):
+
+    act(state, expert, k_roll, k_exp) -> Acted
+    update_reward(state, hparams, acted, k_est) -> (estimator_state, learned reward [T*B], metrics)
+    update_policy(state, hparams, acted, learned, k_upd) -> (params, opt_state, metrics)
+    """
+
+    act: Callable
+    update_reward: Callable
+    update_policy: Callable
 
 
 EstimatorFn = Callable[[HParams], RewardEstimator]
@@ -99,60 +124,70 @@ def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regu
         envs = rollout.init_envs(env, k_env, config.num_envs)
         return TrainState(params, opt_state, est_state, obs_stats, envs, k_next, jnp.zeros((), jnp.int32))
 
-    def step(state: TrainState, hp: HParams, expert: Transition):
-        key, k_roll, k_exp, k_est, k_upd = jax.random.split(state.key, 5)
+    def act(state: TrainState, expert: Transition, k_roll, k_exp) -> Acted:
         envs, traj, ends = rollout.unroll(env, policy, state.params["policy"], state.obs_stats, state.envs,
                                           k_roll, config.unroll_length)
         obs_stats = normalization.update(state.obs_stats, traj.obs, config.obs_norm_decay)
-        params = state.params
-        opt = ppo.optimizer(hp.policy_lr, config.max_grad_norm)
-
         # log pi_old under the *new* normaliser, so PPO's first ratio is exactly 1.
         pol = normalise(obs_stats, _flatten(traj))
-        pol = pol._replace(log_prob=policy.log_prob(params["policy"], pol.obs, pol.action))
+        pol = pol._replace(log_prob=policy.log_prob(state.params["policy"], pol.obs, pol.action))
         exp = normalise(obs_stats, sample_rows(k_exp, expert._replace(extras={}), n_expert_rows))
-        exp = exp._replace(log_prob=policy.log_prob(params["policy"], exp.obs, exp.action))
+        exp = exp._replace(log_prob=policy.log_prob(state.params["policy"], exp.obs, exp.action))
+        return Acted(envs, traj, ends, obs_stats, pol, exp)
 
-        metrics = {}
+    def update_reward(state: TrainState, hp: HParams, acted: Acted, k_est):
         if is_bc:
-            est_state = state.estimator_state
+            return state.estimator_state, jnp.zeros(acted.policy_rows.reward.shape), {}
+        est = estimator(hp)
+        est_state, est_metrics = est.update(state.estimator_state, acted.policy_rows, acted.expert_rows, k_est)
+        learned = est.reward(est_state, acted.policy_rows)
+        return est_state, learned, {f"est/{k}": v for k, v in est_metrics.items()}
+
+    def update_policy(state: TrainState, hp: HParams, acted: Acted, learned, k_upd):
+        params, opt = state.params, ppo.optimizer(hp.policy_lr, config.max_grad_norm)
+        if is_bc:
             params, opt_state, upd_metrics = ppo.minibatch_epochs(
                 lambda p, rows: ppo.bc_loss(p, policy, rows.obs, rows.action), opt, params, state.opt_state,
-                exp, k_upd, config.ppo_epochs, config.ppo_minibatches)
-        else:
-            est = estimator(hp)
-            est_state, est_metrics = est.update(state.estimator_state, pol, exp, k_est)
-            metrics.update({f"est/{k}": v for k, v in est_metrics.items()})
-            learned = est.reward(est_state, pol)
-            rewards = losses.policy_regularised_reward(learned, pol.log_prob, hp.alpha, log_u, regulariser)
-            values = value_net.apply(params["value"], pol.obs)[..., 0]
-            next_values = value_net.apply(params["value"], pol.next_obs)[..., 0]
-            shape = traj.reward.shape
-            adv, targets = losses.gae(rewards.reshape(shape), values.reshape(shape), next_values.reshape(shape),
-                                      traj.terminated, traj.truncated, config.gamma, config.gae_lambda)
-            alpha_shift = hp.alpha if regulariser != "none" else 0.0
-            adv = losses.kl_advantages(adv.reshape(-1), alpha_shift, config.normalize_advantages)
-            rows = ppo.PPOBatch(pol.obs, pol.action, pol.log_prob, adv, targets.reshape(-1))
-            params, opt_state, upd_metrics = ppo.minibatch_epochs(
-                lambda p, r: ppo.ppo_loss(p, policy, value_net.apply, r, config.clip_eps, config.value_coef,
-                                             config.value_gp_coef),
-                opt, params, state.opt_state, rows, k_upd, config.ppo_epochs, config.ppo_minibatches)
-            metrics.update({"learned_reward": jnp.mean(learned), "policy_reward": jnp.mean(rewards)})
-        metrics.update({f"ppo/{k}": v for k, v in upd_metrics.items()})
+                acted.expert_rows, k_upd, config.ppo_epochs, config.ppo_minibatches)
+            return params, opt_state, {f"ppo/{k}": v for k, v in upd_metrics.items()}
+        pol, traj = acted.policy_rows, acted.traj
+        rewards = losses.policy_regularised_reward(learned, pol.log_prob, hp.alpha, log_u, regulariser)
+        values = value_net.apply(params["value"], pol.obs)[..., 0]
+        next_values = value_net.apply(params["value"], pol.next_obs)[..., 0]
+        shape = traj.reward.shape
+        adv, targets = losses.gae(rewards.reshape(shape), values.reshape(shape), next_values.reshape(shape),
+                                  traj.terminated, traj.truncated, config.gamma, config.gae_lambda)
+        alpha_shift = hp.alpha if regulariser != "none" else 0.0
+        adv = losses.kl_advantages(adv.reshape(-1), alpha_shift, config.normalize_advantages)
+        rows = ppo.PPOBatch(pol.obs, pol.action, pol.log_prob, adv, targets.reshape(-1))
+        params, opt_state, upd_metrics = ppo.minibatch_epochs(
+            lambda p, r: ppo.ppo_loss(p, policy, value_net.apply, r, config.clip_eps, config.value_coef,
+                                         config.value_gp_coef),
+            opt, params, state.opt_state, rows, k_upd, config.ppo_epochs, config.ppo_minibatches)
+        return params, opt_state, {"learned_reward": jnp.mean(learned), "policy_reward": jnp.mean(rewards),
+                                   **{f"ppo/{k}": v for k, v in upd_metrics.items()}}
 
+    def step(state: TrainState, hp: HParams, expert: Transition):
+        key, k_roll, k_exp, k_est, k_upd = jax.random.split(state.key, 5)
+        acted = act(state, expert, k_roll, k_exp)
+        est_state, learned, metrics = update_reward(state, hp, acted, k_est)
+        params, opt_state, upd_metrics = update_policy(state, hp, acted, learned, k_upd)
+        metrics.update(upd_metrics)
+
+        traj, ends = acted.traj, acted.ends
         n_done = jnp.sum(ends.done)
         # NaN, not 0, for a rollout in which no episode ended (plots and summaries skip NaNs).
         per_episode = jnp.where(n_done > 0, 1.0 / jnp.maximum(n_done, 1.0), jnp.nan)
         metrics.update({
             "env_reward": jnp.mean(traj.reward),
-            "entropy": -jnp.mean(pol.log_prob),
-            "expert_log_prob": jnp.mean(exp.log_prob),
+            "entropy": -jnp.mean(acted.policy_rows.log_prob),
+            "expert_log_prob": jnp.mean(acted.expert_rows.log_prob),
             "episodes": n_done,
             "episode_length": jnp.sum(ends.done * ends.episode_length) * per_episode,
             "episode_return": jnp.sum(ends.done * ends.episode_return) * per_episode,
             "terminated_frac": jnp.sum(traj.terminated) / jnp.maximum(n_done, 1.0),
         })
-        new_state = TrainState(params, opt_state, est_state, obs_stats, envs, key, state.iteration + 1)
+        new_state = TrainState(params, opt_state, est_state, acted.obs_stats, acted.envs, key, state.iteration + 1)
         return new_state, metrics
 
     def run(state, hp, expert, num_iterations: int):
@@ -161,7 +196,7 @@ def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regu
     def evaluate(state: TrainState, key, num_episodes: int):
         return rollout.evaluate(env, policy, state.params["policy"], state.obs_stats, key, num_episodes, episode_length)
 
-    return Trainer(init, step, run, evaluate, policy)
+    return Trainer(init, step, run, evaluate, policy, TrainStages(act, update_reward, update_policy))
 
 
 def make_train(config: Config, env, expert: Transition, estimator: EstimatorFn | None = None,

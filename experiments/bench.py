@@ -294,7 +294,11 @@ def train_markdown(results: dict) -> str:
              f"mujoco-mjx {meta['mujoco_mjx']}, {meta['date']}. shard={meta['shard']}, seeds={','.join(map(str, seeds))}, "
              f"unroll_length={meta['unroll_length']}, {meta['iterations']} iterations per timed call, median of "
              f"{meta['repeats']} calls; policy gaussian, 2x256 networks, default PPO/discriminator settings, "
-             f"dummy expert of random numbers.", "",
+             f"dummy expert of random numbers."
+             + "".join(f" {label}: {meta[k]}." for k, label in (("value_gp_coef", "value_gp_coef"),
+                                                               ("xla_flags", "XLA_FLAGS"),
+                                                               ("matmul_precision", "matmul precision"))
+                       if meta.get(k) not in (None, 1e-4)), "",
              "Steps/s count env steps of all seeds. Raw: the same env with uniform random actions, no resets, "
              f"{results['raw_steps']} steps per call. Compile: first call minus a steady one"
              + (" (a persistent compilation cache was set: compile times may be cache loads)" if meta["compilation_cache"] else "")
@@ -320,6 +324,17 @@ def train_markdown(results: dict) -> str:
             base = raw.get((r["env"], r["num_envs"]))
             lines.append(f"| {r['env']} | {r['num_envs']} | {r['env_steps_per_s']:,.0f} | "
                          f"{_fmt(None if base is None else r['env_steps_per_s'] / base, '.2f')} |")
+    if results.get("stages"):
+        step_ms = {(r["env"], r["num_envs"], r["algo"]): 1e3 * r["env_steps_per_call"] / r["iterations"]
+                   / r["train_env_steps_per_s"] for r in results["rows"] if r["seeds"] == 1}
+        lines += ["", "Stages of one seed's train step (`--stages`), each as its own jitted program, ms per iteration "
+                  "(median). 'fused step' is the whole train step from the table above.", "",
+                  "| env | N | algo | act | reward update | policy update | sum | fused step |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in results["stages"]:
+            fused = step_ms.get((r["env"], r["num_envs"], r["algo"]))
+            lines.append(f"| {r['env']} | {r['num_envs']} | {r['algo']} | {r['act_ms']:.1f} | {r['update_reward_ms']:.1f} | "
+                         f"{r['update_policy_ms']:.1f} | {r['sum_ms']:.1f} | {_fmt(fused, '.1f')} |")
     return "\n".join(lines) + "\n"
 
 
@@ -341,6 +356,7 @@ def merge_train(paths) -> dict:
         out["rows"] += r["rows"]
         out["raw"] += r["raw"]
         out["rollout"] += r.get("rollout", [])
+        out["stages"] = out.get("stages", []) + r.get("stages", [])
     out["meta"]["commands"] = [c for r in records for c in (r["meta"].get("commands") or [r["meta"]["command"]])]
     out["meta"]["command"] = " ; ".join(out["meta"]["commands"])
     out["meta"]["date"] = max(r["meta"]["date"] for r in records)
@@ -409,6 +425,44 @@ def _bench_rollout(env, env_name: str, n: int, steps: int, unroll_length: int, r
     return sps
 
 
+def _bench_stages(env, env_name: str, n: int, algo: str, hp, expert, args, results: dict) -> dict:
+    """Milliseconds per iteration of each stage of one seed's train step, each stage its own jitted
+    program (`Trainer.stages`): acting (rollout, normaliser, log-probs), the reward estimator's update
+    and relabel, the policy update (GAE, PPO epochs). Their sum exceeds the fused step by what XLA
+    saves by fusing them and by the stages' outputs being written out between programs."""
+    import jax
+    import numpy as np
+
+    from cairl_jax.config import Config
+    from cairl_jax.train import make_trainer
+
+    config = Config(env=env_name, algo=algo, num_envs=n, unroll_length=args.unroll_length, policy="gaussian",
+                    **({} if args.value_gp_coef is None else {"value_gp_coef": args.value_gp_coef}))
+    trainer = make_trainer(config, env)
+    act, update_reward, update_policy = (jax.jit(f) for f in trainer.stages)
+    state = jax.block_until_ready(jax.jit(trainer.init)(jax.random.PRNGKey(0), hp, expert))
+    keys = jax.random.split(jax.random.PRNGKey(1), 4)
+    calls = {"act": lambda: act(state, expert, keys[0], keys[1]),
+             "update_reward": lambda: update_reward(state, hp, acted, keys[2]),
+             "update_policy": lambda: update_policy(state, hp, acted, learned, keys[3])}
+    row = {"env": env_name, "num_envs": n, "algo": algo, "unroll_length": args.unroll_length}
+    acted = jax.block_until_ready(calls["act"]())  # compiles; its output feeds the later stages
+    learned = jax.block_until_ready(calls["update_reward"]()[1])
+    for name, fn in calls.items():
+        jax.block_until_ready(fn())  # compile (or warm)
+        times = []
+        for _ in range(max(args.repeats, 1) * args.iterations):
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn())
+            times.append(time.perf_counter() - t0)
+        row[f"{name}_ms"] = 1e3 * float(np.median(times))
+    row["sum_ms"] = row["act_ms"] + row["update_reward_ms"] + row["update_policy_ms"]
+    results.setdefault("stages", []).append(row)
+    print(f"{env_name:10s} N={n:6d} {algo:8s} stages (ms/iteration): act {row['act_ms']:.1f}  reward update "
+          f"{row['update_reward_ms']:.1f}  policy update {row['update_policy_ms']:.1f}", flush=True)
+    return row
+
+
 def _bench_train_row(env, env_name: str, n: int, n_seeds: int, algo: str, raw: float, hp, expert, mesh, args,
                      device) -> dict:
     """One timed training configuration: AOT compile, a first call, then `repeats` steady calls."""
@@ -418,8 +472,9 @@ def _bench_train_row(env, env_name: str, n: int, n_seeds: int, algo: str, raw: f
     from experiments import common
 
     shard = None if args.shard == "none" else args.shard
+    extra = {} if args.value_gp_coef is None else {"value_gp_coef": args.value_gp_coef}
     config = Config(env=env_name, algo=algo, num_envs=n, unroll_length=args.unroll_length,
-                    num_iterations=args.iterations, policy="gaussian")
+                    num_iterations=args.iterations, policy="gaussian", **extra)
     trainer, seed_keys, init, run = common.make_seed_functions(config, n_seeds, shard=shard, env=env,
                                                                devices=None if mesh is None else list(mesh.devices.flat))
     t0 = time.perf_counter()
@@ -454,7 +509,7 @@ def bench_train(args) -> dict:
 
     import envs_mjx
     from cairl_jax import sharding
-    from cairl_jax.config import HParams
+    from cairl_jax.config import Config, HParams
     from experiments import common
 
     shard = None if args.shard == "none" else args.shard
@@ -474,6 +529,10 @@ def bench_train(args) -> dict:
                         "mujoco_mjx": mjx_version, "device": str(device.device_kind), "platform": device.platform,
                         "devices_used": n_dev, "shard": args.shard, "seeds": args.seeds,
                         "unroll_length": args.unroll_length, "iterations": args.iterations, "repeats": args.repeats,
+                        "value_gp_coef": args.value_gp_coef if args.value_gp_coef is not None else Config.value_gp_coef,
+                        # settings that change the compiled program without changing our code
+                        "xla_flags": os.environ.get("XLA_FLAGS"),
+                        "matmul_precision": jax.config.jax_default_matmul_precision,
                         "compilation_cache": jax.config.jax_compilation_cache_dir or os.environ.get("JAX_COMPILATION_CACHE_DIR"),
                         "command": "python -m experiments.bench " + " ".join(args.argv)}}
     def save():
@@ -494,6 +553,8 @@ def bench_train(args) -> dict:
                     _bench_rollout(env, env_name, n, steps, args.unroll_length, args.repeats, results)
                     save()
                 for algo in args.algos:
+                    if args.stages and n_seeds == args.seeds[0] == 1:
+                        _bench_stages(env, env_name, n, algo, hp, expert, args, results)
                     row = _bench_train_row(env, env_name, n, n_seeds, algo, raw, hp, expert, mesh, args, device)
                     base = next((r for r in results["rows"] if (r["env"], r["num_envs"], r["algo"], r["seeds"])
                                  == (env_name, n, algo, args.seeds[0])), row)
@@ -544,9 +605,13 @@ def main(argv=None) -> int:
     t.add_argument("--out", default=None,
                    help="write OUT.json and OUT.md, rewritten after every row (default "
                         "docs/results/bench_train_<device>; 'none' writes nothing)")
+    t.add_argument("--value-gp-coef", type=float, default=None, metavar="C",
+                   help="the value network's gradient penalty (config value_gp_coef; default 1e-4, 0 turns it off), "
+                        "to measure what it costs")
     t.add_argument("--stages", action="store_true",
                    help="also time the acting stage alone (policy, env steps, auto-resets) per env and N, to split "
-                        "the train step's overhead over raw stepping into acting and updates")
+                        "the train step's overhead over raw stepping into acting and updates; and, with one seed, each "
+                        "stage of the train step (act, reward update, policy update) per algo as its own program")
     t.add_argument("--quick", action="store_true",
                    help="a CPU smoke run: hopper, N=8, cairl, unroll 4, 1 iteration, 1 repeat (unless given)")
     b = sub.add_parser("brax-ppo", help="brax's own PPO on brax's env (mjx backend): train-steps/s, wall time, return")
@@ -605,6 +670,8 @@ def main(argv=None) -> int:
             p.error(f"--seeds: expected comma-separated integers, got {args.seeds!r}")
         if min(args.num_envs + args.seeds) < 1 or min(args.unroll_length, args.iterations, args.repeats) < 1:
             p.error("--num-envs, --unroll-length, --iterations, --repeats and --seeds must be >= 1")
+        if args.value_gp_coef is not None and not args.value_gp_coef >= 0.0:
+            p.error(f"--value-gp-coef: must be >= 0, got {args.value_gp_coef}")
         import jax
 
         if args.shard != "none":

@@ -9,7 +9,7 @@ from experiments import bench
 
 def test_bench_train_quick_writes_json_and_markdown(tmp_path, capsys):
     out = tmp_path / "bench"
-    assert bench.main(["train", "--quick", "--stages", "--out", str(out) + ".json"]) == 0
+    assert bench.main(["train", "--quick", "--stages", "--value-gp-coef", "0", "--out", str(out) + ".json"]) == 0
     data = json.loads((tmp_path / "bench.json").read_text())
     (row,) = data["rows"]
     assert (row["env"], row["num_envs"], row["algo"], row["unroll_length"], row["iterations"]) == ("hopper", 8, "cairl", 4, 1)
@@ -25,20 +25,28 @@ def test_bench_train_quick_writes_json_and_markdown(tmp_path, capsys):
     (acting,) = data["rollout"]
     assert (acting["env"], acting["num_envs"], acting["steps"]) == ("hopper", 8, data["raw_steps"])
     assert acting["env_steps_per_s"] > 0
+    # ... and each stage of the train step as its own program, for the one seed.
+    (stages,) = data["stages"]
+    assert (stages["env"], stages["num_envs"], stages["algo"]) == ("hopper", 8, "cairl")
+    assert min(stages["act_ms"], stages["update_reward_ms"], stages["update_policy_ms"]) > 0
+    assert stages["sum_ms"] == pytest.approx(stages["act_ms"] + stages["update_reward_ms"] + stages["update_policy_ms"])
     meta = data["meta"]
+    assert meta["value_gp_coef"] == 0.0 and "value_gp_coef: 0.0" in (tmp_path / "bench.md").read_text()
     for key in ["device", "jax", "mujoco", "date", "command", "devices_used"]:
         assert meta[key], key
     assert "--quick" in meta["command"]
     md = (tmp_path / "bench.md").read_text()
     assert "| hopper | 8 | cairl |" in md and meta["device"] in md
     assert "Acting stage alone" in md and f"| hopper | 8 | {acting['env_steps_per_s']:,.0f} |" in md
+    assert f"| hopper | 8 | cairl | {stages['act_ms']:.1f} | {stages['update_reward_ms']:.1f} |" in md
     assert "| hopper | 8 | cairl |" in capsys.readouterr().out
 
     # Records of separate commands (e.g. one per env) join into one table.
     assert bench.main(["merge", str(tmp_path / "bench.json"), str(tmp_path / "bench.json"), "--out", str(tmp_path / "all")]) == 0
     merged = json.loads((tmp_path / "all.json").read_text())
     assert len(merged["rows"]) == 2 and len(merged["meta"]["commands"]) == 2 and len(merged["rollout"]) == 2
-    assert (tmp_path / "all.md").read_text().count("| hopper | 8 | cairl |") == 2
+    assert len(merged["stages"]) == 2
+    assert (tmp_path / "all.md").read_text().count("| hopper | 8 | cairl | 1 |") == 2  # seeds column: the main table
 
 
 def test_device_put_replicated_shim_stacks_one_copy_per_device():
