@@ -15,7 +15,27 @@ def _has_nvidia_gpu() -> bool:
     return os.path.exists("/proc/driver/nvidia/version") or os.path.exists("/dev/nvidia0")
 
 
-def choose_gl_backend(environ=os.environ, platform: str = sys.platform, find_library=ctypes.util.find_library,
+# The sonames PyOpenGL's loader tries (it dlopens them, so LD_LIBRARY_PATH counts).
+_SONAMES = {"EGL": ("libEGL.so.1", "libEGL.so"), "OSMesa": ("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so")}
+
+
+def find_gl_library(name: str) -> str | None:
+    """`ctypes.util.find_library(name)`, else the first of PyOpenGL's sonames for it that dlopen
+    loads. find_library reads only ldconfig's cache, which misses libraries on LD_LIBRARY_PATH,
+    e.g. the NVIDIA driver's libEGL mounted into a container."""
+    found = ctypes.util.find_library(name)
+    if found is not None:
+        return found
+    for soname in _SONAMES.get(name, ()):
+        try:
+            ctypes.CDLL(soname)
+        except OSError:
+            continue
+        return soname
+    return None
+
+
+def choose_gl_backend(environ=os.environ, platform: str = sys.platform, find_library=find_gl_library,
                       has_gpu=_has_nvidia_gpu):
     """Set MUJOCO_GL and PYOPENGL_PLATFORM in `environ` for a headless Linux machine; returns the
     backend chosen, or None where nothing was changed.

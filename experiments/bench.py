@@ -492,6 +492,11 @@ def _bench_train_row(env, env_name: str, n: int, n_seeds: int, algo: str, raw: f
     call()
     first_call = aot_compile + time.perf_counter() - t0
     wall, all_s = _time_calls(call, args.repeats)
+    trace_dir = None
+    if args.trace:  # one more steady call, under the profiler (view with TensorBoard's profile plugin / xprof)
+        trace_dir = os.path.join(args.trace, _slug(f"{env_name}_{n}_{algo}_s{n_seeds}"))
+        with jax.profiler.trace(trace_dir):
+            call()
     steps = n_seeds * config.batch_size * args.iterations
     sps = steps / wall
     return {"env": env_name, "num_envs": n, "algo": algo, "seeds": n_seeds, "shard": args.shard,
@@ -499,7 +504,7 @@ def _bench_train_row(env, env_name: str, n: int, n_seeds: int, algo: str, raw: f
             "wall_s": wall, "all_s": all_s, "train_env_steps_per_s": sps, "raw_env_steps_per_s": raw,
             "ratio_to_raw": sps / raw, "compile_s": first_call - wall, "aot_compile_s": aot_compile,
             "first_call_s": first_call, "init_first_call_s": init_first, **_memory(device),
-            "program_memory": _program_memory(compiled)}
+            "program_memory": _program_memory(compiled), "trace_dir": trace_dir}
 
 
 def bench_train(args) -> dict:
@@ -608,6 +613,9 @@ def main(argv=None) -> int:
     t.add_argument("--value-gp-coef", type=float, default=None, metavar="C",
                    help="the value network's gradient penalty (config value_gp_coef; default 1e-4, 0 turns it off), "
                         "to measure what it costs")
+    t.add_argument("--trace", default=None, metavar="DIR",
+                   help="after each row's timed calls, run one more under jax.profiler.trace into DIR/<env>_<N>_<algo>_s<seeds> "
+                        "(open with TensorBoard's profile plugin or xprof)")
     t.add_argument("--stages", action="store_true",
                    help="also time the acting stage alone (policy, env steps, auto-resets) per env and N, to split "
                         "the train step's overhead over raw stepping into acting and updates; and, with one seed, each "

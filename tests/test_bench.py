@@ -9,7 +9,8 @@ from experiments import bench
 
 def test_bench_train_quick_writes_json_and_markdown(tmp_path, capsys):
     out = tmp_path / "bench"
-    assert bench.main(["train", "--quick", "--stages", "--value-gp-coef", "0", "--out", str(out) + ".json"]) == 0
+    assert bench.main(["train", "--quick", "--stages", "--value-gp-coef", "0", "--trace", str(tmp_path / "trace"),
+                       "--out", str(out) + ".json"]) == 0
     data = json.loads((tmp_path / "bench.json").read_text())
     (row,) = data["rows"]
     assert (row["env"], row["num_envs"], row["algo"], row["unroll_length"], row["iterations"]) == ("hopper", 8, "cairl", 4, 1)
@@ -21,6 +22,9 @@ def test_bench_train_quick_writes_json_and_markdown(tmp_path, capsys):
     assert row["env_steps_per_call"] == 8 * 4 * 1 and row["seeds"] == 1 and row["throughput_ratio_to_first_seeds"] == 1.0
     assert row["program_memory"]["total_bytes"] > 0  # XLA's account; the allocator's peak is None on CPU
     assert data["raw"][0]["env_steps_per_s"] == row["raw_env_steps_per_s"]
+    # --trace: one more call under the profiler, in a directory per row.
+    assert row["trace_dir"] == str(tmp_path / "trace" / "hopper_8_cairl_s1")
+    assert list((tmp_path / "trace" / "hopper_8_cairl_s1").rglob("*.xplane.pb"))
     # --stages: the acting stage alone, same env, N and number of steps as the raw figure.
     (acting,) = data["rollout"]
     assert (acting["env"], acting["num_envs"], acting["steps"]) == ("hopper", 8, data["raw_steps"])

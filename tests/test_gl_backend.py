@@ -37,3 +37,26 @@ def test_a_set_pyopengl_platform_is_kept():
     env = {"PYOPENGL_PLATFORM": "egl"}
     assert choose_gl_backend(env, "linux", _finder("OSMesa"), lambda: False) == "osmesa"
     assert env == {"MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "egl"}
+
+
+def test_find_gl_library_falls_back_to_dlopen(monkeypatch):
+    """A library that ldconfig's cache misses but dlopen loads (LD_LIBRARY_PATH) is found by its soname."""
+    import ctypes
+    import ctypes.util
+
+    import experiments
+
+    loaded = []
+
+    def fake_cdll(soname):
+        loaded.append(soname)
+        if soname != "libEGL.so.1":
+            raise OSError(soname)
+
+    monkeypatch.setattr(ctypes.util, "find_library", lambda name: None)
+    monkeypatch.setattr(ctypes, "CDLL", fake_cdll)
+    assert experiments.find_gl_library("EGL") == "libEGL.so.1"
+    assert experiments.find_gl_library("OSMesa") is None
+    assert loaded == ["libEGL.so.1", "libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so"]
+    monkeypatch.setattr(ctypes.util, "find_library", lambda name: f"lib{name}.so.9")
+    assert experiments.find_gl_library("OSMesa") == "libOSMesa.so.9"  # ldconfig's answer first
