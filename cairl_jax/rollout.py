@@ -9,6 +9,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+from jax import custom_batching
 
 from cairl_jax import normalization
 from cairl_jax.networks import Policy
@@ -31,8 +32,35 @@ class EpisodeEnds(NamedTuple):
     episode_length: jax.Array
 
 
+def over_envs(fn):
+    """`jax.vmap(fn)` over a leading env axis [B], for the env's reset and step.
+
+    Under further vmaps (seeds, hyperparameter lanes) the outer axes are folded into the env
+    axis, [S, B] -> [S*B], instead of batching the env's computation a second time: the physics
+    of S x B independent envs is one batch of S*B envs either way, and the nested batching of
+    MJX's step ran 1.8x slower on CPU (hopper, 256 envs, one outer lane; identical results).
+    """
+    batched = jax.vmap(fn)
+
+    @custom_batching.custom_vmap
+    def apply(*args):
+        return batched(*args)
+
+    @apply.def_vmap
+    def fold_outer_axis(axis_size, in_batched, *args):
+        leaves, treedef = jax.tree_util.tree_flatten(args)
+        leaves = [x if b else jnp.broadcast_to(x, (axis_size,) + x.shape)
+                  for x, b in zip(leaves, jax.tree_util.tree_leaves(in_batched))]
+        folded = [x.reshape((x.shape[0] * x.shape[1],) + x.shape[2:]) for x in leaves]  # explicit: sizes may be 0
+        out = apply(*jax.tree_util.tree_unflatten(treedef, folded))
+        out = jax.tree_util.tree_map(lambda x: x.reshape((axis_size, x.shape[0] // axis_size) + x.shape[1:]), out)
+        return out, jax.tree_util.tree_map(lambda _: True, out)
+
+    return apply
+
+
 def init_envs(env, key, num_envs: int) -> EnvCarry:
-    state = jax.vmap(env.reset)(jax.random.split(key, num_envs))
+    state = over_envs(env.reset)(jax.random.split(key, num_envs))
     zeros = jnp.zeros((num_envs,))
     return EnvCarry(state, zeros, zeros)
 
@@ -51,13 +79,13 @@ def unroll(env, policy: Policy, policy_params, obs_stats, carry: EnvCarry, key, 
         k_act, k_reset = jax.random.split(k)
         s = c.state
         action, log_prob = policy.sample(policy_params, normalization.normalize(obs_stats, s.obs), k_act)
-        ns = jax.vmap(env.step)(s, action)
+        ns = over_envs(env.step)(s, action)
         truncated = ns.info["truncation"]
         terminated = ns.done * (1.0 - truncated)
         tr = Transition(s.obs, action, ns.reward, ns.obs, terminated, truncated, log_prob, {})
         ep_ret, ep_len = c.episode_return + ns.reward, c.episode_length + 1
         ends = EpisodeEnds(ns.done, ep_ret, ep_len)
-        fresh = jax.vmap(env.reset)(jax.random.split(k_reset, ns.done.shape[0]))
+        fresh = over_envs(env.reset)(jax.random.split(k_reset, ns.done.shape[0]))
         done = ns.done > 0
         new_carry = EnvCarry(_where(done, fresh, ns), jnp.where(done, 0.0, ep_ret), jnp.where(done, 0.0, ep_len))
         return new_carry, (tr, ends)
@@ -73,12 +101,12 @@ def evaluate(env, policy: Policy, policy_params, obs_stats, key, num_episodes: i
     episode (e.g. "goal_index" for multi-goal tasks), plus "positions" [L+1, E, obs] for plots.
     """
     k_reset, k_run = jax.random.split(key)
-    state = jax.vmap(env.reset)(jax.random.split(k_reset, num_episodes))
+    state = over_envs(env.reset)(jax.random.split(k_reset, num_episodes))
 
     def step(c, k):
         s, alive, ret, length, metrics = c
         action, _ = policy.sample(policy_params, normalization.normalize(obs_stats, s.obs), k)
-        ns = jax.vmap(env.step)(s, action)
+        ns = over_envs(env.step)(s, action)
         ns = _where(alive > 0, ns, s)
         ret = ret + alive * ns.reward
         length = length + alive
