@@ -287,3 +287,31 @@ def test_with_absorbing_state_reward_and_shapes():
 
 
 
+
+
+def test_discriminator_regularisers_read_and_differentiate_through_logit_extras():
+    """logits may return (logits, extras); a regulariser on those extras trains the network exactly
+    as one that recomputes the same quantity itself."""
+    from cairl_jax.estimators.base import discriminator
+
+    net = scalar_mlp(H)
+    init = lambda key, sample: net.init(key, sample.obs)
+    plain = lambda params, b: net.apply(params, b.obs)[..., 0]
+    with_extra = lambda params, b: (plain(params, b), {"out": plain(params, b)})
+    square_recomputed = lambda params, e, p, key: 0.3 * jnp.mean(plain(params, e) ** 2 + plain(params, p) ** 2)
+    square_from_extras = lambda params, e, p, key: 0.3 * jnp.mean(e.extras["out"] ** 2 + p.extras["out"] ** 2)
+    expert, policy = _batch(0, (16,), obs_mean=0.5), _batch(1, (16,), obs_mean=-0.5)
+    states = []
+    for logits, reg in [(plain, square_recomputed), (with_extra, square_from_extras), (plain, None)]:
+        est = discriminator(init, logits, plain, optax.sgd(0.1), num_steps=3, minibatch_size=8,
+                            regularisers=[] if reg is None else [reg])
+        s0 = est.init(jax.random.PRNGKey(0), expert)
+        states.append(est.update(s0, policy, expert, jax.random.PRNGKey(1)))
+    (a, ma), (b, mb), (c, _) = states
+    for x, y, z in zip(jax.tree_util.tree_leaves(a.params), jax.tree_util.tree_leaves(b.params),
+                       jax.tree_util.tree_leaves(c.params)):
+        np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-7)
+    assert float(ma["reg"]) == pytest.approx(float(mb["reg"]), rel=1e-5) and float(ma["reg"]) > 0
+    # ... and the penalty does change the update (else the comparison above proves nothing)
+    assert any(float(jnp.max(jnp.abs(x - z))) > 1e-4
+               for x, z in zip(jax.tree_util.tree_leaves(a.params), jax.tree_util.tree_leaves(c.params)))

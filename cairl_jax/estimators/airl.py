@@ -35,9 +35,12 @@ class ShapedRewardNet(nn.Module):
         """The reward network's output before the (optional) softplus."""
         return self.reward_net(jnp.concatenate([obs, action], axis=-1))[..., 0]
 
+    def reward_and_preactivation(self, obs, action):
+        pre = self.reward_preactivation(obs, action)
+        return (jax.nn.softplus(pre) if self.softplus else pre), pre
+
     def reward(self, obs, action):
-        r = self.reward_preactivation(obs, action)
-        return jax.nn.softplus(r) if self.softplus else r
+        return self.reward_and_preactivation(obs, action)[0]
 
     def potential(self, obs):
         return self.potential_net(obs)[..., 0]

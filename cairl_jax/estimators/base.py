@@ -66,6 +66,10 @@ def discriminator(
     """A logistic discriminator, expert = 1, policy = 0, trained for `num_steps` minibatch steps.
 
     loss(params) = logistic_loss(logits(expert), logits(policy)) + sum_k reg_k(params, ...);
+    logits(params, batch) returns [B], or ([B], extras): per-row values computed on the way to the
+    logit (e.g. a potential h(s)) that the regularisers then read from `batch.extras`. They are
+    computed once per minibatch and differentiated through, so a penalty on them shares the logit's
+    forward and backward passes instead of running the network again;
     rows may carry `extras["weight"]` (e.g. absorbing self-loops), used by the logistic loss.
     prepare(params, batch) -> batch runs once per update on both full batches with the parameters
     from before the update, e.g. to fix a bootstrap target for all `num_steps` steps.
@@ -75,8 +79,12 @@ def discriminator(
         params = init_params(key, sample)
         return DiscriminatorState(params, optimizer.init(params))
 
+    def scored(params, batch):
+        out = logits(params, batch)
+        return (out[0], with_extras(batch, **out[1])) if isinstance(out, tuple) else (out, batch)
+
     def loss_fn(params, expert, policy, key):
-        le, lp = logits(params, expert), logits(params, policy)
+        (le, expert), (lp, policy) = scored(params, expert), scored(params, policy)
         data_loss = losses.logistic_loss(le, lp, expert.extras.get("weight"), policy.extras.get("weight"))
         keys = jax.random.split(key, max(len(regularisers), 1))
         reg = sum((r(params, expert, policy, k) for r, k in zip(regularisers, keys)), jnp.zeros(()))

@@ -25,6 +25,8 @@ from cairl_jax.types import Transition
 
 STATE_LOGIT = "state_logit"
 TARGET_POTENTIAL = "target_potential"
+POTENTIAL = "potential"  # h_psi(s) of a minibatch row, from the logit's pass (see base.discriminator)
+REWARD_PRE = "reward_preactivation"  # r_theta's output before the softplus, likewise
 
 
 def state_discriminator(optimizer, *, num_steps, minibatch_size, gp_coef, hidden=HIDDEN) -> RewardEstimator:
@@ -61,28 +63,22 @@ def reward_discriminator(optimizer, *, gamma, num_steps, minibatch_size, gp_coef
         h_next = net.apply(params, batch.next_obs, method=ShapedRewardNet.potential)
         return with_extras(batch, **{TARGET_POTENTIAL: losses.target_potential(h_next, batch.terminated)})
 
-    def shaped(params, batch: Transition):
-        r = net.apply(params, batch.obs, batch.action, method=ShapedRewardNet.reward)
-        h = net.apply(params, batch.obs, method=ShapedRewardNet.potential)
-        h_bar = batch.extras[TARGET_POTENTIAL]
-        return r + gamma * h_bar - h, h, h_bar
-
     def logits(params, batch):
-        f, _, _ = shaped(params, batch)
+        r, pre = net.apply(params, batch.obs, batch.action, method=ShapedRewardNet.reward_and_preactivation)
+        h = net.apply(params, batch.obs, method=ShapedRewardNet.potential)
+        f = r + gamma * batch.extras[TARGET_POTENTIAL] - h
         log_u = dist.log_uniform_density(batch.action.shape[-1])
-        return cairl_logit(f, batch.extras[STATE_LOGIT], batch.log_prob, log_u)
+        # h and the pre-activation go to the penalties below through extras: one pass of each net.
+        return cairl_logit(f, batch.extras[STATE_LOGIT], batch.log_prob, log_u), {POTENTIAL: h, REWARD_PRE: pre}
 
     def shaping(params, expert, policy, key):
-        del key
-        _, h_e, hb_e = shaped(params, expert)
-        _, h_p, hb_p = shaped(params, policy)
-        return 0.5 * (losses.shaping_penalty(h_e, hb_e, gamma, shaping_coef)
-                      + losses.shaping_penalty(h_p, hb_p, gamma, shaping_coef))
+        del params, key
+        penalty = lambda b: losses.shaping_penalty(b.extras[POTENTIAL], b.extras[TARGET_POTENTIAL], gamma, shaping_coef)
+        return 0.5 * (penalty(expert) + penalty(policy))
 
     def activation(params, expert, policy, key):
-        del key
-        pre = lambda b: net.apply(params, b.obs, b.action, method=ShapedRewardNet.reward_preactivation)
-        return losses.activation_penalty(pre(expert), pre(policy), activation_coef)
+        del params, key
+        return losses.activation_penalty(expert.extras[REWARD_PRE], policy.extras[REWARD_PRE], activation_coef)
 
     def r_minus_h(params, x):
         obs, action = x
