@@ -169,9 +169,13 @@ def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regu
 
     def step(state: TrainState, hp: HParams, expert: Transition):
         key, k_roll, k_exp, k_est, k_upd = jax.random.split(state.key, 5)
-        acted = act(state, expert, k_roll, k_exp)
-        est_state, learned, metrics = update_reward(state, hp, acted, k_est)
-        params, opt_state, upd_metrics = update_policy(state, hp, acted, learned, k_upd)
+        # Named scopes label each stage's ops in compiled HLO and profiler traces (experiments.traces).
+        with jax.named_scope("act"):
+            acted = act(state, expert, k_roll, k_exp)
+        with jax.named_scope("update_reward"):
+            est_state, learned, metrics = update_reward(state, hp, acted, k_est)
+        with jax.named_scope("update_policy"):
+            params, opt_state, upd_metrics = update_policy(state, hp, acted, learned, k_upd)
         metrics.update(upd_metrics)
 
         traj, ends = acted.traj, acted.ends

@@ -1,4 +1,4 @@
-"""Command-line entry points: run, transfer, expert, demos, table2, sweep, bench, plots.
+"""Command-line entry points: run, transfer, expert, demos, table2, table4, sweep, bench, traces, plots.
 
 Importing this package picks an offscreen OpenGL backend for mujoco's renderer on a headless
 Linux machine (`choose_gl_backend`), before any entry point imports mujoco, so that frame strips

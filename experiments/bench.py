@@ -497,6 +497,8 @@ def _bench_train_row(env, env_name: str, n: int, n_seeds: int, algo: str, raw: f
         trace_dir = os.path.join(args.trace, _slug(f"{env_name}_{n}_{algo}_s{n_seeds}"))
         with jax.profiler.trace(trace_dir):
             call()
+        # the program's HLO, whose op metadata maps the trace's op names to the stages' named scopes
+        common.write_atomic(os.path.join(trace_dir, "program.hlo.txt"), compiled.as_text())
     steps = n_seeds * config.batch_size * args.iterations
     sps = steps / wall
     return {"env": env_name, "num_envs": n, "algo": algo, "seeds": n_seeds, "shard": args.shard,

@@ -25,6 +25,12 @@ def test_bench_train_quick_writes_json_and_markdown(tmp_path, capsys):
     # --trace: one more call under the profiler, in a directory per row.
     assert row["trace_dir"] == str(tmp_path / "trace" / "hopper_8_cairl_s1")
     assert list((tmp_path / "trace" / "hopper_8_cairl_s1").rglob("*.xplane.pb"))
+    from experiments import traces
+
+    (proc,) = traces.summarise(row["trace_dir"])["processes"].values()  # the CPU host
+    assert set(traces.STAGES) <= set(proc["stages_ms"]) and min(proc["stages_ms"][s] for s in traces.STAGES) > 0
+    assert proc["total_ms"] == pytest.approx(sum(proc["stages_ms"].values()))
+    assert proc["stages_ms"].get("other", 0) < 0.5 * proc["total_ms"]  # most op time is traced to a stage
     # --stages: the acting stage alone, same env, N and number of steps as the raw figure.
     (acting,) = data["rollout"]
     assert (acting["env"], acting["num_envs"], acting["steps"]) == ("hopper", 8, data["raw_steps"])
@@ -79,3 +85,29 @@ def test_brax_ppo_bad_flags_exit_2_before_training(argv, message, capsys):
     with pytest.raises(SystemExit) as exc:
         bench.main(["brax-ppo", *argv])
     assert exc.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_trace_stages_come_from_op_metadata_called_computations_and_operands():
+    from experiments import traces
+
+    hlo = "\n".join([
+        "%fused_computation.1 (p: f32[4]) -> f32[4] {",
+        '  ROOT %mul.1 = f32[4]{0} multiply(%p, %p), metadata={op_name="jit(run)/while/body/update_policy/mul"}',
+        "}",
+        "ENTRY %main (a: f32[4]) -> f32[4] {",
+        '  %add.1 = f32[4]{0} add(%a, %a), metadata={op_name="jit(run)/while/body/act/add"}',
+        "  %fusion.1 = f32[4]{0} fusion(%add.1), kind=kLoop, calls=%fused_computation.1",
+        "  %bitcast.1 = f32[4]{0} bitcast(%add.1)",
+        '  ROOT %sub.1 = f32[4]{0} subtract(%bitcast.1, %a), metadata={op_name="jit(run)/reduce_sum"}',
+        "}"])
+    stage = traces.stage_of_ops(hlo)
+    assert stage["add.1"] == "act" and stage["mul.1"] == "update_policy" and stage["sub.1"] == "other"
+    assert stage["fusion.1"] == "update_policy"  # from the computation it calls
+    assert stage["bitcast.1"] == "act"  # from its operand
+
+    # self time: a parent's duration less its nested children on the same thread
+    ev = lambda name, ts, dur, tid=1: {"ph": "X", "pid": 1, "tid": tid, "ts": ts, "dur": dur, "name": name,
+                                       "args": {"hlo_op": name}}
+    got = {e["name"]: us for e, us in traces.self_times([ev("while.1", 0, 100), ev("a", 10, 30), ev("b", 50, 20),
+                                                          ev("c", 55, 5), ev("d", 0, 40, tid=2)])}
+    assert got == {"while.1": 50, "a": 30, "b": 15, "c": 5, "d": 40}
