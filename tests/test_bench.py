@@ -111,3 +111,14 @@ def test_trace_stages_come_from_op_metadata_called_computations_and_operands():
     got = {e["name"]: us for e, us in traces.self_times([ev("while.1", 0, 100), ev("a", 10, 30), ev("b", 50, 20),
                                                           ev("c", 55, 5), ev("d", 0, 40, tid=2)])}
     assert got == {"while.1": 50, "a": 30, "b": 15, "c": 5, "d": 40}
+
+
+def test_traces_cli_names_a_directory_without_a_trace(tmp_path, capsys):
+    from experiments import traces
+
+    with pytest.raises(SystemExit) as e:
+        traces.main([str(tmp_path)])
+    assert e.value.code == 2 and str(tmp_path) in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        traces.main([str(tmp_path), "--top", "0"])
+    assert e.value.code == 2 and "--top" in capsys.readouterr().err
