@@ -38,6 +38,10 @@ class Config:
     ppo_minibatches: int = 5  # ppo_epochs * ppo_minibatches gradient steps per iteration (paper: 15)
     disc_steps: int = 15  # gradient steps per discriminator per iteration
     disc_minibatch: int = 512  # rows from each of the policy and expert batches per step
+    # Rollouts the discriminators draw policy rows from: this iteration's and the disc_rollouts - 1
+    # before it (Table 3's "discriminator rollouts" read as a replay; 1 = this rollout only, the
+    # default; see docs/method_notes.md).
+    disc_rollouts: int = 1
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_eps: float = 0.2
@@ -57,7 +61,7 @@ class Config:
     def validate(self) -> None:
         """Raise ValueError naming the field for values that cannot run."""
         positive = ["num_envs", "unroll_length", "num_iterations", "ppo_epochs", "ppo_minibatches",
-                    "disc_steps", "disc_minibatch", "num_modes"]
+                    "disc_steps", "disc_minibatch", "num_modes", "disc_rollouts"]
         for name in positive:
             if getattr(self, name) < 1:
                 raise ValueError(f"config field {name!r} must be >= 1, got {getattr(self, name)}")

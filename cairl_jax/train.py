@@ -30,6 +30,7 @@ class TrainState(NamedTuple):
     envs: rollout.EnvCarry
     key: jax.Array
     iteration: jax.Array
+    replay: Transition  # [disc_rollouts - 1, T*B] raw rows of the previous rollouts, newest first
 
 
 class Trainer(NamedTuple):
@@ -56,6 +57,8 @@ class Acted(NamedTuple):
     obs_stats: normalization.RunningStats  # updated with traj.obs
     policy_rows: Transition  # [T*B] rows of traj, normalised by obs_stats, log_prob = log pi_old(a|s)
     expert_rows: Transition  # the iteration's expert rows, normalised the same way, with log pi_old(a|s)
+    disc_rows: Transition  # [disc_rollouts*T*B] policy rows for the discriminators: policy_rows, then the replay's
+    replay: Transition  # the replay after this rollout: [disc_rollouts - 1, T*B] raw rows, newest first
 
 
 class TrainStages(NamedTuple):
@@ -122,24 +125,37 @@ def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regu
         sample = expert._replace(extras={})
         est_state = None if is_bc else estimator(hp).init(k_est, jax.tree_util.tree_map(lambda x: x[:2], sample))
         envs = rollout.init_envs(env, k_env, config.num_envs)
-        return TrainState(params, opt_state, est_state, obs_stats, envs, k_next, jnp.zeros((), jnp.int32))
+        replay = jax.tree_util.tree_map(lambda x: jnp.zeros((config.disc_rollouts - 1, n_rows) + x.shape[1:], x.dtype),
+                                        sample)
+        return TrainState(params, opt_state, est_state, obs_stats, envs, k_next, jnp.zeros((), jnp.int32), replay)
 
     def act(state: TrainState, expert: Transition, k_roll, k_exp) -> Acted:
         envs, traj, ends = rollout.unroll(env, policy, state.params["policy"], state.obs_stats, state.envs,
                                           k_roll, config.unroll_length)
         obs_stats = normalization.update(state.obs_stats, traj.obs, config.obs_norm_decay)
-        # log pi_old under the *new* normaliser, so PPO's first ratio is exactly 1.
-        pol = normalise(obs_stats, _flatten(traj))
-        pol = pol._replace(log_prob=policy.log_prob(state.params["policy"], pol.obs, pol.action))
-        exp = normalise(obs_stats, sample_rows(k_exp, expert._replace(extras={}), n_expert_rows))
-        exp = exp._replace(log_prob=policy.log_prob(state.params["policy"], exp.obs, exp.action))
-        return Acted(envs, traj, ends, obs_stats, pol, exp)
+
+        def scored(raw_rows):  # log pi_old under the *new* normaliser, so PPO's first ratio is exactly 1
+            rows = normalise(obs_stats, raw_rows)
+            return rows._replace(log_prob=policy.log_prob(state.params["policy"], rows.obs, rows.action))
+
+        raw = _flatten(traj)
+        pol = scored(raw)
+        exp = scored(sample_rows(k_exp, expert._replace(extras={}), n_expert_rows))
+        disc, replay = pol, state.replay
+        if config.disc_rollouts > 1:
+            # Slots not filled yet (the first iterations) hold this rollout again.
+            filled = jnp.arange(config.disc_rollouts - 1) < state.iteration
+            past = jax.tree_util.tree_map(
+                lambda r, c: jnp.where(filled.reshape((-1,) + (1,) * (r.ndim - 1)), r, c[None]), state.replay, raw)
+            disc = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), pol, scored(_flatten(past)))
+            replay = jax.tree_util.tree_map(lambda c, r: jnp.concatenate([c[None], r[:-1]]), raw, state.replay)
+        return Acted(envs, traj, ends, obs_stats, pol, exp, disc, replay)
 
     def update_reward(state: TrainState, hp: HParams, acted: Acted, k_est):
         if is_bc:
             return state.estimator_state, jnp.zeros(acted.policy_rows.reward.shape), {}
         est = estimator(hp)
-        est_state, est_metrics = est.update(state.estimator_state, acted.policy_rows, acted.expert_rows, k_est)
+        est_state, est_metrics = est.update(state.estimator_state, acted.disc_rows, acted.expert_rows, k_est)
         learned = est.reward(est_state, acted.policy_rows)
         return est_state, learned, {f"est/{k}": v for k, v in est_metrics.items()}
 
@@ -191,7 +207,8 @@ def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regu
             "episode_return": jnp.sum(ends.done * ends.episode_return) * per_episode,
             "terminated_frac": jnp.sum(traj.terminated) / jnp.maximum(n_done, 1.0),
         })
-        new_state = TrainState(params, opt_state, est_state, acted.obs_stats, acted.envs, key, state.iteration + 1)
+        new_state = TrainState(params, opt_state, est_state, acted.obs_stats, acted.envs, key, state.iteration + 1,
+                               acted.replay)
         return new_state, metrics
 
     def run(state, hp, expert, num_iterations: int):

@@ -72,6 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="parallel envs per seed (default: 64 for goal tasks, 512 for MuJoCo tasks)")
     p.add_argument("--unroll-length", type=int, default=None,
                    help="steps per env per iteration; num_envs*unroll_length = rollout batch (default 32)")
+    p.add_argument("--disc-rollouts", type=int, default=1, metavar="K",
+                   help="the discriminators draw policy rows from this rollout and the K-1 before it (Table 3's "
+                        "'discriminator rollouts' read as a replay; default 1: this rollout only)")
     p.add_argument("--alpha", type=float, default=None, help="temperature alpha (default: per env, Table 3)")
     p.add_argument("--policy-lr", type=float, default=1e-4, help="policy/value learning rate (default 1e-4)")
     p.add_argument("--disc-lr", type=float, default=4e-4, help="discriminator learning rate (default 4e-4)")
@@ -111,7 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 # Flags recorded in config.json["args"]; with --resume a given flag must equal its saved value.
 RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_length", "alpha", "policy_lr",
-            "disc_lr", "gp_coef", "shaping_coef", "activation_coef", "demos", "demos_file", "demo_action_bound", "eval_episodes", "chunk", "checkpoint_every",
+            "disc_lr", "gp_coef", "shaping_coef", "activation_coef", "disc_rollouts", "demos", "demos_file", "demo_action_bound",
+            "eval_episodes", "chunk", "checkpoint_every",
             "no_plots", "video", "time_budget")
 # ... of which these may differ under --force: they change neither the state nor the iterations done so far.
 SAFE_OVERRIDES = ("iterations", "eval_episodes", "checkpoint_every", "no_plots", "video", "time_budget")
@@ -226,7 +230,7 @@ def parse(argv=None):
     if args.video and goal_task:
         parser.error(f"--video: {args.env} is not a MuJoCo task (its figures are trajectories.png and reward.png)")
     for flag in ("seeds", "iterations", "num_envs", "unroll_length", "demos", "eval_episodes", "chunk",
-                 "checkpoint_every"):
+                 "checkpoint_every", "disc_rollouts"):
         if getattr(args, flag) < 1:
             parser.error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
     if not 0 < args.demo_action_bound <= 1:
@@ -240,7 +244,7 @@ def parse(argv=None):
         if not getattr(args, flag) >= 0:
             parser.error(f"--{flag.replace('_', '-')} must be >= 0, got {getattr(args, flag)}")
     config = Config(env=args.env, algo=args.algo, num_envs=args.num_envs, unroll_length=args.unroll_length,
-                    num_iterations=args.iterations, policy=defaults["policy"])
+                    num_iterations=args.iterations, policy=defaults["policy"], disc_rollouts=args.disc_rollouts)
     try:
         config.validate()
     except ValueError as e:

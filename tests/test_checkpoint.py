@@ -112,9 +112,10 @@ def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path):
         assert a.latest_step() == b.latest_step() == 4
         (la, ma), (lb, mb) = _saved_leaves(a, 4), _saved_leaves(b, 4)
     assert ma["leaf_paths"] == mb["leaf_paths"] and sorted(la) == sorted(lb)
-    assert len(la) == len(ma["leaf_paths"]) > 10  # the whole TrainState
-    for k, path in zip(sorted(la), ma["leaf_paths"]):
-        x, y = la[k], lb[k]
+    # the whole TrainState, but for the replay's leaves, empty with disc_rollouts = 1 (not stored)
+    assert len(la) == len(ma["leaf_paths"]) - sum(".replay" in p for p in ma["leaf_paths"]) > 10
+    for k in sorted(la):
+        x, y, path = la[k], lb[k], ma["leaf_paths"][int(k)]
         assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), path
 
     # Bad checkpoint directories, reusing these runs (no new compilation). A checkpoint that belongs

@@ -16,6 +16,7 @@ from experiments import run
     (["--demo-action-bound", "0"], "--demo-action-bound must be in (0, 1]"),
     (["--demo-action-bound", "1.5"], "--demo-action-bound must be in (0, 1]"),
     (["--activation-coef", "-1"], "--activation-coef must be >= 0"),
+    (["--disc-rollouts", "0"], "--disc-rollouts must be >= 1"),
     (["--name", "../x"], "plain directory name"),
 ])
 def test_bad_flags_exit_2_with_message_and_write_nothing(argv, message, tmp_path, capsys):

@@ -69,3 +69,34 @@ def test_bad_config_fails_with_field_name():
         make_trainer(Config(num_envs=0), envs_mjx.make("multigoal"))
     with pytest.raises(ValueError, match="valid"):
         make_trainer(Config(algo="nope"), envs_mjx.make("multigoal"))
+
+
+def test_discriminator_replay_holds_the_previous_rollouts(tiny_config, expert):
+    """disc_rollouts = 2: the discriminators see this rollout's rows and the previous one's (scored by
+    the current policy and normaliser); before a previous rollout exists, this one's rows twice."""
+    import dataclasses
+
+    from cairl_jax import normalization
+
+    trainer = make_trainer(dataclasses.replace(tiny_config, disc_rollouts=2), envs_mjx.make("multigoal"))
+    hp = HParams().as_arrays()
+    act, step = jax.jit(trainer.stages.act), jax.jit(trainer.step)
+    keys = jax.random.split(jax.random.PRNGKey(5), 2)
+    state0 = trainer.init(jax.random.PRNGKey(4), hp, expert)
+    n = tiny_config.batch_size
+    assert jax.tree_util.tree_leaves(state0.replay)[0].shape[:2] == (1, n)
+    acted0 = act(state0, expert, *keys)
+    assert acted0.disc_rows.obs.shape[0] == 2 * n
+    np.testing.assert_array_equal(acted0.disc_rows.obs[n:], acted0.disc_rows.obs[:n])  # the empty slot
+    state1, _ = step(state0, hp, expert)
+    # the step stored rollout 0's raw rows (its own act used the state's key, so compare within a step)
+    acted_in_step = act(state0, expert, *jax.random.split(state0.key, 5)[1:3])
+    np.testing.assert_array_equal(state1.replay.action[0], acted_in_step.traj.action.reshape(n, -1))
+    acted1 = act(state1, expert, *keys)
+    past = acted1.disc_rows
+    np.testing.assert_array_equal(past.action[n:], state1.replay.action[0])
+    np.testing.assert_allclose(past.obs[n:], normalization.normalize(acted1.obs_stats, state1.replay.obs[0]), rtol=1e-6)
+    np.testing.assert_allclose(past.log_prob[n:], trainer.policy.log_prob(state1.params["policy"], past.obs[n:],
+                                                                         past.action[n:]), rtol=1e-5, atol=1e-5)
+    assert not np.array_equal(past.action[n:], past.action[:n])
+    np.testing.assert_array_equal(acted1.replay.action[0], acted1.traj.action.reshape(n, -1))  # newest first
