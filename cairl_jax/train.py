@@ -4,7 +4,8 @@
     -> reward relabel -> GAE -> PPO epochs over minibatches,
 
 all inside one jit; `run` scans it over iterations, and the whole `train(key, hparams)` can be
-`jax.vmap`ped over seeds and over float hyperparameters.
+`jax.vmap`ped over seeds and over float hyperparameters. The step chains three pure stages,
+`Trainer.stages` (act -> update_reward -> update_policy), which benchmarks also time one by one.
 """
 from __future__ import annotations
 
