@@ -5,14 +5,16 @@
 # Usage (repo root, deps installed):
 #   OUT=out RUNS="slope_walker2d:gail slope_walker2d:airl crippled_ant:cairl_softplus" bash experiments/gpu/fig5.sh
 # Writes $OUT/f5/<env>_<algo>/ (config, eval, metrics.csv, learning curves; checkpoints removed) and
-# $OUT/logs/<env>_<algo>.log with each run's wall time.
+# $OUT/logs/<env>_<algo>.log with each run's wall time. EXTRA adds flags to every run, e.g. a CPU smoke run:
+#   OUT=/tmp/f5 RUNS=slope_walker2d:gail EXTRA="--iterations 2 --num-envs 8 --unroll-length 8 --demos 4 --eval-episodes 2" bash experiments/gpu/fig5.sh
 set -u
-OUT=${OUT:-out}; RUNS=${RUNS:-slope_walker2d:gail slope_walker2d:airl crippled_ant:cairl_softplus}
+OUT=${OUT:-out}; RUNS=${RUNS:-slope_walker2d:gail slope_walker2d:airl crippled_ant:cairl_softplus}; EXTRA=${EXTRA:-}
 mkdir -p "$OUT/f5" "$OUT/logs"
 for pair in $RUNS; do
   env=${pair%%:*}; algo=${pair##*:}
   start=$SECONDS
-  python3 -m experiments.run --env "$env" --algo "$algo" --out "$OUT/f5" --name "${env}_$algo" \
+  # shellcheck disable=SC2086  # EXTRA is a list of flags
+  python3 -m experiments.run --env "$env" --algo "$algo" --out "$OUT/f5" --name "${env}_$algo" $EXTRA \
       > "$OUT/logs/${env}_$algo.log" 2>&1
   rc=$?
   echo "wall_s $((SECONDS - start)) rc $rc" >> "$OUT/logs/${env}_$algo.log"
