@@ -277,6 +277,25 @@ def multigoal_summary(lengths: np.ndarray, goals: np.ndarray) -> dict:
     }
 
 
+def mujoco_expert_summary(demos) -> dict:
+    """The demos' own episode statistics (MuJoCo tasks), the reference for normalised returns."""
+    return {"env": demos.env_name, "return_mean": float(np.mean(demos.episode_return)),
+            "return_std": float(np.std(demos.episode_return)),
+            "length_mean": float(np.mean(demos.episode_length)), "episodes": int(demos.episode_length.size)}
+
+
+def mujoco_summary(returns: np.ndarray, lengths: np.ndarray, expert_return: float, x_position=None) -> dict:
+    """returns, lengths (and x_position): [S, E]. Pooled return mean/std, the spread of the per-seed
+    means, episode length, the return over the expert's, and the distance along +x where given."""
+    ret, length = np.asarray(returns), np.asarray(lengths)
+    out = {"return_mean": float(ret.mean()), "return_std": float(ret.std()),
+           "return_seed_std": float(ret.mean(axis=1).std()), "length_mean": float(length.mean()),
+           "normalized_return": float(ret.mean() / expert_return), "episodes": int(ret.size)}
+    if x_position is not None:  # each episode starts near x = 0: the distance travelled, Fig. 5's measure
+        out.update(distance_mean=float(np.mean(x_position)), distance_std=float(np.std(x_position)))
+    return out
+
+
 def config_dict(config: Config, hparams: HParams) -> dict:
     return {"config": dataclasses.asdict(config), "hparams": {k: float(v) for k, v in hparams._asdict().items()}}
 

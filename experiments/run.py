@@ -497,15 +497,9 @@ def _goal_results(ev, demos, wall, seeds) -> dict:
 def _mujoco_results(ev, demos, wall, seeds) -> dict:
     import numpy as np
 
-    expert = {"env": demos.env_name, "return_mean": float(np.mean(demos.episode_return)),
-              "return_std": float(np.std(demos.episode_return)),
-              "length_mean": float(np.mean(demos.episode_length)), "episodes": int(demos.episode_length.size)}
+    expert = common.mujoco_expert_summary(demos)
     ret, length = np.asarray(ev["return"]), np.asarray(ev["length"])  # [S, E]
-    summary = {"return_mean": float(ret.mean()), "return_std": float(ret.std()),
-               "return_seed_std": float(ret.mean(axis=1).std()), "length_mean": float(length.mean()),
-               "normalized_return": float(ret.mean() / expert["return_mean"]), "episodes": int(ret.size)}
-    if "x_position" in ev:  # the distance travelled along +x (each episode starts near x = 0): Fig. 5's measure
-        summary.update(distance_mean=float(np.mean(ev["x_position"])), distance_std=float(np.std(ev["x_position"])))
+    summary = common.mujoco_summary(ret, length, expert["return_mean"], ev.get("x_position"))
     per_seed = [{"return_mean": float(r.mean()), "return_std": float(r.std()), "length_mean": float(l.mean())}
                 for r, l in zip(ret, length)]
     return {"summary": summary, "expert": expert, "train_seconds": wall, "per_seed": per_seed}

@@ -5,7 +5,8 @@
     python -m experiments.sweep --env multigoal --seeds 32 --shard seeds   # lanes over all local devices
 
 Every (seed, grid value) pair is one lane of a single `jax.vmap`ped training program. Prints a
-table per grid value (episode length, right-side ratio, success) and writes --json if given.
+line per grid value (goal tasks: episode length, right-side ratio, success; MuJoCo tasks: return,
+per-seed returns, episode length, normalised return, distance) and writes --json if given.
 """
 from __future__ import annotations
 
@@ -81,9 +82,11 @@ def main(argv=None) -> int:
     else:
         hp, axes = base.as_arrays(), None
     keys = jnp.tile(jax.random.split(jax.random.PRNGKey(0), args.seeds), (n_vals, 1))
+    goal_task = args.env in common.GOAL_TASKS
+    expert_summary = (common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None]) if goal_task
+                      else common.mujoco_expert_summary(demos))
     out = {"env": args.env, "iterations": iterations, "seeds": args.seeds, "field": args.field,
-           "values": args.values, "expert": common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None]),
-           "results": {}}
+           "values": args.values, "expert": expert_summary, "results": {}}
     shard = None if args.shard == "none" else args.shard
     mesh = None
     if shard is not None:
@@ -114,12 +117,23 @@ def main(argv=None) -> int:
         rows = []
         for i, v in enumerate(args.values):
             sl = slice(i * args.seeds, (i + 1) * args.seeds)
-            s = common.multigoal_summary(np.asarray(ev["length"][sl]), np.asarray(ev["goal_index"][sl]))
-            rows.append({"value": v, **s})
             label = f"{args.field}={v:g}" if args.field else "-"
-            print(f"{algo:15s} {label:14s} len {s['episode_length_mean']:7.2f} ± {s['episode_length_std']:6.2f}  "
-                  f"right {s['right_ratio']:.3f} ± {s['right_ratio_seed_std']:.3f}  success {s['success']:.3f}  "
-                  f"goals {' '.join(f'{g:.2f}' for g in s['goal_shares'])}", flush=True)
+            if goal_task:
+                s = common.multigoal_summary(np.asarray(ev["length"][sl]), np.asarray(ev["goal_index"][sl]))
+                text = (f"len {s['episode_length_mean']:7.2f} ± {s['episode_length_std']:6.2f}  right "
+                        f"{s['right_ratio']:.3f} ± {s['right_ratio_seed_std']:.3f}  success {s['success']:.3f}  "
+                        f"goals {' '.join(f'{g:.2f}' for g in s['goal_shares'])}")
+            else:
+                x = np.asarray(ev["x_position"][sl]) if "x_position" in ev else None
+                s = common.mujoco_summary(np.asarray(ev["return"][sl]), np.asarray(ev["length"][sl]),
+                                          expert_summary["return_mean"], x)
+                s["seed_returns"] = [float(r) for r in np.asarray(ev["return"][sl]).mean(axis=1)]
+                text = (f"return {s['return_mean']:8.1f} ± {s['return_std']:6.1f}  seeds "
+                        f"{' '.join(f'{r:.1f}' for r in s['seed_returns'])}  len {s['length_mean']:6.1f}  "
+                        f"normalised {s['normalized_return']:.3f}"
+                        + (f"  distance {s['distance_mean']:.2f}" if x is not None else ""))
+            rows.append({"value": v, **s})
+            print(f"{algo:15s} {label:14s} {text}", flush=True)
         out["results"][algo] = {"rows": rows, "wall_s_incl_compile": wall, "lanes": lanes}
         print(f"{algo}: {lanes} lanes x {iterations} iterations in {wall:.1f} s (compile included)", flush=True)
     out["meta"] = {"date": datetime.date.today().isoformat(), "jax": jax.__version__,

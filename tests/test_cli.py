@@ -175,3 +175,19 @@ def test_activation_coef_defaults_per_task_and_reaches_hparams(tmp_path):
     args, _, hp, _ = run.parse(["--env", "hopper", "--activation-coef", "0", "--out", str(tmp_path)])
     assert hp.activation_coef == 0.0
     assert "activation_coef" in run.RUN_ARGS and run.LEGACY_ARGS["activation_coef"] == 0.0
+
+
+def test_mujoco_summary_closed_form():
+    """The return/length/distance summary that experiments.run and experiments.sweep print for MuJoCo tasks."""
+    import numpy as np
+
+    from experiments import common
+
+    ret = np.array([[1.0, 3.0], [5.0, 7.0]])  # [S=2, E=2]
+    s = common.mujoco_summary(ret, np.array([[10, 20], [30, 40]]), expert_return=8.0,
+                              x_position=np.array([[0.5, 1.5], [2.5, 3.5]]))
+    assert s["return_mean"] == 4.0 and s["return_std"] == pytest.approx(np.sqrt(5.0))
+    assert s["return_seed_std"] == 2.0  # per-seed means 2 and 6
+    assert (s["length_mean"], s["normalized_return"], s["episodes"]) == (25.0, 0.5, 4)
+    assert (s["distance_mean"], s["distance_std"]) == (2.0, pytest.approx(np.sqrt(1.25)))
+    assert "distance_mean" not in common.mujoco_summary(ret, ret, 1.0)
