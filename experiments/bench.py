@@ -298,7 +298,7 @@ def train_markdown(results: dict) -> str:
              + "".join(f" {label}: {meta[k]}." for k, label in (("value_gp_coef", "value_gp_coef"),
                                                                ("xla_flags", "XLA_FLAGS"),
                                                                ("matmul_precision", "matmul precision"))
-                       if meta.get(k) not in (None, 1e-4)), "",
+                       if meta.get(k) is not None), "",
              "Steps/s count env steps of all seeds. Raw: the same env with uniform random actions, no resets, "
              f"{results['raw_steps']} steps per call. Compile: first call minus a steady one"
              + (" (a persistent compilation cache was set: compile times may be cache loads)" if meta["compilation_cache"] else "")
@@ -425,20 +425,27 @@ def _bench_rollout(env, env_name: str, n: int, steps: int, unroll_length: int, r
     return sps
 
 
+def _train_config(env_name: str, algo: str, n: int, args):
+    """The Config that `bench train` times: N envs, --unroll-length, --iterations, a Gaussian policy,
+    and --value-gp-coef where given."""
+    from cairl_jax.config import Config
+
+    extra = {} if args.value_gp_coef is None else {"value_gp_coef": args.value_gp_coef}
+    return Config(env=env_name, algo=algo, num_envs=n, unroll_length=args.unroll_length,
+                  num_iterations=args.iterations, policy="gaussian", **extra)
+
+
 def _bench_stages(env, env_name: str, n: int, algo: str, hp, expert, args, results: dict) -> dict:
     """Milliseconds per iteration of each stage of one seed's train step, each stage its own jitted
     program (`Trainer.stages`): acting (rollout, normaliser, log-probs), the reward estimator's update
-    and relabel, the policy update (GAE, PPO epochs). Their sum exceeds the fused step by what XLA
-    saves by fusing them and by the stages' outputs being written out between programs."""
+    and relabel, the policy update (GAE, PPO epochs). Their sum need not equal the fused step: the
+    fused program is one XLA computation, and it runs under the seed vmap of `_bench_train_row`."""
     import jax
     import numpy as np
 
-    from cairl_jax.config import Config
     from cairl_jax.train import make_trainer
 
-    config = Config(env=env_name, algo=algo, num_envs=n, unroll_length=args.unroll_length, policy="gaussian",
-                    **({} if args.value_gp_coef is None else {"value_gp_coef": args.value_gp_coef}))
-    trainer = make_trainer(config, env)
+    trainer = make_trainer(_train_config(env_name, algo, n, args), env)
     act, update_reward, update_policy = (jax.jit(f) for f in trainer.stages)
     state = jax.block_until_ready(jax.jit(trainer.init)(jax.random.PRNGKey(0), hp, expert))
     keys = jax.random.split(jax.random.PRNGKey(1), 4)
@@ -468,13 +475,10 @@ def _bench_train_row(env, env_name: str, n: int, n_seeds: int, algo: str, raw: f
     """One timed training configuration: AOT compile, a first call, then `repeats` steady calls."""
     import jax
 
-    from cairl_jax.config import Config
     from experiments import common
 
     shard = None if args.shard == "none" else args.shard
-    extra = {} if args.value_gp_coef is None else {"value_gp_coef": args.value_gp_coef}
-    config = Config(env=env_name, algo=algo, num_envs=n, unroll_length=args.unroll_length,
-                    num_iterations=args.iterations, policy="gaussian", **extra)
+    config = _train_config(env_name, algo, n, args)
     trainer, seed_keys, init, run = common.make_seed_functions(config, n_seeds, shard=shard, env=env,
                                                                devices=None if mesh is None else list(mesh.devices.flat))
     t0 = time.perf_counter()
@@ -516,7 +520,7 @@ def bench_train(args) -> dict:
 
     import envs_mjx
     from cairl_jax import sharding
-    from cairl_jax.config import Config, HParams
+    from cairl_jax.config import HParams
     from experiments import common
 
     shard = None if args.shard == "none" else args.shard
@@ -536,7 +540,7 @@ def bench_train(args) -> dict:
                         "mujoco_mjx": mjx_version, "device": str(device.device_kind), "platform": device.platform,
                         "devices_used": n_dev, "shard": args.shard, "seeds": args.seeds,
                         "unroll_length": args.unroll_length, "iterations": args.iterations, "repeats": args.repeats,
-                        "value_gp_coef": args.value_gp_coef if args.value_gp_coef is not None else Config.value_gp_coef,
+                        "value_gp_coef": args.value_gp_coef,  # None: the config's default (1e-4)
                         # settings that change the compiled program without changing our code
                         "xla_flags": os.environ.get("XLA_FLAGS"),
                         "matmul_precision": jax.config.jax_default_matmul_precision,
