@@ -100,7 +100,7 @@ def test_cairl_reward_disc_loss_and_update_follow_eq7():
         l_p = r_p + GAMMA * hb_p - h_p + p.extras["state_logit"] - p.log_prob + LOG_U
         data = jnp.mean(jax.nn.softplus(-l_e)) + jnp.mean(jax.nn.softplus(l_p))
         reg = 0.5 * coef * (jnp.mean((GAMMA * hb_e - h_e) ** 2) + jnp.mean((GAMMA * hb_p - h_p) ** 2))
-        return data + reg, (data, reg, l_e, l_p)
+        return data + reg, (data, reg, l_e, l_p, h_e, h_p)
 
     def reference(e, p):
         *_, hb_e, _ = _eq7_parts(net, state.params, e)  # target from the pre-update params
@@ -125,6 +125,9 @@ def test_cairl_reward_disc_loss_and_update_follow_eq7():
     np.testing.assert_allclose(metrics["loss"], ref_loss, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(metrics["reg"], (out[0][1] + out[1][1]) / 2, rtol=1e-5, atol=1e-7)
     assert float(jnp.min(metrics["reg"])) > 0.0
+    # diagnostics: mean logits and the logit pass's potential h(s), per side, averaged over the steps
+    for name, idx in [("expert_logit", 2), ("policy_logit", 3), ("expert_potential", 4), ("policy_potential", 5)]:
+        np.testing.assert_allclose(metrics[name], (out[0][idx][:, 0] + out[1][idx][:, 0]) / 2, rtol=1e-5, atol=1e-6)
     for got, want in zip(jax.tree_util.tree_leaves(new_state.params), jax.tree_util.tree_leaves(params)):
         np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-6)
 

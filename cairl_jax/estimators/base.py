@@ -69,7 +69,8 @@ def discriminator(
     logits(params, batch) returns [B], or ([B], extras): per-row values computed on the way to the
     logit (e.g. a potential h(s)) that the regularisers then read from `batch.extras`. They are
     computed once per minibatch and differentiated through, so a penalty on them shares the logit's
-    forward and backward passes instead of running the network again;
+    forward and backward passes instead of running the network again; their means are reported as
+    metrics `expert_<name>` / `policy_<name>`, next to the mean logits `expert_logit` / `policy_logit`;
     rows may carry `extras["weight"]` (e.g. absorbing self-loops), used by the logistic loss.
     prepare(params, batch) -> batch runs once per update on both full batches with the parameters
     from before the update, e.g. to fix a bootstrap target for all `num_steps` steps.
@@ -81,10 +82,11 @@ def discriminator(
 
     def scored(params, batch):
         out = logits(params, batch)
-        return (out[0], with_extras(batch, **out[1])) if isinstance(out, tuple) else (out, batch)
+        return (out[0], out[1]) if isinstance(out, tuple) else (out, {})
 
     def loss_fn(params, expert, policy, key):
-        (le, expert), (lp, policy) = scored(params, expert), scored(params, policy)
+        (le, e_extras), (lp, p_extras) = scored(params, expert), scored(params, policy)
+        expert, policy = with_extras(expert, **e_extras), with_extras(policy, **p_extras)
         data_loss = losses.logistic_loss(le, lp, expert.extras.get("weight"), policy.extras.get("weight"))
         keys = jax.random.split(key, max(len(regularisers), 1))
         reg = sum((r(params, expert, policy, k) for r, k in zip(regularisers, keys)), jnp.zeros(()))
@@ -93,7 +95,12 @@ def discriminator(
             "reg": reg,
             "expert_acc": jnp.mean(le > 0),
             "policy_acc": jnp.mean(lp < 0),
+            "expert_logit": jnp.mean(le),
+            "policy_logit": jnp.mean(lp),
         }
+        # The logit's own by-products (e.g. CAIRL's potential) are worth watching for drift.
+        metrics.update({f"expert_{k}": jnp.mean(v) for k, v in e_extras.items()})
+        metrics.update({f"policy_{k}": jnp.mean(v) for k, v in p_extras.items()})
         return data_loss + reg, metrics
 
     def update(state, policy, expert, key):
