@@ -262,8 +262,10 @@ def evaluate_seeds(trainer, states, key, episodes: int):
     return jax.device_get(ev)
 
 
-def multigoal_summary(lengths: np.ndarray, goals: np.ndarray) -> dict:
-    """lengths, goals: [S, E]. Pooled episode-length mean/std, right-side ratio, and its spread over seeds."""
+def multigoal_summary(lengths: np.ndarray, goals: np.ndarray, num_goals: int = 4) -> dict:
+    """lengths, goals: [S, E] (goal index per episode, -1 for none). Pooled episode-length mean/std,
+    right-side ratio and its spread over seeds, success, and the share of episodes ending at each of
+    the `num_goals` goals (both multi-goal tasks have four), in the tasks' goal order E, W, N, S."""
     pooled = episode_stats(lengths.reshape(-1), goals.reshape(-1).astype(np.int64))
     per_seed = [episode_stats(l, g.astype(np.int64))["right_ratio"] for l, g in zip(lengths, goals)]
     return {
@@ -272,7 +274,7 @@ def multigoal_summary(lengths: np.ndarray, goals: np.ndarray) -> dict:
         "right_ratio": float(pooled["right_ratio"]),
         "right_ratio_seed_std": float(np.std(per_seed)),
         "success": float(pooled["success"]),
-        "goal_shares": [float(np.mean(goals == g)) for g in range(int(goals.max(initial=0)) + 1)],
+        "goal_shares": [float(np.mean(goals == g)) for g in range(num_goals)],
         "episodes": int(lengths.size),
     }
 

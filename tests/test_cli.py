@@ -191,3 +191,19 @@ def test_mujoco_summary_closed_form():
     assert (s["length_mean"], s["normalized_return"], s["episodes"]) == (25.0, 0.5, 4)
     assert (s["distance_mean"], s["distance_std"]) == (2.0, pytest.approx(np.sqrt(1.25)))
     assert "distance_mean" not in common.mujoco_summary(ret, ret, 1.0)
+
+
+def test_multigoal_summary_closed_form():
+    """The goal-task summary of experiments.run / sweep / table2: goal shares always cover all four
+    goals (E, W, N, S), also when no episode reached the later ones; -1 means no goal."""
+    import numpy as np
+
+    from experiments import common
+
+    lengths = np.array([[4, 6, 8, 10], [2, 2, 2, 2]])
+    goals = np.array([[0, 0, -1, 1], [-1, -1, -1, -1]])  # east index 0
+    s = common.multigoal_summary(lengths, goals)
+    assert s["goal_shares"] == [0.25, 0.125, 0.0, 0.0]
+    assert (s["success"], s["right_ratio"], s["episodes"]) == (0.375, 0.25, 8)
+    assert s["right_ratio_seed_std"] == 0.25  # per-seed right-side ratios 0.5 and 0
+    assert s["episode_length_mean"] == 4.5 and s["episode_length_std"] == pytest.approx(np.std(lengths))
