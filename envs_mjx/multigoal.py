@@ -24,8 +24,9 @@ from envs_mjx.base import Env, GoalSet, State, goal_reached
 # multigoal_asym 45 +- 16 steps, max 76, the east goal taking ~70).
 EPISODE_LENGTH = types.MappingProxyType({"multigoal": 100, "multigoal_asym": 400})
 
-# Index of the east goal, (6, 0) or (60, 0), in the factories' goal order.
+# Index of the east goal, (6, 0) or (60, 0), in the factories' goal order (E, W, N, S).
 EAST_GOAL_INDEX = 0
+NUM_GOALS = 4  # goals of both factories
 
 
 class MultiGoal(GoalSet, Env):

@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs_mjx
+from envs_mjx import multigoal as mg
 from cairl_jax import sharding
 from cairl_jax.config import Config, HParams
 from cairl_jax.demos import Demos, bound_actions, collect_demos, collect_multigoal_demos, episode_stats, load_demos, save_demos
@@ -262,10 +263,12 @@ def evaluate_seeds(trainer, states, key, episodes: int):
     return jax.device_get(ev)
 
 
-def multigoal_summary(lengths: np.ndarray, goals: np.ndarray, num_goals: int = 4) -> dict:
+def multigoal_summary(lengths: np.ndarray, goals: np.ndarray, num_goals: int = mg.NUM_GOALS) -> dict:
     """lengths, goals: [S, E] (goal index per episode, -1 for none). Pooled episode-length mean/std,
     right-side ratio and its spread over seeds, success, and the share of episodes ending at each of
-    the `num_goals` goals (both multi-goal tasks have four), in the tasks' goal order E, W, N, S."""
+    the `num_goals` goals, in the tasks' goal order E, W, N, S."""
+    if np.max(goals, initial=-1) >= num_goals:
+        raise ValueError(f"goal index {int(np.max(goals))} out of range for {num_goals} goals")
     pooled = episode_stats(lengths.reshape(-1), goals.reshape(-1).astype(np.int64))
     per_seed = [episode_stats(l, g.astype(np.int64))["right_ratio"] for l, g in zip(lengths, goals)]
     return {

@@ -207,3 +207,5 @@ def test_multigoal_summary_closed_form():
     assert (s["success"], s["right_ratio"], s["episodes"]) == (0.375, 0.25, 8)
     assert s["right_ratio_seed_std"] == 0.25  # per-seed right-side ratios 0.5 and 0
     assert s["episode_length_mean"] == 4.5 and s["episode_length_std"] == pytest.approx(np.std(lengths))
+    with pytest.raises(ValueError, match="goal index 4"):
+        common.multigoal_summary(lengths, np.full((2, 4), 4))

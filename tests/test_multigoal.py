@@ -71,6 +71,14 @@ def test_reward_is_gmm_difference():
     assert asym.reward_sigma == 5.0 and tuple(map(tuple, asym._goals))[mg.EAST_GOAL_INDEX] == (60.0, 0.0)
 
 
+def test_goal_constants_match_both_factories():
+    """NUM_GOALS and EAST_GOAL_INDEX (read by the summaries) describe both tasks' goal lists."""
+    for env in (mg.multigoal(), mg.multigoal_asym()):
+        goals = np.asarray(env.goals)
+        assert goals.shape == (mg.NUM_GOALS, 2)
+        assert goals[mg.EAST_GOAL_INDEX][0] == goals[:, 0].max() > 0 and goals[mg.EAST_GOAL_INDEX][1] == 0
+
+
 def test_termination_near_goal_only():
     env = mg.multigoal()
     step = jax.jit(env.step)
