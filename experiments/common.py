@@ -43,7 +43,9 @@ ENV_DEFAULTS = {
     "ant": dict(_LOCO, alpha=1e-2, source="ant"),
     "humanoid": dict(_LOCO, alpha=1e-3, source="humanoid"),
     "slope_hopper": dict(_LOCO, alpha=1e-2, source="hopper", demos=1000),
-    "slope_walker2d": dict(_LOCO, alpha=1e-3, source="walker2d", demos=1000),
+    # 900 iterations (14.7M steps): at 300, CAIRL's return was still 272.5 on one H100; at 900, 3516.2
+    # (docs/results/README.md, tenth session).
+    "slope_walker2d": dict(_LOCO, alpha=1e-3, source="walker2d", demos=1000, iterations=900),
     "crippled_ant": dict(_LOCO, alpha=1e-2, source="ant", demos=1000),
 }
 GOAL_TASKS = ("multigoal", "multigoal_asym")
