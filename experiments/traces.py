@@ -9,6 +9,12 @@ the op events nested in it on the same thread), and is attributed to the stage n
 metadata (`Trainer.step`'s named scopes: act, update_reward, update_policy; anything else is
 "other"). Times are summed per trace process (host CPU, each GPU), because a GPU trace holds both
 the host's launches and the device's kernels.
+
+On a GPU, XLA runs runs of ops as CUDA graphs ("command buffers"): their kernels carry the
+command buffer's name as `hlo_op`. Such a kernel is charged to the HLO instruction its name
+spells (XLA names a fusion's kernel after the instruction, with '_' for '.'), and a library
+kernel inside one (cuBLAS, cuSOLVER, copies) to its command buffer, under the stage that holds
+most of the buffer's named kernels' time.
 """
 from __future__ import annotations
 
@@ -101,6 +107,35 @@ def self_times(events) -> list:
     return out
 
 
+def kernel_names(stage: dict) -> dict:
+    """{kernel name: HLO instruction} for the instructions of `stage`: '.' spelt '_'; ambiguous spellings dropped."""
+    spelt = collections.defaultdict(list)
+    for name in stage:
+        spelt[name.replace(".", "_")].append(name)
+    return {k: v[0] for k, v in spelt.items() if len(v) == 1}
+
+
+def charge(timed, stage: dict) -> list:
+    """[(op, stage, self_us)] for `self_times` output: kernels of a command buffer resolved as the
+    module docstring says; every other event charged to its `hlo_op`."""
+    by_kernel = kernel_names(stage)
+    resolved, buffer_stages = [], collections.defaultdict(collections.Counter)
+    for e, us in timed:
+        op = e["args"]["hlo_op"]
+        if op not in stage and op.startswith("command_buffer"):
+            inner = by_kernel.get(e.get("name", ""))
+            if inner is not None:
+                buffer_stages[op][stage[inner]] += us
+                resolved.append((inner, stage[inner], us))
+            else:
+                resolved.append((op, None, us))  # a library kernel: its buffer's stage, below
+        else:
+            resolved.append((op, stage.get(op, "other" if stage else "unknown"), us))
+    return [(op, st if st is not None else
+             (buffer_stages[op].most_common(1)[0][0] if buffer_stages[op] else "other" if stage else "unknown"), us)
+            for op, st, us in resolved]
+
+
 def summarise(trace_dir: str, top: int = 15) -> dict:
     """Per trace process: self time (ms) per stage and the `top` ops by self time."""
     paths = sorted(glob.glob(os.path.join(trace_dir, "**", "*.trace.json.gz"), recursive=True))
@@ -114,18 +149,20 @@ def summarise(trace_dir: str, top: int = 15) -> dict:
     names = {e["pid"]: e["args"]["name"] for e in events if e.get("ph") == "M" and e.get("name") == "process_name"}
     procs = collections.defaultdict(lambda: {"stages_ms": collections.Counter(), "ops_ms": collections.Counter(),
                                              "op_calls": collections.Counter()})
-    for e, us in self_times(events):
+    timed = self_times(events)
+    op_stage = {}
+    for (e, _), (op, st, us) in zip(timed, charge(timed, stage)):
         p = procs[names.get(e["pid"], str(e["pid"]))]
-        op = e["args"]["hlo_op"]
-        p["stages_ms"][stage.get(op, "other" if stage else "unknown")] += us / 1e3
+        p["stages_ms"][st] += us / 1e3
         p["ops_ms"][op] += us / 1e3
         p["op_calls"][op] += 1
+        op_stage[op] = st
     result = {"trace": paths[-1], "hlo": hlo_path if stage else None, "processes": {}}
     for name, p in procs.items():
         result["processes"][name] = {
             "total_ms": sum(p["stages_ms"].values()),
             "stages_ms": dict(p["stages_ms"]),
-            "top_ops": [{"op": op, "stage": stage.get(op, "-"), "ms": ms, "calls": p["op_calls"][op]}
+            "top_ops": [{"op": op, "stage": op_stage.get(op, "-"), "ms": ms, "calls": p["op_calls"][op]}
                         for op, ms in p["ops_ms"].most_common(top)]}
     return result
 

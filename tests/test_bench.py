@@ -122,3 +122,23 @@ def test_traces_cli_names_a_directory_without_a_trace(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         traces.main([str(tmp_path), "--top", "0"])
     assert e.value.code == 2 and "--top" in capsys.readouterr().err
+
+
+def test_trace_charges_command_buffer_kernels_to_the_instruction_they_name():
+    """A kernel inside a CUDA graph carries the command buffer as hlo_op: a fusion's kernel is charged
+    to the HLO instruction its name spells ('.' as '_'), a library kernel to its buffer under the
+    stage holding most of that buffer's named kernel time."""
+    from experiments import traces
+
+    stage = {"gemm_fusion_dot.238": "act", "loop_pad_fusion.17": "update_policy", "cholesky.88": "act"}
+    ev = lambda name, op, us: ({"name": name, "args": {"hlo_op": op}}, us)
+    got = traces.charge([ev("gemm_fusion_dot_238", "command_buffer_1", 30.0),
+                         ev("loop_pad_fusion_17", "command_buffer_1", 10.0),
+                         ev("void potrf_cta_lower_batch<float>", "command_buffer_1", 5.0),
+                         ev("void trsm_kernel", "command_buffer_2", 7.0),  # a buffer with no named kernel
+                         ev("potrf", "cholesky.88", 4.0),  # outside any buffer: its own hlo_op
+                         ev("x", "while.3", 1.0)], stage)
+    assert got == [("gemm_fusion_dot.238", "act", 30.0), ("loop_pad_fusion.17", "update_policy", 10.0),
+                   ("command_buffer_1", "act", 5.0), ("command_buffer_2", "other", 7.0),
+                   ("cholesky.88", "act", 4.0), ("while.3", "other", 1.0)]
+    assert traces.kernel_names({"a.1": "act", "a_1": "act", "b.2": "act"}) == {"b_2": "b.2"}  # ambiguous dropped
