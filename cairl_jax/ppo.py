@@ -53,12 +53,25 @@ def bc_loss(params, policy: Policy, obs, action):
     return nll, {"bc_nll": nll}
 
 
+# GPU matmuls want row counts in multiples of 128: XLA pads a [mb, 256] operand up to one, and at
+# 32768 hopper envs those pads were 35% of the PPO update's kernel time (docs/performance.md, change 7).
+GEMM_ROWS = 128
+
+
+def minibatch_size(n: int, num_minibatches: int) -> int:
+    """Rows per minibatch for `n` rows in `num_minibatches`: n // num_minibatches, rounded down to a
+    multiple of GEMM_ROWS once that drops at most 1/32 of them (>= 32 * GEMM_ROWS rows), else as is."""
+    mb = n // num_minibatches
+    return mb - mb % GEMM_ROWS if mb >= 32 * GEMM_ROWS else mb
+
+
 def minibatch_epochs(loss_fn, opt: optax.GradientTransformation, params, opt_state, rows, key,
                      num_epochs: int, num_minibatches: int):
     """`num_epochs` passes over a random permutation of `rows` (pytree of [N]) in `num_minibatches`
-    equal minibatches (the remainder of N is dropped that epoch). Returns (params, opt_state, metrics)."""
+    equal minibatches of `minibatch_size` rows (the remainder of N is dropped that epoch).
+    Returns (params, opt_state, metrics)."""
     n = jax.tree_util.tree_leaves(rows)[0].shape[0]
-    mb = n // num_minibatches
+    mb = minibatch_size(n, num_minibatches)
 
     def sgd_step(carry, mb_rows):
         p, s = carry

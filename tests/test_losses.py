@@ -278,3 +278,18 @@ def test_weighted_mean():
     assert float(losses.weighted_mean(x)) == pytest.approx(7 / 3)
     assert float(losses.weighted_mean(x, jnp.array([1.0, 0.0, 1.0]))) == pytest.approx(2.5)
     assert float(losses.weighted_mean(x, jnp.zeros(3))) == 0.0
+
+
+def test_minibatch_size_rounds_large_minibatches_to_gemm_rows():
+    from cairl_jax import ppo
+
+    # hopper at 32768 envs x 16 steps in 5 minibatches: 104857 -> 104832 = 819 x 128 (25 rows fewer)
+    assert ppo.minibatch_size(32768 * 16, 5) == 104832 == 819 * ppo.GEMM_ROWS
+    assert ppo.minibatch_size(2048 * 16, 5) == 6528  # 6553 -> 51 x 128
+    assert ppo.minibatch_size(40 * 128, 1) == 40 * 128  # already a multiple: unchanged
+    # below 32 x 128 rows rounding could drop more than 1/32 of them: left as n // k
+    assert ppo.minibatch_size(4095, 1) == 4095 and ppo.minibatch_size(1000, 5) == 200
+    for n in (4096, 5000, 70001, 524288):
+        for k in (1, 2, 5):
+            mb = ppo.minibatch_size(n, k)
+            assert mb <= n // k and n // k - mb < ppo.GEMM_ROWS and (mb < 32 * 128 or mb % 128 == 0)
