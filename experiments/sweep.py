@@ -4,8 +4,9 @@
     python -m experiments.sweep --env multigoal_asym --algo cairl,airl --seeds 5 --grid alpha=0.1,1,10
     python -m experiments.sweep --env multigoal --seeds 32 --shard seeds   # lanes over all local devices
 
-Every (seed, grid value) pair is one lane of a single `jax.vmap`ped training program. Prints a
-line per grid value (goal tasks: episode length, right-side ratio, success; MuJoCo tasks: return,
+Every (seed, grid value) pair is one lane of a single `jax.vmap`ped training program; each lane
+trains at the task's `experiments.run` defaults (envs, unroll, iterations) unless a flag says
+otherwise. Prints a line per grid value (goal tasks: episode length, right-side ratio, success; MuJoCo tasks: return,
 per-seed returns, episode length, normalised return, distance) and writes --json if given.
 """
 from __future__ import annotations
@@ -28,7 +29,10 @@ def parse(argv=None):
     p.add_argument("--seeds", type=int, default=4, help="seeds per grid value (default 4)")
     p.add_argument("--grid", default=None,
                    help=f"one float hyperparameter and its values, e.g. alpha=0.1,1,10; fields: {', '.join(HParams._fields)}")
-    p.add_argument("--iterations", type=int, default=None, help="iterations (default: per env)")
+    p.add_argument("--iterations", type=int, default=None, help="iterations (default: per env, as experiments.run)")
+    p.add_argument("--num-envs", type=int, default=None, help="envs per lane (default: per env, as experiments.run)")
+    p.add_argument("--unroll-length", type=int, default=None,
+                   help="steps per env per iteration (default: per env, as experiments.run)")
     p.add_argument("--eval-episodes", type=int, default=200, help="evaluation episodes per lane (default 200)")
     p.add_argument("--json", default=None, help="write the results to this JSON file")
     p.add_argument("--shard", choices=("none", "seeds", "envs"), default="none",
@@ -42,8 +46,13 @@ def parse(argv=None):
     bad = [a for a in args.algo if a not in ALGOS or a == "bc"]
     if bad:
         p.error(f"--algo: unknown or unsweepable {bad}; valid: {', '.join(a for a in ALGOS if a != 'bc')}")
-    if args.seeds < 1 or args.eval_episodes < 1 or (args.iterations is not None and args.iterations < 1):
-        p.error("--seeds, --eval-episodes and --iterations must be >= 1")
+    defaults = common.env_defaults(args.env)
+    for flag in ("iterations", "num_envs", "unroll_length"):
+        if getattr(args, flag) is None:
+            setattr(args, flag, defaults[flag])
+    for flag in ("seeds", "eval_episodes", "iterations", "num_envs", "unroll_length"):
+        if getattr(args, flag) < 1:
+            p.error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
     args.field, args.values = None, [None]
     if args.grid:
         field, _, vals = args.grid.partition("=")
@@ -70,7 +79,7 @@ def main(argv=None) -> int:
     from cairl_jax.train import make_trainer
 
     defaults = common.env_defaults(args.env)
-    iterations = args.iterations or defaults["iterations"]
+    iterations = args.iterations
     expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000), defaults["demos"])
     n_vals = len(args.values)
     lanes = n_vals * args.seeds
@@ -85,19 +94,21 @@ def main(argv=None) -> int:
     goal_task = args.env in common.GOAL_TASKS
     expert_summary = (common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None]) if goal_task
                       else common.mujoco_expert_summary(demos))
-    out = {"env": args.env, "iterations": iterations, "seeds": args.seeds, "field": args.field,
+    out = {"env": args.env, "iterations": iterations, "num_envs": args.num_envs, "unroll_length": args.unroll_length,
+           "seeds": args.seeds, "field": args.field,
            "values": args.values, "expert": expert_summary, "results": {}}
     shard = None if args.shard == "none" else args.shard
     mesh = None
     if shard is not None:
         mesh = sharding.mesh()
         try:
-            sharding.check_divisible(shard, mesh, seeds=lanes, num_envs=Config().num_envs)
+            sharding.check_divisible(shard, mesh, seeds=lanes, num_envs=args.num_envs)
         except ValueError as e:
             print(f"error: --shard {shard}: {e} (here seeds = lanes = --seeds x grid values)", file=sys.stderr)
             return 2
     for algo in args.algo:
-        config = Config(env=args.env, algo=algo, num_iterations=iterations, policy=defaults["policy"])
+        config = Config(env=args.env, algo=algo, num_iterations=iterations, policy=defaults["policy"],
+                        num_envs=args.num_envs, unroll_length=args.unroll_length)
         trainer = make_trainer(config, envs_mjx.make(args.env))
         if shard is None:
             train = jax.jit(jax.vmap(lambda k, h: trainer.run(trainer.init(k, h, expert), h, expert, iterations)[0],

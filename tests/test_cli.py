@@ -209,3 +209,19 @@ def test_multigoal_summary_closed_form():
     assert s["episode_length_mean"] == 4.5 and s["episode_length_std"] == pytest.approx(np.std(lengths))
     with pytest.raises(ValueError, match="goal index 4"):
         common.multigoal_summary(lengths, np.full((2, 4), 4))
+
+
+def test_sweep_lanes_train_at_the_tasks_run_defaults_and_bad_sizes_exit_2(capsys):
+    """A sweep lane uses experiments.run's per-task envs / unroll / iterations unless a flag overrides."""
+    from experiments import common, sweep
+
+    for env in ("crippled_ant", "multigoal_asym", "slope_walker2d"):
+        args = sweep.parse(["--env", env])
+        d = common.env_defaults(env)
+        assert (args.num_envs, args.unroll_length, args.iterations) == (d["num_envs"], d["unroll_length"], d["iterations"])
+    args = sweep.parse(["--env", "crippled_ant", "--num-envs", "64", "--unroll-length", "8", "--iterations", "3"])
+    assert (args.num_envs, args.unroll_length, args.iterations) == (64, 8, 3)
+    for flag in ("--num-envs", "--unroll-length", "--iterations", "--seeds"):
+        with pytest.raises(SystemExit) as e:
+            sweep.parse(["--env", "hopper", flag, "0"])
+        assert e.value.code == 2 and flag in capsys.readouterr().err
