@@ -77,8 +77,10 @@ def cache_dir() -> str:
 class Progress:
     """A one-line progress bar with elapsed time and ETA on stderr (ETA excludes the first, compiling chunk)."""
 
-    def __init__(self, total: int, label: str = "", stream=sys.stderr, width: int = 30):
-        self.total, self.label, self.stream, self.width = total, label, stream, width
+    def __init__(self, total: int, label: str = "", stream=None, width: int = 30):
+        # sys.stderr looked up now, not at import: it may have been replaced since (tests, redirects)
+        self.total, self.label, self.width = total, label, width
+        self.stream = sys.stderr if stream is None else stream
         self.start = time.perf_counter()
         self.first_done_at = None
         self.first_done_n = 0

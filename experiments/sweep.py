@@ -33,6 +33,7 @@ def parse(argv=None):
     p.add_argument("--num-envs", type=int, default=None, help="envs per lane (default: per env, as experiments.run)")
     p.add_argument("--unroll-length", type=int, default=None,
                    help="steps per env per iteration (default: per env, as experiments.run)")
+    p.add_argument("--chunk", type=int, default=10, help="iterations per jitted chunk between progress updates (default 10)")
     p.add_argument("--eval-episodes", type=int, default=200, help="evaluation episodes per lane (default 200)")
     p.add_argument("--json", default=None, help="write the results to this JSON file")
     p.add_argument("--shard", choices=("none", "seeds", "envs"), default="none",
@@ -50,7 +51,7 @@ def parse(argv=None):
     for flag in ("iterations", "num_envs", "unroll_length"):
         if getattr(args, flag) is None:
             setattr(args, flag, defaults[flag])
-    for flag in ("seeds", "eval_episodes", "iterations", "num_envs", "unroll_length"):
+    for flag in ("seeds", "eval_episodes", "iterations", "num_envs", "unroll_length", "chunk"):
         if getattr(args, flag) < 1:
             p.error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
     args.field, args.values = None, [None]
@@ -110,19 +111,34 @@ def main(argv=None) -> int:
         config = Config(env=args.env, algo=algo, num_iterations=iterations, policy=defaults["policy"],
                         num_envs=args.num_envs, unroll_length=args.unroll_length)
         trainer = make_trainer(config, envs_mjx.make(args.env))
+        init_lanes = jax.vmap(trainer.init, in_axes=(0, axes, None))
+        run_lanes = jax.vmap(lambda st, h, n: trainer.run(st, h, expert, n), in_axes=(0, axes, None))
         if shard is None:
-            train = jax.jit(jax.vmap(lambda k, h: trainer.run(trainer.init(k, h, expert), h, expert, iterations)[0],
-                                     in_axes=(0, axes)))
+            init_fn = jax.jit(lambda k, h: init_lanes(k, h, expert))
+            run_fn = jax.jit(run_lanes, static_argnums=2)
         else:
-            def lanes_fn(k, h, trainer=trainer):
-                states = jax.vmap(trainer.init, in_axes=(0, axes, None))(k, h, expert)
-                states = sharding.constrain(states, shard, mesh)
-                states = jax.vmap(trainer.run, in_axes=(0, axes, None, None))(states, h, expert, iterations)[0]
-                return sharding.constrain(states, shard, mesh)
+            def init_fn(k, h):
+                return sharding.constrain(init_lanes(k, h, expert), shard, mesh)
 
-            train = jax.jit(lanes_fn)
+            def run_fn(states, h, n):
+                states, metrics = run_lanes(sharding.constrain(states, shard, mesh), h, n)
+                return sharding.constrain(states, shard, mesh), metrics
+
+            init_fn, run_fn = jax.jit(init_fn), jax.jit(run_fn, static_argnums=2)
         t0 = time.perf_counter()
-        states = jax.block_until_ready(train(keys, hp))
+        states = init_fn(keys, hp)
+        # jitted chunks of --chunk iterations (the trainer's state carries its keys, so the result is
+        # that of one call), for a progress line with an ETA
+        progress = common.Progress(iterations, f"{args.env}/{algo} {lanes} lanes")
+        done = 0
+        while done < iterations:
+            n = min(args.chunk, iterations - done)
+            states, metrics = run_fn(states, hp, n)
+            done += n
+            last = np.asarray(jax.device_get(metrics["episode_length"]))[:, -1]
+            last = last[np.isfinite(last)]
+            progress.update(done, f"episode_length {float(np.mean(last)):.1f}" if last.size else "episode_length -")
+        states = jax.block_until_ready(states)
         wall = time.perf_counter() - t0
         ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000), args.eval_episodes)
         rows = []

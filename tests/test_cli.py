@@ -225,3 +225,23 @@ def test_sweep_lanes_train_at_the_tasks_run_defaults_and_bad_sizes_exit_2(capsys
         with pytest.raises(SystemExit) as e:
             sweep.parse(["--env", "hopper", flag, "0"])
         assert e.value.code == 2 and flag in capsys.readouterr().err
+
+
+def test_sweep_in_chunks_equals_one_chunk_and_shows_progress(tmp_path, capsys):
+    """The sweep trains in jitted chunks for its progress line; the trainer's state carries its keys,
+    so the chunking does not change the result."""
+    import json
+
+    from experiments import sweep
+
+    flags = ["--env", "multigoal", "--seeds", "1", "--grid", "alpha=0.5,1", "--iterations", "2", "--num-envs", "4",
+             "--unroll-length", "4", "--eval-episodes", "2"]
+    results = []
+    for chunk in ("1", "2"):
+        assert sweep.main(flags + ["--chunk", chunk, "--json", str(tmp_path / f"c{chunk}.json")]) == 0
+        r = json.loads((tmp_path / f"c{chunk}.json").read_text())["results"]["cairl"]
+        r.pop("wall_s_incl_compile")
+        results.append(r)
+        err = capsys.readouterr().err
+        assert "2/2 it" in err and "multigoal/cairl 2 lanes" in err
+    assert results[0] == results[1]
