@@ -1,0 +1,30 @@
+"""Fig. 5-style learning curves of the GPU runs in this directory, from their metrics.csv:
+    python docs/results/fig5_gpu/make_curves.py   (writes docs/results/fig5_gpu/curves.png)"""
+import csv
+import os
+
+import numpy as np
+
+from experiments import plots
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+PANELS = {"slope_walker2d, 300 it": ["slope_walker2d_cairl_softplus", "slope_walker2d_gail", "slope_walker2d_airl"],
+          "slope_walker2d, 900 it": ["slope_walker2d_cairl_softplus_900", "slope_walker2d_gail_900"],
+          "crippled_ant, 300 it": ["crippled_ant_cairl_softplus", "crippled_ant_gail", "crippled_ant_airl"]}
+
+
+def returns(run: str) -> np.ndarray:
+    """[S, iterations] training episode returns of one run directory (NaN where no episode ended)."""
+    rows = list(csv.DictReader(open(os.path.join(HERE, run, "metrics.csv"))))
+    seeds = sorted({int(r["seed"]) for r in rows})
+    return np.array([[float(r["episode_return"] or "nan") for r in rows if int(r["seed"]) == s] for s in seeds])
+
+
+def algo(panel: str, run: str) -> str:
+    """'slope_walker2d_cairl_softplus_900' in panel 'slope_walker2d, ...' -> 'cairl_softplus'."""
+    return run[len(panel.split(",")[0]) + 1:].removesuffix("_900")
+
+
+curves = {f"{panel} / {algo(panel, run)}": returns(run) for panel, runs in PANELS.items() for run in runs}
+plots.transfer_curves(curves, os.path.join(HERE, "curves.png"))
+print("wrote", os.path.join(HERE, "curves.png"))
