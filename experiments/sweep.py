@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import time
 import sys
 
 from cairl_jax.config import Config, HParams
@@ -112,34 +111,21 @@ def main(argv=None) -> int:
                         num_envs=args.num_envs, unroll_length=args.unroll_length)
         trainer = make_trainer(config, envs_mjx.make(args.env))
         init_lanes = jax.vmap(trainer.init, in_axes=(0, axes, None))
-        run_lanes = jax.vmap(lambda st, h, n: trainer.run(st, h, expert, n), in_axes=(0, axes, None))
+        run_lanes = jax.vmap(trainer.run, in_axes=(0, axes, None, None))
         if shard is None:
-            init_fn = jax.jit(lambda k, h: init_lanes(k, h, expert))
-            run_fn = jax.jit(run_lanes, static_argnums=2)
+            init_fn, run_fn = init_lanes, run_lanes
         else:
-            def init_fn(k, h):
-                return sharding.constrain(init_lanes(k, h, expert), shard, mesh)
+            def init_fn(k, h, e):
+                return sharding.constrain(init_lanes(k, h, e), shard, mesh)
 
-            def run_fn(states, h, n):
-                states, metrics = run_lanes(sharding.constrain(states, shard, mesh), h, n)
+            def run_fn(states, h, e, n):
+                states, metrics = run_lanes(sharding.constrain(states, shard, mesh), h, e, n)
                 return sharding.constrain(states, shard, mesh), metrics
-
-            init_fn, run_fn = jax.jit(init_fn), jax.jit(run_fn, static_argnums=2)
-        t0 = time.perf_counter()
-        states = init_fn(keys, hp)
-        # jitted chunks of --chunk iterations (the trainer's state carries its keys, so the result is
-        # that of one call), for a progress line with an ETA
-        progress = common.Progress(iterations, f"{args.env}/{algo} {lanes} lanes")
-        done = 0
-        while done < iterations:
-            n = min(args.chunk, iterations - done)
-            states, metrics = run_fn(states, hp, n)
-            done += n
-            last = np.asarray(jax.device_get(metrics["episode_length"]))[:, -1]
-            last = last[np.isfinite(last)]
-            progress.update(done, f"episode_length {float(np.mean(last)):.1f}" if last.size else "episode_length -")
-        states = jax.block_until_ready(states)
-        wall = time.perf_counter() - t0
+        # the training loop of experiments.run: jitted chunks of --chunk iterations with a progress line
+        # (the trainer's state carries its keys, so the result is that of one call)
+        functions = (trainer, keys, jax.jit(init_fn), jax.jit(run_fn, static_argnums=3))
+        _, states, wall = common.train_seeds(config, hp, expert, lanes, chunk=args.chunk,
+                                             label=f"{args.env}/{algo} {lanes} lanes", functions=functions)
         ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000), args.eval_episodes)
         rows = []
         for i, v in enumerate(args.values):
