@@ -4,7 +4,7 @@
 # few files, so tar $OUT afterwards.
 #   P7: change 7 (PPO minibatches in multiples of 128 rows), against docs/results/bench_train_seeds8_h100_1216.md
 #       and bench_train_trace_h100_1216.md: hopper, 1 and 8 seeds at 2048 envs, and 1 seed at 32768.
-#   PA: crippled_ant, CAIRL, 2 seeds x gradient penalty eta in {1e-4, 1e-2, 1}, 900 iterations at 512 envs
+#   PA: crippled_ant, CAIRL, 2 seeds x gradient penalty eta in {1e-4 (the default), 1e-1, 1}, 900 iterations at 512 envs
 #       per lane (docs/method_notes.md, "The potential drift on crippled_ant").
 #   PW: slope_walker2d AIRL at 900 iterations, the cell missing from the 900-iteration Fig. 5 row.
 #   PH: AIRL on humanoid at 2048 envs (cut off while compiling on 2026-12-16).
@@ -21,7 +21,7 @@ if [ "$P7" != 0 ]; then
       --iterations 3 --repeats 2 --out "$OUT/bench_change7_32768" > "$OUT/bench_change7_32768.log" 2>&1
 fi
 [ "$PA" != 0 ] && timeout "$PA" python3 -m experiments.sweep --env crippled_ant --algo cairl_softplus --seeds 2 \
-    --iterations 900 --grid gp_coef=1e-4,1e-2,1 --eval-episodes 20 --json "$OUT/sweep_crippled_ant_gp.json" \
+    --iterations 900 --grid gp_coef=1e-4,1e-1,1 --eval-episodes 20 --json "$OUT/sweep_crippled_ant_gp.json" \
     > "$OUT/sweep_crippled_ant_gp.log" 2>&1
 [ "$PW" != 0 ] && timeout "$PW" python3 -m experiments.run --env slope_walker2d --algo airl --iterations 900 \
     --out "$OUT/f5" --name slope_walker2d_airl_900 > "$OUT/f5_airl_900.log" 2>&1

@@ -8,8 +8,11 @@ import numpy as np
 from experiments import plots
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-PANELS = {"slope_walker2d, 300 it": ["slope_walker2d_cairl_softplus", "slope_walker2d_gail", "slope_walker2d_airl"],
-          "slope_walker2d, 900 it": ["slope_walker2d_cairl_softplus_900", "slope_walker2d_gail_900"],
+PANELS = {"slope_hopper, 300 it, 5 seeds": ["slope_hopper_cairl_softplus_5seeds", "slope_hopper_gail_5seeds",
+                                             "slope_hopper_airl_5seeds"],
+          "slope_walker2d, 300 it": ["slope_walker2d_cairl_softplus", "slope_walker2d_gail", "slope_walker2d_airl"],
+          "slope_walker2d, 900 it": ["slope_walker2d_cairl_softplus_900", "slope_walker2d_gail_900",
+                                     "slope_walker2d_airl_900_partial"],  # AIRL stopped at 880,
           "crippled_ant, 300 it": ["crippled_ant_cairl_softplus", "crippled_ant_gail", "crippled_ant_airl"]}
 
 
@@ -22,7 +25,10 @@ def returns(run: str) -> np.ndarray:
 
 def algo(panel: str, run: str) -> str:
     """'slope_walker2d_cairl_softplus_900' in panel 'slope_walker2d, ...' -> 'cairl_softplus'."""
-    return run[len(panel.split(",")[0]) + 1:].removesuffix("_900")
+    name = run[len(panel.split(",")[0]) + 1:]
+    for suffix in ("_5seeds", "_partial", "_900"):
+        name = name.removesuffix(suffix)
+    return name
 
 
 curves = {f"{panel} / {algo(panel, run)}": returns(run) for panel, runs in PANELS.items() for run in runs}
