@@ -1,31 +1,25 @@
 #!/usr/bin/env bash
-# The GPU runs still owed after the tenth session (2026-12-16), each part alone on the card under its
-# own time limit (seconds; 0 skips it). Every part writes under $OUT; the device tool returns only a
-# few files, so tar $OUT afterwards.
-#   P7: change 7 (PPO minibatches in multiples of 128 rows), against docs/results/bench_train_seeds8_h100_1216.md
-#       and bench_train_trace_h100_1216.md: hopper, 1 and 8 seeds at 2048 envs, and 1 seed at 32768.
-#   PA: crippled_ant, CAIRL, 2 seeds x gradient penalty eta in {1e-4 (the default), 1e-1, 1}, 900 iterations at 512 envs
-#       per lane (docs/method_notes.md, "The potential drift on crippled_ant").
-#   PW: slope_walker2d AIRL at 900 iterations, the cell missing from the 900-iteration Fig. 5 row.
-#   PH: AIRL on humanoid at 2048 envs (cut off while compiling on 2026-12-16).
-# Usage (repo root, deps installed): OUT=out [P7=150] [PA=540] [PW=240] [PH=120] bash experiments/gpu/followups.sh
-# A device call lasts at most 600 s, so split it: PA=0 in one call (P7 + PW + PH, ~510 s), then only PA
-# (P7=0 PW=0 PH=0) in the next. PA's wall time is a guess: 6 lanes x 512 envs x 900 iterations.
+# The GPU runs still owed after the eleventh session (2026-12-16), as three device calls of < 600 s
+# (PART=1, 2 or 3), each run alone on the card through experiments/gpu/fig5.sh. Every part writes
+# under $OUT (f5/, logs/); the device tool returns only a few MB, so tar $OUT afterwards.
+#   PART=1: crippled_ant at 4x the envs (2048 per seed, 900 iterations = 59M env steps), CAIRL, GAIL
+#           and AIRL, 1 seed each (~130 s each: a 4-lane, 512-env, 900-iteration sweep took 128 s).
+#           Why: at 4.9M-14.7M steps no method learnt crippled_ant, while the ant expert took 72M
+#           steps of PPO on the true reward and, unadapted, still moves 16.3 in crippled_ant
+#           (docs/results/README.md, eleventh session; zeroshot_cpu.md).
+#   PART=2: slope_walker2d, CAIRL and GAIL with 5 seeds at the default 900 iterations (one seed: 156 s
+#           and 151 s; five vmapped seeds of slope_hopper took 1.09x one seed's time).
+#   PART=3: slope_walker2d AIRL with 5 seeds, and crippled_ant with 5 seeds for whichever method
+#           PART=1 shows learning (set RUNS3, e.g. RUNS3=crippled_ant:cairl_softplus).
+# Usage (repo root, deps installed): OUT=out PART=1 bash experiments/gpu/followups.sh
 set -u
-OUT=${OUT:-out}; mkdir -p "$OUT"
-P7=${P7:-150}; PA=${PA:-540}; PW=${PW:-240}; PH=${PH:-120}
-if [ "$P7" != 0 ]; then
-  timeout "$P7" python3 -m experiments.bench train --envs hopper --num-envs 2048 --algos cairl --seeds 1,8 \
-      --iterations 3 --repeats 2 --out "$OUT/bench_change7_seeds" > "$OUT/bench_change7_seeds.log" 2>&1
-  timeout "$P7" python3 -m experiments.bench train --envs hopper --num-envs 32768 --algos cairl \
-      --iterations 3 --repeats 2 --out "$OUT/bench_change7_32768" > "$OUT/bench_change7_32768.log" 2>&1
-fi
-[ "$PA" != 0 ] && timeout "$PA" python3 -m experiments.sweep --env crippled_ant --algo cairl_softplus --seeds 2 \
-    --iterations 900 --grid gp_coef=1e-4,1e-1,1 --eval-episodes 20 --json "$OUT/sweep_crippled_ant_gp.json" \
-    > "$OUT/sweep_crippled_ant_gp.log" 2>&1
-[ "$PW" != 0 ] && timeout "$PW" python3 -m experiments.run --env slope_walker2d --algo airl --iterations 900 \
-    --out "$OUT/f5" --name slope_walker2d_airl_900 > "$OUT/f5_airl_900.log" 2>&1
-[ "$PH" != 0 ] && timeout "$PH" python3 -m experiments.bench train --envs humanoid --num-envs 2048 --algos airl \
-    --iterations 3 --repeats 2 --out "$OUT/bench_humanoid_airl" > "$OUT/bench_humanoid_airl.log" 2>&1
-rm -rf "$OUT"/f5/*/checkpoints
-for f in "$OUT"/*.log; do echo "== $f"; tr '\r' '\n' < "$f" | grep -v -i warp | grep -v "^$" | tail -8; done
+OUT=${OUT:-out}; PART=${PART:-1}
+here=$(dirname "$0")
+case "$PART" in
+  1) OUT=$OUT RUNS="crippled_ant:cairl_softplus crippled_ant:gail crippled_ant:airl" TAG=_2048x900 LIMIT=180 \
+       EXTRA="--num-envs 2048 --iterations 900" bash "$here/fig5.sh" ;;
+  2) OUT=$OUT RUNS="slope_walker2d:cairl_softplus slope_walker2d:gail" TAG=_5seeds LIMIT=270 \
+       EXTRA="--seeds 5" bash "$here/fig5.sh" ;;
+  3) OUT=$OUT RUNS="slope_walker2d:airl ${RUNS3:-}" TAG=_5seeds LIMIT=270 EXTRA="--seeds 5" bash "$here/fig5.sh" ;;
+  *) echo "PART must be 1, 2 or 3, got $PART" >&2; exit 2 ;;
+esac
