@@ -10,7 +10,9 @@
 #   PART=2: slope_walker2d, CAIRL and GAIL with 5 seeds at the default 900 iterations (one seed: 156 s
 #           and 151 s; five vmapped seeds of slope_hopper took 1.09x one seed's time).
 #   PART=3: slope_walker2d AIRL with 5 seeds, and crippled_ant with 5 seeds for whichever method
-#           PART=1 shows learning (set RUNS3, e.g. RUNS3=crippled_ant:cairl_softplus).
+#           PART=1 shows learning (set RUNS3, e.g. RUNS3=crippled_ant:cairl_softplus); then the
+#           humanoid cell missing from issue 6's grid (CAIRL at 8192 envs), and every shipped expert's
+#           return on the GPU (256 episodes through experiments.demos, the file left in /tmp).
 # Usage (repo root, deps installed): OUT=out PART=1 bash experiments/gpu/followups.sh
 set -u
 OUT=${OUT:-out}; PART=${PART:-1}
@@ -20,6 +22,12 @@ case "$PART" in
        EXTRA="--num-envs 2048 --iterations 900" bash "$here/fig5.sh" ;;
   2) OUT=$OUT RUNS="slope_walker2d:cairl_softplus slope_walker2d:gail" TAG=_5seeds LIMIT=270 \
        EXTRA="--seeds 5" bash "$here/fig5.sh" ;;
-  3) OUT=$OUT RUNS="slope_walker2d:airl ${RUNS3:-}" TAG=_5seeds LIMIT=270 EXTRA="--seeds 5" bash "$here/fig5.sh" ;;
+  3) OUT=$OUT RUNS="slope_walker2d:airl ${RUNS3:-}" TAG=_5seeds LIMIT=230 EXTRA="--seeds 5" bash "$here/fig5.sh"
+     timeout 150 python3 -m experiments.bench train --envs humanoid --num-envs 8192 --algos cairl --iterations 3 \
+         --repeats 2 --out "$OUT/bench_humanoid_8192" > "$OUT/logs/bench_humanoid_8192.log" 2>&1
+     for e in hopper walker2d halfcheetah ant humanoid; do
+       timeout 60 python3 -m experiments.demos --env $e --n 256 --out /tmp/expert_eval_$e.npz --overwrite 2>&1 \
+           | tail -1 | tee -a "$OUT/logs/expert_returns.log"
+     done ;;
   *) echo "PART must be 1, 2 or 3, got $PART" >&2; exit 2 ;;
 esac
