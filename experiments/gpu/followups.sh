@@ -13,6 +13,9 @@
 #           PART=1 shows learning (set RUNS3, e.g. RUNS3=crippled_ant:cairl_softplus); then the
 #           humanoid cell missing from issue 6's grid (CAIRL at 8192 envs), and every shipped expert's
 #           return on the GPU (256 episodes through experiments.demos, the file left in /tmp).
+#   PART=4: a Table 4 slice at the default budget, one task per call (T4_ENV, default hopper): CAIRL
+#           and GAIL, 4 and 100 demos, 5 seeds (four runs of ~2 min; five vmapped slope_hopper seeds
+#           took 90 s of training). Table 4 in full (5 tasks x 4 methods) takes about ten such calls.
 # Usage (repo root, deps installed): OUT=out PART=1 bash experiments/gpu/followups.sh
 set -u
 OUT=${OUT:-out}; PART=${PART:-1}
@@ -29,5 +32,10 @@ case "$PART" in
        timeout 60 python3 -m experiments.demos --env $e --n 256 --out /tmp/expert_eval_$e.npz --overwrite 2>&1 \
            | tail -1 | tee -a "$OUT/logs/expert_returns.log"
      done ;;
-  *) echo "PART must be 1, 2 or 3, got $PART" >&2; exit 2 ;;
+  4) e=${T4_ENV:-hopper}; mkdir -p "$OUT/logs"
+     timeout 570 python3 -m experiments.table4 --envs "$e" --algos cairl_softplus,gail --demos 4,100 --seeds 5 \
+         --runs "$OUT/t4runs" --out "$OUT/table4" --tag "_gpu_$e" > "$OUT/logs/table4_$e.log" 2>&1
+     rm -rf "$OUT"/t4runs/*/checkpoints "$OUT"/t4runs/.*.partial/checkpoints
+     tr '\r' '\n' < "$OUT/logs/table4_$e.log" | grep -v -i warp | grep -v "^$" | tail -6 ;;
+  *) echo "PART must be 1, 2, 3 or 4, got $PART" >&2; exit 2 ;;
 esac
