@@ -2,6 +2,13 @@
 
     python -m experiments.expert --env hopper            # GPU recommended
     python -m experiments.expert --env hopper --num-envs 128 --iterations 20   # a CPU smoke run
+    # an oracle: PPO on a transfer task's true reward, at the imitation runs' sizes
+    python -m experiments.expert --env crippled_ant --num-envs 512 --ppo-epochs 3 --ppo-minibatches 5 --lr 1e-4 --out /tmp/oracle.npz
+
+On a transfer task (slope_hopper, slope_walker2d, crippled_ant) it is the oracle of Fig. 5: PPO on
+the target env's own reward, which the imitation methods never see. There --out is required
+(experts/ holds only the source envs' experts) and --iterations defaults to the task's
+`experiments.run` budget.
 
 The trainer is the same one-jit `train_step` the imitation methods use, with the reward
 estimator `env_reward()` (r = alpha * r_env, alpha = --reward-scale) and a tanh-Gaussian policy.
@@ -26,6 +33,8 @@ from experiments import common
 
 # PPO settings for the locomotion experts; iterations * num_envs * unroll_length env steps.
 EXPERT_ENVS = ("hopper", "walker2d", "halfcheetah", "ant", "humanoid")
+# Transfer tasks: PPO on the target env's true reward, a reference for the imitation runs (no expert).
+ORACLE_ENVS = ("slope_hopper", "slope_walker2d", "crippled_ant")
 EXPERT_DEFAULTS = {
     "hopper": dict(iterations=300),
     "walker2d": dict(iterations=400),
@@ -38,9 +47,11 @@ EXPERT_DEFAULTS = {
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m experiments.expert", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--env", required=True, help=f"source task; one of {', '.join(EXPERT_ENVS)}")
+    p.add_argument("--env", required=True, help=f"source task, one of {', '.join(EXPERT_ENVS)}; or a transfer "
+                                                f"task for the oracle, one of {', '.join(ORACLE_ENVS)} (needs --out)")
     p.add_argument("--iterations", type=int, default=None,
-                   help="PPO iterations (default per env: " + ", ".join(f"{k} {v['iterations']}" for k, v in EXPERT_DEFAULTS.items()) + ")")
+                   help="PPO iterations (default per env: " + ", ".join(f"{k} {v['iterations']}" for k, v in EXPERT_DEFAULTS.items())
+                        + "; a transfer task: its experiments.run budget)")
     p.add_argument("--num-envs", type=int, default=2048, help="parallel envs (default 2048)")
     p.add_argument("--unroll-length", type=int, default=32, help="steps per env per iteration (default 32)")
     p.add_argument("--ppo-epochs", type=int, default=4, help="passes over each rollout (default 4)")
@@ -65,9 +76,13 @@ def build_parser() -> argparse.ArgumentParser:
 def parse(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.env not in EXPERT_ENVS:
-        parser.error(f"--env: {args.env!r} has no expert recipe; valid choices: {', '.join(EXPERT_ENVS)}")
-    args.iterations = EXPERT_DEFAULTS[args.env]["iterations"] if args.iterations is None else args.iterations
+    if args.env not in EXPERT_ENVS + ORACLE_ENVS:
+        parser.error(f"--env: {args.env!r} has no expert recipe; valid choices: {', '.join(EXPERT_ENVS + ORACLE_ENVS)}")
+    if args.env in ORACLE_ENVS and args.out is None:
+        parser.error(f"--out: required for the transfer task {args.env} (experts/ holds the source envs' experts only)")
+    if args.iterations is None:
+        args.iterations = (common.env_defaults(args.env)["iterations"] if args.env in ORACLE_ENVS
+                           else EXPERT_DEFAULTS[args.env]["iterations"])
     for flag in ("iterations", "num_envs", "unroll_length", "ppo_epochs", "ppo_minibatches", "eval_episodes",
                  "chunk", "checkpoint_every"):
         if getattr(args, flag) < 1:

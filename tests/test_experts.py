@@ -118,3 +118,16 @@ def test_demos_cli_writes_a_valid_file_and_checks_its_flags(tmp_path, capsys):
             demos_cli.main(argv)
         assert exc.value.code == 2 and message in capsys.readouterr().err
     assert os.listdir(tmp_path) == ["mg.npz"]
+
+
+def test_expert_cli_on_a_transfer_task_is_the_oracle_and_needs_out(tmp_path, capsys):
+    """On a transfer task the CLI trains PPO on the target's own reward (Fig. 5's oracle): --out is
+    required, so nothing lands in experts/, and the budget defaults to the task's experiments.run one."""
+    with pytest.raises(SystemExit) as exc:
+        expert_cli.main(["--env", "crippled_ant", "--runs", str(tmp_path / "runs")])
+    assert exc.value.code == 2 and "--out: required for the transfer task crippled_ant" in capsys.readouterr().err
+    assert os.listdir(tmp_path) == []
+    for env in ("slope_hopper", "slope_walker2d", "crippled_ant"):
+        args = expert_cli.parse(["--env", env, "--out", str(tmp_path / f"{env}.npz")])
+        assert args.iterations == common.env_defaults(env)["iterations"]
+    assert expert_cli.parse(["--env", "ant", "--out", str(tmp_path / "a.npz")]).iterations == 400
