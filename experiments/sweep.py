@@ -79,7 +79,6 @@ def main(argv=None) -> int:
     from cairl_jax.train import make_trainer
 
     defaults = common.env_defaults(args.env)
-    iterations = args.iterations
     expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000), defaults["demos"])
     n_vals = len(args.values)
     lanes = n_vals * args.seeds
@@ -94,7 +93,7 @@ def main(argv=None) -> int:
     goal_task = args.env in common.GOAL_TASKS
     expert_summary = (common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None]) if goal_task
                       else common.mujoco_expert_summary(demos))
-    out = {"env": args.env, "iterations": iterations, "num_envs": args.num_envs, "unroll_length": args.unroll_length,
+    out = {"env": args.env, "iterations": args.iterations, "num_envs": args.num_envs, "unroll_length": args.unroll_length,
            "seeds": args.seeds, "field": args.field,
            "values": args.values, "expert": expert_summary, "results": {}}
     shard = None if args.shard == "none" else args.shard
@@ -107,7 +106,7 @@ def main(argv=None) -> int:
             print(f"error: --shard {shard}: {e} (here seeds = lanes = --seeds x grid values)", file=sys.stderr)
             return 2
     for algo in args.algo:
-        config = Config(env=args.env, algo=algo, num_iterations=iterations, policy=defaults["policy"],
+        config = Config(env=args.env, algo=algo, num_iterations=args.iterations, policy=defaults["policy"],
                         num_envs=args.num_envs, unroll_length=args.unroll_length)
         trainer = make_trainer(config, envs_mjx.make(args.env))
         init_lanes = jax.vmap(trainer.init, in_axes=(0, axes, None))
@@ -148,7 +147,7 @@ def main(argv=None) -> int:
             rows.append({"value": v, **s})
             print(f"{algo:15s} {label:14s} {text}", flush=True)
         out["results"][algo] = {"rows": rows, "wall_s_incl_compile": wall, "lanes": lanes}
-        print(f"{algo}: {lanes} lanes x {iterations} iterations in {wall:.1f} s (compile included)", flush=True)
+        print(f"{algo}: {lanes} lanes x {args.iterations} iterations in {wall:.1f} s (compile included)", flush=True)
     out["meta"] = {"date": datetime.date.today().isoformat(), "jax": jax.__version__,
                    "device": jax.devices()[0].device_kind, "shard": args.shard,
                    "devices_used": 1 if shard is None else sharding.num_devices(mesh), "command": "python -m experiments.sweep " + " ".join(sys.argv[1:])}
