@@ -69,8 +69,10 @@ def expert_in(target: str, episodes: int, seed: int) -> dict:
     out = {}
     for role, name in (("source", source), ("target", target)):
         env = envs_mjx.make(name)
-        ev = jax.device_get(rollout.evaluate(env, policy, params, stats, jax.random.PRNGKey(seed), episodes,
-                                             env.episode_length))
+        # One program per env: resets and the scan compile together instead of running op by op.
+        evaluate = jax.jit(lambda p, s, k, env=env: rollout.evaluate(env, policy, p, s, k, episodes,
+                                                                     env.episode_length))
+        ev = jax.device_get(evaluate(params, stats, jax.random.PRNGKey(seed)))
         ret, length, x = (np.asarray(ev[k], np.float64) for k in ("return", "length", "x_position"))
         out[role] = {"env": name, "return_mean": float(ret.mean()), "return_std": float(ret.std()),
                      "length_mean": float(length.mean()), "distance_mean": float(x.mean()),
