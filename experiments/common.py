@@ -270,7 +270,8 @@ def evaluate_seeds(trainer, states, key, episodes: int):
 def multigoal_summary(lengths: np.ndarray, goals: np.ndarray, num_goals: int = mg.NUM_GOALS) -> dict:
     """lengths, goals: [S, E] (goal index per episode, -1 for none). Pooled episode-length mean/std,
     right-side ratio and its spread over seeds, success, and the share of episodes ending at each of
-    the `num_goals` goals, in the tasks' goal order E, W, N, S."""
+    the `num_goals` goals, in the tasks' goal order E, W, N, S, pooled and by seed (a seed that
+    commits to one goal shows as a one-hot row, which the pooled shares cannot tell apart)."""
     if np.max(goals, initial=-1) >= num_goals:
         raise ValueError(f"goal index {int(np.max(goals))} out of range for {num_goals} goals")
     pooled = episode_stats(lengths.reshape(-1), goals.reshape(-1).astype(np.int64))
@@ -282,6 +283,7 @@ def multigoal_summary(lengths: np.ndarray, goals: np.ndarray, num_goals: int = m
         "right_ratio_seed_std": float(np.std(per_seed)),
         "success": float(pooled["success"]),
         "goal_shares": [float(np.mean(goals == g)) for g in range(num_goals)],
+        "seed_goal_shares": [[float(np.mean(seed == g)) for g in range(num_goals)] for seed in goals],
         "episodes": int(lengths.size),
     }
 

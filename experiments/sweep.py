@@ -134,7 +134,8 @@ def main(argv=None) -> int:
                 s = common.multigoal_summary(np.asarray(ev["length"][sl]), np.asarray(ev["goal_index"][sl]))
                 text = (f"len {s['episode_length_mean']:7.2f} ± {s['episode_length_std']:6.2f}  right "
                         f"{s['right_ratio']:.3f} ± {s['right_ratio_seed_std']:.3f}  success {s['success']:.3f}  "
-                        f"goals {' '.join(f'{g:.2f}' for g in s['goal_shares'])}")
+                        f"goals {' '.join(f'{g:.2f}' for g in s['goal_shares'])}  by seed "
+                        + " ".join("/".join(f"{g:.2f}" for g in seed) for seed in s["seed_goal_shares"]))
             else:
                 x = np.asarray(ev["x_position"][sl]) if "x_position" in ev else None
                 s = common.mujoco_summary(np.asarray(ev["return"][sl]), np.asarray(ev["length"][sl]),

@@ -204,6 +204,7 @@ def test_multigoal_summary_closed_form():
     goals = np.array([[0, 0, -1, 1], [-1, -1, -1, -1]])  # east index 0
     s = common.multigoal_summary(lengths, goals)
     assert s["goal_shares"] == [0.25, 0.125, 0.0, 0.0]
+    assert s["seed_goal_shares"] == [[0.5, 0.25, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]]
     assert (s["success"], s["right_ratio"], s["episodes"]) == (0.375, 0.25, 8)
     assert s["right_ratio_seed_std"] == 0.25  # per-seed right-side ratios 0.5 and 0
     assert s["episode_length_mean"] == 4.5 and s["episode_length_std"] == pytest.approx(np.std(lengths))
@@ -242,6 +243,7 @@ def test_sweep_in_chunks_equals_one_chunk_and_shows_progress(tmp_path, capsys):
         r = json.loads((tmp_path / f"c{chunk}.json").read_text())["results"]["cairl"]
         r.pop("wall_s_incl_compile")
         results.append(r)
-        err = capsys.readouterr().err
-        assert "2/2 it" in err and "multigoal/cairl 2 lanes" in err
+        captured = capsys.readouterr()
+        assert "2/2 it" in captured.err and "multigoal/cairl 2 lanes" in captured.err
+        assert len(r["rows"][0]["seed_goal_shares"]) == 1 and "by seed" in captured.out
     assert results[0] == results[1]
