@@ -12,6 +12,7 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 
+# The extras: dev (tests), mjx (the MuJoCo tasks), gym (Gymnasium v4, the standard physics preset).
 # Offscreen rendering on a CPU machine needs OSMesa (Debian: libosmesa6); installed where we are root.
 install: $(PY)
 	@if ! ldconfig -p 2>/dev/null | grep -q libOSMesa; then \
@@ -19,7 +20,7 @@ install: $(PY)
 	    (apt-get update -qq && apt-get install -y -qq libosmesa6) >/dev/null || echo "note: could not install libosmesa6; rendering will not work"; \
 	  else echo "note: install libosmesa6 (or set MUJOCO_GL=egl on a GPU machine) to render videos"; fi; \
 	fi
-	$(PY) -m pip install -q -e ".[dev,mjx]"
+	$(PY) -m pip install -q -e ".[dev,mjx,gym]"
 
 # Two test processes: while one compiles (single-threaded XLA), the other runs. On the 2-core CI
 # machine like CI's, cold compile cache: 644 s with 2 workers, 862 s serially (2026-12-12).

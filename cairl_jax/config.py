@@ -30,6 +30,8 @@ class HParams(NamedTuple):
 @dataclasses.dataclass(frozen=True)
 class Config:
     env: str = "multigoal"
+    # (name, value) pairs for envs_mjx.make(env, ...), e.g. (("physics", "standard"),); () = the task's defaults.
+    env_params: tuple = ()
     algo: str = "cairl"
     num_envs: int = 64
     unroll_length: int = 32  # num_envs * unroll_length transitions per rollout (paper: 2048)

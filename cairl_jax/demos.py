@@ -2,7 +2,9 @@
 
 `collect_demos` rolls out an actor in parallel episodes (vmap over episodes, scan over steps, no
 auto-reset) and keeps each episode's steps up to and including the one that ended it, flattened
-in episode order. `collect_multigoal_demos` does so with the scripted multi-goal expert,
+in episode order. Each episode ends in one of `END_REASONS`: the time limit, a goal, or a fall (a
+true terminal state that is no goal: the body became unhealthy). With `keep_falls=False` the
+episodes that fell are dropped and more are rolled out until `num_episodes` did not fall. `collect_multigoal_demos` does so with the scripted multi-goal expert,
 `experiments.common.expert_demos` with a trained policy file (experts/<env>.npz).
 
 File format (`FORMAT_VERSION` 2), one .npz with exactly these fields:
@@ -11,7 +13,9 @@ File format (`FORMAT_VERSION` 2), one .npz with exactly these fields:
     limit), episode_ids [N] (int32, 0..E-1 non-decreasing), episode_lengths [E], episode_returns [E],
     episode_goals [E] (int32; goal index for goal tasks, -1 = none / not reached),
     format_version (int), metadata (JSON: env, env_params, observation_size, action_size,
-    num_transitions, num_episodes, expert_return, source).
+    num_transitions, num_episodes, expert_return, source; and, in files written since the demo
+    modes exist, `RECORD_KEYS`: demo_actions ("mean", "sample" or "scripted"), falls_kept, and
+    `collected`, every episode rolled out -- kept or dropped -- with its return, length and end reason).
 `load_demos` checks every field before anything is built and names the file and field.
 """
 from __future__ import annotations
@@ -38,6 +42,14 @@ _EPISODE_FIELDS = ("episode_lengths", "episode_returns", "episode_goals")
 FIELDS = tuple(_TRANSITION_FIELDS) + ("episode_ids",) + _EPISODE_FIELDS + ("format_version", "metadata")
 METADATA_KEYS = ("env", "env_params", "observation_size", "action_size", "num_transitions", "num_episodes",
                  "expert_return", "source")
+# How the episodes were chosen; optional on reading (files written before them say nothing).
+RECORD_KEYS = ("demo_actions", "falls_kept", "collected")
+# How an episode ended: at the time limit, at a goal (goal tasks), or in a fall (any other true terminal).
+END_REASONS = ("time_limit", "goal", "fall")
+# How an expert policy acts in demos: its deterministic mean action, or a sample (with its noise).
+DEMO_ACTIONS = ("mean", "sample")
+# With keep_falls=False, collection gives up after this many episodes per one wanted.
+MAX_ATTEMPTS_PER_EPISODE = 20
 
 
 class Demos(NamedTuple):
@@ -94,24 +106,53 @@ def _rollout(episode_keys, actor_params, env, act: Actor) -> dict:
 
 def collect_demos(env, act: Actor, actor_params, key: jax.Array, num_episodes: int, env_name: str,
                   env_params: dict | None = None, source: str = "", max_batch: int = 250,
-                  on_batch: Callable[[int, int], None] | None = None) -> Demos:
-    """Roll out `num_episodes` episodes of `env` (a TimeLimit-wrapped task) under `act(actor_params, ...)`.
+                  on_batch: Callable[[int, int], None] | None = None, keep_falls: bool = True,
+                  demo_actions: str = "sample") -> Demos:
+    """Roll out episodes of `env` (a TimeLimit-wrapped task) under `act(actor_params, ...)` until
+    `num_episodes` are kept: every one (`keep_falls`), or only those that did not end in a fall.
 
-    Deterministic in `key` (not in `max_batch`). Episodes run `max_batch` at a time: memory, and on a 2-core CPU
-    1000 walker2d episodes in one batch never returned (README, "Expert demos are generated 250 episodes
-    at a time"). terminations = 1 at each
-    true terminal step, truncations = 1 at the last step of each time-limited episode.
-    on_batch(done, total), if given, is called after each batch (progress).
+    Episode i runs with key fold_in(key, i), so the set is deterministic in `key` and not in
+    `max_batch`. Episodes run `max_batch` at a time: memory, and on a 2-core CPU 1000 walker2d
+    episodes in one batch never returned. terminations = 1 at each true terminal step,
+    truncations = 1 at the last step of each time-limited episode. demo_actions is recorded in the
+    metadata (how `act` chooses its actions). on_batch(kept, wanted), if given, is called after
+    each batch (progress). Raises ValueError if every episode fell, or if fewer than num_episodes
+    did not fall within MAX_ATTEMPTS_PER_EPISODE * num_episodes episodes.
     """
     if num_episodes < 1:
         raise ValueError(f"num_episodes must be >= 1, got {num_episodes}")
-    episode_keys = jax.random.split(key, num_episodes)  # fixed per episode, whatever max_batch is
-    parts = []
-    for start in range(0, num_episodes, max_batch):
-        parts.append(jax.device_get(_rollout(episode_keys[start:start + max_batch], actor_params, env, act)))
+    limit = num_episodes if keep_falls else MAX_ATTEMPTS_PER_EPISODE * num_episodes
+    parts, reasons, kept, attempts = [], [], 0, 0
+    while kept < num_episodes and attempts < limit:
+        size = min(max_batch, num_episodes, limit - attempts)  # one shape for every batch but a last one: one compile
+        ids = jnp.arange(attempts, attempts + size)
+        keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(ids)
+        part = jax.device_get(_rollout(keys, actor_params, env, act))
+        part_reasons = _end_reasons(part)
+        parts.append(part)
+        reasons.append(part_reasons)
+        attempts += size
+        kept += int(np.sum(part_reasons != END_REASONS.index("fall"))) if not keep_falls else size
         if on_batch is not None:
-            on_batch(min(start + max_batch, num_episodes), num_episodes)
+            on_batch(min(kept, num_episodes), num_episodes)
     outs = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    reason = np.concatenate(reasons)  # [attempts] index into END_REASONS
+    valid_all = outs["valid"] > 0
+    ep_len_all = valid_all.sum(axis=1).astype(np.int32)
+    ep_ret_all = np.where(valid_all, outs["reward"], 0.0).sum(axis=1).astype(np.float32)
+    fell = reason == END_REASONS.index("fall")
+    keep = np.ones_like(fell) if keep_falls else ~fell
+    if not keep_falls:
+        if not np.any(keep):
+            raise ValueError(f"every one of the {attempts} episodes of {env_name} ended in a fall ({source}); "
+                             "a demo set made only of falls teaches falling: use a stronger expert, or keep them "
+                             "on purpose (keep_falls / --keep-falls)")
+        if kept < num_episodes:
+            raise ValueError(f"only {kept} of {attempts} episodes of {env_name} ended without a fall "
+                             f"({100 * np.mean(fell):.0f}% fell; {source}); {num_episodes} were asked for: ask for "
+                             "fewer, use a stronger expert, or keep the falls (keep_falls / --keep-falls)")
+        keep &= np.cumsum(keep) <= num_episodes  # the first num_episodes that did not fall
+    outs = {k: v[keep] for k, v in outs.items()}
     valid = outs["valid"] > 0  # [E, T], a prefix of each row
     ep_len = valid.sum(axis=1).astype(np.int32)  # [E], >= 1
     rows, last = np.arange(num_episodes), ep_len - 1
@@ -120,12 +161,62 @@ def collect_demos(env, act: Actor, actor_params, key: jax.Array, num_episodes: i
     flat = {k: np.asarray(outs[k], np.float32)[valid] for k in _TRANSITION_FIELDS.values()}
     transitions = Transition(log_prob=np.zeros(int(ep_len.sum()), np.float32), extras={}, **flat)
     ep_ret = np.where(valid, outs["reward"], 0.0).sum(axis=1).astype(np.float32)
+    collected = {"return": [round(float(r), 3) for r in ep_ret_all], "length": [int(n) for n in ep_len_all],
+                 "end": [END_REASONS[i] for i in reason], "kept": [bool(k) for k in keep]}
     metadata = {"env": env_name, "env_params": env_params if env_params is not None else envs_mjx.params(env_name),
                 "observation_size": int(env.observation_size), "action_size": int(env.action_size),
                 "num_transitions": int(ep_len.sum()), "num_episodes": int(num_episodes),
-                "expert_return": float(ep_ret.mean()), "source": source}
+                "expert_return": float(ep_ret.mean()), "source": source,
+                "demo_actions": demo_actions, "falls_kept": bool(keep_falls), "collected": collected}
     return Demos(transitions, np.repeat(np.arange(num_episodes, dtype=np.int32), ep_len), ep_len, ep_ret, ep_goal,
                  env_name, metadata)
+
+
+def _end_reasons(outs: dict) -> np.ndarray:
+    """[E] index into END_REASONS of how each rolled-out episode ([E, T] outputs of _rollout) ended."""
+    valid = outs["valid"] > 0
+    last = valid.sum(axis=1) - 1
+    rows = np.arange(valid.shape[0])
+    terminal = outs["terminated"][rows, last] > 0
+    goal = np.asarray(outs["goal_index"])[rows, last] >= 0
+    return np.where(terminal & goal, END_REASONS.index("goal"),
+                    np.where(terminal, END_REASONS.index("fall"), END_REASONS.index("time_limit")))
+
+
+def episode_end_reasons(demos: "Demos") -> list:
+    """How each of the demos' episodes ended (END_REASONS), from the transitions themselves."""
+    ends = np.cumsum(demos.episode_length) - 1
+    terminal = np.asarray(demos.transitions.terminated)[ends] > 0
+    goal = np.asarray(demos.episode_goal) >= 0
+    return ["goal" if t and g else "fall" if t else "time_limit" for t, g in zip(terminal, goal)]
+
+
+def demo_summary(demos: "Demos") -> dict:
+    """What a demo set holds, for printing and reports: return and length (mean, std), falls among the
+    kept episodes, and how the episodes were chosen (actions, falls dropped of those rolled out)."""
+    m = demos.metadata
+    ret, length = np.asarray(demos.episode_return, np.float64), np.asarray(demos.episode_length, np.float64)
+    collected = m.get("collected")
+    return {"env": demos.env_name, "episodes": int(length.size),
+            "return_mean": float(ret.mean()), "return_std": float(ret.std()),
+            "length_mean": float(length.mean()), "length_std": float(length.std()),
+            "falls": int(sum(r == "fall" for r in episode_end_reasons(demos))),
+            "demo_actions": m.get("demo_actions", "unrecorded"), "falls_kept": m.get("falls_kept"),
+            "episodes_rolled_out": len(collected["end"]) if collected else None,
+            "falls_dropped": (sum(e == "fall" and not k for e, k in zip(collected["end"], collected["kept"]))
+                              if collected else None),
+            "physics": (m.get("env_params") or {}).get("physics")}
+
+
+def describe_demos(summary: dict) -> str:
+    """One line of `demo_summary`: e.g. '100 episodes of hopper (mean actions): return 3554.1 ± 12.0, ...'."""
+    s = summary
+    dropped = "" if s["falls_dropped"] in (None, 0) else \
+        f"; {s['falls_dropped']} of {s['episodes_rolled_out']} rolled out fell and were dropped"
+    physics = f", {s['physics']} physics" if s.get("physics") else ""
+    return (f"{s['episodes']} episodes of {s['env']} ({s['demo_actions']} actions{physics}): return "
+            f"{s['return_mean']:.1f} ± {s['return_std']:.1f}, length {s['length_mean']:.0f} ± {s['length_std']:.0f}, "
+            f"{s['falls']} falls{dropped}")
 
 
 def collect_multigoal_demos(env_name: str, key: jax.Array, num_episodes: int,
@@ -135,7 +226,8 @@ def collect_multigoal_demos(env_name: str, key: jax.Array, num_episodes: int,
     env = _cached_env(env_name, length)
     num_goals = env.unwrapped.num_goals
     return collect_demos(env, _multigoal_actor(env, num_goals), (), key, num_episodes, env_name,
-                         {**envs_mjx.params(env_name), "episode_length": length}, source="scripted multi-goal expert")
+                         {**envs_mjx.params(env_name), "episode_length": length}, source="scripted multi-goal expert",
+                         demo_actions="scripted")
 
 
 @functools.lru_cache(maxsize=None)  # the same env object each time: one compilation per task
@@ -268,6 +360,11 @@ def load_demos(path: str | os.PathLike, observation_size: int | None = None, act
         fail("episode_ids", "does not match episode_lengths (expected 0..E-1 in runs of each length)")
     transitions = Transition(log_prob=np.zeros(n, np.float32), extras={},
                              **{t: np.asarray(fields[f], np.float32) for f, t in _TRANSITION_FIELDS.items()})
-    return Demos(transitions, fields["episode_ids"].astype(np.int32), lengths.astype(np.int32),
-                 fields["episode_returns"].astype(np.float32), fields["episode_goals"].astype(np.int32),
-                 str(metadata["env"]), metadata)
+    demos = Demos(transitions, fields["episode_ids"].astype(np.int32), lengths.astype(np.int32),
+                  fields["episode_returns"].astype(np.float32), fields["episode_goals"].astype(np.int32),
+                  str(metadata["env"]), metadata)
+    if all(r == "fall" for r in episode_end_reasons(demos)):
+        fail("terminations", f"ends every one of its {num_episodes} episodes in a fall (a true terminal state that "
+                             "is no goal): a demo set made only of falls teaches falling; record it again from an "
+                             "expert that stays up (python -m experiments.demos)")
+    return demos

@@ -49,6 +49,12 @@ def tanh_gaussian_sample(key, mean, log_std):
     return action, tanh_gaussian_log_prob(mean, log_std, action)
 
 
+def tanh_gaussian_mode(mean, log_std):
+    """The deterministic ("mean") action tanh(mean), [..., d]; the expert acting as one, no sampling noise."""
+    del log_std
+    return jnp.tanh(jnp.clip(mean, -X_MAX, X_MAX))
+
+
 def tanh_gaussian_log_prob(mean, log_std, action):
     """log density of a squashed diagonal Gaussian at `action` [..., d] -> [...]."""
     x = atanh_clipped(action)
@@ -67,6 +73,18 @@ def tanh_gmm_sample(key, logits, means, log_stds):
     x = mean + jnp.exp(log_std) * jax.random.normal(n_key, mean.shape, mean.dtype)
     action = jnp.tanh(jnp.clip(x, -X_MAX, X_MAX))
     return action, tanh_gmm_log_prob(logits, means, log_stds, action)
+
+
+def tanh_gmm_mode(logits, means, log_stds):
+    """The deterministic action of a squashed mixture: tanh of the mean of its heaviest component.
+
+    logits: [..., K]; means, log_stds: [..., K, d] -> [..., d]. (The mixture's true mode has no closed
+    form; the heaviest component's mean is the usual stand-in and is exact for a single mode.)
+    """
+    del log_stds
+    k = jnp.argmax(logits, axis=-1)
+    mean = jnp.take_along_axis(means, k[..., None, None], axis=-2)[..., 0, :]
+    return jnp.tanh(jnp.clip(mean, -X_MAX, X_MAX))
 
 
 def tanh_gmm_log_prob(logits, means, log_stds, action):

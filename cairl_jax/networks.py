@@ -38,11 +38,26 @@ def scalar_mlp(hidden: Sequence[int] = HIDDEN) -> MLP:
 
 class Policy(NamedTuple):
     """init(key, obs_size) -> params; sample(params, obs [B,o], key) -> (action [B,d], log_prob [B]);
-    log_prob(params, obs [B,o], action [B,d]) -> [B]."""
+    log_prob(params, obs [B,o], action [B,d]) -> [B]; mode(params, obs [B,o]) -> action [B,d], the
+    deterministic ("mean") action, tanh of the (heaviest component's) pre-tanh mean."""
 
     init: Callable
     sample: Callable
     log_prob: Callable
+    mode: Callable
+
+
+def act(policy: Policy, params, obs, key, actions="sample"):
+    """obs [B,o] -> action [B,d]: sampled (`actions="sample"`), the policy's `mode` ("mean"), or,
+    for `actions` a [B] bool array, the mode where True and a sample where False (both kinds of
+    episodes in one compiled program)."""
+    if isinstance(actions, str):
+        if actions == "mean":
+            return policy.mode(params, obs)
+        if actions != "sample":
+            raise ValueError(f"actions must be 'mean' or 'sample', got {actions!r}")
+        return policy.sample(params, obs, key)[0]
+    return jnp.where(jnp.asarray(actions)[:, None], policy.mode(params, obs), policy.sample(params, obs, key)[0])
 
 
 _LOG_STD_SHIFT = math.log(-dist.LOG_STD_MIN / dist.LOG_STD_MAX)  # raw output 0 <=> log std 0 (std 1)
@@ -77,7 +92,10 @@ def tanh_gaussian_policy(action_size: int, hidden: Sequence[int] = HIDDEN) -> Po
     def log_prob(params, obs, action):
         return dist.tanh_gaussian_log_prob(*params_of(params, obs), action)
 
-    return Policy(init, sample, log_prob)
+    def mode(params, obs):
+        return dist.tanh_gaussian_mode(*params_of(params, obs))
+
+    return Policy(init, sample, log_prob, mode)
 
 
 def tanh_gmm_policy(action_size: int, num_modes: int = 4, hidden: Sequence[int] = HIDDEN) -> Policy:
@@ -104,4 +122,7 @@ def tanh_gmm_policy(action_size: int, num_modes: int = 4, hidden: Sequence[int] 
     def log_prob(params, obs, action):
         return dist.tanh_gmm_log_prob(*params_of(params, obs), action)
 
-    return Policy(init, sample, log_prob)
+    def mode(params, obs):
+        return dist.tanh_gmm_mode(*params_of(params, obs))
+
+    return Policy(init, sample, log_prob, mode)

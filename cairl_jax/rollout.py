@@ -12,7 +12,7 @@ import jax.numpy as jnp
 from jax import custom_batching
 
 from cairl_jax import normalization
-from cairl_jax.networks import Policy
+from cairl_jax.networks import Policy, act
 from cairl_jax.types import Transition
 
 
@@ -94,28 +94,33 @@ def unroll(env, policy: Policy, policy_params, obs_stats, carry: EnvCarry, key, 
     return carry, traj, ends
 
 
-def evaluate(env, policy: Policy, policy_params, obs_stats, key, num_episodes: int, episode_length: int):
-    """Runs `num_episodes` full episodes with the stochastic policy (no resets).
+def evaluate(env, policy: Policy, policy_params, obs_stats, key, num_episodes: int, episode_length: int,
+             actions: str = "sample"):
+    """Runs `num_episodes` full episodes (no resets), the policy's actions sampled (`actions="sample"`,
+    the default), its deterministic mean action ("mean"), or per episode as a [E] bool array says
+    (True: mean; see `networks.act`).
 
-    Returns a dict of [E] arrays: "length", "return", and the env's metrics at the end of each
+    Returns a dict of [E] arrays: "length", "return", "terminated" (1.0 where the episode ended on a
+    true terminal state, e.g. a fall, not the time limit), and the env's metrics at the end of each
     episode (e.g. "goal_index" for multi-goal tasks), plus "positions" [L+1, E, obs] for plots.
     """
     k_reset, k_run = jax.random.split(key)
     state = over_envs(env.reset)(jax.random.split(k_reset, num_episodes))
 
     def step(c, k):
-        s, alive, ret, length, metrics = c
-        action, _ = policy.sample(policy_params, normalization.normalize(obs_stats, s.obs), k)
+        s, alive, ret, length, terminated, metrics = c
+        action = act(policy, policy_params, normalization.normalize(obs_stats, s.obs), k, actions)
         ns = over_envs(env.step)(s, action)
         ns = _where(alive > 0, ns, s)
         ret = ret + alive * ns.reward
         length = length + alive
+        terminated = terminated + alive * ns.done * (1.0 - ns.info["truncation"])
         metrics = jax.tree_util.tree_map(lambda m, new: jnp.where(alive > 0, new, m), metrics, ns.metrics)
         alive = alive * (1.0 - ns.done)
-        return (ns, alive, ret, length, metrics), ns.obs
+        return (ns, alive, ret, length, terminated, metrics), ns.obs
 
     ones = jnp.ones((num_episodes,))
-    init = (state, ones, 0 * ones, 0 * ones, state.metrics)
-    (_, _, ret, length, metrics), obs = jax.lax.scan(step, init, jax.random.split(k_run, episode_length))
+    init = (state, ones, 0 * ones, 0 * ones, 0 * ones, state.metrics)
+    (_, _, ret, length, terminated, metrics), obs = jax.lax.scan(step, init, jax.random.split(k_run, episode_length))
     positions = jnp.concatenate([state.obs[None], obs], axis=0)
-    return {"return": ret, "length": length, **metrics, "positions": positions}
+    return {"return": ret, "length": length, "terminated": terminated, **metrics, "positions": positions}

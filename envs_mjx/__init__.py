@@ -1,5 +1,8 @@
 """Environment registry: `make(name, **params)` builds a time-limited task by name.
 
+The MuJoCo tasks take `physics`, one of `PHYSICS_PRESETS`: "fast" (brax's MJX models and settings,
+the default) or "standard" (Gymnasium v4's model files, as far as MJX allows; needs gymnasium).
+
 To add a task, add an entry `name: (factory, default episode length, description)` to
 `_REGISTRY`; keyword arguments of the factory become valid `make` params automatically.
 """
@@ -26,40 +29,40 @@ def _locomotion(name: str, **params) -> Env:
 
 # The MuJoCo factories, with their keyword arguments spelled out so that `make` can check params
 # without importing mujoco (a test checks they match envs_mjx.locomotion's signatures).
-def _hopper() -> Env:
-    return _locomotion("hopper")
+def _hopper(physics: str = "fast") -> Env:
+    return _locomotion("hopper", physics=physics)
 
 
-def _walker2d() -> Env:
-    return _locomotion("walker2d")
+def _walker2d(physics: str = "fast") -> Env:
+    return _locomotion("walker2d", physics=physics)
 
 
-def _halfcheetah() -> Env:
-    return _locomotion("halfcheetah")
+def _halfcheetah(physics: str = "fast") -> Env:
+    return _locomotion("halfcheetah", physics=physics)
 
 
-def _ant() -> Env:
-    return _locomotion("ant")
+def _ant(physics: str = "fast") -> Env:
+    return _locomotion("ant", physics=physics)
 
 
-def _slope_hopper(theta: float = 5.0) -> Env:
-    return _locomotion("slope_hopper", theta=theta)
+def _slope_hopper(theta: float = 5.0, physics: str = "fast") -> Env:
+    return _locomotion("slope_hopper", theta=theta, physics=physics)
 
 
-def _slope_walker2d(theta: float = 5.0) -> Env:
-    return _locomotion("slope_walker2d", theta=theta)
+def _slope_walker2d(theta: float = 5.0, physics: str = "fast") -> Env:
+    return _locomotion("slope_walker2d", theta=theta, physics=physics)
 
 
-def _crippled_ant(k: float = 0.5) -> Env:
-    return _locomotion("crippled_ant", k=k)
+def _crippled_ant(k: float = 0.5, physics: str = "fast") -> Env:
+    return _locomotion("crippled_ant", k=k, physics=physics)
 
 
-def _humanoid() -> Env:
-    return _locomotion("humanoid")
+def _humanoid(physics: str = "fast") -> Env:
+    return _locomotion("humanoid", physics=physics)
 
 
-def _multigoal_ant() -> Env:
-    return _locomotion("multigoal_ant")
+def _multigoal_ant(physics: str = "fast") -> Env:
+    return _locomotion("multigoal_ant", physics=physics)
 
 
 # name -> (factory, default episode length, description); read-only.
@@ -108,6 +111,13 @@ _REGISTRY = types.MappingProxyType(
 )
 
 ENV_NAMES = tuple(_REGISTRY)
+# The physics presets of the MuJoCo tasks (envs_mjx.locomotion.PHYSICS describes them).
+PHYSICS_PRESETS = ("fast", "standard")
+
+
+def has_physics(name: str) -> bool:
+    """Whether task `name` takes a `physics` preset (the MuJoCo tasks)."""
+    return "physics" in params(name)
 
 
 def _entry(name: str):
@@ -145,8 +155,11 @@ def make(name: str, **params) -> Env:
     unknown = sorted(set(params) - set(valid))
     if unknown:
         raise ValueError(f"unknown params {unknown} for env {name!r}; valid params: {', '.join(valid)}")
+    if "physics" in params and params["physics"] not in PHYSICS_PRESETS:
+        raise ValueError(f"unknown physics preset {params['physics']!r} for env {name!r}; "
+                         f"valid presets: {', '.join(PHYSICS_PRESETS)}")
     length = params.pop("episode_length", default_length)
     return TimeLimit(factory(**params), length)
 
 
-__all__ = ["ENV_NAMES", "Env", "State", "TimeLimit", "Wrapper", "describe", "episode_length", "make", "params"]
+__all__ = ["ENV_NAMES", "PHYSICS_PRESETS", "Env", "State", "TimeLimit", "Wrapper", "describe", "episode_length", "has_physics", "make", "params"]

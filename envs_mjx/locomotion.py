@@ -64,14 +64,50 @@ CRIPPLED_LEGS = types.MappingProxyType(
 )
 
 
-def asset_path(name: str) -> str:
-    """Path of brax's MJCF asset `name` (e.g. "hopper.xml")."""
-    return str(importlib.resources.files("brax") / "envs" / "assets" / name)
+# Physics presets: which model file a task starts from and which simulation options it keeps.
+PHYSICS = types.MappingProxyType(
+    {
+        "fast": "brax's MJX assets and settings: Euler, 4 (ant, humanoid: 1) solver iterations, contacts on "
+                "the feet (and a few parts) only, margin 0; cheap and fixed work under vmap",
+        "standard": "Gymnasium v4's own model files: their integrator (RK4; halfcheetah Euler), solver and "
+                    "iterations (100 Newton / 50 line search; humanoid 50), every body geom colliding with the "
+                    "floor (hopper, humanoid: also with each other), their margins; humanoid's PGS solver, "
+                    "which MJX lacks, becomes Newton",
+    }
+)
+DEFAULT_PHYSICS = "fast"
+GYMNASIUM_INSTALL_HINT = "pip install 'gymnasium[mujoco]>=1.0,<2' (or `make install`, which includes it)"
 
 
-def load_spec(name: str) -> mujoco.MjSpec:
-    """A fresh, editable `MjSpec` of brax's asset `name`."""
-    return mujoco.MjSpec.from_file(asset_path(name))
+def check_physics(physics: str) -> str:
+    """`physics` if it is a preset name, else ValueError listing them."""
+    if physics not in PHYSICS:
+        raise ValueError(f"unknown physics preset {physics!r}; valid presets: {', '.join(PHYSICS)}")
+    return physics
+
+
+def asset_path(name: str, physics: str = DEFAULT_PHYSICS) -> str:
+    """Path of the MJCF asset `name` (e.g. "hopper.xml"): brax's (`fast`) or Gymnasium's (`standard`)."""
+    if check_physics(physics) == "fast":
+        return str(importlib.resources.files("brax") / "envs" / "assets" / name)
+    try:
+        root = importlib.resources.files("gymnasium")
+    except ModuleNotFoundError:
+        raise ValueError(f"physics 'standard' reads Gymnasium's v4 model files, and gymnasium is not "
+                         f"installed: {GYMNASIUM_INSTALL_HINT}") from None
+    return str(root / "envs" / "mujoco" / "assets" / name)
+
+
+def load_spec(name: str, physics: str = DEFAULT_PHYSICS) -> mujoco.MjSpec:
+    """A fresh, editable `MjSpec` of the asset `name` under the preset `physics`.
+
+    `fast` also sets brax's MJX solver settings for the task; `standard` keeps Gymnasium's options
+    except where MJX has no equivalent (PGS -> Newton, same iterations).
+    """
+    spec = mujoco.MjSpec.from_file(asset_path(name, physics))
+    if physics == "standard" and spec.option.solver == mujoco.mjtSolver.mjSOL_PGS:
+        spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON  # MJX implements CG and Newton only
+    return spec
 
 
 def _numeric(model: mujoco.MjModel, name: str) -> Optional[np.ndarray]:
@@ -162,8 +198,10 @@ class Locomotion(Env):
         self.qvel_noise = qvel_noise
         self.slope = float(slope)
         self._tan_slope = math.tan(self.slope)
-        # Height of the torso origin when the root slide joints are at 0 (planar bodies).
-        self._z0 = float(model.body_pos[model.jnt_bodyid[0], 2]) if self.planar else 0.0
+        # torso z = qpos[1] + z0 (planar bodies): the root body's height in the model minus the rootz
+        # joint's reference (brax's assets: no ref, so z0 = 1.25; Gymnasium's: ref 1.25, so z = qpos[1],
+        # the value Gymnasium reads as the height).
+        self._z0 = float(model.body_pos[model.jnt_bodyid[1], 2] - model.qpos0[1]) if self.planar else 0.0
 
         qpos = np.array(model.qpos0 if init_qpos is None else init_qpos, dtype=np.float64)
         if qpos.shape != (model.nq,):
@@ -347,10 +385,11 @@ def _check_theta(theta: float) -> float:
     return float(theta)
 
 
-def _planar_model(xml: str, theta: float = 0.0) -> mujoco.MjModel:
-    """hopper.xml / walker2d.xml with our solver settings, its floor tilted by theta degrees if theta != 0."""
-    spec = load_spec(xml)
-    _set_solver(spec, iterations=4, ls_iterations=6)
+def _planar_model(xml: str, theta: float = 0.0, physics: str = DEFAULT_PHYSICS) -> mujoco.MjModel:
+    """hopper.xml / walker2d.xml under `physics`, its floor tilted by theta degrees if theta != 0."""
+    spec = load_spec(xml, physics)
+    if physics == "fast":
+        _set_solver(spec, iterations=4, ls_iterations=6)
     if theta:
         tilt_floor(spec, theta)
     return spec.compile()
@@ -374,17 +413,21 @@ def _walker(model: mujoco.MjModel, slope: float, reward: dict) -> Locomotion:
                       slope=slope, **reward)
 
 
-def hopper() -> Locomotion:
-    """Hopper (Gym v3): obs [11], action [3], dt = 4 x 0.002 s; healthy: z > 0.7, |angle| < 0.2."""
-    return _hopper(_planar_model("hopper.xml"), 0.0, _GYM_REWARD)
+def hopper(physics: str = DEFAULT_PHYSICS) -> Locomotion:
+    """Hopper (Gym v3/v4): obs [11], action [3], dt = 4 x 0.002 s; healthy: z > 0.7, |angle| < 0.2.
+
+    physics: a `PHYSICS` preset ("standard": Gymnasium's hopper.xml, RK4)."""
+    return _hopper(_planar_model("hopper.xml", 0.0, check_physics(physics)), 0.0, _GYM_REWARD)
 
 
-def walker2d() -> Locomotion:
-    """Walker2d (Gym v3): obs [17], action [6], dt = 4 x 0.002 s; healthy: 0.8 < z < 2, |angle| < 1."""
-    return _walker(_planar_model("walker2d.xml"), 0.0, _GYM_REWARD)
+def walker2d(physics: str = DEFAULT_PHYSICS) -> Locomotion:
+    """Walker2d (Gym v3/v4): obs [17], action [6], dt = 4 x 0.002 s; healthy: 0.8 < z < 2, |angle| < 1.
+
+    physics: a `PHYSICS` preset ("standard": Gymnasium's v4 walker2d.xml, RK4)."""
+    return _walker(_planar_model("walker2d.xml", 0.0, check_physics(physics)), 0.0, _GYM_REWARD)
 
 
-def slope_hopper(theta: float = 5.0) -> Locomotion:
+def slope_hopper(theta: float = 5.0, physics: str = DEFAULT_PHYSICS) -> Locomotion:
     """Hopper on a floor tilted uphill along +x by `theta` degrees, theta in [1, 15].
 
     Height (obs[0] and the z > 0.7 health check) is the vertical distance from the slope,
@@ -394,10 +437,10 @@ def slope_hopper(theta: float = 5.0) -> Locomotion:
     substeps.
     """
     theta = _check_theta(theta)
-    return _hopper(_planar_model("hopper.xml", theta), math.radians(theta), _VELOCITY_REWARD)
+    return _hopper(_planar_model("hopper.xml", theta, check_physics(physics)), math.radians(theta), _VELOCITY_REWARD)
 
 
-def slope_walker2d(theta: float = 5.0) -> Locomotion:
+def slope_walker2d(theta: float = 5.0, physics: str = DEFAULT_PHYSICS) -> Locomotion:
     """Walker2d on a floor tilted uphill along +x by `theta` degrees, theta in [1, 15].
 
     Height (obs[0] and the 0.8 < h < 2 health check) is `z - x * tan(theta)`; reward = x velocity
@@ -405,13 +448,16 @@ def slope_walker2d(theta: float = 5.0) -> Locomotion:
     degrees the toes start 1.5 cm inside the floor.
     """
     theta = _check_theta(theta)
-    return _walker(_planar_model("walker2d.xml", theta), math.radians(theta), _VELOCITY_REWARD)
+    return _walker(_planar_model("walker2d.xml", theta, check_physics(physics)), math.radians(theta), _VELOCITY_REWARD)
 
 
-def halfcheetah() -> Locomotion:
-    """HalfCheetah (Gym v3): obs [17], action [6], dt = 5 x 0.01 s; reward vx - 0.1 ||a||^2, never terminates."""
-    spec = load_spec("half_cheetah.xml")
-    _set_solver(spec, iterations=4, ls_iterations=6)
+def halfcheetah(physics: str = DEFAULT_PHYSICS) -> Locomotion:
+    """HalfCheetah (Gym v3/v4): obs [17], action [6], dt = 5 x 0.01 s; reward vx - 0.1 ||a||^2, never terminates.
+
+    physics: a `PHYSICS` preset ("standard": Gymnasium's half_cheetah.xml, Euler as there)."""
+    spec = load_spec("half_cheetah.xml", check_physics(physics))
+    if physics == "fast":
+        _set_solver(spec, iterations=4, ls_iterations=6)
     with warnings.catch_warnings():  # the asset's settotalmass="14" still works, but warns
         warnings.filterwarnings("ignore", message=".*settotalmass.*")
         model = spec.compile()
@@ -420,8 +466,10 @@ def halfcheetah() -> Locomotion:
                       reset_noise_scale=0.1, qvel_noise="normal")
 
 
-def _ant_spec() -> mujoco.MjSpec:
-    spec = load_spec("ant.xml")
+def _ant_spec(physics: str = DEFAULT_PHYSICS) -> mujoco.MjSpec:
+    spec = load_spec("ant.xml", check_physics(physics))
+    if physics == "standard":  # Gymnasium's model as it is: RK4, Newton 100/50, every geom on the floor, margin 0.01
+        return spec
     # Each leg's first body has no joint. The compiler fuses it into the torso, as brax's loader
     # does: MJX's kinematics run over 10 bodies instead of 14. The dynamics are the same, because
     # the fused bodies hold no colliding geom (`test_fused_ant_is_the_same_body`). Humanoid is left
@@ -433,20 +481,24 @@ def _ant_spec() -> mujoco.MjSpec:
     return spec
 
 
-def _ant(model: mujoco.MjModel, cls: type = Locomotion, **overrides) -> Locomotion:
-    init = _numeric(model, "init_qpos")
+def _ant(model: mujoco.MjModel, physics: str, cls: type = Locomotion, **overrides) -> Locomotion:
+    # brax starts from the asset's custom `init_qpos`; Gymnasium's Ant-v4 from `qpos0`, though its
+    # ant.xml carries the same custom field.
+    init = _numeric(model, "init_qpos") if physics == "fast" else None
     kwargs = dict(n_frames=5, planar=False, qvel_clip=None, ctrl_cost_weight=0.5, healthy_z_range=(0.2, 1.0),
                   reset_noise_scale=0.1, qvel_noise="normal", init_qpos=init)
     kwargs.update(overrides)
     return cls(model, **kwargs)
 
 
-def ant() -> Locomotion:
-    """Ant (Gym v3 without contact forces): obs [27], action [8], dt = 5 x 0.01 s.
+def ant(physics: str = DEFAULT_PHYSICS) -> Locomotion:
+    """Ant (Gym v3/v4 without contact forces): obs [27], action [8], dt = 5 x 0.01 s.
 
     Reward vx + 1 (healthy) - 0.5 ||a||^2; terminates when the torso height leaves (0.2, 1).
+    physics "fast": brax's ant.xml, starting from its `init_qpos` (z 0.55, ankles bent);
+    "standard": Gymnasium's ant.xml, starting from its `qpos0` (z 0.75, legs flat) as Ant-v4.
     """
-    return _ant(_ant_spec().compile())
+    return _ant(_ant_spec(physics).compile(), physics)
 
 
 def _scale_range(lo: float, hi: float, k: float) -> list:
@@ -455,24 +507,25 @@ def _scale_range(lo: float, hi: float, k: float) -> list:
     return [mid - k * half, mid + k * half]
 
 
-def crippled_ant_spec(k: float) -> mujoco.MjSpec:
+def crippled_ant_spec(k: float, physics: str = DEFAULT_PHYSICS) -> mujoco.MjSpec:
     """Ant's spec with the `CRIPPLED_LEGS` (both front legs) disabled by k:
 
-    each such leg's lower segment (the shin capsule's `fromto` end and the foot sphere's
-    position) is halved; its hip and ankle joint ranges shrink about their midpoints to k times
+    each such leg's lower segment (the shin capsule's `fromto` end and, in brax's asset, the foot
+    sphere's position; Gymnasium's has no foot spheres) is halved; its hip and ankle joint ranges shrink about their midpoints to k times
     their width (the hip's [-30, 30] deg becomes [-30k, 30k]); the ctrlrange of the motors
     driving those joints becomes k * [-1, 1] (the action stays in [-1, 1]; MuJoCo clamps).
     """
     if k not in CRIPPLE_K_VALUES:
         raise ValueError(f"k must be one of {CRIPPLE_K_VALUES}, got {k}")
-    spec = _ant_spec()
+    spec = _ant_spec(physics)
     joints = set()
     for leg in CRIPPLED_LEGS.values():
         shin = spec.geom(leg["shin"])
         ft = np.array(shin.fromto, dtype=np.float64)
         shin.fromto = np.concatenate([ft[:3], ft[:3] + 0.5 * (ft[3:] - ft[:3])])
         foot = spec.geom(leg["foot"])
-        foot.pos = 0.5 * np.array(foot.pos, dtype=np.float64)
+        if foot is not None:
+            foot.pos = 0.5 * np.array(foot.pos, dtype=np.float64)
         for name in leg["joints"]:
             joint = spec.joint(name)
             joint.range = _scale_range(*joint.range, k)
@@ -483,16 +536,16 @@ def crippled_ant_spec(k: float) -> mujoco.MjSpec:
     return spec
 
 
-def crippled_ant(k: float = 0.5) -> Locomotion:
+def crippled_ant(k: float = 0.5, physics: str = DEFAULT_PHYSICS) -> Locomotion:
     """Ant with both front legs crippled by k in {0.01, 0.25, 0.5, 0.75, 1.0} (`crippled_ant_spec`).
 
     Reward = x velocity only (no healthy bonus, no control cost); terminates as `ant`. The
     start pose is Ant's, clipped into the shrunk joint ranges (also after the reset noise).
     """
-    return _ant(crippled_ant_spec(k).compile(), healthy_reward=0.0, ctrl_cost_weight=0.0, clip_init_qpos=True)
+    return _ant(crippled_ant_spec(k, physics).compile(), physics, healthy_reward=0.0, ctrl_cost_weight=0.0, clip_init_qpos=True)
 
 
-def humanoid() -> Locomotion:
+def humanoid(physics: str = DEFAULT_PHYSICS) -> Locomotion:
     """Humanoid (Gym v3 reward and termination): obs [45], action [17], dt = 5 x 0.003 s.
 
     obs = [qpos[2:], qvel] (22 + 23): Gym's cinert, cvel, qfrc_actuator and cfrc_ext terms (331
@@ -501,13 +554,16 @@ def humanoid() -> Locomotion:
     over the step (Gym's `mass_center`); the action in [-1, 1] is mapped onto the motors'
     ctrlrange [-0.4, 0.4] (brax), and the control cost is on that ctrl, as Gym's on its action.
     Terminates when the torso's z leaves (1.0, 2.0). Reset: `qpos0` (torso at z = 1.4) + U(-0.01,
-    0.01), qvel ~ U(-0.01, 0.01), fresh each episode. Solver: brax's MJX settings (Newton, one
-    iteration, 4 line-search steps, no Euler damping).
+    0.01), qvel ~ U(-0.01, 0.01), fresh each episode. physics "fast": brax's humanoid.xml (contacts
+    on the feet only) with its MJX settings (Newton, one iteration, 4 line-search steps, no Euler
+    damping); "standard": Gymnasium's humanoid.xml (RK4, 50 iterations, every geom colliding,
+    margin 0.001, the hip-knee tendons), its PGS solver replaced by Newton.
     """
-    spec = load_spec("humanoid.xml")
-    spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
-    _set_solver(spec, iterations=1, ls_iterations=4)
-    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
+    spec = load_spec("humanoid.xml", check_physics(physics))
+    if physics == "fast":
+        spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
+        _set_solver(spec, iterations=1, ls_iterations=4)
+        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
     return Locomotion(spec.compile(), n_frames=5, planar=False, qvel_clip=None, forward_weight=1.25,
                       healthy_reward=5.0, ctrl_cost_weight=0.1, healthy_z_range=(1.0, 2.0), reset_noise_scale=1e-2,
                       qvel_noise="uniform", action_to_ctrlrange=True, forward_com=True)
@@ -575,14 +631,14 @@ class MultiGoalAnt(GoalSet, Locomotion):
                              metrics=dict(state.metrics, **self._metrics(data.qpos, goal_index, progress)))
 
 
-def multigoal_ant() -> MultiGoalAnt:
+def multigoal_ant(physics: str = DEFAULT_PHYSICS) -> MultiGoalAnt:
     """Ant with four goals at (30, 0), (-30, 0), (0, 30), (0, -30) (`MultiGoalAnt`): obs [10]
     (torso xy + 8 joint angles), action [8], dt = 5 x 0.01 s.
 
     Reward = speed towards the nearest goal; terminates within 1.0 of a goal (goal_index set) or
     when the torso height leaves Ant's (0.2, 1.0). Start pose, noise and solver are `ant`'s.
     """
-    return _ant(_ant_spec().compile(), cls=MultiGoalAnt, goals=MULTIGOAL_ANT_GOALS,
+    return _ant(_ant_spec(physics).compile(), physics, cls=MultiGoalAnt, goals=MULTIGOAL_ANT_GOALS,
                 goal_radius=MULTIGOAL_ANT_GOAL_RADIUS, healthy_reward=0.0, ctrl_cost_weight=0.0)
 
 

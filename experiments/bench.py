@@ -140,7 +140,7 @@ def bench_envs(args, on_row=None) -> dict:
 
             env = brax_envs.get_environment(name[5:], backend="mjx")
         else:
-            env = envs_mjx.make(name)
+            env = make_bench_env(name)
         for n in args.num_envs:
             fn = _stepper(env.reset, env.step, env.action_size, n, args.steps)
             t0 = time.perf_counter()
@@ -425,14 +425,37 @@ def _bench_rollout(env, env_name: str, n: int, steps: int, unroll_length: int, r
     return sps
 
 
+def split_env_spec(spec: str) -> tuple:
+    """'hopper@standard' -> ('hopper', {'physics': 'standard'}); 'hopper' -> ('hopper', {})."""
+    name, _, physics = spec.partition("@")
+    return name, ({"physics": physics} if physics else {})
+
+
+def _valid_spec(spec: str) -> bool:
+    import envs_mjx
+
+    name, params = split_env_spec(spec)
+    return name in envs_mjx.ENV_NAMES and (not params or (envs_mjx.has_physics(name)
+                                                          and params["physics"] in envs_mjx.PHYSICS_PRESETS))
+
+
+def make_bench_env(spec: str):
+    """The env of a bench spec: a task name, optionally with '@PRESET' (e.g. ant@standard)."""
+    import envs_mjx
+
+    name, params = split_env_spec(spec)
+    return envs_mjx.make(name, **params)
+
+
 def _train_config(env_name: str, algo: str, n: int, args):
     """The Config that `bench train` times: N envs, --unroll-length, --iterations, a Gaussian policy,
-    and --value-gp-coef where given."""
+    and --value-gp-coef where given. env_name may carry '@PRESET'."""
     from cairl_jax.config import Config
 
     extra = {} if args.value_gp_coef is None else {"value_gp_coef": args.value_gp_coef}
-    return Config(env=env_name, algo=algo, num_envs=n, unroll_length=args.unroll_length,
-                  num_iterations=args.iterations, policy="gaussian", **extra)
+    name, params = split_env_spec(env_name)
+    return Config(env=name, algo=algo, num_envs=n, unroll_length=args.unroll_length,
+                  num_iterations=args.iterations, policy="gaussian", env_params=tuple(params.items()), **extra)
 
 
 def _bench_stages(env, env_name: str, n: int, algo: str, hp, expert, args, results: dict) -> dict:
@@ -553,10 +576,11 @@ def bench_train(args) -> dict:
             common.write_atomic(args.out + ".md", train_markdown(results))
 
     for env_name in args.envs:
-        env = envs_mjx.make(env_name)
+        env = make_bench_env(env_name)
         expert = dummy_expert(jax.random.PRNGKey(0), env.observation_size, env.action_size)
         # alpha does not change the work done; activation_coef adds a term to the reward discriminator's loss
-        hp = (common.default_hparams(env_name) if env_name in common.ENV_DEFAULTS else HParams()).as_arrays()
+        task = split_env_spec(env_name)[0]
+        hp = (common.default_hparams(task) if task in common.ENV_DEFAULTS else HParams()).as_arrays()
         for n in args.num_envs:
             for n_seeds in args.seeds:
                 raw = _bench_raw(env, env_name, n, n_seeds, steps, mesh, args.repeats, results)
@@ -595,13 +619,15 @@ def main(argv=None) -> int:
     s.add_argument("--json", default=None, help="also write the figures to this JSON file")
     e = sub.add_parser("envs", help="raw env-steps/s with random actions, ours and brax's")
     e.add_argument("--envs", default="hopper,brax:hopper,ant,brax:ant,slope_hopper,crippled_ant",
-                   help="comma-separated env names; brax:NAME is brax's own env on the mjx backend")
+                   help="comma-separated env names; brax:NAME is brax's own env on the mjx backend; NAME@PRESET "
+                        "picks a physics preset (e.g. ant@standard; default fast)")
     e.add_argument("--num-envs", default="256,2048,8192,32768", help="comma-separated batch sizes")
     e.add_argument("--steps", type=int, default=100, help="steps per timed call (default 100)")
     e.add_argument("--repeats", type=int, default=3, help="timed calls; the median is reported (default 3)")
     e.add_argument("--json", default=None, help="also write the figures to this JSON file")
     t = sub.add_parser("train", help="training env-steps/s of each algo vs raw env stepping, compile time, memory")
-    t.add_argument("--envs", default=None, help="comma-separated env names (default hopper,ant,humanoid)")
+    t.add_argument("--envs", default=None, help="comma-separated env names, NAME@PRESET for a physics preset "
+                                                "(e.g. ant@standard; default hopper,ant,humanoid, fast physics)")
     t.add_argument("--num-envs", default=None, help="comma-separated env batch sizes N (default 2048,8192,32768)")
     t.add_argument("--algos", default=None, help="comma-separated methods (default cairl,gail,airl)")
     t.add_argument("--unroll-length", type=int, default=None, help="rollout steps per iteration (default 16)")
@@ -672,9 +698,10 @@ def main(argv=None) -> int:
         import envs_mjx
         from cairl_jax.estimators import ALGOS
 
-        unknown = [x for x in args.envs if x not in envs_mjx.ENV_NAMES]
+        unknown = [x for x in args.envs if not _valid_spec(x)]
         if unknown:
-            p.error(f"--envs: unknown {unknown}; valid: {', '.join(envs_mjx.ENV_NAMES)}")
+            p.error(f"--envs: unknown {unknown}; valid: {', '.join(envs_mjx.ENV_NAMES)}, each optionally "
+                    f"@{'/@'.join(envs_mjx.PHYSICS_PRESETS)}")
         bad = [a for a in args.algos if a not in ALGOS or a == "bc"]
         if bad:
             p.error(f"--algos: unknown {bad}; valid: {', '.join(a for a in ALGOS if a != 'bc')}")
@@ -730,9 +757,10 @@ def main(argv=None) -> int:
             p.error(f"--num-envs: expected comma-separated integers, got {args.num_envs!r}")
         import envs_mjx
 
-        unknown = [x for x in args.envs if not x.startswith("brax:") and x not in envs_mjx.ENV_NAMES]
+        unknown = [x for x in args.envs if not x.startswith("brax:") and not _valid_spec(x)]
         if unknown:
-            p.error(f"--envs: unknown {unknown}; valid: {', '.join(envs_mjx.ENV_NAMES)} or brax:NAME")
+            p.error(f"--envs: unknown {unknown}; valid: {', '.join(envs_mjx.ENV_NAMES)} (each optionally "
+                    f"@{'/@'.join(envs_mjx.PHYSICS_PRESETS)}) or brax:NAME")
         bench_envs(args, on_row=(lambda r: common.write_json(args.json, r)) if args.json else None)
         return 0
     from cairl_jax.estimators import ALGOS

@@ -103,44 +103,74 @@ class Progress:
         self.stream.flush()
 
 
+def env_params(env_name: str, physics: str | None) -> dict:
+    """The `envs_mjx.make` params that select `physics` for task `env_name` ({} for none or a goal task)."""
+    return {"physics": physics} if physics is not None and envs_mjx.has_physics(env_name) else {}
+
+
+def make_env(config: Config):
+    """The env a config trains in: envs_mjx.make(config.env, **config.env_params)."""
+    return envs_mjx.make(config.env, **dict(config.env_params))
+
+
 def make_expert(env_name: str, key, num_episodes: int, demos_file: str | None = None,
-                action_bound: float | None = None):
+                action_bound: float | None = None, demo_actions: str = "mean", keep_falls: bool = False,
+                physics: str | None = None):
     """Expert demos for training in `env_name`: (Transition [N] as device arrays, Demos).
 
-    demos_file: a demo .npz to use instead (validated against the env's sizes). Otherwise goal
-    tasks use the scripted expert, and the others the shipped expert of their source task
-    (`expert_demos`, cached on disk).
+    demos_file: a demo .npz to use instead (validated against the env's sizes; a file recorded under
+    another physics preset than `physics` is used with a warning naming both). Otherwise goal tasks
+    use the scripted expert, and the others the shipped expert of their source task acting with
+    `demo_actions`, its falls dropped unless `keep_falls`, under `physics` (`expert_demos`, cached on disk).
     action_bound: the training Transition's actions are clipped to +-action_bound
     (`demos.bound_actions`; default: the env's "demo_action_bound"). Demos keeps the recorded actions.
     """
     if demos_file is not None:
-        env = envs_mjx.make(env_name)
+        env = envs_mjx.make(env_name, **env_params(env_name, physics))
         demos = load_demos(demos_file, env.observation_size, env.action_size)
+        warn_physics_mismatch(demos_file, demos.metadata, physics, env_name)
     elif env_name in GOAL_TASKS:
         demos = collect_multigoal_demos(env_name, key, num_episodes)
     else:
-        demos = expert_demos(env_defaults(env_name)["source"], key, num_episodes)
+        demos = expert_demos(env_defaults(env_name)["source"], key, num_episodes, demo_actions=demo_actions,
+                             keep_falls=keep_falls, physics=physics)
     bound = env_defaults(env_name)["demo_action_bound"] if action_bound is None else action_bound
     return bound_actions(jax.tree_util.tree_map(jnp.asarray, demos.transitions), bound), demos
 
 
+def warn_physics_mismatch(path: str, metadata: dict, physics: str | None, env_name: str) -> bool:
+    """Warns on stderr (and returns True) when a demo file was recorded under another preset than the run's."""
+    if not envs_mjx.has_physics(env_name):
+        return False
+    recorded = (metadata.get("env_params") or {}).get("physics", "fast")  # files before presets: fast
+    wanted = physics or "fast"
+    if recorded != wanted:
+        print(f"warning: {path} was recorded under physics {recorded!r}, and this run uses {wanted!r}: the "
+              "expert's states and actions come from other dynamics", file=sys.stderr)
+        return True
+    return False
+
+
 @functools.lru_cache(maxsize=None)  # stable static arguments for collect_demos' jit
-def _policy_actor(env_name: str, policy_kind: str, hidden: tuple):
+def _policy_actor(env_name: str, policy_kind: str, hidden: tuple, actions: str = "sample",
+                  physics: str | None = None):
     from cairl_jax import normalization
+    from cairl_jax.networks import act as policy_act
     from cairl_jax.train import make_policy
 
-    env = envs_mjx.make(env_name)
+    env = envs_mjx.make(env_name, **env_params(env_name, physics))
     policy = make_policy(Config(env=env_name, policy=policy_kind, hidden=hidden), env.action_size)
 
     def act(params, ep_key, step_key, obs):
         policy_params, stats = params
-        return policy.sample(policy_params, normalization.normalize(stats, obs[None]), step_key)[0][0]
+        return policy_act(policy, policy_params, normalization.normalize(stats, obs[None]), step_key, actions)[0]
 
     return env, policy, act
 
 
-def load_expert_policy(source: str, path: str | None = None):
-    """(env, Policy, params, obs_stats, metadata) of the expert file for task `source`, validated."""
+def load_expert_policy(source: str, path: str | None = None, actions: str = "sample", physics: str | None = None):
+    """(env, Policy, params, obs_stats, metadata) of the expert file for task `source`, validated;
+    env is `source` under `physics` (default: the preset's default)."""
     from cairl_jax.policy_io import load_policy
 
     path = path or expert_path(source)
@@ -150,42 +180,55 @@ def load_expert_policy(source: str, path: str | None = None):
     _, _, metadata = load_policy(path)
     if metadata["env"] != source:
         raise ValueError(f"{path}: field 'metadata' names env {metadata['env']!r}, expected {source!r}")
-    env, policy, act = _policy_actor(source, metadata["policy"], tuple(metadata["hidden"]))
+    env, policy, act = _policy_actor(source, metadata["policy"], tuple(metadata["hidden"]), actions, physics)
     template = policy.init(jax.random.PRNGKey(0), env.observation_size)
     params, stats, metadata = load_policy(path, template)
     return env, policy, params, stats, metadata
 
 
-def expert_demos(source: str, key, num_episodes: int, expert_file: str | None = None) -> Demos:
-    """`num_episodes` episodes of the shipped expert of task `source` (stochastic actions).
+def expert_demos(source: str, key, num_episodes: int, expert_file: str | None = None, demo_actions: str = "mean",
+                 keep_falls: bool = False, physics: str | None = None) -> Demos:
+    """`num_episodes` episodes of the shipped expert of task `source`, acting with its mean action
+    (`demo_actions="mean"`) or sampled ones ("sample"), under `physics`; episodes that ended in a
+    fall are dropped (and replaced) unless `keep_falls`.
 
     Generated on first use and cached under cache_dir()/demos/, keyed by the expert file's
-    content hash, the count and the key; later calls load the cached, validated file.
+    content hash, the physics, the count, the key, the action mode and the fall filter; later calls
+    load the cached, validated file.
     """
+    from cairl_jax.demos import DEMO_ACTIONS, demo_summary, describe_demos
+
+    if demo_actions not in DEMO_ACTIONS:
+        raise ValueError(f"unknown demo actions {demo_actions!r}; valid: {', '.join(DEMO_ACTIONS)}")
     path = expert_file or expert_path(source)
-    env, _, params, stats, metadata = load_expert_policy(source, path)
+    env, _, params, stats, metadata = load_expert_policy(source, path, demo_actions, physics)
     with open(path, "rb") as f:
         digest = hashlib.sha256(f.read()).hexdigest()[:12]
     key_tag = hashlib.sha256(np.asarray(key).tobytes()).hexdigest()[:8]  # a raw uint32 PRNGKey
-    # "-e": drawn with per-episode keys (collect_demos since the fourth session); older files differ.
-    cached = os.path.join(cache_dir(), "demos", f"{source}-{digest}-n{num_episodes}-k{key_tag}-e.npz")
+    # "-f": episode i drawn with fold_in(key, i) (collect_demos since the demo modes); older files differ.
+    falls = "falls" if keep_falls else "nofalls"
+    cached = os.path.join(cache_dir(), "demos", f"{source}-{physics or 'fast'}-{digest}-n{num_episodes}-k{key_tag}-"
+                                                f"{demo_actions}-{falls}-f.npz")
     if os.path.isfile(cached):
         return load_demos(cached, env.observation_size, env.action_size)
-    print(f"generating {num_episodes} expert episodes of {source} from {path} (cached in {cached})",
-          file=sys.stderr, flush=True)
-    _, _, act = _policy_actor(source, metadata["policy"], tuple(metadata["hidden"]))
+    print(f"generating {num_episodes} expert episodes of {source} from {path} ({demo_actions} actions, "
+          f"{'falls kept' if keep_falls else 'falls dropped'}; cached in {cached})", file=sys.stderr, flush=True)
+    _, _, act = _policy_actor(source, metadata["policy"], tuple(metadata["hidden"]), demo_actions, physics)
     actor_params = jax.tree_util.tree_map(jnp.asarray, (params, stats))
     started = time.perf_counter()
 
     def progress(done, total):
         spent = time.perf_counter() - started
-        print(f"  {done}/{total} episodes, {spent:.0f} s, ETA {spent / done * (total - done):.0f} s "
+        print(f"  {done}/{total} episodes, {spent:.0f} s, ETA {spent / max(done, 1) * (total - done):.0f} s "
               "(the first batch includes compilation)", file=sys.stderr, flush=True)
 
-    demos = collect_demos(env, act, actor_params, key, num_episodes, source, metadata["env_params"],
-                          source=f"{os.path.basename(path)} (sha256 {digest})", on_batch=progress)
+    demos = collect_demos(env, act, actor_params, key, num_episodes, source,
+                          {**metadata["env_params"], **env_params(source, physics or "fast")},
+                          source=f"{os.path.basename(path)} (sha256 {digest})", on_batch=progress,
+                          keep_falls=keep_falls, demo_actions=demo_actions)
     os.makedirs(os.path.dirname(cached), exist_ok=True)
     save_demos(cached, demos)
+    print("  " + describe_demos(demo_summary(demos)), file=sys.stderr, flush=True)
     return demos
 
 
@@ -197,9 +240,9 @@ def make_seed_functions(config: Config, seeds: int, base_seed: int = 0, shard: s
     devices, or `devices`) or "envs" (each seed's env batch split over them, parameters
     replicated); see cairl_jax.sharding. seeds resp. config.num_envs must be divisible by the
     device count (ValueError naming the field otherwise). env: the built env (default
-    envs_mjx.make(config.env)). estimator, regulariser: as for `make_trainer` (default: config.algo's).
+    make_env(config)). estimator, regulariser: as for `make_trainer` (default: config.algo's).
     """
-    env = envs_mjx.make(config.env) if env is None else env
+    env = make_env(config) if env is None else env
     trainer = make_trainer(config, env, estimator, regulariser)
     keys = jax.random.split(jax.random.PRNGKey(base_seed), seeds)
     mesh = None if shard is None else sharding.mesh(devices)

@@ -3,9 +3,13 @@
     python -m experiments.demos --env hopper --n 1000            # from experts/hopper.npz
     python -m experiments.demos --env multigoal_asym --n 500     # the scripted multi-goal expert
 
-MuJoCo tasks roll out the shipped expert policy (experts/<env>.npz, or --expert), with sampled
-actions; goal tasks use the scripted multi-modal expert. The file is written atomically, only
-after every episode has been collected; an existing file is replaced only with --overwrite.
+MuJoCo tasks roll out the shipped expert policy (experts/<env>.npz, or --expert) acting with its
+deterministic mean action (--demo-actions mean, the default) or sampled actions (sample), under a
+physics preset (--physics); episodes that end in a fall are dropped and more are rolled out, unless
+--keep-falls. The file's metadata records the mode, the preset and every episode rolled out (its
+return, length and how it ended). Goal tasks use the scripted multi-modal expert. The file is
+written atomically, only after every episode has been collected; an existing file is replaced only
+with --overwrite.
 """
 from __future__ import annotations
 
@@ -13,6 +17,7 @@ import argparse
 import os
 import sys
 
+import envs_mjx
 from experiments import common
 from experiments.expert import EXPERT_ENVS
 
@@ -26,6 +31,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--expert", default=None, metavar="PATH",
                    help="expert policy file for MuJoCo tasks (default experts/<env>.npz)")
+    p.add_argument("--demo-actions", default="mean", metavar="MODE",
+                   help="MuJoCo experts: 'mean' (the deterministic mean action; default) or 'sample' (with its noise)")
+    p.add_argument("--keep-falls", action="store_true",
+                   help="keep episodes that ended in a fall (default: drop them and roll out more, up to 20 per one asked for)")
+    p.add_argument("--physics", default="fast", metavar="PRESET",
+                   help="MuJoCo tasks: 'fast' (brax's MJX models; default) or 'standard' (Gymnasium v4's models)")
     p.add_argument("--out", default=None, help="output .npz (default demos/<env>-n<N>.npz)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     return p
@@ -40,6 +51,14 @@ def main(argv=None) -> int:
         parser.error(f"--n must be >= 1, got {args.n}")
     if args.expert is not None and args.env in common.GOAL_TASKS:
         parser.error(f"--expert: {args.env} uses the scripted expert, not a policy file")
+    from cairl_jax.demos import DEMO_ACTIONS
+
+    if args.demo_actions not in DEMO_ACTIONS:
+        parser.error(f"--demo-actions: unknown mode {args.demo_actions!r}; valid choices: {', '.join(DEMO_ACTIONS)}")
+    if args.physics not in envs_mjx.PHYSICS_PRESETS:
+        parser.error(f"--physics: unknown preset {args.physics!r}; valid choices: {', '.join(envs_mjx.PHYSICS_PRESETS)}")
+    if args.env in common.GOAL_TASKS and (args.physics != "fast" or args.demo_actions != "mean"):
+        parser.error(f"--physics/--demo-actions: {args.env} uses the scripted expert of a point mass (no presets, no modes)")
     out = args.out or os.path.join("demos", f"{args.env}-n{args.n}.npz")
     if os.path.exists(out) and not args.overwrite:
         parser.error(f"--out: {out} exists; pass --overwrite to replace it")
@@ -48,21 +67,27 @@ def main(argv=None) -> int:
             common.load_expert_policy(args.env, args.expert)
         except ValueError as e:
             parser.error(f"--expert: {e}")
+        try:
+            envs_mjx.make(args.env, physics=args.physics)
+        except ValueError as e:
+            parser.error(f"--physics: {e}")
     import jax
 
-    from cairl_jax.demos import collect_multigoal_demos, save_demos
+    from cairl_jax.demos import collect_multigoal_demos, demo_summary, describe_demos, save_demos
 
     key = jax.random.PRNGKey(args.seed)
     if args.env in common.GOAL_TASKS:
         demos = collect_multigoal_demos(args.env, key, args.n)
     else:
-        demos = common.expert_demos(args.env, key, args.n, args.expert)
+        try:
+            demos = common.expert_demos(args.env, key, args.n, args.expert, demo_actions=args.demo_actions,
+                                        keep_falls=args.keep_falls, physics=args.physics)
+        except ValueError as e:  # e.g. every episode fell: nothing is written
+            print(f"error: {e}", file=sys.stderr)
+            return 1
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
     save_demos(out, demos)
-    m = demos.metadata
-    print(f"wrote {out}: {m['num_episodes']} episodes, {m['num_transitions']} transitions of {args.env}; "
-          f"return {demos.episode_return.mean():.1f} ± {demos.episode_return.std():.1f}, "
-          f"length {demos.episode_length.mean():.1f}")
+    print(f"wrote {out}: {demos.metadata['num_transitions']} transitions; {describe_demos(demo_summary(demos))}")
     return 0
 
 

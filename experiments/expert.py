@@ -63,6 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="stop training at the first chunk boundary after SECONDS of wall time (compile "
                         "included), then evaluate and write the policy as usual (default: no limit)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--physics", default="fast", metavar="PRESET",
+                   help="simulation preset: 'fast' (brax's MJX models; default) or 'standard' (Gymnasium v4's models)")
     p.add_argument("--eval-episodes", type=int, default=64, help="final evaluation episodes (default 64)")
     p.add_argument("--chunk", type=int, default=10, help="iterations per jitted chunk between progress updates (default 10)")
     p.add_argument("--checkpoint-every", type=int, default=5, help="checkpoint every K chunks (default 5; last 3 kept)")
@@ -80,6 +82,12 @@ def parse(argv=None):
         parser.error(f"--env: {args.env!r} has no expert recipe; valid choices: {', '.join(EXPERT_ENVS + ORACLE_ENVS)}")
     if args.env in ORACLE_ENVS and args.out is None:
         parser.error(f"--out: required for the transfer task {args.env} (experts/ holds the source envs' experts only)")
+    if args.physics not in envs_mjx.PHYSICS_PRESETS:
+        parser.error(f"--physics: unknown preset {args.physics!r}; valid choices: {', '.join(envs_mjx.PHYSICS_PRESETS)}")
+    try:
+        envs_mjx.make(args.env, physics=args.physics)
+    except ValueError as e:
+        parser.error(f"--physics: {e}")
     if args.iterations is None:
         args.iterations = (common.env_defaults(args.env)["iterations"] if args.env in ORACLE_ENVS
                            else EXPERT_DEFAULTS[args.env]["iterations"])
@@ -103,7 +111,7 @@ def expert_config(args):
 
     config = Config(env=args.env, algo="env_reward", num_envs=args.num_envs, unroll_length=args.unroll_length,
                     num_iterations=args.iterations, ppo_epochs=args.ppo_epochs, ppo_minibatches=args.ppo_minibatches,
-                    policy="gaussian")
+                    policy="gaussian", env_params=(("physics", args.physics),))
     return config, HParams(alpha=args.reward_scale, policy_lr=args.lr)
 
 
@@ -120,7 +128,7 @@ def main(argv=None) -> int:
     from experiments import plots
 
     config, hparams = expert_config(args)
-    env = envs_mjx.make(args.env)
+    env = common.make_env(config)
     # The trainer samples "expert" rows every step; PPO on the env reward ignores them.
     dummy = Transition(*(jnp.zeros((2,) + s) for s in [(env.observation_size,), (env.action_size,), (),
                                                         (env.observation_size,), (), (), ()]), extras={})
@@ -189,19 +197,30 @@ def main(argv=None) -> int:
             states, ev, chosen, chosen_at = best_states, ev_best, "best training return", best["iteration"]
     ret, length = ev["return"][0], ev["length"][0]
     steps = progress["done"] * config.batch_size
+    from cairl_jax import rollout
+
+    final = jax.tree_util.tree_map(lambda x: x[0], states)
+    ev_mean = jax.device_get(jax.jit(lambda st: rollout.evaluate(
+        env, trainer.policy, st.params["policy"], st.obs_stats, eval_key, args.eval_episodes, env.episode_length,
+        actions="mean"))(final))
     result = {"return_mean": float(np.mean(ret)), "return_std": float(np.std(ret)),
-              "length_mean": float(np.mean(length)), "episodes": int(ret.size), "train_seconds": wall,
+              "length_mean": float(np.mean(length)), "falls": int(np.sum(ev["terminated"][0] > 0)),
+              "mean_action_return_mean": float(np.mean(ev_mean["return"])),
+              "mean_action_return_std": float(np.std(ev_mean["return"])),
+              "mean_action_falls": int(np.sum(ev_mean["terminated"] > 0)),
+              "episodes": int(ret.size), "train_seconds": wall,
               "env_steps": steps, "env_steps_per_s": steps / wall, "policy_chosen": chosen,
               "policy_iteration": chosen_at}
     common.write_json(os.path.join(run_dir, "eval.json"), result)
     if not args.no_plots:
         plots.learning_curves(hist, os.path.join(run_dir, "learning_curves.png"))
-    final = jax.tree_util.tree_map(lambda x: x[0], states)
     metadata = {
-        "env": args.env, "env_params": envs_mjx.params(args.env), "policy": config.policy,
+        "env": args.env, "env_params": {**envs_mjx.params(args.env), "physics": args.physics}, "policy": config.policy,
         "hidden": list(config.hidden), "observation_size": env.observation_size, "action_size": env.action_size,
         "eval_return_mean": result["return_mean"], "eval_return_std": result["return_std"],
         "eval_length_mean": result["length_mean"], "eval_episodes": result["episodes"],
+        "eval_falls": result["falls"], "eval_mean_action_return_mean": result["mean_action_return_mean"],
+        "eval_mean_action_falls": result["mean_action_falls"],
         "env_steps": steps, "iterations": progress["done"], "train_seconds": round(wall, 1),
         "policy_chosen": chosen, "policy_iteration": chosen_at,
         "command": "python -m experiments.expert " + " ".join(sys.argv[1:] if argv is None else argv),
@@ -210,8 +229,10 @@ def main(argv=None) -> int:
     }
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     save_policy(args.out, final.params["policy"], final.obs_stats, metadata)
-    print(f"expert {args.env}: return {result['return_mean']:.1f} ± {result['return_std']:.1f} over "
-          f"{result['episodes']} episodes (length {result['length_mean']:.0f}), {steps} env steps in {wall:.1f}s; "
+    print(f"expert {args.env} ({args.physics} physics): return {result['return_mean']:.1f} ± {result['return_std']:.1f} "
+          f"sampled ({result['falls']} falls), {result['mean_action_return_mean']:.1f} with mean actions "
+          f"({result['mean_action_falls']} falls) over {result['episodes']} episodes (length {result['length_mean']:.0f}), "
+          f"{steps} env steps in {wall:.1f}s; "
           f"wrote {args.out} and {run_dir}")
     return 0
 

@@ -87,6 +87,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="expert episodes to use (default: 500 goal tasks, 100 imitation, 1000 transfer tasks)")
     p.add_argument("--demos-file", default=None, metavar="PATH",
                    help="a demo .npz (format of `python -m experiments.demos`) instead of the shipped expert's")
+    p.add_argument("--demo-actions", default="mean", choices=None, metavar="MODE",
+                   help="how the shipped expert acts when the demos are generated: 'mean' (its deterministic mean "
+                        "action, the expert acting as one; default) or 'sample' (actions drawn with its noise)")
+    p.add_argument("--keep-falls", action="store_true",
+                   help="keep generated demo episodes that ended in a fall (default: drop them and roll out more)")
+    p.add_argument("--physics", default=None, metavar="PRESET",
+                   help="MuJoCo tasks: the simulation preset, 'fast' (brax's MJX models; default) or 'standard' "
+                        "(Gymnasium v4's model files, as far as MJX allows); demos are generated under the same one")
     p.add_argument("--demo-action-bound", type=float, default=None, metavar="B",
                    help="clip the expert's actions to [-B, B] before training, 0 < B <= 1; 1 keeps them as recorded "
                         "(default 0.97 on MuJoCo tasks, whose experts act at the tanh bounds; 1 on goal tasks)")
@@ -114,7 +122,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 # Flags recorded in config.json["args"]; with --resume a given flag must equal its saved value.
 RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_length", "alpha", "policy_lr",
-            "disc_lr", "gp_coef", "shaping_coef", "activation_coef", "disc_rollouts", "demos", "demos_file", "demo_action_bound",
+            "disc_lr", "gp_coef", "shaping_coef", "activation_coef", "disc_rollouts", "demos", "demos_file",
+            "demo_actions", "keep_falls", "physics", "demo_action_bound",
             "eval_episodes", "chunk", "checkpoint_every",
             "no_plots", "video", "time_budget")
 # ... of which these may differ under --force: they change neither the state nor the iterations done so far.
@@ -176,7 +185,8 @@ def _resume_args(parser, args, argv):
 # Fields of the saved args that fix what a checkpoint holds; a checkpoint of another run is refused.
 STATE_ARGS = ("env", "algo", "seeds", "seed", "num_envs", "unroll_length", "demos", "demos_file", "chunk")
 # What a flag added after a run was made meant for that run (not today's default).
-LEGACY_ARGS = {"demo_action_bound": 1.0, "activation_coef": 0.0}
+LEGACY_ARGS = {"demo_action_bound": 1.0, "activation_coef": 0.0, "demo_actions": "sample", "keep_falls": True,
+               "physics": None}
 
 
 def _check_checkpoint_belongs(parser, ckpt_dir, saved):
@@ -227,6 +237,14 @@ def parse(argv=None):
             setattr(args, flag, defaults[flag])
     if args.eval_episodes is None:
         args.eval_episodes = 500 if goal_task else 20
+    from cairl_jax.demos import DEMO_ACTIONS
+
+    if args.demo_actions not in DEMO_ACTIONS:
+        parser.error(f"--demo-actions: unknown mode {args.demo_actions!r}; valid choices: {', '.join(DEMO_ACTIONS)}")
+    if args.physics is not None and args.physics not in envs_mjx.PHYSICS_PRESETS:
+        parser.error(f"--physics: unknown preset {args.physics!r}; valid choices: {', '.join(envs_mjx.PHYSICS_PRESETS)}")
+    if args.physics is not None and goal_task:
+        parser.error(f"--physics: {args.env} is a point-mass task with no physics presets (they are for the MuJoCo tasks)")
     if args.video and goal_task:
         parser.error(f"--video: {args.env} is not a MuJoCo task (its figures are trajectories.png and reward.png)")
     for flag in ("seeds", "iterations", "num_envs", "unroll_length", "demos", "eval_episodes", "chunk",
@@ -244,7 +262,8 @@ def parse(argv=None):
         if not getattr(args, flag) >= 0:
             parser.error(f"--{flag.replace('_', '-')} must be >= 0, got {getattr(args, flag)}")
     config = Config(env=args.env, algo=args.algo, num_envs=args.num_envs, unroll_length=args.unroll_length,
-                    num_iterations=args.iterations, policy=defaults["policy"], disc_rollouts=args.disc_rollouts)
+                    num_iterations=args.iterations, policy=defaults["policy"], disc_rollouts=args.disc_rollouts,
+                    env_params=tuple(common.env_params(args.env, args.physics).items()))
     try:
         config.validate()
     except ValueError as e:
@@ -266,8 +285,8 @@ def _check_demos(parser, args, goal_task):
     from cairl_jax.demos import load_demos
 
     if args.demos_file is not None:
-        env = envs_mjx.make(args.env)
         try:
+            env = envs_mjx.make(args.env, **common.env_params(args.env, args.physics))
             demos = load_demos(args.demos_file, env.observation_size, env.action_size)
         except ValueError as e:
             parser.error(f"--demos-file: {e}")
@@ -279,6 +298,11 @@ def _check_demos(parser, args, goal_task):
             common.load_expert_policy(source, path)
         except ValueError as e:
             parser.error(f"--env {args.env}: {e}")
+        if args.physics == "standard":
+            try:
+                envs_mjx.make(source, physics="standard")
+            except ValueError as e:
+                parser.error(f"--physics: {e}")
 
 
 def main(argv=None) -> int:
@@ -301,8 +325,7 @@ def main(argv=None) -> int:
                 raise SystemExit(f"--resume: no complete checkpoint in {src_ckpt}")
             if start > args.iterations:
                 raise SystemExit(f"--resume: the checkpoint is at iteration {start}, past --iterations {args.iterations}")
-            expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000 + args.seed), args.demos,
-                                               args.demos_file, args.demo_action_bound)
+            expert, demos = _make_expert(args)
             template = common.state_template(config, hparams, expert, args.seeds, args.seed)
             try:
                 states, _ = src.restore(template, start)
@@ -338,8 +361,7 @@ def main(argv=None) -> int:
             store = CheckpointStore(ckpt_dir)
         meta = {"run_config": run_config}
         if expert is None:
-            expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000 + args.seed), args.demos,
-                                               args.demos_file, args.demo_action_bound)
+            expert, demos = _make_expert(args)
         jl_path = os.path.join(work_dir, "metrics.jsonl")
         if resuming:
             _truncate_jsonl(jl_path, start)
@@ -408,7 +430,7 @@ def main(argv=None) -> int:
             first = jax.tree_util.tree_map(lambda x: x[0], states)
             title = f"{args.algo} on {args.env} (seed 0)"
             if args.env in common.GOAL_TASKS:
-                env = envs_mjx.make(args.env)
+                env = common.make_env(config)
                 plots.trajectories(env, ev["positions"][0], ev["length"][0], os.path.join(work_dir, "trajectories.png"),
                                    title)
                 if first.estimator_state is not None:
@@ -416,7 +438,7 @@ def main(argv=None) -> int:
                     plots.reward_field(env, est, first.estimator_state, trainer.policy, first.params["policy"],
                                        first.obs_stats, os.path.join(work_dir, "reward.png"), f"learned reward: {title}")
             else:
-                _render_policy(args, trainer, first, work_dir)
+                _render_policy(args, config, trainer, first, work_dir)
         _write_report(os.path.join(work_dir, "report.md"), args, result)
         if os.path.exists(final_dir):
             shutil.rmtree(final_dir)
@@ -445,6 +467,18 @@ def main(argv=None) -> int:
               f"{s['normalized_return']:.3f}, episode length {s['length_mean']:.0f}")
     print(f"wrote {final_dir}")
     return 0
+
+
+def _make_expert(args):
+    """(training Transition, Demos) for the run's flags; prints what the demos hold."""
+    import jax
+
+    from cairl_jax.demos import demo_summary, describe_demos
+
+    expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000 + args.seed), args.demos, args.demos_file,
+                                       args.demo_action_bound, args.demo_actions, args.keep_falls, args.physics)
+    print("demos: " + describe_demos(demo_summary(demos)), file=sys.stderr, flush=True)
+    return expert, demos
 
 
 def _truncate_jsonl(path, last_iteration):
@@ -497,7 +531,10 @@ def _goal_results(ev, demos, wall, seeds) -> dict:
 def _mujoco_results(ev, demos, wall, seeds) -> dict:
     import numpy as np
 
+    from cairl_jax.demos import demo_summary
+
     expert = common.mujoco_expert_summary(demos)
+    expert["demos"] = demo_summary(demos)
     ret, length = np.asarray(ev["return"]), np.asarray(ev["length"])  # [S, E]
     summary = common.mujoco_summary(ret, length, expert["return_mean"], ev.get("x_position"))
     per_seed = [{"return_mean": float(r.mean()), "return_std": float(r.std()), "length_mean": float(l.mean())}
@@ -505,7 +542,7 @@ def _mujoco_results(ev, demos, wall, seeds) -> dict:
     return {"summary": summary, "expert": expert, "train_seconds": wall, "per_seed": per_seed}
 
 
-def _render_policy(args, trainer, state, work_dir) -> None:
+def _render_policy(args, config, trainer, state, work_dir) -> None:
     """policy.png (8 frames of one episode of the final policy, seed 0); policy.gif with --video.
 
     Rendering needs an OpenGL backend; on a headless machine `experiments.choose_gl_backend` has
@@ -517,7 +554,7 @@ def _render_policy(args, trainer, state, work_dir) -> None:
     from cairl_jax import normalization
     from envs_mjx import render
 
-    env = envs_mjx.make(args.env)
+    env = common.make_env(config)
 
     def act(k, obs):
         return trainer.policy.sample(state.params["policy"], normalization.normalize(state.obs_stats, obs[None]), k)[0][0]
@@ -555,8 +592,14 @@ def _write_report(path, args, result):
             "Figures: trajectories.png (evaluation paths), reward.png (learned reward, averaged over actions),",
             "learning_curves.png. Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json.", ""]
     else:
+        d = e["demos"]
+        dropped = ("" if d["falls_dropped"] in (None, 0) else
+                   f" ({d['falls_dropped']} more were rolled out and dropped because they fell)")
         body = [
-            f"Demonstrations: {e['episodes']} episodes from {e['env']}"
+            f"Physics: {args.physics or 'fast'}.", "",
+            f"Demonstrations: {e['episodes']} episodes from {e['env']}, the expert acting with "
+            f"{d['demo_actions']} actions{dropped}: return {d['return_mean']:.1f} ± {d['return_std']:.1f}, "
+            f"length {d['length_mean']:.0f} ± {d['length_std']:.0f}, {d['falls']} of {d['episodes']} ending in a fall"
             + (f"; actions clipped to ±{args.demo_action_bound:g} for training." if args.demo_action_bound < 1 else "."),
             "",
             "| | return | normalised by the expert | episode length |", "|---|---|---|---|",

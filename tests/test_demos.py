@@ -109,3 +109,90 @@ def test_demos_do_not_depend_on_the_batch_they_ran_in():
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     np.testing.assert_array_equal(whole.episode_length, chunked.episode_length)
     assert whole.episode_length.sum() > 10  # several steps per episode, not a trivial set
+
+
+class _Cliff:
+    """A toy task with falls: x' = x + a; |x'| > 1 is a fall (a true terminal, no goal); 6-step limit."""
+
+    observation_size, action_size, episode_length = 1, 1, 6
+
+    def reset(self, rng):
+        from envs_mjx.base import State
+
+        zero = jax.numpy.zeros(())
+        return State(pipeline_state=None, obs=jax.numpy.zeros(1), reward=zero, done=zero, metrics={},
+                     info={"steps": jax.numpy.zeros((), jax.numpy.int32), "truncation": zero})
+
+    def step(self, state, action):
+        x = state.obs + action
+        steps = state.info["steps"] + 1
+        fell = (jax.numpy.abs(x[0]) > 1.0).astype(jax.numpy.float32)
+        truncation = jax.numpy.where(fell > 0, 0.0, (steps >= self.episode_length).astype(jax.numpy.float32))
+        return state.replace(obs=x, reward=1.0 - fell, done=jax.numpy.maximum(fell, truncation),
+                             info={"steps": steps, "truncation": truncation})
+
+
+def _wobbly(params, ep_key, step_key, obs):
+    """Steps of +-0.45: about a third of the 6-step episodes leave [-1, 1]."""
+    return jax.numpy.where(jax.random.bernoulli(step_key), 0.45, -0.45)[None]
+
+
+def _jumper(params, ep_key, step_key, obs):
+    return jax.numpy.ones(1)  # falls at the second step, every time
+
+
+def test_fall_filter_and_demo_mode_round_trip_through_the_file(tmp_path):
+    from cairl_jax.demos import collect_demos, demo_summary, describe_demos, episode_end_reasons
+
+    env, key = _Cliff(), jax.random.PRNGKey(3)
+    kept_all = collect_demos(env, _wobbly, (), key, 30, "cliff", {}, keep_falls=True, demo_actions="sample", max_batch=7)
+    reasons = episode_end_reasons(kept_all)
+    assert 0 < reasons.count("fall") < 30 and set(reasons) <= {"fall", "time_limit"}
+    filtered = collect_demos(env, _wobbly, (), key, 30, "cliff", {}, keep_falls=False, demo_actions="mean", max_batch=7)
+    assert filtered.metadata["num_episodes"] == 30 and episode_end_reasons(filtered) == ["time_limit"] * 30
+    assert np.all(filtered.episode_length == 6) and np.all(filtered.episode_return == 6)
+    collected = filtered.metadata["collected"]
+    # every episode rolled out is recorded, and exactly the falls were dropped
+    assert len(collected["end"]) == len(collected["return"]) == len(collected["length"]) > 30
+    ends, kept = collected["end"], collected["kept"]
+    assert sum(kept) == 30 and not any(k for e, k in zip(ends, kept) if e == "fall")
+    last_kept = max(i for i, k in enumerate(kept) if k)  # survivors past the 30th were rolled out, not needed
+    assert all(kept[i] for i in range(last_kept + 1) if ends[i] != "fall")
+    dropped_falls = sum(1 for e, k in zip(ends, kept) if e == "fall" and not k)
+    # the same key gives the same episodes: the unfiltered set's survivors open the filtered one
+    survivors = [i for i, r in enumerate(reasons) if r != "fall"]
+    first = kept_all.transitions.obs[np.isin(kept_all.episode_id, survivors[:3])]
+    np.testing.assert_array_equal(filtered.transitions.obs[:len(first)], first)
+
+    save_demos(tmp_path / "cliff.npz", filtered)
+    back = load_demos(tmp_path / "cliff.npz", 1, 1)
+    assert back.metadata["demo_actions"] == "mean" and back.metadata["falls_kept"] is False
+    assert back.metadata["collected"] == collected
+    s = demo_summary(back)
+    assert (s["falls"], s["falls_dropped"], s["episodes_rolled_out"]) == (0, dropped_falls, len(ends))
+    assert s["return_mean"] == 6.0 and s["length_std"] == 0.0
+    assert "30 episodes of cliff (mean actions)" in describe_demos(s) and "0 falls" in describe_demos(s)
+    assert demo_summary(kept_all)["falls"] == reasons.count("fall")
+
+
+def test_a_demo_set_made_only_of_falls_is_refused(tmp_path):
+    from cairl_jax.demos import collect_demos
+
+    env, key = _Cliff(), jax.random.PRNGKey(0)
+    with pytest.raises(ValueError, match="every one of the 40 episodes of cliff ended in a fall"):
+        collect_demos(env, _jumper, (), key, 2, "cliff", {}, keep_falls=False)
+    falls = collect_demos(env, _jumper, (), key, 2, "cliff", {}, keep_falls=True)  # asked for: collected
+    save_demos(tmp_path / "falls.npz", falls)
+    with pytest.raises(ValueError, match=r"falls.npz: field 'terminations' ends every one of its 2 episodes in a fall"):
+        load_demos(tmp_path / "falls.npz")
+
+
+def test_too_few_episodes_without_a_fall_is_refused_with_the_rate():
+    from cairl_jax.demos import MAX_ATTEMPTS_PER_EPISODE, collect_demos
+
+    def rarely_safe(params, ep_key, step_key, obs):  # ~1/64 of episodes survive 6 steps of +-0.45... mostly falls
+        return jax.numpy.where(jax.random.bernoulli(ep_key, 0.02), 0.0, 0.9)[None]
+
+    with pytest.raises(ValueError, match=r"only \d+ of \d+ episodes of cliff ended without a fall \(\d+% fell"):
+        collect_demos(_Cliff(), rarely_safe, (), jax.random.PRNGKey(1), 10, "cliff", {}, keep_falls=False)
+    assert MAX_ATTEMPTS_PER_EPISODE == 20
