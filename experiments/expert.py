@@ -17,7 +17,9 @@ eval.json) and the policy file --out (default experts/<env>.npz), which `experim
 `experiments.run` read. The policy file is written only after training and evaluation finished
 with finite values; an existing one is replaced only with --overwrite. It holds the better, by
 evaluation, of the final policy and the one of the chunk with the best mean training return
-(PPO's return can fall back after a peak); its metadata says which ("policy_chosen").
+(PPO's return can fall back after a peak); its metadata says which ("policy_chosen"). Evaluation runs
+--eval-episodes episodes with the mean action (by which the kept policy is chosen: demos use it)
+and as many with sampled actions, and reports both with their falls.
 """
 from __future__ import annotations
 
@@ -186,25 +188,37 @@ def main(argv=None) -> int:
         print(f"error: {problem['what']}; no policy file written. Checkpoints: {run_dir}/checkpoints", file=sys.stderr)
         return 3
     eval_key = jax.random.PRNGKey(20_000 + args.seed)
-    ev = common.evaluate_seeds(trainer, states, eval_key, args.eval_episodes)
-    chosen, chosen_at = "final", progress["done"]
-    if best["policy"] is not None and best["iteration"] != progress["done"]:
-        best_states = states._replace(params={**states.params, "policy": best["policy"]}, obs_stats=best["obs_stats"])
-        ev_best = common.evaluate_seeds(trainer, best_states, eval_key, args.eval_episodes)
-        print(f"evaluation: final policy {np.mean(ev['return']):.1f}, best-training-return policy (iteration "
-              f"{best['iteration']}) {np.mean(ev_best['return']):.1f}", file=sys.stderr)
-        if np.mean(ev_best["return"]) > np.mean(ev["return"]):
-            states, ev, chosen, chosen_at = best_states, ev_best, "best training return", best["iteration"]
-    ret, length = ev["return"][0], ev["length"][0]
-    steps = progress["done"] * config.batch_size
     from cairl_jax import rollout
 
+    e = args.eval_episodes
+    use_mean = np.arange(2 * e) < e  # mean-action and sampled episodes in one compiled program
+
+    @jax.jit
+    def evaluate(st):
+        return rollout.evaluate(env, trainer.policy, st.params["policy"], st.obs_stats, eval_key, 2 * e,
+                                env.episode_length, use_mean)
+
+    def both(st):
+        ev = jax.device_get(evaluate(jax.tree_util.tree_map(lambda x: x[0], st)))
+        return ({k: np.asarray(v)[:e] for k, v in ev.items() if k != "positions"},
+                {k: np.asarray(v)[e:] for k, v in ev.items() if k != "positions"})
+
+    ev_mean, ev = both(states)
+    chosen, chosen_at = "final", progress["done"]
+    # The demos are drawn with the mean action, so the policy kept is the one whose mean action does better.
+    if best["policy"] is not None and best["iteration"] != progress["done"]:
+        best_states = states._replace(params={**states.params, "policy": best["policy"]}, obs_stats=best["obs_stats"])
+        best_mean, best_sampled = both(best_states)
+        print(f"evaluation (mean actions): final policy {np.mean(ev_mean['return']):.1f}, best-training-return "
+              f"policy (iteration {best['iteration']}) {np.mean(best_mean['return']):.1f}", file=sys.stderr)
+        if np.mean(best_mean["return"]) > np.mean(ev_mean["return"]):
+            states, ev_mean, ev, chosen, chosen_at = (best_states, best_mean, best_sampled, "best training return",
+                                                      best["iteration"])
+    ret, length = ev["return"], ev["length"]
+    steps = progress["done"] * config.batch_size
     final = jax.tree_util.tree_map(lambda x: x[0], states)
-    ev_mean = jax.device_get(jax.jit(lambda st: rollout.evaluate(
-        env, trainer.policy, st.params["policy"], st.obs_stats, eval_key, args.eval_episodes, env.episode_length,
-        actions="mean"))(final))
     result = {"return_mean": float(np.mean(ret)), "return_std": float(np.std(ret)),
-              "length_mean": float(np.mean(length)), "falls": int(np.sum(ev["terminated"][0] > 0)),
+              "length_mean": float(np.mean(length)), "falls": int(np.sum(ev["terminated"] > 0)),
               "mean_action_return_mean": float(np.mean(ev_mean["return"])),
               "mean_action_return_std": float(np.std(ev_mean["return"])),
               "mean_action_falls": int(np.sum(ev_mean["terminated"] > 0)),

@@ -13,7 +13,8 @@ import platform
 import sys
 
 # Flags of a grid command passed through unchanged to every run when given.
-PASSED_FLAGS = ("iterations", "num_envs", "unroll_length", "demo_action_bound", "activation_coef")
+PASSED_FLAGS = ("iterations", "num_envs", "unroll_length", "demo_action_bound", "activation_coef", "physics",
+                "demo_actions")
 
 
 def add_flags(p, *, envs, envs_default: str, algos_default: str, seeds_default: int) -> None:
@@ -34,6 +35,11 @@ def add_flags(p, *, envs, envs_default: str, algos_default: str, seeds_default: 
                    help="passed to every run: clip expert actions to [-B, B] (default: the run's, 0.97 on MuJoCo tasks)")
     p.add_argument("--activation-coef", type=float, default=None,
                    help="passed to every run: CAIRL's L2 on r_theta's pre-softplus output (default: the run's, 1e-4 on MuJoCo tasks)")
+    p.add_argument("--physics", default=None, metavar="PRESET",
+                   help="passed to every run: 'fast' or 'standard' physics (default: the run's, fast)")
+    p.add_argument("--demo-actions", default=None, metavar="MODE",
+                   help="passed to every run: the expert's 'mean' or 'sample'd actions in the demos (default: the run's, mean)")
+    p.add_argument("--keep-falls", action="store_true", help="passed to every run: keep demo episodes that ended in a fall")
     p.add_argument("--eval-episodes", type=int, default=20, help="evaluation episodes per seed (default 20)")
     p.add_argument("--runs", default="runs", help="parent of the run directories (default runs)")
     p.add_argument("--out", default="docs/results", help="where the table and plot go (default docs/results)")
@@ -64,6 +70,13 @@ def check_flags(p, args, *, envs, expert_of) -> None:
         p.error(f"--demo-action-bound must be in (0, 1], got {args.demo_action_bound}")
     if args.activation_coef is not None and not args.activation_coef >= 0:
         p.error(f"--activation-coef must be >= 0, got {args.activation_coef}")
+    import envs_mjx
+    from cairl_jax.demos import DEMO_ACTIONS
+
+    if args.physics is not None and args.physics not in envs_mjx.PHYSICS_PRESETS:
+        p.error(f"--physics: unknown preset {args.physics!r}; valid choices: {', '.join(envs_mjx.PHYSICS_PRESETS)}")
+    if args.demo_actions is not None and args.demo_actions not in DEMO_ACTIONS:
+        p.error(f"--demo-actions: unknown mode {args.demo_actions!r}; valid choices: {', '.join(DEMO_ACTIONS)}")
     for env in args.envs:
         try:
             common.load_expert_policy(expert_of(env))
@@ -79,6 +92,8 @@ def run_flags(args, env: str, algo: str, name: str, extra=()) -> list:
     for flag in PASSED_FLAGS:
         if getattr(args, flag, None) is not None:
             flags += ["--" + flag.replace("_", "-"), str(getattr(args, flag))]
+    if getattr(args, "keep_falls", False):
+        flags.append("--keep-falls")
     return flags
 
 

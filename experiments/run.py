@@ -245,6 +245,8 @@ def parse(argv=None):
         parser.error(f"--physics: unknown preset {args.physics!r}; valid choices: {', '.join(envs_mjx.PHYSICS_PRESETS)}")
     if args.physics is not None and goal_task:
         parser.error(f"--physics: {args.env} is a point-mass task with no physics presets (they are for the MuJoCo tasks)")
+    if args.physics is None and not goal_task:
+        args.physics = "fast"  # recorded in config.json and eval.json like any choice
     if args.video and goal_task:
         parser.error(f"--video: {args.env} is not a MuJoCo task (its figures are trajectories.png and reward.png)")
     for flag in ("seeds", "iterations", "num_envs", "unroll_length", "demos", "eval_episodes", "chunk",
@@ -422,8 +424,11 @@ def main(argv=None) -> int:
         else:
             result = _mujoco_results(ev, demos, wall, args.seeds)
         result["iterations_done"] = stop["done"]
+        result["env_params"] = dict(config.env_params)  # the physics preset, where the task has one
         result["env_steps"] = stop["done"] * config.batch_size * args.seeds
         common.write_json(os.path.join(work_dir, "eval.json"), result)
+        if args.env not in common.GOAL_TASKS:
+            _write_policies(args, config, trainer, states, result, work_dir, argv)
 
         if not args.no_plots:
             plots.learning_curves(history, os.path.join(work_dir, "learning_curves.png"))
@@ -542,6 +547,29 @@ def _mujoco_results(ev, demos, wall, seeds) -> dict:
     return {"summary": summary, "expert": expert, "train_seconds": wall, "per_seed": per_seed}
 
 
+def _write_policies(args, config, trainer, states, result, work_dir, argv) -> None:
+    """policy_seed<i>.npz: each seed's final policy and normaliser in the shipped experts' format
+    (cairl_jax.policy_io), so that `experiments.evaluate` can score it again, e.g. in Gymnasium."""
+    import datetime
+
+    import jax
+
+    from cairl_jax.policy_io import save_policy
+
+    env = common.make_env(config)
+    for i in range(args.seeds):
+        seed_state = jax.tree_util.tree_map(lambda x: x[i], states)
+        metadata = {"env": args.env, "env_params": {**envs_mjx.params(args.env), **dict(config.env_params)},
+                    "policy": config.policy, "hidden": list(config.hidden), "observation_size": env.observation_size,
+                    "action_size": env.action_size, "algo": args.algo, "seed_index": i,
+                    "eval_return_mean": result["per_seed"][i]["return_mean"],
+                    "iterations": result["iterations_done"], "demos": args.demos,
+                    "command": "python -m experiments.run " + " ".join(sys.argv[1:] if argv is None else argv),
+                    "device": jax.devices()[0].device_kind, "date": datetime.date.today().isoformat()}
+        save_policy(os.path.join(work_dir, f"policy_seed{i}.npz"), seed_state.params["policy"], seed_state.obs_stats,
+                    metadata)
+
+
 def _render_policy(args, config, trainer, state, work_dir) -> None:
     """policy.png (8 frames of one episode of the final policy, seed 0); policy.gif with --video.
 
@@ -610,7 +638,8 @@ def _write_report(path, args, result):
                 label for name, label in (("policy.png", "policy.png (frames of one episode of the final policy)"),
                                           ("policy.gif", "policy.gif"))
                 if os.path.exists(os.path.join(os.path.dirname(path), name))]) + ".",
-            "Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json.", ""]
+            "Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json. Each seed's policy: "
+            "policy_seed<i>.npz (`python -m experiments.evaluate` scores it again, also in Gymnasium).", ""]
     common.write_atomic(path, "\n".join(head + body))
 
 

@@ -34,6 +34,8 @@ def parse(argv=None):
                    help="steps per env per iteration (default: per env, as experiments.run)")
     p.add_argument("--chunk", type=int, default=10, help="iterations per jitted chunk between progress updates (default 10)")
     p.add_argument("--eval-episodes", type=int, default=200, help="evaluation episodes per lane (default 200)")
+    p.add_argument("--physics", default=None, metavar="PRESET",
+                   help="MuJoCo tasks: 'fast' (default) or 'standard' physics; the demos are generated under it too")
     p.add_argument("--json", default=None, help="write the results to this JSON file")
     p.add_argument("--shard", choices=("none", "seeds", "envs"), default="none",
                    help="run over all local devices: 'seeds' splits the lanes (seeds x grid values) over them, "
@@ -46,6 +48,12 @@ def parse(argv=None):
     bad = [a for a in args.algo if a not in ALGOS or a == "bc"]
     if bad:
         p.error(f"--algo: unknown or unsweepable {bad}; valid: {', '.join(a for a in ALGOS if a != 'bc')}")
+    import envs_mjx
+
+    if args.physics is not None and args.physics not in envs_mjx.PHYSICS_PRESETS:
+        p.error(f"--physics: unknown preset {args.physics!r}; valid choices: {', '.join(envs_mjx.PHYSICS_PRESETS)}")
+    if args.physics is not None and args.env in common.GOAL_TASKS:
+        p.error(f"--physics: {args.env} is a point-mass task with no physics presets")
     defaults = common.env_defaults(args.env)
     for flag in ("iterations", "num_envs", "unroll_length"):
         if getattr(args, flag) is None:
@@ -79,7 +87,7 @@ def main(argv=None) -> int:
     from cairl_jax.train import make_trainer
 
     defaults = common.env_defaults(args.env)
-    expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000), defaults["demos"])
+    expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000), defaults["demos"], physics=args.physics)
     n_vals = len(args.values)
     lanes = n_vals * args.seeds
     base = common.default_hparams(args.env)
@@ -94,7 +102,7 @@ def main(argv=None) -> int:
     expert_summary = (common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None]) if goal_task
                       else common.mujoco_expert_summary(demos))
     out = {"env": args.env, "iterations": args.iterations, "num_envs": args.num_envs, "unroll_length": args.unroll_length,
-           "seeds": args.seeds, "field": args.field,
+           "seeds": args.seeds, "field": args.field, "physics": args.physics,
            "values": args.values, "expert": expert_summary, "results": {}}
     shard = None if args.shard == "none" else args.shard
     mesh = None
@@ -107,8 +115,9 @@ def main(argv=None) -> int:
             return 2
     for algo in args.algo:
         config = Config(env=args.env, algo=algo, num_iterations=args.iterations, policy=defaults["policy"],
-                        num_envs=args.num_envs, unroll_length=args.unroll_length)
-        trainer = make_trainer(config, envs_mjx.make(args.env))
+                        num_envs=args.num_envs, unroll_length=args.unroll_length,
+                        env_params=tuple(common.env_params(args.env, args.physics).items()))
+        trainer = make_trainer(config, common.make_env(config))
         init_lanes = jax.vmap(trainer.init, in_axes=(0, axes, None))
         run_lanes = jax.vmap(trainer.run, in_axes=(0, axes, None, None))
         if shard is None:

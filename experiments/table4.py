@@ -13,11 +13,12 @@ return in the same demos.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 import numpy as np
 
-from experiments import grid
+from experiments import common, grid
 
 TABLE4_ENVS = ("hopper", "halfcheetah", "walker2d", "ant", "humanoid")
 
@@ -45,6 +46,10 @@ def build_parser() -> argparse.ArgumentParser:
     grid.add_flags(p, envs=TABLE4_ENVS, envs_default=",".join(TABLE4_ENVS),
                    algos_default="gail,airl,fairl,cairl_softplus", seeds_default=5)
     p.add_argument("--demos", default="4,100", help="comma-separated numbers of expert episodes (default 4,100)")
+    p.add_argument("--gymnasium", action="store_true",
+                   help="also score every cell's policies (each seed's, mean actions) and the expert in Gymnasium's "
+                        "<Task>-v4 (MuJoCo C, on the CPU), and write that table too")
+    p.add_argument("--gym-episodes", type=int, default=10, help="Gymnasium episodes per seed's policy (default 10)")
     return p
 
 
@@ -58,7 +63,38 @@ def parse(argv=None):
     if not args.demos or min(args.demos) < 1:
         p.error(f"--demos must be integers >= 1, got {args.demos}")
     grid.check_flags(p, args, envs=TABLE4_ENVS, expert_of=lambda env: env)
+    if args.gym_episodes < 1:
+        p.error(f"--gym-episodes must be >= 1, got {args.gym_episodes}")
+    if args.gymnasium:
+        from envs_mjx import gymnasium_v4
+
+        try:
+            gymnasium_v4.make(args.envs[0]).close()
+        except ValueError as e:
+            p.error(f"--gymnasium: {e}")
     return args
+
+
+def gymnasium_scores(args, results) -> dict:
+    """{"expert": {env: summary}, "cells": {(n, env, algo): {"per_seed": [mean return], ...}}}: mean-action
+    returns in Gymnasium v4 of each shipped expert and of each cell's per-seed policies (policy_seed<i>.npz)."""
+    import argparse as _argparse
+
+    from cairl_jax.policy_io import load_policy
+    from experiments import evaluate
+
+    def score(path, env):
+        ns = _argparse.Namespace(policy=path, env=env, episodes=args.gym_episodes, seed=args.seed)
+        return evaluate.summarize(evaluate.evaluate_gymnasium(ns, load_policy(path)[2], "mean"))
+
+    out = {"expert": {}, "cells": {}}
+    for env in sorted({e for _, e, _ in results}):
+        out["expert"][env] = score(common.expert_path(env), env)
+    for key, r in results.items():
+        per_seed = [score(os.path.join(r["run_dir"], f"policy_seed{i}.npz"), key[1]) for i in range(args.seeds)]
+        out["cells"][key] = {"per_seed": [s["return_mean"] for s in per_seed],
+                             "falls": sum(s["falls"] for s in per_seed), "episodes": sum(s["episodes"] for s in per_seed)}
+    return out
 
 
 def seed_stats(ev: dict):
@@ -78,15 +114,18 @@ def main(argv=None) -> int:
         return done
     results, curves = done
     meta = grid.meta("experiments.table4", argv)
+    gym = gymnasium_scores(args, results) if args.gymnasium else None
     record = {"meta": meta, "paper": {str(n): rows for n, rows in PAPER.items()},
-              "runs": [{"demos": n, "env": e, "algo": a, **r} for (n, e, a), r in results.items()]}
-    base = grid.write_outputs(args, "table4", record, table(args, results, meta),
+              "runs": [{"demos": n, "env": e, "algo": a, **r,
+                        **({"gymnasium": gym["cells"][(n, e, a)]} if gym else {})} for (n, e, a), r in results.items()],
+              **({"gymnasium_expert": gym["expert"]} if gym else {})}
+    base = grid.write_outputs(args, "table4", record, table(args, results, meta, gym),
                               {f"{e} / {a} / {n} demos": c for (n, e, a), c in curves.items()})
     print(f"wrote {base}.md, .json, _curves.png")
     return 0
 
 
-def table(args, results, meta) -> str:
+def table(args, results, meta, gym=None) -> str:
     """The markdown table: per demos count, ours and (where the paper has the cell) the paper's."""
     lines = ["# Table 4 (imitation benchmark)", "",
              f"`{meta['command']}` on {meta['device']} ({meta['machine']}), {meta['date']}.", "",
@@ -112,6 +151,22 @@ def table(args, results, meta) -> str:
                 lines.append(f"| {row} (paper) | " + " | ".join(
                     "{:.1f} ± {:.0f}".format(*paper[row][e]) for e in args.envs) + " |")
         lines.append("")
+        if gym:
+            lines += [f"### In Gymnasium v4 (MuJoCo C), {n} expert episodes", "",
+                      f"Mean actions, {args.gym_episodes} episodes per seed's policy; in brackets over the shipped "
+                      "expert's own mean-action return there.", "",
+                      "| method | " + " | ".join(args.envs) + " |", "|---|" + "---|" * len(args.envs),
+                      "| expert (ours, in Gymnasium) | " + " | ".join(
+                          f"{gym['expert'][e]['return_mean']:.1f} ± {gym['expert'][e]['return_std']:.1f}"
+                          for e in args.envs) + " |"]
+            for algo in args.algos:
+                cells = []
+                for e in args.envs:
+                    seeds = np.asarray(gym["cells"][(n, e, algo)]["per_seed"])
+                    cells.append(f"{seeds.mean():.1f} ± {seeds.std():.1f} "
+                                 f"({seeds.mean() / gym['expert'][e]['return_mean']:.2f})")
+                lines.append(f"| {algo} | " + " | ".join(cells) + " |")
+            lines.append("")
     lines += ["Budget per run: " + "; ".join(sorted({
         f"{r['iterations_done']} iterations, {r['env_steps']} env steps over all seeds" for r in results.values()})),
         "", f"Curves: table4{args.tag}_curves.png (training episode return per iteration: mean over seeds, band = min..max).", ""]

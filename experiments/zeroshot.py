@@ -29,6 +29,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"comma-separated target tasks, of {', '.join(TRANSFER_ENVS)} (default all)")
     p.add_argument("--episodes", type=int, default=20, help="evaluation episodes per env (default 20)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the episodes (default 0)")
+    p.add_argument("--actions", default="mean", metavar="MODE",
+                   help="the expert's 'mean' action (default; as it acts in the demos) or 'sample'd actions")
+    p.add_argument("--physics", default="fast", metavar="PRESET",
+                   help="'fast' (brax's MJX models; default) or 'standard' (Gymnasium v4's models)")
     p.add_argument("--out", default=None, help="directory for zeroshot<tag>.md / .json (default: print only)")
     p.add_argument("--tag", default="", help="suffix of the output names, e.g. _cpu (default none)")
     return p
@@ -45,6 +49,12 @@ def parse(argv=None):
         p.error(f"--episodes must be >= 1, got {args.episodes}")
     if args.seed < 0:
         p.error(f"--seed must be >= 0, got {args.seed}")
+    if args.actions not in ("mean", "sample"):
+        p.error(f"--actions: unknown mode {args.actions!r}; valid choices: mean, sample")
+    import envs_mjx
+
+    if args.physics not in envs_mjx.PHYSICS_PRESETS:
+        p.error(f"--physics: unknown preset {args.physics!r}; valid choices: {', '.join(envs_mjx.PHYSICS_PRESETS)}")
     for env in args.envs:
         try:
             common.load_expert_policy(common.env_defaults(env)["source"])
@@ -53,11 +63,12 @@ def parse(argv=None):
     return args
 
 
-def expert_in(target: str, episodes: int, seed: int) -> dict:
-    """{"source": summary, "target": summary} of the source expert of `target` acting in both envs.
+def expert_in(target: str, episodes: int, seed: int, actions: str = "mean", physics: str = "fast") -> dict:
+    """{"source": summary, "target": summary} of the source expert of `target` acting in both envs
+    (under `physics`), with its mean or sampled `actions`.
 
     A summary holds the pooled return mean/std, episode length and distance along +x over
-    `episodes` stochastic episodes (the same keys in both envs)."""
+    `episodes` episodes (the same keys in both envs)."""
     import jax
     import numpy as np
 
@@ -68,27 +79,32 @@ def expert_in(target: str, episodes: int, seed: int) -> dict:
     _, policy, params, stats, _ = common.load_expert_policy(source)
     out = {}
     for role, name in (("source", source), ("target", target)):
-        env = envs_mjx.make(name)
+        env = envs_mjx.make(name, physics=physics)
         # One program per env: resets and the scan compile together instead of running op by op.
         evaluate = jax.jit(lambda p, s, k, env=env: rollout.evaluate(env, policy, p, s, k, episodes,
-                                                                     env.episode_length))
+                                                                     env.episode_length, actions))
         ev = jax.device_get(evaluate(params, stats, jax.random.PRNGKey(seed)))
         ret, length, x = (np.asarray(ev[k], np.float64) for k in ("return", "length", "x_position"))
         out[role] = {"env": name, "return_mean": float(ret.mean()), "return_std": float(ret.std()),
                      "length_mean": float(length.mean()), "distance_mean": float(x.mean()),
-                     "distance_std": float(x.std()), "episodes": int(episodes)}
+                     "distance_std": float(x.std()), "episodes": int(episodes),
+                     "falls": int(np.sum(np.asarray(ev["terminated"]) > 0)), "actions": actions, "physics": physics}
     return out
 
 
 def _table(rows: dict, meta: dict) -> str:
     lines = ["# The source expert in each transfer task, unadapted (Fig. 5's no-learning reference)", "",
              f"`{meta['command']}` on {meta['device']} ({meta['machine']}), {meta['date']}.", "",
-             "| target task | expert acting in | return | episode length | distance (x) |", "|---|---|---|---|---|"]
+             "| target task | expert acting in | return | episode length | falls | distance (x) |", "|---|---|---|---|---|---|"]
     for target, r in rows.items():
         for role in ("source", "target"):
             s = r[role]
             lines.append(f"| {target} | {s['env']} | {s['return_mean']:.1f} ± {s['return_std']:.1f} | "
-                         f"{s['length_mean']:.0f} | {s['distance_mean']:.2f} ± {s['distance_std']:.2f} |")
+                         f"{s['length_mean']:.0f} | {s.get('falls', '-')}/{s['episodes']} | "
+                         f"{s['distance_mean']:.2f} ± {s['distance_std']:.2f} |")
+    first = next(iter(rows.values()))["source"]
+    lines.insert(4, f"The expert acts with its {first.get('actions', 'sample')} actions under {first.get('physics', 'fast')} physics.")
+    lines.insert(5, "")
     lines += ["", "Returns are each env's own reward (the transfer tasks pay the x velocity only), so compare "
               "returns within a target task and distances across the two rows."]
     return "\n".join(lines) + "\n"
@@ -98,7 +114,7 @@ def main(argv=None) -> int:
     args = parse(argv)
     rows = {}
     for target in args.envs:
-        rows[target] = r = expert_in(target, args.episodes, args.seed)
+        rows[target] = r = expert_in(target, args.episodes, args.seed, args.actions, args.physics)
         for role in ("source", "target"):
             s = r[role]
             print(f"{target}: {common.env_defaults(target)['source']} expert in {s['env']:<15} return "
@@ -108,7 +124,8 @@ def main(argv=None) -> int:
         meta = grid.meta("experiments.zeroshot", argv)
         os.makedirs(args.out, exist_ok=True)
         base = os.path.join(args.out, f"zeroshot{args.tag}")
-        common.write_json(base + ".json", {"meta": meta, "episodes": args.episodes, "seed": args.seed, "rows": rows})
+        common.write_json(base + ".json", {"meta": meta, "episodes": args.episodes, "seed": args.seed,
+                                           "actions": args.actions, "physics": args.physics, "rows": rows})
         common.write_atomic(base + ".md", _table(rows, meta))
         print(f"wrote {base}.md, .json")
     return 0

@@ -18,6 +18,9 @@ from experiments import run
     (["--activation-coef", "-1"], "--activation-coef must be >= 0"),
     (["--disc-rollouts", "0"], "--disc-rollouts must be >= 1"),
     (["--name", "../x"], "plain directory name"),
+    (["--env", "hopper", "--physics", "exact"], "--physics: unknown preset 'exact'; valid choices: fast, standard"),
+    (["--env", "multigoal", "--physics", "fast"], "--physics: multigoal is a point-mass task"),
+    (["--env", "hopper", "--demo-actions", "greedy"], "--demo-actions: unknown mode 'greedy'; valid choices: mean, sample"),
 ])
 def test_bad_flags_exit_2_with_message_and_write_nothing(argv, message, tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
@@ -114,6 +117,12 @@ def test_tiny_slope_hopper_run_from_the_shipped_expert_writes_its_outputs(tmp_pa
         ev["per_seed"][0]["return_mean"])
     report = (out / "report.md").read_text()
     assert "| cairl_softplus (slope_hopper) |" in report  # the MuJoCo default
+    # the demos: the expert's mean actions by default, falls dropped, and what they hold is reported
+    demos = ev["expert"]["demos"]
+    assert demos["demo_actions"] == "mean" and demos["falls_kept"] is False and demos["falls"] == 0
+    assert "the expert acting with mean actions" in report and "0 of 3 ending in a fall" in report
+    assert "Physics: fast." in report and ev["env_params"] == {"physics": "fast"}
+    assert json.loads((out / "config.json").read_text())["config"]["env_params"] == [["physics", "fast"]]
     assert "policy.png (frames" in report and "policy.gif" not in report  # names only the figures written
 
 

@@ -85,6 +85,9 @@ def test_expert_cli_writes_a_loadable_policy_and_refuses_to_overwrite(tmp_path, 
     assert expert_cli.main(argv) == 0
     _, _, _, _, meta = common.load_expert_policy("hopper", str(out))
     assert meta["iterations"] == 2 and meta["env_steps"] == 2 * 4 * 4 and np.isfinite(meta["eval_return_mean"])
+    # both ways of acting are evaluated, with their falls, and the preset is recorded
+    assert np.isfinite(meta["eval_mean_action_return_mean"]) and 0 <= meta["eval_mean_action_falls"] <= 2
+    assert 0 <= meta["eval_falls"] <= 2 and meta["env_params"]["physics"] == "fast"
     (run_dir,) = os.listdir(tmp_path / "runs")
     assert {"eval.json", "metrics.jsonl", "config.json", "checkpoints"} <= set(os.listdir(tmp_path / "runs" / run_dir))
     with pytest.raises(SystemExit) as exc:
@@ -96,6 +99,7 @@ def test_expert_cli_writes_a_loadable_policy_and_refuses_to_overwrite(tmp_path, 
     (["--env", "multigoal"], "has no expert recipe"),
     (["--env", "hopper", "--lr", "0"], "--lr must be > 0"),
     (["--env", "hopper", "--time-budget", "-1"], "--time-budget must be > 0"),
+    (["--env", "hopper", "--physics", "exact"], "--physics: unknown preset 'exact'"),
 ])
 def test_expert_cli_bad_flags(argv, message, tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
@@ -113,7 +117,10 @@ def test_demos_cli_writes_a_valid_file_and_checks_its_flags(tmp_path, capsys):
     assert d.metadata["num_episodes"] == 5 and d.env_name == "multigoal"
     for argv, message in [(["--env", "multigoal", "--n", "5", "--out", str(out)], "--overwrite"),
                           (["--env", "slope_hopper"], "valid choices"),
-                          (["--env", "hopper", "--expert", str(tmp_path / "none.npz")], "no expert policy")]:
+                          (["--env", "hopper", "--expert", str(tmp_path / "none.npz")], "no expert policy"),
+                          (["--env", "hopper", "--demo-actions", "greedy"], "--demo-actions: unknown mode 'greedy'"),
+                          (["--env", "hopper", "--physics", "exact"], "--physics: unknown preset 'exact'"),
+                          (["--env", "multigoal", "--physics", "standard"], "point mass")]:
         with pytest.raises(SystemExit) as exc:
             demos_cli.main(argv)
         assert exc.value.code == 2 and message in capsys.readouterr().err
@@ -131,3 +138,35 @@ def test_expert_cli_on_a_transfer_task_is_the_oracle_and_needs_out(tmp_path, cap
         args = expert_cli.parse(["--env", env, "--out", str(tmp_path / f"{env}.npz")])
         assert args.iterations == common.env_defaults(env)["iterations"]
     assert expert_cli.parse(["--env", "ant", "--out", str(tmp_path / "a.npz")]).iterations == 400
+
+
+def test_evaluate_cli_scores_a_policy_in_gymnasium_and_refuses_bad_flags(tmp_path, capsys):
+    pytest.importorskip("gymnasium")
+    from experiments import evaluate
+
+    out = tmp_path / "hc.json"
+    argv = ["experts/halfcheetah.npz", "--physics", "none", "--gymnasium", "--actions", "mean", "--episodes", "1",
+            "--out", str(out)]
+    assert evaluate.main(argv) == 0
+    record = json.loads(out.read_text())
+    (row,) = record["rows"]
+    assert row["where"] == "Gymnasium HalfCheetah-v4" and row["actions"] == "mean"
+    assert row["summary"]["episodes"] == 1 and row["summary"]["falls"] == 0  # halfcheetah never terminates
+    assert row["per_episode"]["length"] == [1000] and row["summary"]["return_mean"] > 1000
+    assert "| Gymnasium HalfCheetah-v4 | mean |" in (tmp_path / "hc.md").read_text()
+    assert record["command"].startswith("python -m experiments.evaluate") and record["date"]
+    for bad, message in [(["--physics", "exact"], "--physics: exact not valid"),
+                         (["--actions", "greedy"], "--actions: greedy not valid"),
+                         (["--episodes", "0"], "--episodes must be >= 1"),
+                         (["--env", "multigoal"], "is not a MuJoCo task"),
+                         (["--env", "ant"], "observation/action sizes"),
+                         (["--physics", "none"], "nothing to evaluate"),
+                         (["--out", str(tmp_path / "x.txt")], "must end in .json"),
+                         (["--out", str(tmp_path / "no" / "x.json")], "not a writable directory")]:
+        with pytest.raises(SystemExit) as exc:
+            evaluate.main(["experts/halfcheetah.npz"] + bad)
+        assert exc.value.code == 2 and message in capsys.readouterr().err, bad
+    with pytest.raises(SystemExit):
+        evaluate.main([str(tmp_path / "missing.npz")])
+    assert "no such policy file" in capsys.readouterr().err
+    assert sorted(os.listdir(tmp_path)) == ["hc.json", "hc.md"]
