@@ -207,7 +207,9 @@ def main(argv=None) -> int:
 
         command = "python -m experiments.evaluate " + " ".join(sys.argv[1:] if argv is None else argv)
         when = datetime.date.today().isoformat()
-        device = f"{jax.devices()[0].device_kind} ({jax.default_backend()}), {platform.node()}"
+        d = jax.devices()[0]
+        device = (f"{d.device_kind}, jax {jax.__version__}" if d.platform != "cpu"
+                  else f"CPU, {os.cpu_count()} cores ({platform.processor() or platform.machine()}), jax {jax.__version__}")
         common.write_json(args.out, {"policy": args.policy, "env": args.env, "episodes": args.episodes,
                                      "seed": args.seed, "command": command, "date": when, "device": device,
                                      "rows": rows})

@@ -196,3 +196,16 @@ def test_too_few_episodes_without_a_fall_is_refused_with_the_rate():
     with pytest.raises(ValueError, match=r"only \d+ of \d+ episodes of cliff ended without a fall \(\d+% fell"):
         collect_demos(_Cliff(), rarely_safe, (), jax.random.PRNGKey(1), 10, "cliff", {}, keep_falls=False)
     assert MAX_ATTEMPTS_PER_EPISODE == 20
+
+
+def test_a_demo_file_of_another_preset_warns_naming_both(capsys):
+    from experiments import common
+
+    recorded_fast = {"env_params": {"physics": "fast"}}
+    assert common.warn_physics_mismatch("d.npz", recorded_fast, "standard", "hopper")
+    err = capsys.readouterr().err
+    assert "d.npz was recorded under physics 'fast'" in err and "this run uses 'standard'" in err
+    assert not common.warn_physics_mismatch("d.npz", recorded_fast, None, "hopper")  # default: fast
+    assert not common.warn_physics_mismatch("d.npz", {"env_params": {}}, "fast", "hopper")  # files before presets
+    assert not common.warn_physics_mismatch("d.npz", {"env_params": {}}, None, "multigoal")  # no presets there
+    assert capsys.readouterr().err == ""

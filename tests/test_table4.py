@@ -2,10 +2,11 @@
 run; the table's cells are the per-seed statistics of each run's eval.json, with the paper's beside."""
 import json
 import os
+import shutil
 
 import pytest
 
-from experiments import run, table4, transfer
+from experiments import common, run, table4, transfer
 
 
 @pytest.mark.parametrize("argv, message", [(["--envs", "multigoal"], "--envs: unknown ['multigoal']"),
@@ -49,6 +50,8 @@ def fake_run(monkeypatch):
             for it in (1, 2):
                 for seed, r in enumerate(returns):
                     f.write(json.dumps({"iteration": it, "seed": seed, "episode_return": r}) + "\n")
+        for seed in range(len(returns)):  # each seed "learnt" the expert itself
+            shutil.copy(common.expert_path(common.env_defaults(env)["source"]), os.path.join(run_dir, f"policy_seed{seed}.npz"))
         return 0
 
     monkeypatch.setattr(run, "main", fake_main)
@@ -89,3 +92,20 @@ def test_a_failed_run_stops_the_grid_and_writes_no_table(monkeypatch, tmp_path):
     code = table4.main(["--envs", "hopper", "--algos", "gail", "--demos", "4", "--runs", str(tmp_path / "runs"),
                         "--out", str(tmp_path / "out")])
     assert code == 3 and not (tmp_path / "out").exists()
+
+
+def test_gymnasium_table_scores_each_seeds_policy_against_the_expert(fake_run, tmp_path):
+    """--gymnasium: every seed's policy file and the expert act in Gymnasium's Hopper-v4 with mean actions;
+    policies that are the expert itself score exactly its return there (same seeds, deterministic)."""
+    pytest.importorskip("gymnasium")
+    out = tmp_path / "out"
+    code = table4.main(["--envs", "hopper", "--algos", "gail", "--demos", "4", "--seeds", "2", "--gymnasium",
+                        "--gym-episodes", "1", "--runs", str(tmp_path / "runs"), "--out", str(out), "--tag", "_g"])
+    assert code == 0
+    raw = json.loads((out / "table4_g.json").read_text())
+    expert = raw["gymnasium_expert"]["hopper"]["return_mean"]
+    assert expert > 3000  # the shipped hopper expert runs in Gymnasium with its mean action
+    (cell,) = raw["runs"]
+    assert cell["gymnasium"]["per_seed"] == [expert, expert] and cell["gymnasium"]["falls"] == 0
+    md = (out / "table4_g.md").read_text()
+    assert "### In Gymnasium v4 (MuJoCo C), 4 expert episodes" in md and f"| gail | {expert:.1f} ± 0.0 (1.00) |" in md

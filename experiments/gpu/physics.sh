@@ -3,6 +3,7 @@
 # the 600 s limit (every step has its own `timeout`, so a slow one cannot cost the call's archive).
 #   PART=bench    raw MJX stepping, fast vs standard physics (hopper, ant at 2048/8192/32768), then
 #                 bench train for hopper fast vs standard at 2048 (CAIRL)
+#   PART=bench_short  the same at 2048 and 32768 envs only, for a call of ~450 s
 #   PART=bench2   humanoid's raw stepping fast vs standard, ant's bench train fast vs standard at 2048
 #   PART=experts  every shipped expert in our env under the standard preset (mean and sampled actions,
 #                 64 episodes each, GPU) and in Gymnasium v4 (20 episodes each, CPU processes alongside)
@@ -17,6 +18,12 @@ case "${PART:?set PART}" in
     timeout 330 python3 -m experiments.bench envs --envs hopper,hopper@standard,ant,ant@standard \
         --num-envs 2048,8192,32768 --steps 100 --repeats 3 --json "$O/bench_envs_physics.json" 2>&1 | tee "$O/bench_envs.log"
     timeout 220 python3 -m experiments.bench train --envs hopper,hopper@standard --num-envs 2048 --algos cairl \
+        --iterations 3 --repeats 2 --out "$O/bench_train_physics_hopper" 2>&1 | tee "$O/bench_train.log"
+    ;;
+  bench_short)  # what fits a call of ~450 s: 2048 and 32768 envs, hopper's train step at 2048
+    timeout 280 python3 -m experiments.bench envs --envs hopper,hopper@standard,ant,ant@standard \
+        --num-envs 2048,32768 --steps 100 --repeats 3 --json "$O/bench_envs_physics.json" 2>&1 | tee "$O/bench_envs.log"
+    timeout 150 python3 -m experiments.bench train --envs hopper,hopper@standard --num-envs 2048 --algos cairl \
         --iterations 3 --repeats 2 --out "$O/bench_train_physics_hopper" 2>&1 | tee "$O/bench_train.log"
     ;;
   bench2)
