@@ -103,6 +103,14 @@ class Progress:
         self.stream.flush()
 
 
+def check_physics_flag(parser, physics: str | None, env_name: str | None = None) -> None:
+    """parser.error (exit 2) for a --physics that is no preset, or one given for a goal task."""
+    if physics is not None and physics not in envs_mjx.PHYSICS_PRESETS:
+        parser.error(f"--physics: unknown preset {physics!r}; valid choices: {', '.join(envs_mjx.PHYSICS_PRESETS)}")
+    if physics is not None and env_name in GOAL_TASKS:
+        parser.error(f"--physics: {env_name} is a point-mass task with no physics presets (they are for the MuJoCo tasks)")
+
+
 def env_params(env_name: str, physics: str | None) -> dict:
     """The `envs_mjx.make` params that select `physics` for task `env_name` ({} for none or a goal task)."""
     return {"physics": physics} if physics is not None and envs_mjx.has_physics(env_name) else {}

@@ -55,8 +55,7 @@ def main(argv=None) -> int:
 
     if args.demo_actions not in DEMO_ACTIONS:
         parser.error(f"--demo-actions: unknown mode {args.demo_actions!r}; valid choices: {', '.join(DEMO_ACTIONS)}")
-    if args.physics not in envs_mjx.PHYSICS_PRESETS:
-        parser.error(f"--physics: unknown preset {args.physics!r}; valid choices: {', '.join(envs_mjx.PHYSICS_PRESETS)}")
+    common.check_physics_flag(parser, args.physics)
     if args.env in common.GOAL_TASKS and (args.physics != "fast" or args.demo_actions != "mean"):
         parser.error(f"--physics/--demo-actions: {args.env} uses the scripted expert of a point mass (no presets, no modes)")
     out = args.out or os.path.join("demos", f"{args.env}-n{args.n}.npz")

@@ -84,8 +84,7 @@ def parse(argv=None):
         parser.error(f"--env: {args.env!r} has no expert recipe; valid choices: {', '.join(EXPERT_ENVS + ORACLE_ENVS)}")
     if args.env in ORACLE_ENVS and args.out is None:
         parser.error(f"--out: required for the transfer task {args.env} (experts/ holds the source envs' experts only)")
-    if args.physics not in envs_mjx.PHYSICS_PRESETS:
-        parser.error(f"--physics: unknown preset {args.physics!r}; valid choices: {', '.join(envs_mjx.PHYSICS_PRESETS)}")
+    common.check_physics_flag(parser, args.physics)
     try:
         envs_mjx.make(args.env, physics=args.physics)
     except ValueError as e:

@@ -70,11 +70,9 @@ def check_flags(p, args, *, envs, expert_of) -> None:
         p.error(f"--demo-action-bound must be in (0, 1], got {args.demo_action_bound}")
     if args.activation_coef is not None and not args.activation_coef >= 0:
         p.error(f"--activation-coef must be >= 0, got {args.activation_coef}")
-    import envs_mjx
     from cairl_jax.demos import DEMO_ACTIONS
 
-    if args.physics is not None and args.physics not in envs_mjx.PHYSICS_PRESETS:
-        p.error(f"--physics: unknown preset {args.physics!r}; valid choices: {', '.join(envs_mjx.PHYSICS_PRESETS)}")
+    common.check_physics_flag(p, args.physics)
     if args.demo_actions is not None and args.demo_actions not in DEMO_ACTIONS:
         p.error(f"--demo-actions: unknown mode {args.demo_actions!r}; valid choices: {', '.join(DEMO_ACTIONS)}")
     for env in args.envs:

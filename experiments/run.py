@@ -241,10 +241,7 @@ def parse(argv=None):
 
     if args.demo_actions not in DEMO_ACTIONS:
         parser.error(f"--demo-actions: unknown mode {args.demo_actions!r}; valid choices: {', '.join(DEMO_ACTIONS)}")
-    if args.physics is not None and args.physics not in envs_mjx.PHYSICS_PRESETS:
-        parser.error(f"--physics: unknown preset {args.physics!r}; valid choices: {', '.join(envs_mjx.PHYSICS_PRESETS)}")
-    if args.physics is not None and goal_task:
-        parser.error(f"--physics: {args.env} is a point-mass task with no physics presets (they are for the MuJoCo tasks)")
+    common.check_physics_flag(parser, args.physics, args.env)
     if args.physics is None and not goal_task:
         args.physics = "fast"  # recorded in config.json and eval.json like any choice
     if args.video and goal_task:

@@ -48,12 +48,7 @@ def parse(argv=None):
     bad = [a for a in args.algo if a not in ALGOS or a == "bc"]
     if bad:
         p.error(f"--algo: unknown or unsweepable {bad}; valid: {', '.join(a for a in ALGOS if a != 'bc')}")
-    import envs_mjx
-
-    if args.physics is not None and args.physics not in envs_mjx.PHYSICS_PRESETS:
-        p.error(f"--physics: unknown preset {args.physics!r}; valid choices: {', '.join(envs_mjx.PHYSICS_PRESETS)}")
-    if args.physics is not None and args.env in common.GOAL_TASKS:
-        p.error(f"--physics: {args.env} is a point-mass task with no physics presets")
+    common.check_physics_flag(p, args.physics, args.env)
     defaults = common.env_defaults(args.env)
     for flag in ("iterations", "num_envs", "unroll_length"):
         if getattr(args, flag) is None:
@@ -82,7 +77,6 @@ def main(argv=None) -> int:
     import jax.numpy as jnp
     import numpy as np
 
-    import envs_mjx
     from cairl_jax import sharding
     from cairl_jax.train import make_trainer
 

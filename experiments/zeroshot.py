@@ -51,10 +51,7 @@ def parse(argv=None):
         p.error(f"--seed must be >= 0, got {args.seed}")
     if args.actions not in ("mean", "sample"):
         p.error(f"--actions: unknown mode {args.actions!r}; valid choices: mean, sample")
-    import envs_mjx
-
-    if args.physics not in envs_mjx.PHYSICS_PRESETS:
-        p.error(f"--physics: unknown preset {args.physics!r}; valid choices: {', '.join(envs_mjx.PHYSICS_PRESETS)}")
+    common.check_physics_flag(p, args.physics)
     for env in args.envs:
         try:
             common.load_expert_policy(common.env_defaults(env)["source"])
