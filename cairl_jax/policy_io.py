@@ -1,90 +1,92 @@
-"""Trained policies as small, versioned .npz files (the shipped experts in `experts/`).
+"""Trained policies as small, versioned .npz files (the shipped experts in `experts/`, and the
+`policy.npz` of every run).
 
-A file holds the policy parameters (flattened, one array per leaf, keys "param/<path>"), the
-observation normaliser (`obs_mean`, `obs_var`, `obs_count`), `format_version` and a JSON
-`metadata` string (env name and params, policy kind, hidden sizes, obs/action sizes, evaluated
-return, and how it was made). `load_policy` validates all of it and names the file and field.
+A file holds the policy parameters (keys "param/<path>", see `cairl_jax.npz_io`), the observation
+normaliser (`obs_mean`, `obs_var`, `obs_count`), `format_version` and a JSON `metadata` string (env
+name and params, policy kind, hidden sizes, obs/action sizes, evaluated return, and how it was made).
+
+    policy = cairl_jax.load_policy("runs/cairl-hopper-s0/policy.npz")
+    action = jax.jit(policy.act)(obs)                  # [B, o] raw observations -> [B, d] mean actions
+    action = policy.act(obs, jax.random.PRNGKey(0))    # sampled actions
+
+`read_policy` gives the raw parts (params, normaliser, metadata) instead.
 """
 from __future__ import annotations
 
-import json
-import os
+from typing import Callable, NamedTuple
 
 import jax
-import numpy as np
-from flax import traverse_util
 
-from cairl_jax import normalization
+from cairl_jax import normalization, npz_io
 
 FORMAT_VERSION = 1
-_PREFIX = "param/"
-_FIXED = ("format_version", "metadata", "obs_mean", "obs_var", "obs_count")
+_FIELDS = ("obs_mean", "obs_var", "obs_count")
 REQUIRED_METADATA = ("env", "env_params", "policy", "hidden", "observation_size", "action_size")
 
 
 def save_policy(path, params, obs_stats: normalization.RunningStats, metadata: dict) -> None:
     """Writes `params` (a nested dict, e.g. `Policy.init`'s) and `obs_stats` to `path`, atomically."""
+    import numpy as np
+
     missing = [k for k in REQUIRED_METADATA if k not in metadata]
     if missing:
         raise ValueError(f"save_policy: metadata lacks {', '.join(missing)}")
-    flat = traverse_util.flatten_dict(jax.device_get(params), sep="/")
-    arrays = {_PREFIX + k: np.asarray(v, np.float32) for k, v in flat.items()}
     stats = jax.device_get(obs_stats)
-    tmp = f"{path}.tmp.npz"
-    with open(tmp, "wb") as f:
-        np.savez(f, format_version=np.int64(FORMAT_VERSION), metadata=np.str_(json.dumps(metadata)),
-                 obs_mean=np.asarray(stats.mean, np.float32), obs_var=np.asarray(stats.var, np.float32),
-                 obs_count=np.asarray(stats.count, np.int32), **arrays)
-    os.replace(tmp, path)
+    npz_io.write(path, FORMAT_VERSION, metadata,
+                 {"obs_mean": np.asarray(stats.mean, np.float32), "obs_var": np.asarray(stats.var, np.float32),
+                  "obs_count": np.asarray(stats.count, np.int32)}, params)
 
 
-def load_policy(path, template_params=None):
+def read_policy(path, template_params=None):
     """-> (params nested dict of numpy arrays, RunningStats, metadata dict).
 
     template_params (optional): params of the expected policy (e.g. `policy.init(key, obs_size)`);
     every leaf's path and shape must match. Raises ValueError naming the file and field.
     """
-    name = os.fspath(path)
-    if not os.path.isfile(name):
-        raise ValueError(f"{name}: no such policy file")
-    try:
-        data = np.load(name, allow_pickle=False)
-    except Exception as e:  # not a zip / not an npz
-        raise ValueError(f"{name}: not a policy .npz file ({e})") from None
-    with data:
-        for k in _FIXED:
-            if k not in data.files:
-                raise ValueError(f"{name}: missing field {k!r}")
-        version = int(data["format_version"])
-        if version != FORMAT_VERSION:
-            raise ValueError(f"{name}: field 'format_version' is {version}, expected {FORMAT_VERSION}")
-        try:
-            metadata = json.loads(str(data["metadata"]))
-        except ValueError as e:
-            raise ValueError(f"{name}: field 'metadata' is not JSON ({e})") from None
-        missing = [k for k in REQUIRED_METADATA if k not in metadata]
-        if missing:
-            raise ValueError(f"{name}: field 'metadata' lacks {', '.join(missing)}")
-        flat = {k[len(_PREFIX):]: data[k] for k in data.files if k.startswith(_PREFIX)}
-        extra = [k for k in data.files if k not in _FIXED and not k.startswith(_PREFIX)]
-        if extra:
-            raise ValueError(f"{name}: unexpected field(s) {', '.join(extra)}")
-        stats = normalization.RunningStats(data["obs_mean"], data["obs_var"], data["obs_count"])
-    if not flat:
-        raise ValueError(f"{name}: no policy parameters (fields 'param/...')")
-    for k, v in {**{_PREFIX + k: v for k, v in flat.items()}, "obs_mean": stats.mean, "obs_var": stats.var}.items():
-        if not np.all(np.isfinite(v)):
-            raise ValueError(f"{name}: field {k!r} has non-finite values")
+    fields, flat, metadata = npz_io.read(path, "policy", FORMAT_VERSION, _FIELDS, REQUIRED_METADATA)
+    stats = normalization.RunningStats(fields["obs_mean"], fields["obs_var"], fields["obs_count"])
     size = int(metadata["observation_size"])
     for k in ("obs_mean", "obs_var"):
-        if getattr(stats, k[4:]).shape != (size,):
-            raise ValueError(f"{name}: field {k!r} has shape {getattr(stats, k[4:]).shape}, expected ({size},)")
-    params = traverse_util.unflatten_dict(flat, sep="/")
-    if template_params is not None:
-        want = {k: np.shape(v) for k, v in traverse_util.flatten_dict(jax.device_get(template_params), sep="/").items()}
-        got = {k: v.shape for k, v in flat.items()}
-        if want != got:
-            diff = sorted(set(want.items()) ^ set(got.items()))
-            raise ValueError(f"{name}: policy parameters do not match the expected network; first difference "
-                             f"{_PREFIX}{diff[0][0]} {diff[0][1]}")
-    return params, stats, metadata
+        if fields[k].shape != (size,):
+            raise ValueError(f"{path}: field {k!r} has shape {fields[k].shape}, expected ({size},)")
+    return npz_io.check_params(path, flat, template_params, "policy"), stats, metadata
+
+
+class LoadedPolicy(NamedTuple):
+    """A policy file as pure functions of *raw* observations (the normaliser is applied inside).
+
+    act(obs [B, o], key=None) -> action [B, d]: the deterministic mean action, or sampled with `key`.
+    log_prob(obs [B, o], action [B, d]) -> [B].
+    Both are batched and jittable; `policy`, `params` and `obs_stats` are the parts they close over.
+    """
+
+    act: Callable
+    log_prob: Callable
+    policy: object  # cairl_jax.networks.Policy
+    params: dict
+    obs_stats: normalization.RunningStats
+    metadata: dict
+
+
+def load_policy(path) -> LoadedPolicy:
+    """The policy file at `path` (validated against the network its metadata names) as functions."""
+    from cairl_jax.config import Config
+    from cairl_jax.train import make_policy
+
+    _, _, metadata = read_policy(path)
+    policy = make_policy(Config(policy=metadata["policy"], hidden=tuple(metadata["hidden"]),
+                                num_modes=int(metadata.get("num_modes", Config.num_modes))),
+                         int(metadata["action_size"]))
+    template = jax.eval_shape(lambda: policy.init(jax.random.PRNGKey(0), int(metadata["observation_size"])))
+    params, stats, metadata = read_policy(path, template)
+    params = jax.tree_util.tree_map(jax.numpy.asarray, params)
+    stats = jax.tree_util.tree_map(jax.numpy.asarray, stats)
+
+    def act(obs, key=None):
+        x = normalization.normalize(stats, obs)
+        return policy.mode(params, x) if key is None else policy.sample(params, x, key)[0]
+
+    def log_prob(obs, action):
+        return policy.log_prob(params, normalization.normalize(stats, obs), action)
+
+    return LoadedPolicy(act, log_prob, policy, params, stats, metadata)

@@ -59,8 +59,9 @@ def render_frames(mj_model, qpos: np.ndarray, height: int = 240, width: int = 32
     return np.stack(frames)
 
 
-def save_strip(frames: np.ndarray, path: str, count: int = 8) -> str:
-    """A PNG of `count` frames evenly spaced over the rollout, side by side; written atomically."""
+def save_strip(frames: np.ndarray, path: str, count: int = 8, labels=None) -> str:
+    """A PNG of `count` frames evenly spaced over `frames`, side by side, each under its label
+    (e.g. its time step) where `labels` (one per frame of `frames`) is given; written atomically."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -69,7 +70,19 @@ def save_strip(frames: np.ndarray, path: str, count: int = 8) -> str:
     idx = np.linspace(0, len(frames) - 1, min(count, len(frames))).round().astype(int)
     strip = np.concatenate([frames[i] for i in idx], axis=1)
     tmp = path + ".tmp.png"
-    plt.imsave(tmp, strip)
+    if labels is None:
+        plt.imsave(tmp, strip)
+    else:
+        h, w = strip.shape[:2]
+        fig = plt.figure(figsize=(w / 100, h / 100 + 0.3), dpi=100)
+        ax = fig.add_axes((0, 0, 1, h / (h + 30)))
+        ax.imshow(strip)
+        ax.axis("off")
+        width = frames.shape[2]
+        for j, i in enumerate(idx):
+            fig.text((j + 0.5) * width / w, 1 - 15 / (h + 30), str(labels[i]), ha="center", va="center", fontsize=9)
+        fig.savefig(tmp, format="png")
+        plt.close(fig)
     os.replace(tmp, path)
     return path
 

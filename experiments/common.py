@@ -179,18 +179,18 @@ def _policy_actor(env_name: str, policy_kind: str, hidden: tuple, actions: str =
 def load_expert_policy(source: str, path: str | None = None, actions: str = "sample", physics: str | None = None):
     """(env, Policy, params, obs_stats, metadata) of the expert file for task `source`, validated;
     env is `source` under `physics` (default: the preset's default)."""
-    from cairl_jax.policy_io import load_policy
+    from cairl_jax.policy_io import read_policy
 
     path = path or expert_path(source)
     if not os.path.isfile(path):
         raise ValueError(f"{path}: no expert policy for {source!r}; train one with "
                          f"`python -m experiments.expert --env {source}` (GPU recommended)")
-    _, _, metadata = load_policy(path)
+    _, _, metadata = read_policy(path)
     if metadata["env"] != source:
         raise ValueError(f"{path}: field 'metadata' names env {metadata['env']!r}, expected {source!r}")
     env, policy, act = _policy_actor(source, metadata["policy"], tuple(metadata["hidden"]), actions, physics)
     template = policy.init(jax.random.PRNGKey(0), env.observation_size)
-    params, stats, metadata = load_policy(path, template)
+    params, stats, metadata = read_policy(path, template)
     return env, policy, params, stats, metadata
 
 
@@ -360,6 +360,47 @@ def mujoco_summary(returns: np.ndarray, lengths: np.ndarray, expert_return: floa
 
 def config_dict(config: Config, hparams: HParams) -> dict:
     return {"config": dataclasses.asdict(config), "hparams": {k: float(v) for k, v in hparams._asdict().items()}}
+
+
+def render_episode(env, act, key, png: str | None = None, gif: str | None = None, frames: int = 8) -> None:
+    """One episode of MuJoCo task `env` acting with act(key, obs [o]) -> action [d]: `frames` frames
+    spread over it, each labelled with its time step, to `png`; every 4th step to the animated `gif`.
+    Needs an OpenGL backend (see `experiments.choose_gl_backend`)."""
+    import numpy as np
+
+    from envs_mjx import render
+
+    qpos = render.rollout_qpos(env, key, env.episode_length, act)
+    moving = np.flatnonzero(np.any(np.diff(qpos, axis=0) != 0, axis=1))  # the state freezes once done
+    qpos = qpos[: (moving[-1] + 2) if moving.size else 1]
+    model = env.unwrapped.mj_model
+    if png is not None:
+        idx = np.linspace(0, len(qpos) - 1, min(frames, len(qpos))).round().astype(int)
+        render.save_strip(render.render_frames(model, qpos[idx]), png, labels=[f"t = {i}" for i in idx])
+    if gif is not None:
+        render.save_gif(render.render_frames(model, qpos[::4]), gif, fps=round(1.0 / (4 * env.unwrapped.dt)))
+
+
+def artifact_name(kind: str, seed_index: int, seeds: int) -> str:
+    """File name of a run's `kind` ("policy" or "reward") artifact for one seed: `policy.npz` in a
+    one-seed run, `policy_seed<i>.npz` in a run of several seeds."""
+    return f"{kind}.npz" if seeds == 1 else f"{kind}_seed{seed_index}.npz"
+
+
+def run_artifacts(run_dir: str, kind: str) -> list:
+    """Paths of a finished run directory's `kind` artifacts, one per seed (from its config.json).
+    Raises ValueError naming the directory or file when it is not a run or a file is missing."""
+    path = os.path.join(run_dir, "config.json")
+    if not os.path.isfile(path):
+        raise ValueError(f"{run_dir}: not a run directory (no config.json)")
+    with open(path) as f:
+        seeds = int(json.load(f).get("seeds", 1))
+    paths = [os.path.join(run_dir, artifact_name(kind, i, seeds)) for i in range(seeds)]
+    missing = [p for p in paths if not os.path.isfile(p)]
+    if missing:
+        raise ValueError(f"{missing[0]}: no such file; runs write it since artifacts were added "
+                         f"(a bc run has no reward file)")
+    return paths
 
 
 def write_atomic(path: str, text: str) -> None:

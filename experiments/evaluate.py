@@ -1,14 +1,19 @@
-"""Evaluate a saved policy (a shipped expert, or any policy file): return, length, distance and falls.
+"""Evaluate saved policies (a run directory, a shipped expert, or any policy file): return, length,
+distance, falls, and for goal tasks the success rate.
 
-    python -m experiments.evaluate experts/hopper.npz                          # our env, fast physics, mean and sampled actions
+    python -m experiments.evaluate runs/cairl_softplus-hopper-s0                # every seed of a run, in its env
+    python -m experiments.evaluate experts/hopper.npz                          # our env, mean and sampled actions
     python -m experiments.evaluate experts/ant.npz --physics fast,standard --gymnasium --episodes 20
-    python -m experiments.evaluate experts/hopper.npz --env slope_hopper --actions mean --out /tmp/hopper_on_slope.json
+    python -m experiments.evaluate runs/cairl_softplus-slope_hopper-s0 --theta 10 --actions mean --video /tmp/h.gif
+    python -m experiments.evaluate experts/hopper.npz --env slope_hopper --out /tmp/hopper_on_slope.json
 
-Each setting is one row: the policy acting in our MJX env under a physics preset (`--physics`), or in
-Gymnasium's `<Task>-v4` (MuJoCo C, `--gymnasium`) through our observation mapping, with its
-deterministic mean action or sampled actions (`--actions`). A fall is an episode that ended on a
-true terminal state before the time limit. Prints a table; `--out F.json` also writes the numbers
-(per episode) and `F.md`, the table with the command and the date.
+POLICY is a policy file (.npz of cairl_jax.policy_io) or a run directory of `experiments.run`, whose
+seeds' policy files (policy.npz, or policy_seed<i>.npz) are all evaluated. Each setting is one row
+per policy: our MJX env under a physics preset (`--physics`; default: the policy's own), or
+Gymnasium's `<Task>-v4` (MuJoCo C, `--gymnasium`) through our observation mapping, acting with the
+deterministic mean action or sampled actions (`--actions`). A fall is an episode that ended on a true
+terminal state before the time limit and not at a goal. Prints a table; `--out F.json` also writes
+the numbers (per episode) and `F.md`, the table with the command and the date.
 """
 from __future__ import annotations
 
@@ -22,24 +27,33 @@ import envs_mjx
 from experiments import common
 
 ACTIONS = ("mean", "sample")
+TASK_PARAMS = ("theta", "k")  # the transfer tasks' parameters, flags of their own
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m experiments.evaluate", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("policy", metavar="POLICY", help="policy file (.npz of cairl_jax.policy_io, e.g. experts/hopper.npz)")
+    p.add_argument("policy", metavar="POLICY",
+                   help="a policy file (.npz of cairl_jax.policy_io, e.g. experts/hopper.npz) or a run directory")
     p.add_argument("--env", default=None,
-                   help="task to act in (default: the one the policy was trained in, from its metadata); any MuJoCo "
-                        "task with the policy's observation and action sizes")
-    p.add_argument("--physics", default="fast",
+                   help="task to act in (default: the one the policy was trained in, from its metadata); any task "
+                        "with the policy's observation and action sizes")
+    p.add_argument("--theta", type=float, default=None,
+                   help="slope in degrees, for slope_hopper / slope_walker2d (default: the policy's, else the task's)")
+    p.add_argument("--k", type=float, default=None,
+                   help="crippled legs' range factor, for crippled_ant (default: the policy's, else the task's)")
+    p.add_argument("--physics", default=None,
                    help=f"comma-separated presets of our MJX env to evaluate in, of {', '.join(envs_mjx.PHYSICS_PRESETS)}; "
-                        "'none' for no MJX rows (default fast)")
+                        "'none' for no MJX rows (default: the policy's own preset; MuJoCo tasks only)")
     p.add_argument("--gymnasium", action="store_true",
                    help="also evaluate in Gymnasium's <Task>-v4 (MuJoCo C; hopper, walker2d, halfcheetah, ant, humanoid)")
     p.add_argument("--actions", default="mean,sample",
                    help="comma-separated: 'mean' (the deterministic mean action) and/or 'sample' (default mean,sample)")
-    p.add_argument("--episodes", type=int, default=20, help="episodes per setting (default 20)")
+    p.add_argument("--episodes", type=int, default=20, help="episodes per setting and policy (default 20)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--video", default=None, metavar="F.gif",
+                   help="also render one episode of the first policy (first MJX setting, first --actions mode) to "
+                        "F.gif and its frames, with their time steps, to F.png (MuJoCo tasks)")
     p.add_argument("--out", default=None, metavar="F.json", help="also write the results to F.json and the table to F.md")
     return p
 
@@ -54,99 +68,149 @@ def _split(parser, flag, value, valid, allow_none=False):
     return list(dict.fromkeys(items))
 
 
+def _writable_file(parser, flag, path, suffix):
+    if not path.endswith(suffix):
+        parser.error(f"--{flag}: {path!r} must end in {suffix}")
+    parent = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path) or not os.path.isdir(parent) or not os.access(parent, os.W_OK):
+        parser.error(f"--{flag}: {parent} is not a writable directory" if not os.path.isdir(path)
+                     else f"--{flag}: {path} is a directory")
+
+
+def policy_files(path: str) -> list:
+    """The policy files of POLICY: itself, or a run directory's, one per seed. ValueError if neither."""
+    if os.path.isdir(path):
+        return common.run_artifacts(path, "policy")
+    return [path]
+
+
 def parse(argv=None):
+    """-> (args, metadata of the first policy file). args.policies lists the files, args.task_params
+    the env params (theta / k) every setting uses."""
+    from cairl_jax.policy_io import read_policy
+
     parser = build_parser()
     args = parser.parse_args(argv)
-    args.physics = _split(parser, "physics", args.physics, envs_mjx.PHYSICS_PRESETS, allow_none=True)
     args.actions = _split(parser, "actions", args.actions, ACTIONS)
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
-    from cairl_jax.policy_io import load_policy
-
     try:
-        _, _, metadata = load_policy(args.policy)
+        args.policies = policy_files(args.policy)
+        metas = [read_policy(p)[2] for p in args.policies]
     except ValueError as e:
         parser.error(f"POLICY: {e}")
+    metadata = metas[0]
     args.env = args.env or metadata["env"]
-    if args.env not in envs_mjx.ENV_NAMES or not envs_mjx.has_physics(args.env):
-        mujoco_tasks = [n for n in envs_mjx.ENV_NAMES if envs_mjx.has_physics(n)]
-        parser.error(f"--env: {args.env!r} is not a MuJoCo task; valid: {', '.join(mujoco_tasks)}")
+    if args.env not in envs_mjx.ENV_NAMES:
+        parser.error(f"--env: unknown task {args.env!r}; valid: {', '.join(envs_mjx.ENV_NAMES)}")
+    task_params = envs_mjx.params(args.env)
+    trained = metadata.get("env_params", {}) if args.env == metadata["env"] else {}
+    args.task_params = {}
+    for name in TASK_PARAMS:
+        value = getattr(args, name)
+        if value is not None and name not in task_params:
+            parser.error(f"--{name}: {args.env} has no parameter {name!r}; its parameters: {', '.join(task_params)}")
+        if name in task_params:
+            args.task_params[name] = value if value is not None else trained.get(name, task_params[name])
+    mujoco = envs_mjx.has_physics(args.env)
+    if not mujoco:
+        if args.physics not in (None, "none"):
+            parser.error(f"--physics: {args.env} is a point-mass task with no physics presets")
+        if args.gymnasium or args.video:
+            parser.error(f"--{'gymnasium' if args.gymnasium else 'video'}: {args.env} is not a MuJoCo task")
+        args.physics = [None]
+    else:
+        default = trained.get("physics", "fast")
+        args.physics = _split(parser, "physics", args.physics or default, envs_mjx.PHYSICS_PRESETS, allow_none=True)
     if not args.physics and not args.gymnasium:
         parser.error("nothing to evaluate: --physics none without --gymnasium")
+    if args.video is not None and not args.physics:
+        parser.error("--video: renders an MJX setting; give --physics")
     if args.gymnasium:
         from envs_mjx import gymnasium_v4
 
+        if args.task_params:
+            parser.error(f"--gymnasium: {args.env} has no Gymnasium v4 counterpart")
         try:
             gymnasium_v4.make(args.env).close()
         except ValueError as e:
             parser.error(f"--gymnasium: {e}")
-    for physics in args.physics + (["standard"] if args.gymnasium else []):
+    for physics in [p for p in args.physics if p is not None] + (["standard"] if args.gymnasium else []) or [None]:
         try:
-            env = envs_mjx.make(args.env, physics=physics)
+            env = make_env(args, physics)
         except ValueError as e:
             parser.error(f"--physics: {e}")
-        if (env.observation_size, env.action_size) != (metadata["observation_size"], metadata["action_size"]):
-            parser.error(f"--env: {args.env} has observation/action sizes {env.observation_size}/{env.action_size}, "
-                         f"the policy {metadata['observation_size']}/{metadata['action_size']} ({args.policy})")
+        for path, meta in zip(args.policies, metas):
+            if (env.observation_size, env.action_size) != (meta["observation_size"], meta["action_size"]):
+                parser.error(f"--env: {args.env} has observation/action sizes {env.observation_size}/{env.action_size}, "
+                             f"the policy {meta['observation_size']}/{meta['action_size']} ({path})")
     if args.out is not None:
-        if not args.out.endswith(".json"):
-            parser.error(f"--out: {args.out!r} must end in .json (the table goes beside it, as .md)")
-        parent = os.path.dirname(os.path.abspath(args.out))
-        if not os.path.isdir(parent) or not os.access(parent, os.W_OK):
-            parser.error(f"--out: {parent} is not a writable directory")
+        _writable_file(parser, "out", args.out, ".json")
+    if args.video is not None:
+        _writable_file(parser, "video", args.video, ".gif")
     return args, metadata
 
 
-def _policy_functions(args, metadata, physics: str):
-    """(env, policy, params, stats) of the policy file in args.env under `physics`."""
-    import jax
+def make_env(args, physics):
+    return envs_mjx.make(args.env, **args.task_params, **common.env_params(args.env, physics))
 
-    from cairl_jax.config import Config
+
+def _loaded(path):
     from cairl_jax.policy_io import load_policy
-    from cairl_jax.train import make_policy
 
-    env = envs_mjx.make(args.env, physics=physics)
-    policy = make_policy(Config(env=args.env, policy=metadata["policy"], hidden=tuple(metadata["hidden"])),
-                         env.action_size)
-    template = policy.init(jax.random.PRNGKey(0), env.observation_size)
-    params, stats, _ = load_policy(args.policy, template)
-    return env, policy, params, stats
+    return load_policy(path)
 
 
-def evaluate_mjx(args, metadata, physics: str, modes: list) -> dict:
-    """{mode: [E] numpy arrays} of args.episodes episodes per action mode in our env under `physics`,
-    all modes in one compiled program (a [modes x E] batch; see `networks.act`)."""
+def _where(args, physics) -> str:
+    params = "".join(f", {k}={v:g}" for k, v in args.task_params.items())
+    return f"mjx{params}" if physics is None else f"mjx, {physics} physics{params}"
+
+
+def evaluate_mjx(args, physics, modes: list) -> list:
+    """[{mode: {name: [E] numpy array}}] per policy file: args.episodes episodes per action mode in our
+    env under `physics`, all modes in one compiled program (a [modes x E] batch; see `networks.act`),
+    compiled once for all files."""
     import jax
     import numpy as np
 
     from cairl_jax import rollout
 
-    env, policy, params, stats = _policy_functions(args, metadata, physics)
+    env = make_env(args, physics)
+    first = _loaded(args.policies[0])
     e = args.episodes
     use_mean = np.repeat([m == "mean" for m in modes], e)
-    run = jax.jit(lambda p, s, k: rollout.evaluate(env, policy, p, s, k, e * len(modes), env.episode_length, use_mean))
-    ev = jax.device_get(run(params, stats, jax.random.PRNGKey(args.seed)))
-    return {m: {"return": np.asarray(ev["return"][i * e:(i + 1) * e]), "length": np.asarray(ev["length"][i * e:(i + 1) * e]),
-                "fell": np.asarray(ev["terminated"][i * e:(i + 1) * e]),
-                "x_position": np.asarray(ev["x_position"][i * e:(i + 1) * e])} for i, m in enumerate(modes)}
+    run = jax.jit(lambda p, s, k: rollout.evaluate(env, first.policy, p, s, k, e * len(modes), env.episode_length,
+                                                   use_mean))
+    out = []
+    for path in args.policies:
+        loaded = _loaded(path)
+        ev = jax.device_get(run(loaded.params, loaded.obs_stats, jax.random.PRNGKey(args.seed)))
+        ev = {k: np.asarray(v) for k, v in ev.items() if k != "positions"}
+        if "goal_index" in ev:  # a goal task: ending at a goal is a success, not a fall
+            ev["fell"] = ev["terminated"] * (ev["goal_index"] < 0)
+            ev["success"] = (ev["goal_index"] >= 0).astype(np.float32)
+        else:
+            ev["fell"] = ev["terminated"]
+        keep = [k for k in ("return", "length", "fell", "x_position", "success", "goal_index") if k in ev]
+        out.append({m: {k: ev[k][i * e:(i + 1) * e] for k in keep} for i, m in enumerate(modes)})
+    return out
 
 
-def evaluate_gymnasium(args, metadata, actions: str) -> dict:
-    """[E] numpy arrays of args.episodes episodes in Gymnasium's <Task>-v4."""
+def evaluate_gymnasium(args, path, actions: str) -> dict:
+    """[E] numpy arrays of args.episodes episodes of the policy file `path` in Gymnasium's <Task>-v4."""
     import jax
     import numpy as np
 
-    from cairl_jax import normalization
-    from cairl_jax.networks import act as policy_act
     from envs_mjx import gymnasium_v4
 
-    env, policy, params, stats = _policy_functions(args, metadata, "standard")
+    loaded = _loaded(path)
+    env = envs_mjx.make(args.env, physics="standard")
     base = jax.random.PRNGKey(args.seed)
 
     @jax.jit
     def act(obs, episode, t):  # the step's key is fold_in(fold_in(seed key, episode), t)
         k = jax.random.fold_in(jax.random.fold_in(base, episode), t)
-        return policy_act(policy, params, normalization.normalize(stats, obs[None]), k, actions)[0]
+        return loaded.act(obs[None], None if actions == "mean" else k)[0]
 
     started = datetime.datetime.now()
 
@@ -164,19 +228,40 @@ def evaluate_gymnasium(args, metadata, actions: str) -> dict:
 def summarize(ev: dict) -> dict:
     import numpy as np
 
-    return {"return_mean": float(np.mean(ev["return"])), "return_std": float(np.std(ev["return"])),
-            "length_mean": float(np.mean(ev["length"])), "falls": int(np.sum(ev["fell"] > 0)),
-            "fall_rate": float(np.mean(ev["fell"] > 0)), "distance_mean": float(np.mean(ev["x_position"])),
-            "episodes": int(np.size(ev["return"]))}
+    out = {"return_mean": float(np.mean(ev["return"])), "return_std": float(np.std(ev["return"])),
+           "length_mean": float(np.mean(ev["length"])), "falls": int(np.sum(ev["fell"] > 0)),
+           "fall_rate": float(np.mean(ev["fell"] > 0)), "episodes": int(np.size(ev["return"]))}
+    if "x_position" in ev:
+        out["distance_mean"] = float(np.mean(ev["x_position"]))
+    if "success" in ev:
+        out["success"] = float(np.mean(ev["success"]))
+    return out
 
 
 def table(rows: list) -> list:
-    lines = ["| where | actions | return | length | falls | distance |", "|---|---|---|---|---|---|"]
+    goal = any("success" in r["summary"] for r in rows)
+    several = len({r["policy"] for r in rows}) > 1
+    last = "success" if goal else "distance"
+    lines = [f"| {'policy | ' if several else ''}where | actions | return | length | falls | {last} |",
+             f"|{'---|' * (6 + several)}"]
     for r in rows:
         s = r["summary"]
-        lines.append(f"| {r['where']} | {r['actions']} | {s['return_mean']:.1f} ± {s['return_std']:.1f} | "
-                     f"{s['length_mean']:.0f} | {s['falls']}/{s['episodes']} | {s['distance_mean']:.1f} |")
+        tail = f"{s['success']:.3f}" if goal else f"{s.get('distance_mean', float('nan')):.1f}"
+        lines.append(f"| {os.path.basename(r['policy']) + ' | ' if several else ''}{r['where']} | {r['actions']} | "
+                     f"{s['return_mean']:.1f} ± {s['return_std']:.1f} | {s['length_mean']:.0f} | "
+                     f"{s['falls']}/{s['episodes']} | {tail} |")
     return lines
+
+
+def render_video(args, physics, actions: str) -> None:
+    """One episode of the first policy: args.video (GIF) and its frames with time steps beside it (PNG)."""
+    import jax
+
+    loaded = _loaded(args.policies[0])
+    env = make_env(args, physics)
+    sample = actions == "sample"
+    common.render_episode(env, lambda k, obs: loaded.act(obs[None], k if sample else None)[0],
+                          jax.random.PRNGKey(args.seed), args.video[:-len(".gif")] + ".png", args.video)
 
 
 def main(argv=None) -> int:
@@ -185,22 +270,28 @@ def main(argv=None) -> int:
 
     rows = []
 
-    def add(where, actions, ev):
-        rows.append({"where": where, "actions": actions, "summary": summarize(ev),
+    def add(path, where, actions, ev):
+        rows.append({"policy": path, "where": where, "actions": actions, "summary": summarize(ev),
                      "per_episode": {k: np.asarray(v).tolist() for k, v in ev.items()}})
         print(table(rows)[-1], file=sys.stderr, flush=True)
 
+    label = args.policy if len(args.policies) == 1 else f"{args.policy} ({len(args.policies)} policies)"
     for physics in args.physics:
-        print(f"evaluating {args.policy} in {args.env}, {physics} physics, {'/'.join(args.actions)} actions, "
-              f"{args.episodes} episodes each (one compilation)", file=sys.stderr, flush=True)
-        for actions, ev in evaluate_mjx(args, metadata, physics, args.actions).items():
-            add(f"mjx, {physics} physics", actions, ev)
+        print(f"evaluating {label} in {_where(args, physics).replace('mjx', args.env, 1)}, {'/'.join(args.actions)} "
+              f"actions, {args.episodes} episodes each (one compilation)", file=sys.stderr, flush=True)
+        for path, per_mode in zip(args.policies, evaluate_mjx(args, physics, args.actions)):
+            for actions, ev in per_mode.items():
+                add(path, _where(args, physics), actions, ev)
     if args.gymnasium:
-        for actions in args.actions:
-            print(f"evaluating {args.policy} in Gymnasium {envs_mjx_gym_id(args.env)}, {actions} actions, "
-                  f"{args.episodes} episodes", file=sys.stderr, flush=True)
-            add(f"Gymnasium {envs_mjx_gym_id(args.env)}", actions, evaluate_gymnasium(args, metadata, actions))
-    lines = [f"{args.policy} in {args.env}, {args.episodes} episodes per row (seed {args.seed}):", ""] + table(rows)
+        gym_id = envs_mjx_gym_id(args.env)
+        for path in args.policies:
+            for actions in args.actions:
+                print(f"evaluating {path} in Gymnasium {gym_id}, {actions} actions, {args.episodes} episodes",
+                      file=sys.stderr, flush=True)
+                add(path, f"Gymnasium {gym_id}", actions, evaluate_gymnasium(args, path, actions))
+    if args.video is not None:
+        render_video(args, args.physics[0], args.actions[0])
+    lines = [f"{label} in {args.env}, {args.episodes} episodes per row (seed {args.seed}):", ""] + table(rows)
     print("\n".join(lines))
     if args.out is not None:
         import jax
@@ -210,13 +301,15 @@ def main(argv=None) -> int:
         d = jax.devices()[0]
         device = (f"{d.device_kind}, jax {jax.__version__}" if d.platform != "cpu"
                   else f"CPU, {os.cpu_count()} cores ({platform.processor() or platform.machine()}), jax {jax.__version__}")
-        common.write_json(args.out, {"policy": args.policy, "env": args.env, "episodes": args.episodes,
-                                     "seed": args.seed, "command": command, "date": when, "device": device,
-                                     "rows": rows})
+        common.write_json(args.out, {"policy": args.policy, "policies": args.policies, "env": args.env,
+                                     "env_params": args.task_params, "episodes": args.episodes, "seed": args.seed,
+                                     "command": command, "date": when, "device": device, "rows": rows})
         md = args.out[:-len(".json")] + ".md"
-        common.write_atomic(md, "\n".join([f"# {os.path.basename(args.policy)} in {args.env}", "",
+        common.write_atomic(md, "\n".join([f"# {os.path.basename(os.path.normpath(args.policy))} in {args.env}", "",
                                            f"`{command}` ({device}, {when})", ""] + table(rows)) + "\n")
         print(f"wrote {args.out} and {md}")
+    if args.video is not None:
+        print(f"wrote {args.video} and {args.video[:-len('.gif')]}.png")
     return 0
 
 

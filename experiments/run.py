@@ -424,8 +424,7 @@ def main(argv=None) -> int:
         result["env_params"] = dict(config.env_params)  # the physics preset, where the task has one
         result["env_steps"] = stop["done"] * config.batch_size * args.seeds
         common.write_json(os.path.join(work_dir, "eval.json"), result)
-        if args.env not in common.GOAL_TASKS:
-            _write_policies(args, config, trainer, states, result, work_dir, argv)
+        _write_artifacts(args, config, hparams, states, result, work_dir, argv)
 
         if not args.no_plots:
             plots.learning_curves(history, os.path.join(work_dir, "learning_curves.png"))
@@ -544,56 +543,56 @@ def _mujoco_results(ev, demos, wall, seeds) -> dict:
     return {"summary": summary, "expert": expert, "train_seconds": wall, "per_seed": per_seed}
 
 
-def _write_policies(args, config, trainer, states, result, work_dir, argv) -> None:
-    """policy_seed<i>.npz: each seed's final policy and normaliser in the shipped experts' format
-    (cairl_jax.policy_io), so that `experiments.evaluate` can score it again, e.g. in Gymnasium."""
+def _write_artifacts(args, config, hparams, states, result, work_dir, argv) -> None:
+    """What was learned, per seed, in files that load without this code's internals: the policy
+    (`cairl_jax.load_policy`, the shipped experts' format) and the learned reward
+    (`cairl_jax.load_reward`; not for bc). Names: `common.artifact_name`."""
     import datetime
 
     import jax
 
     from cairl_jax.policy_io import save_policy
+    from cairl_jax.reward_io import ALGOS_WITH_REWARD, save_reward
 
     env = common.make_env(config)
+    made = {"command": "python -m experiments.run " + " ".join(sys.argv[1:] if argv is None else argv),
+            "device": jax.devices()[0].device_kind, "date": datetime.date.today().isoformat(),
+            "iterations": result["iterations_done"], "demos": args.demos}
+    common_meta = {"env": args.env, "env_params": {**envs_mjx.params(args.env), **dict(config.env_params)},
+                   "hidden": list(config.hidden), "observation_size": env.observation_size,
+                   "action_size": env.action_size}
     for i in range(args.seeds):
         seed_state = jax.tree_util.tree_map(lambda x: x[i], states)
-        metadata = {"env": args.env, "env_params": {**envs_mjx.params(args.env), **dict(config.env_params)},
-                    "policy": config.policy, "hidden": list(config.hidden), "observation_size": env.observation_size,
-                    "action_size": env.action_size, "algo": args.algo, "seed_index": i,
-                    "eval_return_mean": result["per_seed"][i]["return_mean"],
-                    "iterations": result["iterations_done"], "demos": args.demos,
-                    "command": "python -m experiments.run " + " ".join(sys.argv[1:] if argv is None else argv),
-                    "device": jax.devices()[0].device_kind, "date": datetime.date.today().isoformat()}
-        save_policy(os.path.join(work_dir, f"policy_seed{i}.npz"), seed_state.params["policy"], seed_state.obs_stats,
-                    metadata)
+        score = {k: v for k, v in result["per_seed"][i].items() if k in ("return_mean", "success")}
+        save_policy(os.path.join(work_dir, common.artifact_name("policy", i, args.seeds)), seed_state.params["policy"],
+                    seed_state.obs_stats, {**common_meta, "policy": config.policy, "num_modes": config.num_modes,
+                                           "algo": args.algo, "seed_index": i,
+                                           **{f"eval_{k}": v for k, v in score.items()}, **made})
+        if args.algo in ALGOS_WITH_REWARD:
+            save_reward(os.path.join(work_dir, common.artifact_name("reward", i, args.seeds)), args.algo,
+                        seed_state.estimator_state, seed_state.obs_stats,
+                        {**common_meta, "gamma": config.gamma, "alpha": float(hparams.alpha),
+                         "regulariser": ALGOS[args.algo].regulariser, "seed_index": i, **made})
 
 
 def _render_policy(args, config, trainer, state, work_dir) -> None:
-    """policy.png (8 frames of one episode of the final policy, seed 0); policy.gif with --video.
+    """policy.png (8 frames of one episode of the final policy, seed 0, labelled with their time
+    steps); policy.gif with --video.
 
     Rendering needs an OpenGL backend; on a headless machine `experiments.choose_gl_backend` has
     picked one (egl with an NVIDIA GPU, else osmesa) unless MUJOCO_GL was set. If none works the
     run still finishes, with a warning."""
     import jax
-    import numpy as np
 
     from cairl_jax import normalization
-    from envs_mjx import render
-
-    env = common.make_env(config)
 
     def act(k, obs):
         return trainer.policy.sample(state.params["policy"], normalization.normalize(state.obs_stats, obs[None]), k)[0][0]
 
     try:
-        qpos = render.rollout_qpos(env, jax.random.PRNGKey(30_000 + args.seed), env.episode_length, act)
-        moving = np.flatnonzero(np.any(np.diff(qpos, axis=0) != 0, axis=1))  # the state freezes once done
-        qpos = qpos[: (moving[-1] + 2) if moving.size else 1]
-        model = env.unwrapped.mj_model
-        strip_idx = np.linspace(0, len(qpos) - 1, 8).round().astype(int)
-        render.save_strip(render.render_frames(model, qpos[strip_idx]), os.path.join(work_dir, "policy.png"))
-        if args.video:
-            render.save_gif(render.render_frames(model, qpos[::4]), os.path.join(work_dir, "policy.gif"),
-                            fps=round(1.0 / (4 * env.unwrapped.dt)))
+        common.render_episode(common.make_env(config), act, jax.random.PRNGKey(30_000 + args.seed),
+                              os.path.join(work_dir, "policy.png"),
+                              os.path.join(work_dir, "policy.gif") if args.video else None)
     except Exception as e:  # no GL backend: the numbers matter more than the pictures
         print(f"warning: could not render the policy ({type(e).__name__}: {e}); "
               f"MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r}: install libosmesa6 or set MUJOCO_GL=egl / osmesa",

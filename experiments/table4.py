@@ -77,21 +77,21 @@ def parse(argv=None):
 
 def gymnasium_scores(args, results) -> dict:
     """{"expert": {env: summary}, "cells": {(n, env, algo): {"per_seed": [mean return], ...}}}: mean-action
-    returns in Gymnasium v4 of each shipped expert and of each cell's per-seed policies (policy_seed<i>.npz)."""
+    returns in Gymnasium v4 of each shipped expert and of each cell's per-seed policies (their policy files, `common.artifact_name`)."""
     import argparse as _argparse
 
-    from cairl_jax.policy_io import load_policy
     from experiments import evaluate
 
     def score(path, env):
-        ns = _argparse.Namespace(policy=path, env=env, episodes=args.gym_episodes, seed=args.seed)
-        return evaluate.summarize(evaluate.evaluate_gymnasium(ns, load_policy(path)[2], "mean"))
+        ns = _argparse.Namespace(env=env, episodes=args.gym_episodes, seed=args.seed)
+        return evaluate.summarize(evaluate.evaluate_gymnasium(ns, path, "mean"))
 
     out = {"expert": {}, "cells": {}}
     for env in sorted({e for _, e, _ in results}):
         out["expert"][env] = score(common.expert_path(env), env)
     for key, r in results.items():
-        per_seed = [score(os.path.join(r["run_dir"], f"policy_seed{i}.npz"), key[1]) for i in range(args.seeds)]
+        per_seed = [score(os.path.join(r["run_dir"], common.artifact_name("policy", i, args.seeds)), key[1])
+                    for i in range(args.seeds)]
         out["cells"][key] = {"per_seed": [s["return_mean"] for s in per_seed],
                              "falls": sum(s["falls"] for s in per_seed), "episodes": sum(s["episodes"] for s in per_seed)}
     return out

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from cairl_jax import normalization
-from cairl_jax.policy_io import load_policy, save_policy
+from cairl_jax.policy_io import read_policy, save_policy
 from cairl_jax.train import make_policy
 from cairl_jax.config import Config
 from experiments import common, demos as demos_cli, expert as expert_cli
@@ -42,7 +42,7 @@ def _small_policy(tmp_path):
 
 def test_policy_file_round_trip(tmp_path):
     policy, params, stats, meta, path = _small_policy(tmp_path)
-    p2, s2, m2 = load_policy(path, template_params=params)
+    p2, s2, m2 = read_policy(path, template_params=params)
     for a, b in zip(jax.tree_util.tree_leaves(params), jax.tree_util.tree_leaves(p2)):
         np.testing.assert_array_equal(a, b)
     for a, b in zip(stats, s2):
@@ -69,13 +69,13 @@ def test_bad_policy_files_name_file_and_field(tmp_path):
         bad = tmp_path / f"{name}.npz"
         np.savez(bad, **f)
         with pytest.raises(ValueError, match=pattern) as err:
-            load_policy(bad)
+            read_policy(bad)
         assert str(bad) in str(err.value), name
     other = make_policy(Config(policy="gaussian", hidden=(16, 8)), 2).init(jax.random.PRNGKey(0), 3)
     with pytest.raises(ValueError, match="do not match the expected network"):
-        load_policy(path, template_params=other)
+        read_policy(path, template_params=other)
     with pytest.raises(ValueError, match="no such policy file"):
-        load_policy(tmp_path / "none.npz")
+        read_policy(tmp_path / "none.npz")
 
 
 def test_expert_cli_writes_a_loadable_policy_and_refuses_to_overwrite(tmp_path, capsys):
@@ -158,7 +158,9 @@ def test_evaluate_cli_scores_a_policy_in_gymnasium_and_refuses_bad_flags(tmp_pat
     for bad, message in [(["--physics", "exact"], "--physics: exact not valid"),
                          (["--actions", "greedy"], "--actions: greedy not valid"),
                          (["--episodes", "0"], "--episodes must be >= 1"),
-                         (["--env", "multigoal"], "is not a MuJoCo task"),
+                         (["--env", "nowhere"], "--env: unknown task 'nowhere'"),
+                         (["--theta", "3"], "--theta: halfcheetah has no parameter 'theta'"),
+                         (["--video", str(tmp_path / "v.mp4")], "must end in .gif"),
                          (["--env", "ant"], "observation/action sizes"),
                          (["--physics", "none"], "nothing to evaluate"),
                          (["--out", str(tmp_path / "x.txt")], "must end in .json"),

@@ -22,3 +22,8 @@ def test_hopper_rollout_renders_to_a_png_strip(tmp_path):
 
     img = matplotlib.image.imread(path)
     assert img.shape[0] == 48 and img.shape[1] == 3 * 64
+    # Labelled (e.g. with time steps): a band of text above the same strip.
+    labelled = matplotlib.image.imread(render.save_strip(frames, str(tmp_path / "t.png"), labels=["t = 0", "3", "6"]))
+    assert labelled.shape[:2] == (48 + 30, 3 * 64)
+    band = labelled[:30, :, :3]
+    assert band.min() < 0.5 and band.max() > 0.9  # dark text on a light band

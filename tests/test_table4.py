@@ -51,7 +51,8 @@ def fake_run(monkeypatch):
                 for seed, r in enumerate(returns):
                     f.write(json.dumps({"iteration": it, "seed": seed, "episode_return": r}) + "\n")
         for seed in range(len(returns)):  # each seed "learnt" the expert itself
-            shutil.copy(common.expert_path(common.env_defaults(env)["source"]), os.path.join(run_dir, f"policy_seed{seed}.npz"))
+            shutil.copy(common.expert_path(common.env_defaults(env)["source"]),
+                        os.path.join(run_dir, common.artifact_name("policy", seed, len(returns))))
         return 0
 
     monkeypatch.setattr(run, "main", fake_main)

@@ -1,0 +1,85 @@
+"""Versioned .npz files of network parameters, shared by policy files and reward files.
+
+A file holds `format_version`, a JSON `metadata` string, named fixed arrays (e.g. the observation
+normaliser) and the parameters, flattened to one array per leaf under "param/<path>". Reading
+validates all of it and names the file and the field in every error.
+"""
+from __future__ import annotations
+
+import json
+import os
+
+import jax
+import numpy as np
+from flax import traverse_util
+
+PARAM_PREFIX = "param/"
+
+
+def write(path, format_version: int, metadata: dict, fields: dict, params) -> None:
+    """Writes `fields` (name -> array), `params` (a nested dict) and `metadata` to `path`, atomically."""
+    flat = traverse_util.flatten_dict(jax.device_get(params), sep="/")
+    arrays = {PARAM_PREFIX + k: np.asarray(v, np.float32) for k, v in flat.items()}
+    tmp = f"{path}.tmp.npz"
+    try:
+        with open(tmp, "wb") as f:
+            np.savez(f, format_version=np.int64(format_version), metadata=np.str_(json.dumps(metadata)),
+                     **{k: np.asarray(jax.device_get(v)) for k, v in fields.items()}, **arrays)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def read(path, what: str, format_version: int, fields: tuple, required_metadata: tuple):
+    """-> (fields dict of numpy arrays, flat params {path: array}, metadata dict).
+
+    what: the kind of file in messages ("policy", "reward"). Raises ValueError naming the file and field.
+    """
+    name = os.fspath(path)
+    if not os.path.isfile(name):
+        raise ValueError(f"{name}: no such {what} file")
+    try:
+        data = np.load(name, allow_pickle=False)
+    except Exception as e:  # not a zip / not an npz
+        raise ValueError(f"{name}: not a {what} .npz file ({e})") from None
+    fixed = ("format_version", "metadata") + tuple(fields)
+    with data:
+        for k in fixed:
+            if k not in data.files:
+                raise ValueError(f"{name}: missing field {k!r}")
+        version = int(data["format_version"])
+        if version != format_version:
+            raise ValueError(f"{name}: field 'format_version' is {version}, expected {format_version}")
+        try:
+            metadata = json.loads(str(data["metadata"]))
+        except ValueError as e:
+            raise ValueError(f"{name}: field 'metadata' is not JSON ({e})") from None
+        if not isinstance(metadata, dict):
+            raise ValueError(f"{name}: field 'metadata' is not a JSON object")
+        missing = [k for k in required_metadata if k not in metadata]
+        if missing:
+            raise ValueError(f"{name}: field 'metadata' lacks {', '.join(missing)}")
+        extra = [k for k in data.files if k not in fixed and not k.startswith(PARAM_PREFIX)]
+        if extra:
+            raise ValueError(f"{name}: unexpected field(s) {', '.join(extra)}")
+        flat = {k[len(PARAM_PREFIX):]: data[k] for k in data.files if k.startswith(PARAM_PREFIX)}
+        values = {k: data[k] for k in fields}
+    if not flat:
+        raise ValueError(f"{name}: no {what} parameters (fields '{PARAM_PREFIX}...')")
+    for k, v in {**{PARAM_PREFIX + k: v for k, v in flat.items()}, **values}.items():
+        if np.issubdtype(v.dtype, np.floating) and not np.all(np.isfinite(v)):
+            raise ValueError(f"{name}: field {k!r} has non-finite values")
+    return values, flat, metadata
+
+
+def check_params(name, flat: dict, template, what: str) -> dict:
+    """flat params -> nested dict, after checking every leaf's path and shape against `template`'s."""
+    if template is not None:
+        want = {k: np.shape(v) for k, v in traverse_util.flatten_dict(jax.device_get(template), sep="/").items()}
+        got = {k: v.shape for k, v in flat.items()}
+        if want != got:
+            diff = sorted(set(want.items()) ^ set(got.items()))
+            raise ValueError(f"{os.fspath(name)}: {what} parameters do not match the expected network; first "
+                             f"difference {PARAM_PREFIX}{diff[0][0]} {diff[0][1]}")
+    return traverse_util.unflatten_dict(flat, sep="/")
