@@ -72,11 +72,14 @@ class LearnedReward(NamedTuple):
 
     reward(obs [B, o], action [B, d]) -> [B]   (what it is: see the module docstring, by `kind`)
     potential(obs [B, o]) -> [B], or None where the method has no potential (gail, fairl).
+    apply(params, obs_stats, obs, action) -> [B]: `reward` with its parameters as arguments, so that
+        one compiled program serves several files of the same network (e.g. a run's seeds).
     """
 
     kind: str
     reward: Callable
     potential: Callable | None
+    apply: Callable
     params: dict
     obs_stats: normalization.RunningStats
     metadata: dict
@@ -117,27 +120,30 @@ def load_reward(path) -> LearnedReward:
     params = jax.tree_util.tree_map(jnp.asarray, npz_io.check_params(path, flat, template, "reward"))
     stats = normalization.RunningStats(*(jnp.asarray(fields[k]) for k in _FIELDS))
 
-    def inputs(obs):
-        x = normalization.normalize(stats, obs)
+    def inputs(stats_, obs):
+        x = normalization.normalize(stats_, obs)
         return jnp.concatenate([x, jnp.zeros(x.shape[:-1] + (1,), x.dtype)], -1) if metadata["absorbing"] else x
 
+    def apply(params_, stats_, obs, action):
+        return reward_of(params_, inputs(stats_, obs), action)
+
     def reward(obs, action):
-        return reward_of(params, inputs(obs), action)
+        return apply(params, stats, obs, action)
 
-    potential = None if potential_of is None else (lambda obs: potential_of(params, inputs(obs)))
-    return LearnedReward(metadata["kind"], reward, potential, params, stats, metadata)
+    potential = None if potential_of is None else (lambda obs: potential_of(params, inputs(stats, obs)))
+    return LearnedReward(metadata["kind"], reward, potential, apply, params, stats, metadata)
 
-
-def with_learned_reward(env, learned: LearnedReward):
-    """`env` with its reward replaced by `learned.reward(s, a)` of the step's state and action; the
-    env's own reward stays in `metrics["true_reward"]`. Training on it re-optimises a frozen reward
-    (experiments.reoptimize); evaluate in `env` itself for the true return."""
+def with_learned_reward(env, reward: Callable):
+    """`env` with its reward replaced by reward(obs [1, o], action [1, d]) -> [1] (e.g. a
+    `LearnedReward.reward`) of the step's state and action; the env's own reward stays in
+    `metrics["true_reward"]`. Training on it re-optimises a frozen reward (experiments.reoptimize);
+    evaluate in `env` itself for the true return."""
     from envs_mjx.base import Wrapper
 
     class LearnedRewardEnv(Wrapper):
         def step(self, state, action):
             ns = self.env.step(state, action)
-            r = learned.reward(state.obs[None], action[None])[0]
+            r = reward(state.obs[None], action[None])[0]
             return ns.replace(reward=r, metrics={**ns.metrics, "true_reward": ns.reward})
 
         def reset(self, rng):

@@ -71,15 +71,33 @@ def reward_field(env, estimator, est_state, policy, policy_params, obs_stats, pa
     _save(fig, path)
 
 
-def learning_curves(metrics: dict, path: str, keys=("episode_return", "episode_length", "learned_reward", "entropy")):
-    """metrics: name -> [S, N] arrays. One panel per key, one line per seed."""
+def learning_curves(metrics: dict, path: str, keys=("episode_return", "episode_length", "learned_reward", "entropy"),
+                    env_steps_per_iteration: int | None = None):
+    """metrics: name -> [S, N] arrays. One panel per key, one labelled line per seed; the x-axis is
+    env steps (all envs of one seed) when `env_steps_per_iteration` is given, else iterations."""
     keys = [k for k in keys if k in metrics]
-    fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 3), squeeze=False)
+    fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 3.2), squeeze=False)
     for ax, k in zip(axes[0], keys):
-        for seed_curve in np.asarray(metrics[k]):
-            ax.plot(seed_curve, lw=1)
+        curves = np.asarray(metrics[k])
+        x = np.arange(1, curves.shape[1] + 1) * (env_steps_per_iteration or 1)
+        for seed, seed_curve in enumerate(curves):
+            ax.plot(x, seed_curve, lw=1, label=f"seed {seed}")
         ax.set_title(k)
-        ax.set_xlabel("iteration")
+        ax.set_xlabel("env steps" if env_steps_per_iteration else "iteration")
+        if len(curves) > 1:
+            ax.legend(fontsize=7)
+    _save(fig, path)
+
+
+def curves_against_steps(curves: dict, path: str, ylabel: str, title: str):
+    """curves: label -> (env steps [N], values [N]). One panel, one labelled line per curve."""
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    for label, (x, y) in curves.items():
+        ax.plot(np.asarray(x), np.asarray(y, np.float64), lw=1.3, marker=".", label=label)
+    ax.set_xlabel("env steps")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=8)
     _save(fig, path)
 
 

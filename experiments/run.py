@@ -427,7 +427,8 @@ def main(argv=None) -> int:
         _write_artifacts(args, config, hparams, states, result, work_dir, argv)
 
         if not args.no_plots:
-            plots.learning_curves(history, os.path.join(work_dir, "learning_curves.png"))
+            plots.learning_curves(history, os.path.join(work_dir, "learning_curves.png"),
+                                  env_steps_per_iteration=config.batch_size)
             first = jax.tree_util.tree_map(lambda x: x[0], states)
             title = f"{args.algo} on {args.env} (seed 0)"
             if args.env in common.GOAL_TASKS:

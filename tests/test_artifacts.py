@@ -59,12 +59,13 @@ def test_reward_file_gives_the_estimators_rewards(tiny_config, expert, algo, kin
     np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6)
     assert (learned.potential is None) == (kind == "fairl")
     # In an env, the wrapper hands that reward to the learner and keeps the true one.
-    wrapped = with_learned_reward(env, learned)
+    wrapped = with_learned_reward(env, learned.reward)
     s = wrapped.reset(jax.random.PRNGKey(0))
     a = jnp.full((env.action_size,), 0.3)
     ns, true_ns = wrapped.step(s, a), env.step(s, a)
     np.testing.assert_allclose(ns.reward, learned.reward(s.obs[None], a[None])[0], rtol=1e-6)
     assert ns.metrics["true_reward"] == true_ns.reward
+    np.testing.assert_array_equal(learned.apply(learned.params, learned.obs_stats, batch.obs, batch.action), got)
 
 
 def test_policy_file_acts_like_the_trained_state(tiny_config, expert, tmp_path):
@@ -106,3 +107,88 @@ def test_bad_reward_files_name_file_and_field(tiny_config, expert, tmp_path):
     with pytest.raises(ValueError, match="no reward to save"):
         save_reward(tmp_path / "x.npz", "bc", None, state.obs_stats, _meta(config, env))
     assert not (tmp_path / "x.npz").exists()
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """A finished one-seed multigoal CAIRL run directory (a tiny budget: its files, not its skill)."""
+    from experiments import run
+
+    out = tmp_path_factory.mktemp("runs")
+    argv = ["--env", "multigoal", "--algo", "cairl", "--iterations", "2", "--num-envs", "8", "--unroll-length", "8",
+            "--demos", "20", "--eval-episodes", "10", "--chunk", "1", "--no-plots", "--out", str(out), "--name", "mg"]
+    assert run.main(argv) == 0
+    return out / "mg"
+
+
+def test_run_writes_loadable_policy_and_reward_and_evaluate_scores_the_run(tiny_run, tmp_path, capsys):
+    from experiments import evaluate
+
+    policy, reward = cairl_jax.load_policy(tiny_run / "policy.npz"), cairl_jax.load_reward(tiny_run / "reward.npz")
+    assert policy.metadata["algo"] == "cairl" and reward.kind == "cairl" and reward.metadata["regulariser"] == "kl"
+    obs = jnp.zeros((5, 2))
+    assert policy.act(obs).shape == (5, 2) and reward.reward(obs, policy.act(obs)).shape == (5,)
+    out = tmp_path / "ev.json"
+    assert evaluate.main([str(tiny_run), "--episodes", "4", "--actions", "mean", "--out", str(out)]) == 0
+    (row,) = json.loads(out.read_text())["rows"]
+    assert row["where"] == "mjx" and row["summary"]["episodes"] == 4 and 0.0 <= row["summary"]["success"] <= 1.0
+    assert "| mjx | mean |" in (tmp_path / "ev.md").read_text()
+    for bad, message in [(["--physics", "fast"], "point-mass task"), (["--gymnasium"], "not a MuJoCo task"),
+                         (["--env", "hopper"], "observation/action sizes")]:
+        with pytest.raises(SystemExit) as exc:
+            evaluate.main([str(tiny_run)] + bad)
+        assert exc.value.code == 2 and message in capsys.readouterr().err, bad
+    with pytest.raises(SystemExit):
+        evaluate.main([str(tmp_path)])
+    assert "not a run directory" in capsys.readouterr().err
+
+
+def _constant_reward(path, value):
+    """Rewrites a CAIRL reward file so that r_theta(s, a) = value everywhere (last layer: 0 weights)."""
+    with np.load(path) as d:
+        fields = {k: d[k] for k in d.files}
+    fields["param/params/reward_net/Dense_2/kernel"] = np.zeros_like(fields["param/params/reward_net/Dense_2/kernel"])
+    fields["param/params/reward_net/Dense_2/bias"] = np.full_like(fields["param/params/reward_net/Dense_2/bias"], value)
+    np.savez(path, **fields)
+
+
+def test_reoptimize_learns_from_the_reward_file_and_reports_against_the_run(tiny_run, tmp_path, capsys):
+    """A reward of -10 per step (written into the run's reward file) pays for ending episodes fast:
+    PPO on it, never seeing the true reward, learns to reach the goals."""
+    import shutil
+
+    from experiments import reoptimize
+
+    run_dir = tmp_path / "mg"
+    shutil.copytree(tiny_run, run_dir)
+    _constant_reward(run_dir / "reward.npz", -10.0)
+    out = tmp_path / "re"
+    argv = [str(run_dir), "--iterations", "24", "--evals", "2", "--num-envs", "64", "--unroll-length", "16",
+            "--eval-episodes", "200", "--no-oracle", "--out", str(out)]
+    assert reoptimize.main(argv) == 0
+    record = json.loads((out / "reoptimize.json").read_text())
+    (learned,) = record["learned"]
+    before, after = learned["curve"][0], learned["curve"][-1]
+    assert [p["iteration"] for p in learned["curve"]] == [0, 12, 24] and after["env_steps"] == 24 * 64 * 16
+    assert after["success"] > before["success"] + 0.2, (before, after)
+    assert after["length"] < before["length"]
+    assert record["kind"] == "cairl" and record["regulariser"] == "kl" and record["oracle"] is None
+    assert len(record["imitation"]["per_seed"]) == 1
+    report = (out / "report.md").read_text()
+    assert "| PPO on its learned reward (cairl, kl regulariser" in report and "| the imitation run's (cairl) |" in report
+    assert cairl_jax.load_policy(out / "policy_seed0.npz").metadata["reward_file"].endswith("reward.npz")
+    assert (out / "curves.png").is_file() and not (tmp_path / "re.partial").exists()
+    # bad input: one message naming the flag or the directory, exit 2, nothing written
+    for bad, message in [([str(run_dir), "--out", str(out)], "exists; pass --overwrite"),
+                         ([str(tmp_path / "none")], "not a run directory"),
+                         ([str(run_dir), "--theta", "3", "--out", str(tmp_path / "x")], "--theta: multigoal has no parameter"),
+                         ([str(run_dir), "--env", "hopper", "--out", str(tmp_path / "x")], "observation/action sizes"),
+                         ([str(run_dir), "--iterations", "0", "--out", str(tmp_path / "x")], "--iterations must be >= 1")]:
+        with pytest.raises(SystemExit) as exc:
+            reoptimize.main(bad)
+        assert exc.value.code == 2 and message in capsys.readouterr().err, bad
+    (run_dir / "reward.npz").unlink()
+    with pytest.raises(SystemExit):
+        reoptimize.main([str(run_dir), "--out", str(tmp_path / "x")])
+    assert "reward.npz: no such file" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()

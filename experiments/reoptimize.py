@@ -1,0 +1,326 @@
+"""Re-optimise a learned reward: train a fresh policy, from scratch, with the project's PPO on an
+imitation run's frozen reward (its reward.npz), and score it on the true reward.
+
+    python -m experiments.reoptimize runs/hopper-cairl_softplus-s0
+    python -m experiments.reoptimize runs/hopper-airl-s0 --iterations 200 --evals 10
+    python -m experiments.reoptimize runs/slope_hopper-cairl_softplus-s0 --theta 10   # the reward in another env
+
+Inverse RL recovers a reward to use again; this is the test of it. Every seed's reward file of RUN
+is re-optimised (one compiled program for all of them: the reward's parameters are its arguments),
+in the run's env or another given with --env / --theta / --k, at the run's budget unless
+--iterations says otherwise. The learner's per-step reward is what the run's policy was trained on
+in form: CAIRL's alpha (r_theta - log(pi/u)) (its KL regulariser), and alpha (r - log pi) for AIRL's
+g, GAIL's and FAIRL's rewards (entropy-regularised, as MaxEnt IRL re-optimises). Alongside, with the
+same PPO settings and budget, PPO on the true reward (the experts' recipe: 0.1 x the env reward, no
+regulariser; --no-oracle skips it), and the run's own policies, all evaluated in the same env with
+the same keys.
+
+Writes OUT (default RUN/reoptimize-<env>): reoptimize.json (per seed, the curves: true return,
+length, success on goal tasks, against env steps), report.md (the table, command, device, date),
+curves.png, and each re-optimised policy as policy_seed<i>.npz (`cairl_jax.load_policy`).
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import json
+import math
+import os
+import shutil
+import sys
+import time
+
+import envs_mjx
+from experiments import common
+
+# The per-step regulariser the re-optimising learner adds to each kind of learned reward.
+REGULARISERS = {"cairl": "kl", "airl": "entropy", "gail": "entropy", "fairl": "entropy"}
+ORACLE_REWARD_SCALE = 0.1  # experiments.expert's default --reward-scale
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m experiments.reoptimize", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("run", metavar="RUN", help="a finished run directory of experiments.run (with reward.npz)")
+    p.add_argument("--env", default=None, help="task to re-optimise in (default: the run's); same observation and "
+                                               "action sizes as the run's")
+    p.add_argument("--theta", type=float, default=None, help="slope in degrees (slope tasks; default: the run's)")
+    p.add_argument("--k", type=float, default=None, help="crippled legs' range factor (crippled_ant; default: the run's)")
+    p.add_argument("--iterations", type=int, default=None,
+                   help="PPO iterations (default: as many as the run trained, the same env-step budget)")
+    p.add_argument("--num-envs", type=int, default=None, help="parallel envs (default: the run's)")
+    p.add_argument("--unroll-length", type=int, default=None, help="steps per env per iteration (default: the run's)")
+    p.add_argument("--evals", type=int, default=10,
+                   help="evaluations of the true return along training, for the curves (default 10)")
+    p.add_argument("--eval-episodes", type=int, default=None, help="episodes per evaluation (default: the run's)")
+    p.add_argument("--no-oracle", action="store_true", help="skip PPO on the true reward")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--out", default=None, help="output directory (default RUN/reoptimize-<env>)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output directory")
+    return p
+
+
+def config_from_dict(d: dict):
+    """A `Config` from its `dataclasses.asdict` form in a config.json (lists back to tuples)."""
+    from cairl_jax.config import Config
+
+    fields = {f.name for f in dataclasses.fields(Config)}
+    values = {k: v for k, v in d.items() if k in fields}
+    values["hidden"] = tuple(values.get("hidden", Config.hidden))
+    values["env_params"] = tuple(tuple(p) for p in values.get("env_params", ()))
+    return Config(**values)
+
+
+def parse(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from cairl_jax.reward_io import load_reward
+
+    path = os.path.join(args.run, "config.json")
+    if not os.path.isfile(path):
+        parser.error(f"RUN: {args.run} is not a run directory (no config.json)")
+    try:
+        with open(path) as f:
+            saved = json.load(f)
+        run_config = config_from_dict(saved["config"])
+        eval_path = os.path.join(args.run, "eval.json")
+        with open(eval_path) as f:
+            run_eval = json.load(f)
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        parser.error(f"RUN: {args.run} is not a finished run directory ({type(e).__name__}: {e})")
+    try:
+        args.reward_files = common.run_artifacts(args.run, "reward")
+        args.policy_files = common.run_artifacts(args.run, "policy")
+        rewards = [load_reward(p) for p in args.reward_files]
+    except ValueError as e:
+        parser.error(f"RUN: {e}")
+    for flag in ("iterations", "num_envs", "unroll_length", "evals", "eval_episodes"):
+        v = getattr(args, flag)
+        if v is not None and v < 1:
+            parser.error(f"--{flag.replace('_', '-')} must be >= 1, got {v}")
+    args.env = args.env or run_config.env
+    if args.env not in envs_mjx.ENV_NAMES:
+        parser.error(f"--env: unknown task {args.env!r}; valid: {', '.join(envs_mjx.ENV_NAMES)}")
+    task_params = envs_mjx.params(args.env)
+    same_task = args.env == run_config.env
+    env_params = {k: v for k, v in run_config.env_params} if same_task else {}
+    if "physics" in task_params and "physics" not in env_params:
+        env_params["physics"] = dict(run_config.env_params).get("physics", "fast")
+    for name in ("theta", "k"):
+        value = getattr(args, name)
+        if value is not None:
+            if name not in task_params:
+                parser.error(f"--{name}: {args.env} has no parameter {name!r}; its parameters: {', '.join(task_params)}")
+            if not math.isfinite(value):
+                parser.error(f"--{name} must be a finite number, got {value}")
+            env_params[name] = value
+    try:
+        env = envs_mjx.make(args.env, **env_params)
+    except ValueError as e:
+        parser.error(f"--env: {e}")
+    meta = rewards[0].metadata
+    if (env.observation_size, env.action_size) != (meta["observation_size"], meta["action_size"]):
+        parser.error(f"--env: {args.env} has observation/action sizes {env.observation_size}/{env.action_size}, the "
+                     f"run's reward {meta['observation_size']}/{meta['action_size']}")
+    iterations = args.iterations or int(run_eval.get("iterations_done", run_config.num_iterations))
+    args.config = dataclasses.replace(
+        run_config, env=args.env, env_params=tuple(env_params.items()), num_iterations=iterations,
+        num_envs=args.num_envs or run_config.num_envs, unroll_length=args.unroll_length or run_config.unroll_length)
+    try:
+        args.config.validate()
+    except ValueError as e:
+        parser.error(str(e))
+    args.evals = min(args.evals, iterations)
+    args.eval_episodes = args.eval_episodes or int(saved.get("args", {}).get("eval_episodes") or 20)
+    args.hparams = saved.get("hparams", {})
+    args.out = args.out or os.path.join(args.run, f"reoptimize-{args.env}")
+    if os.path.exists(args.out) and not args.overwrite:
+        parser.error(f"--out: {args.out} exists; pass --overwrite or choose another --out")
+    parent = os.path.dirname(os.path.abspath(args.out))
+    if not os.path.isdir(parent) or not os.access(parent, os.W_OK):
+        parser.error(f"--out: {parent} is not a writable directory")
+    return args, rewards
+
+
+def _chunks(iterations: int, evals: int) -> list:
+    """Iterations per chunk: `evals` chunks as even as they go (at most two sizes: two compilations)."""
+    base, extra = divmod(iterations, evals)
+    return [base + 1] * extra + [base] * (evals - extra)
+
+
+def main(argv=None) -> int:
+    args, rewards = parse(argv)
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from cairl_jax import rollout
+    from cairl_jax.config import HParams
+    from cairl_jax.estimators import env_reward
+    from cairl_jax.policy_io import load_policy, save_policy
+    from cairl_jax.reward_io import with_learned_reward
+    from cairl_jax.train import make_trainer
+    from cairl_jax.types import Transition
+
+    config = args.config
+    env = common.make_env(config)
+    kind = rewards[0].kind
+    hp_run = {k: float(v) for k, v in args.hparams.items() if k in HParams._fields}
+    hp = HParams(**{**hp_run, "alpha": float(rewards[0].metadata.get("alpha", hp_run.get("alpha", 1.0)))}).as_arrays()
+    hp_oracle = HParams(**{**hp_run, "alpha": ORACLE_REWARD_SCALE}).as_arrays()
+    # The trainer samples "expert" rows every step; PPO on a fixed reward ignores them.
+    dummy = Transition(*(jnp.zeros((2,) + s) for s in [(env.observation_size,), (env.action_size,), (),
+                                                        (env.observation_size,), (), (), ()]), extras={})
+    apply = rewards[0].apply
+
+    def learner(reward_params, reward_stats):
+        wrapped = with_learned_reward(env, lambda o, a: apply(reward_params, reward_stats, o, a))
+        return make_trainer(config, wrapped, estimator=lambda h: env_reward(), regulariser=REGULARISERS[kind])
+
+    oracle = make_trainer(config, env, estimator=lambda h: env_reward(), regulariser="none")
+    policy = oracle.policy
+    init_learner = jax.jit(lambda rp, rs, key: learner(rp, rs).init(key, hp, dummy))
+    run_learner = jax.jit(lambda rp, rs, st, n: learner(rp, rs).run(st, hp, dummy, n), static_argnums=3)
+    init_oracle = jax.jit(lambda key: oracle.init(key, hp_oracle, dummy))
+    run_oracle = jax.jit(lambda st, n: oracle.run(st, hp_oracle, dummy, n), static_argnums=1)
+    eval_key = jax.random.PRNGKey(20_000 + args.seed)
+    evaluate = jax.jit(lambda p, s: rollout.evaluate(env, policy, p, s, eval_key, args.eval_episodes,
+                                                     env.episode_length, "sample"))
+    goal_task = args.env in common.GOAL_TASKS
+
+    def score(policy_params, obs_stats) -> dict:
+        ev = jax.device_get(evaluate(policy_params, obs_stats))
+        out = {"return": float(np.mean(ev["return"])), "length": float(np.mean(ev["length"]))}
+        if "goal_index" in ev:
+            out["success"] = float(np.mean(np.asarray(ev["goal_index"]) >= 0))
+        if "x_position" in ev:
+            out["distance"] = float(np.mean(ev["x_position"]))
+        return out
+
+    chunks = _chunks(config.num_iterations, args.evals)
+    steps_per_iteration = config.batch_size
+    work = args.out + ".partial"
+    shutil.rmtree(work, ignore_errors=True)
+    os.makedirs(work)
+    started = time.perf_counter()
+    jobs = [(f"{kind} reward, seed {i}", i) for i in range(len(rewards))] + ([] if args.no_oracle else [("true reward", None)])
+    total_iterations = config.num_iterations * len(jobs)
+    results = {"learned": [], "oracle": None}
+    try:
+        for j, (label, i) in enumerate(jobs):
+            key = jax.random.PRNGKey(args.seed)  # every learner starts from the same policy and envs
+            if i is None:
+                state = init_oracle(key)
+                step = lambda st, n: run_oracle(st, n)  # noqa: E731
+            else:
+                rp, rs = rewards[i].params, rewards[i].obs_stats
+                state = init_learner(rp, rs, key)
+                step = lambda st, n, rp=rp, rs=rs: run_learner(rp, rs, st, n)  # noqa: E731
+            curve = [{"iteration": 0, "env_steps": 0, **score(state.params["policy"], state.obs_stats)}]
+            done = 0
+            for n in chunks:
+                state, metrics = step(state, n)
+                done += n
+                point = {"iteration": done, "env_steps": done * steps_per_iteration,
+                         **score(state.params["policy"], state.obs_stats)}
+                if i is not None:  # the learner's own (learned) episode return, for the record
+                    point["learned_return"] = common.finite_or_none(np.nanmean(np.asarray(metrics["episode_return"])))
+                curve.append(point)
+                spent = time.perf_counter() - started
+                finished = j * config.num_iterations + done
+                eta = spent / finished * (total_iterations - finished)
+                what = f"success {point['success']:.3f}" if goal_task else f"true return {point['return']:.1f}"
+                print(f"\rreoptimize {label}: iteration {done}/{config.num_iterations}, {what}, {spent:.0f} s, "
+                      f"ETA {eta:.0f} s", end="", file=sys.stderr, flush=True)
+            print(file=sys.stderr)
+            entry = {"label": label, "final": curve[-1], "curve": curve}
+            if i is None:
+                results["oracle"] = entry
+            else:
+                results["learned"].append({**entry, "reward_file": args.reward_files[i]})
+                save_policy(os.path.join(work, f"policy_seed{i}.npz"), state.params["policy"], state.obs_stats,
+                            {"env": args.env, "env_params": dict(config.env_params), "policy": config.policy,
+                             "num_modes": config.num_modes, "hidden": list(config.hidden),
+                             "observation_size": env.observation_size, "action_size": env.action_size,
+                             "reward_file": args.reward_files[i], "eval_return_mean": curve[-1]["return"],
+                             "command": _command(argv), "date": datetime.date.today().isoformat(),
+                             "device": jax.devices()[0].device_kind})
+        run_scores = []
+        for path in args.policy_files:
+            loaded = load_policy(path)
+            run_scores.append(score(loaded.params, loaded.obs_stats))
+        results["imitation"] = {"policy_files": args.policy_files, "per_seed": run_scores}
+        record = {"run": args.run, "env": args.env, "env_params": dict(config.env_params), "kind": kind,
+                  "algo": rewards[0].metadata["algo"], "regulariser": REGULARISERS[kind], "alpha": float(hp.alpha),
+                  "iterations": config.num_iterations, "env_steps": config.num_iterations * steps_per_iteration,
+                  "eval_episodes": args.eval_episodes, "command": _command(argv), "device": _device(),
+                  "date": datetime.date.today().isoformat(), "seconds": time.perf_counter() - started, **results}
+        common.write_json(os.path.join(work, "reoptimize.json"), record)
+        lines = report(record)
+        common.write_atomic(os.path.join(work, "report.md"), "\n".join(lines) + "\n")
+        _plot(record, os.path.join(work, "curves.png"), goal_task)
+        if os.path.exists(args.out):
+            shutil.rmtree(args.out)
+        os.replace(work, args.out)
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+    print("\n".join(lines[2:]))
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _command(argv) -> str:
+    return "python -m experiments.reoptimize " + " ".join(sys.argv[1:] if argv is None else argv)
+
+
+def _device() -> str:
+    import jax
+
+    d = jax.devices()[0]
+    return d.device_kind if d.platform != "cpu" else f"CPU, {os.cpu_count()} cores, jax {jax.__version__}"
+
+
+def _stats(values, digits: int) -> str:
+    import numpy as np
+
+    v = np.asarray(values, np.float64)
+    return f"{v.mean():.{digits}f} ± {v.std():.{digits}f}"
+
+
+def report(record: dict) -> list:
+    """The table of report.md: true return (and success on goal tasks) of the imitation run's
+    policies, of fresh policies trained on its learned reward, and of PPO on the true reward."""
+    goal = "success" in record["imitation"]["per_seed"][0]
+    cols = ["true return", "episode length"] + (["success"] if goal else ["distance"])
+    key = ["return", "length"] + (["success"] if goal else ["distance"])
+
+    def row(name, finals):
+        return f"| {name} | {len(finals)} | " + " | ".join(_stats([f[k] for f in finals], 3 if k == "success" else 1) for k in key) + " |"
+
+    lines = [f"# Re-optimising the {record['algo']} run's reward in {record['env']}", "",
+             f"`{record['command']}` ({record['device']}, {record['date']}); {record['iterations']} PPO iterations "
+             f"= {record['env_steps']:,} env steps per policy, {record['eval_episodes']} evaluation episodes each "
+             f"(sampled actions, mean ± std over seeds).", "",
+             f"| policy | seeds | {' | '.join(cols)} |", "|---|---|" + "---|" * len(cols),
+             row(f"the imitation run's ({record['algo']})", record["imitation"]["per_seed"]),
+             row(f"PPO on its learned reward ({record['kind']}, {record['regulariser']} regulariser, "
+                 f"alpha {record['alpha']:g})", [e["final"] for e in record["learned"]])]
+    if record["oracle"] is not None:
+        lines.append(row(f"PPO on the true reward (x{ORACLE_REWARD_SCALE:g})", [record["oracle"]["final"]]))
+    lines += ["", "Curves of the true return against env steps: curves.png; numbers: reoptimize.json."]
+    return lines
+
+
+def _plot(record: dict, path: str, goal_task: bool) -> None:
+    from experiments import plots
+
+    metric = "success" if goal_task else "return"
+    curves = {f"{e['label']}": ([p["env_steps"] for p in e["curve"]], [p[metric] for p in e["curve"]])
+              for e in record["learned"] + ([record["oracle"]] if record["oracle"] else [])}
+    plots.curves_against_steps(curves, path, f"true {metric}", f"re-optimised in {record['env']}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
