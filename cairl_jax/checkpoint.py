@@ -96,7 +96,8 @@ class CheckpointStore:
         """(state shaped like `template`, meta) from `step` (default: the latest complete one).
 
         `template` is a pytree of arrays or jax.ShapeDtypeStruct with the saved structure; a checkpoint
-        of another structure, shape or dtype raises ValueError naming the first differing leaf.
+        of another structure, shape or dtype raises CheckpointMismatch (a ValueError) naming the first
+        differing leaf.
         """
         step = self._step(step)
         t_leaves, treedef = jax.tree_util.tree_flatten(template)
@@ -106,7 +107,7 @@ class CheckpointStore:
             saved = meta.get("leaf_paths") or []
             diff = next((f"{a} vs {b}" for a, b in zip(saved, paths) if a != b),
                         f"{len(saved)} saved leaves vs {len(paths)} expected")
-            raise ValueError(f"checkpoint {self.directory}/{step} has another state structure: {diff}")
+            raise CheckpointMismatch(f"checkpoint {self.directory}/{step} has another state structure: {diff}")
         target = {}
         for i, t in enumerate(t_leaves):
             if _is_typed_key(t):
@@ -123,7 +124,7 @@ class CheckpointStore:
             x = np.asarray(flat[f"{i:05d}"])
             want = target[f"{i:05d}"]
             if x.shape != want.shape or x.dtype != want.dtype:
-                raise ValueError(f"checkpoint leaf {path}: saved {x.dtype}{list(x.shape)}, "
+                raise CheckpointMismatch(f"checkpoint leaf {path}: saved {x.dtype}{list(x.shape)}, "
                                  f"expected {want.dtype}{list(want.shape)}")
             x = jax.numpy.asarray(x)
             if _is_typed_key(t):
@@ -131,11 +132,58 @@ class CheckpointStore:
             leaves.append(x)
         return jax.tree_util.tree_unflatten(treedef, leaves), meta
 
+    def restore_last_good(self, template):
+        """(state, meta, step, skipped): the newest step that can be read, trying older ones when a
+        newer one cannot (a corrupt or truncated file); `skipped` lists (step, one-line reason) of
+        those passed over, newest first. A step of another state structure raises CheckpointMismatch
+        at once (it belongs to another run: no fallback). CheckpointError when no step can be read."""
+        skipped = []
+        for step in reversed(self.steps()):
+            try:
+                state, meta = self.restore(template, step)
+                return state, meta, step, skipped
+            except CheckpointMismatch:
+                raise
+            except Exception as e:  # orbax / tensorstore / JSON errors: a damaged step
+                skipped.append((step, short_error(e)))
+        if not skipped:
+            raise CheckpointError(f"no complete checkpoint in {self.directory}")
+        raise CheckpointError(f"no checkpoint in {self.directory} can be read: " +
+                              "; ".join(f"step {s}: {why}" for s, why in skipped))
+
+    def discard_after(self, step: int) -> list[int]:
+        """Removes every step after `step` (e.g. unreadable ones), atomically each; returns them."""
+        removed = [s for s in self.steps() if s > step]
+        trash = os.path.join(self.directory, TRASH_DIR)
+        for s in removed:
+            os.makedirs(trash, exist_ok=True)
+            os.rename(os.path.join(self.directory, str(s)), os.path.join(trash, str(s)))
+        self._empty_trash()
+        self.manager.reload()
+        return removed
+
     def _step(self, step):
         step = self.latest_step() if step is None else step
         if step is None:
             raise FileNotFoundError(f"no complete checkpoint in {self.directory}")
         return step
+
+
+class CheckpointMismatch(ValueError):
+    """A checkpoint of another state structure, shape or dtype than the template's (another config)."""
+
+
+class CheckpointError(Exception):
+    """No checkpoint step can be restored; the message says which were tried and why, one line each."""
+
+
+def short_error(e: BaseException, limit: int = 160) -> str:
+    """`Type: first line of the message`, cut to `limit` characters (orbax and tensorstore errors
+    carry whole JSON specs and tracebacks)."""
+    text = str(e).strip().splitlines()
+    line = text[0] if text else ""
+    line = line if len(line) <= limit else line[:limit] + "..."
+    return f"{type(e).__name__}: {line}" if line else type(e).__name__
 
 
 # Metrics that are NaN by design when no episode ended in the rollout (see train.py).

@@ -606,6 +606,8 @@ def bench_train(args) -> dict:
 
 
 def main(argv=None) -> int:
+    from experiments import common
+
     p = argparse.ArgumentParser(prog="python -m experiments.bench", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="what", required=True)
@@ -642,7 +644,7 @@ def main(argv=None) -> int:
     t.add_argument("--out", default=None,
                    help="write OUT.json and OUT.md, rewritten after every row (default "
                         "docs/results/bench_train_<device>; 'none' writes nothing)")
-    t.add_argument("--value-gp-coef", type=float, default=None, metavar="C",
+    t.add_argument("--value-gp-coef", type=common.finite_float, default=None, metavar="C",
                    help="the value network's gradient penalty (config value_gp_coef; default 1e-4, 0 turns it off), "
                         "to measure what it costs")
     t.add_argument("--trace", default=None, metavar="DIR",

@@ -8,6 +8,7 @@ import json
 import math
 import os
 import sys
+import threading
 import time
 
 import jax
@@ -264,9 +265,33 @@ def state_template(config: Config, hparams: HParams, expert, seeds: int, base_se
     return jax.eval_shape(init, keys, hparams.as_arrays(), expert)
 
 
+def interruptibly(fn, *args, cancelled=None):
+    """fn(*args), run in a worker thread while this thread waits in short joins, raising
+    KeyboardInterrupt as soon as `cancelled()` (e.g. set by a signal handler) is true. Python runs
+    signal handlers only in the main thread between bytecodes, so without this a Ctrl-C during a
+    compilation of minutes waits for it to end; abandoned work ends with its daemon thread."""
+    box = {}
+
+    def target():
+        try:
+            box["out"] = fn(*args)
+        except BaseException as e:  # handed to the caller's thread
+            box["error"] = e
+
+    worker = threading.Thread(target=target, daemon=True)
+    worker.start()
+    while worker.is_alive():
+        worker.join(0.1)
+        if cancelled is not None and cancelled():
+            raise KeyboardInterrupt
+    if "error" in box:
+        raise box["error"]
+    return box["out"]
+
+
 def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed: int = 0, chunk: int = 10,
                 on_chunk=None, label: str = "", states=None, start: int = 0, after_chunk=None, after_init=None, functions=None,
-                shard: str | None = None, progress_metric: str = "episode_length"):
+                shard: str | None = None, progress_metric: str = "episode_length", cancelled=None):
     """Trains `seeds` seeds as one vmapped program, in jitted chunks of `chunk` iterations.
 
     on_chunk(first_iteration, metrics: dict of [S, chunk] numpy arrays) is called after each chunk.
@@ -278,7 +303,8 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
     to reuse (and not recompile) across calls; build them with the same `shard`.
     shard: None | "seeds" | "envs", multi-device layout over all local devices (see
     make_seed_functions); given `states` are moved to it first. The default runs as before.
-    progress_metric: the metric shown on the progress line.
+    progress_metric: the metric shown on the progress line. cancelled: () -> bool, polled while init
+    and each chunk run (see `interruptibly`); when true, KeyboardInterrupt is raised at once.
     Returns (trainer, final states with a leading [S] axis, wall seconds).
     """
     if functions is None:  # (without shard=, as before, when there is none: tests patch make_seed_functions)
@@ -288,7 +314,7 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
     hp = hparams.as_arrays()
     t0 = time.perf_counter()
     if states is None:
-        states = init(keys, hp, expert)
+        states = interruptibly(init, keys, hp, expert, cancelled=cancelled)
         start = 0
     elif shard is not None:
         states = sharding.place(states, shard, sharding.mesh())
@@ -298,8 +324,11 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
     done = start
     while done < config.num_iterations:
         n = min(chunk, config.num_iterations - done)
-        states, metrics = run(states, hp, expert, n)
-        metrics = jax.device_get(metrics)
+        def chunk_on_host_metrics(states=states, n=n):  # the metrics come to the host; the state stays put
+            new_states, metrics = run(states, hp, expert, n)
+            return new_states, jax.device_get(metrics)
+
+        states, metrics = interruptibly(chunk_on_host_metrics, cancelled=cancelled)
         if on_chunk is not None:
             on_chunk(done, metrics)
         done += n
@@ -379,6 +408,69 @@ def render_episode(env, act, key, png: str | None = None, gif: str | None = None
         render.save_strip(render.render_frames(model, qpos[idx]), png, labels=[f"t = {i}" for i in idx])
     if gif is not None:
         render.save_gif(render.render_frames(model, qpos[::4]), gif, fps=round(1.0 / (4 * env.unwrapped.dt)))
+
+
+def finite_float(text: str) -> float:
+    """argparse `type=` for float flags: a finite number (inf and nan are refused by name)."""
+    import argparse
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def check_output_dir(parser, flag: str, path: str) -> None:
+    """parser.error (exit 2) unless `path` is a directory, or can be made one, that we may write in."""
+    if os.path.exists(path) and not os.path.isdir(path):
+        parser.error(f"--{flag}: {path} exists and is not a directory")
+    probe = os.path.abspath(path)
+    while not os.path.exists(probe):
+        probe = os.path.dirname(probe)
+    if not os.path.isdir(probe) or not os.access(probe, os.W_OK | os.X_OK):
+        parser.error(f"--{flag}: cannot create or write {path} ({probe} is not a writable directory)")
+
+
+def check_output_file(parser, flag: str, path: str) -> None:
+    """parser.error (exit 2) unless a file can be written at `path` (its directory exists and is writable)."""
+    if os.path.isdir(path):
+        parser.error(f"--{flag}: {path} is a directory")
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent) or not os.access(parent, os.W_OK | os.X_OK):
+        parser.error(f"--{flag}: cannot write {path} ({parent} is not a writable directory)")
+
+
+def available_memory() -> tuple[int, str]:
+    """(bytes, what): the default device's memory limit (GPU), or the machine's physical memory (CPU)."""
+    device = jax.devices()[0]
+    stats = device.memory_stats() if device.platform != "cpu" else None
+    if stats and stats.get("bytes_limit"):
+        return int(stats["bytes_limit"]), f"{device.device_kind} memory"
+    return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"), "this machine's memory"
+
+
+def gib(n: float) -> str:
+    return f"{n / 2**30:,.1f} GiB"
+
+
+def training_memory(config: Config, seeds: int) -> int:
+    """A lower bound on the bytes one training run of `config` x `seeds` holds: the training state
+    (shapes from jax.eval_shape, nothing computed) and four copies of a rollout's transitions (raw,
+    normalised, the discriminators' rows, the PPO batch)."""
+    from cairl_jax.types import Transition
+
+    env = make_env(config)
+    o, d = env.observation_size, env.action_size
+    dummy = Transition(*(jax.ShapeDtypeStruct((2,) + s, jnp.float32) for s in [(o,), (d,), (), (o,), (), (), ()]),
+                       extras={})
+    trainer, keys, init, _ = make_seed_functions(config, seeds, 0, env=env)
+    state = jax.eval_shape(init, keys, HParams().as_arrays(), dummy)
+    state_bytes = sum(x.size * x.dtype.itemsize for x in jax.tree_util.tree_leaves(state))
+    row_bytes = 4 * (2 * o + d + 5)
+    return state_bytes + 4 * seeds * config.batch_size * row_bytes
 
 
 def artifact_name(kind: str, seed_index: int, seeds: int) -> str:

@@ -38,9 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--env", default=None,
                    help="task to act in (default: the one the policy was trained in, from its metadata); any task "
                         "with the policy's observation and action sizes")
-    p.add_argument("--theta", type=float, default=None,
+    p.add_argument("--theta", type=common.finite_float, default=None,
                    help="slope in degrees, for slope_hopper / slope_walker2d (default: the policy's, else the task's)")
-    p.add_argument("--k", type=float, default=None,
+    p.add_argument("--k", type=common.finite_float, default=None,
                    help="crippled legs' range factor, for crippled_ant (default: the policy's, else the task's)")
     p.add_argument("--physics", default=None,
                    help=f"comma-separated presets of our MJX env to evaluate in, of {', '.join(envs_mjx.PHYSICS_PRESETS)}; "

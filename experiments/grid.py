@@ -20,6 +20,7 @@ PASSED_FLAGS = ("iterations", "num_envs", "unroll_length", "demo_action_bound", 
 def add_flags(p, *, envs, envs_default: str, algos_default: str, seeds_default: int) -> None:
     """The flags every grid command has: envs and methods, seeds, the budget, outputs."""
     from cairl_jax.estimators import ALGOS
+    from experiments import common
 
     p.add_argument("--envs", default=envs_default,
                    help=f"comma-separated tasks, of {', '.join(envs)} (default {envs_default})")
@@ -31,9 +32,9 @@ def add_flags(p, *, envs, envs_default: str, algos_default: str, seeds_default: 
     p.add_argument("--iterations", type=int, default=None, help="iterations per run (default: the env's, see README)")
     p.add_argument("--num-envs", type=int, default=None, help="envs per seed (default: the env's)")
     p.add_argument("--unroll-length", type=int, default=None, help="steps per env per iteration (default: the env's)")
-    p.add_argument("--demo-action-bound", type=float, default=None, metavar="B",
+    p.add_argument("--demo-action-bound", type=common.finite_float, default=None, metavar="B",
                    help="passed to every run: clip expert actions to [-B, B] (default: the run's, 0.97 on MuJoCo tasks)")
-    p.add_argument("--activation-coef", type=float, default=None,
+    p.add_argument("--activation-coef", type=common.finite_float, default=None,
                    help="passed to every run: CAIRL's L2 on r_theta's pre-softplus output (default: the run's, 1e-4 on MuJoCo tasks)")
     p.add_argument("--physics", default=None, metavar="PRESET",
                    help="passed to every run: 'fast' or 'standard' physics (default: the run's, fast)")

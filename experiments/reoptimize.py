@@ -25,7 +25,6 @@ import argparse
 import dataclasses
 import datetime
 import json
-import math
 import os
 import shutil
 import sys
@@ -45,8 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run", metavar="RUN", help="a finished run directory of experiments.run (with reward.npz)")
     p.add_argument("--env", default=None, help="task to re-optimise in (default: the run's); same observation and "
                                                "action sizes as the run's")
-    p.add_argument("--theta", type=float, default=None, help="slope in degrees (slope tasks; default: the run's)")
-    p.add_argument("--k", type=float, default=None, help="crippled legs' range factor (crippled_ant; default: the run's)")
+    p.add_argument("--theta", type=common.finite_float, default=None, help="slope in degrees (slope tasks; default: the run's)")
+    p.add_argument("--k", type=common.finite_float, default=None, help="crippled legs' range factor (crippled_ant; default: the run's)")
     p.add_argument("--iterations", type=int, default=None,
                    help="PPO iterations (default: as many as the run trained, the same env-step budget)")
     p.add_argument("--num-envs", type=int, default=None, help="parallel envs (default: the run's)")
@@ -112,8 +111,6 @@ def parse(argv=None):
         if value is not None:
             if name not in task_params:
                 parser.error(f"--{name}: {args.env} has no parameter {name!r}; its parameters: {', '.join(task_params)}")
-            if not math.isfinite(value):
-                parser.error(f"--{name} must be a finite number, got {value}")
             env_params[name] = value
     try:
         env = envs_mjx.make(args.env, **env_params)
@@ -137,9 +134,7 @@ def parse(argv=None):
     args.out = args.out or os.path.join(args.run, f"reoptimize-{args.env}")
     if os.path.exists(args.out) and not args.overwrite:
         parser.error(f"--out: {args.out} exists; pass --overwrite or choose another --out")
-    parent = os.path.dirname(os.path.abspath(args.out))
-    if not os.path.isdir(parent) or not os.access(parent, os.W_OK):
-        parser.error(f"--out: {parent} is not a writable directory")
+    common.check_output_dir(parser, "out", args.out)
     return args, rewards
 
 

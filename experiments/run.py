@@ -13,7 +13,8 @@ The directory appears only when the run has finished; until then it is runs/.<na
 
 Checkpoints (the whole vmapped training state, last 3 kept) go to <run dir>/checkpoints/ at
 iteration 0 and every --checkpoint-every chunks. Ctrl-C or SIGTERM stops after the current chunk,
-writes a checkpoint, keeps the .partial directory and exits 130 / 143; continue it with
+writes a checkpoint, keeps the .partial directory and exits 130 / 143 (while the demos are made or
+the program compiles, or at a second signal, it stops at once); continue it with
 
     python -m experiments.run --resume runs/.<name>.partial
 
@@ -75,12 +76,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--disc-rollouts", type=int, default=1, metavar="K",
                    help="the discriminators draw policy rows from this rollout and the K-1 before it (Table 3's "
                         "'discriminator rollouts' read as a replay; default 1: this rollout only)")
-    p.add_argument("--alpha", type=float, default=None, help="temperature alpha (default: per env, Table 3)")
-    p.add_argument("--policy-lr", type=float, default=1e-4, help="policy/value learning rate (default 1e-4)")
-    p.add_argument("--disc-lr", type=float, default=4e-4, help="discriminator learning rate (default 4e-4)")
-    p.add_argument("--gp-coef", type=float, default=1e-4, help="gradient penalty eta (default 1e-4)")
-    p.add_argument("--shaping-coef", type=float, default=1e-4, help="CAIRL shaping regulariser lambda (default 1e-4)")
-    p.add_argument("--activation-coef", type=float, default=None,
+    p.add_argument("--alpha", type=common.finite_float, default=None, help="temperature alpha (default: per env, Table 3)")
+    p.add_argument("--policy-lr", type=common.finite_float, default=1e-4, help="policy/value learning rate (default 1e-4)")
+    p.add_argument("--disc-lr", type=common.finite_float, default=4e-4, help="discriminator learning rate (default 4e-4)")
+    p.add_argument("--gp-coef", type=common.finite_float, default=1e-4, help="gradient penalty eta (default 1e-4)")
+    p.add_argument("--shaping-coef", type=common.finite_float, default=1e-4, help="CAIRL shaping regulariser lambda (default 1e-4)")
+    p.add_argument("--activation-coef", type=common.finite_float, default=None,
                    help="CAIRL: L2 coefficient on r_theta's pre-softplus output, which keeps the softplus unit from dying "
                         "at its floor; not in the paper (default 1e-4 on MuJoCo tasks, 0 on goal tasks)")
     p.add_argument("--demos", type=int, default=None,
@@ -95,14 +96,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--physics", default=None, metavar="PRESET",
                    help="MuJoCo tasks: the simulation preset, 'fast' (brax's MJX models; default) or 'standard' "
                         "(Gymnasium v4's model files, as far as MJX allows); demos are generated under the same one")
-    p.add_argument("--demo-action-bound", type=float, default=None, metavar="B",
+    p.add_argument("--demo-action-bound", type=common.finite_float, default=None, metavar="B",
                    help="clip the expert's actions to [-B, B] before training, 0 < B <= 1; 1 keeps them as recorded "
                         "(default 0.97 on MuJoCo tasks, whose experts act at the tanh bounds; 1 on goal tasks)")
     p.add_argument("--eval-episodes", type=int, default=None,
                    help="evaluation episodes per seed (default 500 goal tasks, 20 MuJoCo tasks)")
     p.add_argument("--video", action="store_true",
                    help="MuJoCo tasks: also write policy.gif, an animation of one episode of the final policy")
-    p.add_argument("--time-budget", type=float, default=None, metavar="SECONDS",
+    p.add_argument("--time-budget", type=common.finite_float, default=None, metavar="SECONDS",
                    help="stop training at the first chunk boundary after SECONDS of wall time (compile included), "
                         "then evaluate and finish as usual; eval.json records the iterations done (default: none)")
     p.add_argument("--chunk", type=int, default=10, help="iterations per jitted chunk between progress updates (default 10)")
@@ -267,6 +268,8 @@ def parse(argv=None):
         config.validate()
     except ValueError as e:
         parser.error(str(e))
+    common.check_output_dir(parser, "out", args.out)
+    _check_memory(parser, args, config)
     _check_demos(parser, args, goal_task)
     hparams = HParams(alpha=args.alpha, policy_lr=args.policy_lr, disc_lr=args.disc_lr, gp_coef=args.gp_coef,
                       shaping_coef=args.shaping_coef, activation_coef=args.activation_coef)
@@ -277,6 +280,23 @@ def parse(argv=None):
     if os.path.exists(final_dir) and not args.overwrite and args.resume is None:
         parser.error(f"run directory {final_dir} exists; pass --overwrite or choose another --name")
     return args, config, hparams, final_dir
+
+
+def _check_memory(parser, args, config):
+    """Refuses (exit 2, with the numbers) a run whose training state and rollouts, or whose demos,
+    cannot fit the device: before anything is built or compiled, where it would hang or die out of memory."""
+    have, what = common.available_memory()
+    need = common.training_memory(config, args.seeds)
+    if need > have:
+        parser.error(f"--num-envs {args.num_envs} x --unroll-length {args.unroll_length} x --seeds {args.seeds}: "
+                     f"training needs at least {common.gib(need)}, more than {what} ({common.gib(have)}); lower them")
+    if args.demos_file is None:
+        source = args.env if args.env in common.GOAL_TASKS else common.env_defaults(args.env)["source"]
+        env = common.make_env(config)
+        demo_bytes = args.demos * envs_mjx.episode_length(source) * 4 * (2 * env.observation_size + env.action_size + 5)
+        if demo_bytes > have:
+            parser.error(f"--demos {args.demos}: {args.demos} episodes of up to {envs_mjx.episode_length(source)} steps "
+                         f"need up to {common.gib(demo_bytes)}, more than {what} ({common.gib(have)})")
 
 
 def _check_demos(parser, args, goal_task):
@@ -308,7 +328,7 @@ def main(argv=None) -> int:
     args, config, hparams, final_dir = parse(argv)
     import jax
 
-    from cairl_jax.checkpoint import CheckpointStore, find_nonfinite
+    from cairl_jax.checkpoint import CheckpointError, CheckpointMismatch, CheckpointStore, find_nonfinite
     from experiments import plots
 
     work_dir = os.path.join(args.out, f".{os.path.basename(final_dir)}.partial")
@@ -327,13 +347,19 @@ def main(argv=None) -> int:
             expert, demos = _make_expert(args)
             template = common.state_template(config, hparams, expert, args.seeds, args.seed)
             try:
-                states, _ = src.restore(template, start)
-            except Exception as e:  # a corrupt step or one from another config: say which, keep the files
+                states, _, start, skipped = src.restore_last_good(template)
+            except CheckpointMismatch as e:  # a checkpoint of another config: say which, keep the files
                 raise SystemExit(f"--resume: cannot restore checkpoint {src_ckpt}/{start}: {e}; "
                                  "nothing was changed") from None
+            except CheckpointError as e:
+                raise SystemExit(f"--resume: {e}; nothing was changed") from None
+            for step, why in skipped:
+                print(f"warning: checkpoint {src_ckpt}/{step} cannot be read ({why}); resuming from iteration "
+                      f"{start}, the last one that can (the unreadable steps are removed)", file=sys.stderr)
         if os.path.normpath(args.resume) == os.path.normpath(final_dir):
             os.replace(final_dir, work_dir)  # a finished run becomes in-progress again while it trains
         store = CheckpointStore(ckpt_dir, create=False)
+        store.discard_after(start)  # unreadable steps, and none can be newer than the one restored
     else:
         shutil.rmtree(work_dir, ignore_errors=True)
         os.makedirs(work_dir)
@@ -342,13 +368,18 @@ def main(argv=None) -> int:
                   "args": {k: getattr(args, k) for k in RUN_ARGS},
                   "argv": sys.argv[1:] if argv is None else list(argv)}
     resume_hint = f"python -m experiments.run --resume {work_dir}"
-    stop = {"signal": None, "nonfinite": None, "done": start}
+    # "trained": a chunk has finished since this process started (so the compilations are done and a
+    # first signal can wait for the chunk in flight)
+    stop = {"signal": None, "nonfinite": None, "done": start, "trained": False, "abort": False}
     started = time.perf_counter()
     saved = {"any": resuming}
 
     def on_signal(signum, frame):
-        if stop["signal"] is not None:  # a second one: stop now
-            raise KeyboardInterrupt
+        if stop["signal"] is not None or not stop["trained"]:  # a second one, or still compiling: stop now
+            # (raised by `common.interruptibly`'s wait, not here: a handler may run inside any callback)
+            stop["signal"], stop["abort"] = stop["signal"] or signum, True
+            print(f"\n{signal.Signals(signum).name}: stopping now", file=sys.stderr, flush=True)
+            return
         stop["signal"] = signum
         print(f"\n{signal.Signals(signum).name}: stopping after the current chunk (again to stop at once)",
               file=sys.stderr, flush=True)
@@ -360,7 +391,7 @@ def main(argv=None) -> int:
             store = CheckpointStore(ckpt_dir)
         meta = {"run_config": run_config}
         if expert is None:
-            expert, demos = _make_expert(args)
+            expert, demos = common.interruptibly(_make_expert, args, cancelled=lambda: stop["abort"])
         jl_path = os.path.join(work_dir, "metrics.jsonl")
         if resuming:
             _truncate_jsonl(jl_path, start)
@@ -377,6 +408,7 @@ def main(argv=None) -> int:
                 stop["nonfinite"] = problem
                 return True
             stop["done"] = done
+            stop["trained"] = True
             out_of_time = args.time_budget is not None and time.perf_counter() - started > args.time_budget
             if (stop["signal"] is not None or done == config.num_iterations or out_of_time
                     or (done // args.chunk) % args.checkpoint_every == 0):
@@ -398,7 +430,7 @@ def main(argv=None) -> int:
             trainer, states, wall = common.train_seeds(
                 config, hparams, expert, args.seeds, args.seed, args.chunk, on_chunk,
                 label=f"{args.env}/{args.algo} x{args.seeds}", states=states, start=start,
-                after_chunk=after_chunk, after_init=after_init)
+                after_chunk=after_chunk, after_init=after_init, cancelled=lambda: stop["abort"])
         if stop["nonfinite"] is not None:
             print(f"error: {stop['nonfinite']}; training stopped. The last finite checkpoint (iteration "
                   f"{store.latest_step()}) is kept in {ckpt_dir}", file=sys.stderr)
@@ -448,11 +480,14 @@ def main(argv=None) -> int:
     except BaseException as e:
         if not saved["any"]:
             shutil.rmtree(work_dir, ignore_errors=True)  # nothing worth keeping yet
+            if isinstance(e, KeyboardInterrupt):
+                print("interrupted before the first checkpoint: nothing was kept", file=sys.stderr)
+                return 128 + (stop["signal"] or signal.SIGINT)
             raise
         print(f"{type(e).__name__}: run directory kept in {work_dir} (checkpoints in {ckpt_dir}); "
               f"resume with: {resume_hint}", file=sys.stderr)
         if isinstance(e, KeyboardInterrupt):
-            return 130
+            return 128 + (stop["signal"] or signal.SIGINT)
         raise
     finally:
         for sig, handler in old_handlers.items():

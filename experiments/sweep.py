@@ -49,6 +49,8 @@ def parse(argv=None):
     if bad:
         p.error(f"--algo: unknown or unsweepable {bad}; valid: {', '.join(a for a in ALGOS if a != 'bc')}")
     common.check_physics_flag(p, args.physics, args.env)
+    if args.json is not None:  # before training, not after it
+        common.check_output_file(p, "json", args.json)
     defaults = common.env_defaults(args.env)
     for flag in ("iterations", "num_envs", "unroll_length"):
         if getattr(args, flag) is None:
@@ -65,8 +67,8 @@ def parse(argv=None):
             args.values = [float(v) for v in vals.split(",")]
         except ValueError:
             p.error(f"--grid: values must be comma-separated floats, got {vals!r}")
-        if not args.values or any(v < 0 for v in args.values):
-            p.error("--grid: need at least one non-negative value")
+        if not args.values or any(not (0 <= v < float("inf")) for v in args.values):
+            p.error(f"--grid: need at least one value, each finite and non-negative, got {vals!r}")
         args.field = field
     return args
 

@@ -86,7 +86,7 @@ def _saved_leaves(store, step):
     return flat, store.read_meta(step)
 
 
-def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path):
+def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path, capsys):
     """`python -m experiments.run` on multigoal (CPU): --iterations 4 straight, vs --iterations 2 and
     then `--resume <that finished dir> --force --iterations 4`, write the same metrics.jsonl and
     metrics.csv (byte for byte), the same eval.json (but for its wall time) and a final checkpoint
@@ -129,17 +129,42 @@ def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path):
         run.main(["--resume", str(foreign), "--force", "--iterations", "5"])
     assert exc.value.code == 2
     assert os.path.isdir(foreign / "checkpoints" / "4") and not (tmp_path / ".foreign.partial").exists()
-    # A corrupt step: the restore fails naming the step; the run directory stays as it was.
+    # A corrupt step: the resume falls back to the last step that can be read, says so in one line
+    # (no tensorstore specs), drops the bad step and trains on from there.
     corrupt = tmp_path / "corrupt"
     shutil.copytree(straight, corrupt)
-    for root, _, files in os.walk(corrupt / "checkpoints" / "4" / "state"):
+    with CheckpointStore(corrupt / "checkpoints", create=False) as store:
+        steps = store.steps()
+    assert steps[-1] == 4 and len(steps) >= 2
+    for step in steps[-1:]:
+        _garble(corrupt / "checkpoints" / str(step))
+    capsys.readouterr()
+    assert run.main(["--resume", str(corrupt), "--force", "--iterations", "5"]) == 0
+    err = capsys.readouterr().err
+    warning = next(line for line in err.splitlines() if line.startswith("warning: checkpoint"))
+    assert f"{corrupt / 'checkpoints'}/4 cannot be read" in warning and f"resuming from iteration {steps[-2]}" in warning
+    assert len(warning) < 400  # one line, not the specs and tracebacks orbax raises with
+    rows = [json.loads(line) for line in (corrupt / "metrics.jsonl").read_text().splitlines()]
+    assert [r["iteration"] for r in rows] == list(range(1, 6))
+    with CheckpointStore(corrupt / "checkpoints", create=False) as store:
+        assert store.latest_step() == 5
+    # Every step unreadable: refused in one message naming them; the run directory stays as it was.
+    broken = tmp_path / "broken"
+    shutil.copytree(straight, broken)
+    for step in steps:
+        _garble(broken / "checkpoints" / str(step))
+    with pytest.raises(SystemExit) as exc:
+        run.main(["--resume", str(broken), "--force", "--iterations", "5"])
+    message = str(exc.value.code)
+    assert "can be read" in message and all(f"step {s}:" in message for s in steps) and "\n" not in message
+    assert os.path.isdir(broken / "checkpoints" / "4") and not (tmp_path / ".broken.partial").exists()
+
+
+def _garble(step_dir):
+    for root, _, files in os.walk(step_dir / "state"):
         for f in files:
             with open(os.path.join(root, f), "wb") as fh:
                 fh.write(b"garbage")
-    with pytest.raises(SystemExit) as exc:
-        run.main(["--resume", str(corrupt), "--force", "--iterations", "5"])
-    assert f"cannot restore checkpoint {corrupt / 'checkpoints'}/4" in str(exc.value.code)
-    assert os.path.isdir(corrupt / "checkpoints" / "4") and not (tmp_path / ".corrupt.partial").exists()
 
 
 # The state saved at step s (a function of s, so parent and child agree bit for bit); 4M float32

@@ -21,12 +21,54 @@ from experiments import run
     (["--env", "hopper", "--physics", "exact"], "--physics: unknown preset 'exact'; valid choices: fast, standard"),
     (["--env", "multigoal", "--physics", "fast"], "--physics: multigoal is a point-mass task"),
     (["--env", "hopper", "--demo-actions", "greedy"], "--demo-actions: unknown mode 'greedy'; valid choices: mean, sample"),
+    (["--alpha", "inf"], "argument --alpha: 'inf' is not a finite number"),
+    (["--policy-lr", "nan"], "argument --policy-lr: 'nan' is not a finite number"),
+    (["--time-budget", "1e999"], "argument --time-budget: '1e999' is not a finite number"),
+    # sizes that cannot fit: refused with the numbers before anything is built or compiled
+    (["--num-envs", "1000000000"], "--num-envs 1000000000 x --unroll-length 32 x --seeds 1: training needs at least"),
+    (["--demos", "10000000000"], "--demos 10000000000: 10000000000 episodes of up to"),
 ])
 def test_bad_flags_exit_2_with_message_and_write_nothing(argv, message, tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         run.main(argv + ["--out", str(tmp_path)])
     assert exc.value.code == 2
     assert message in capsys.readouterr().err
+    assert os.listdir(tmp_path) == []
+
+
+def test_out_that_is_a_file_or_below_one_exits_2_naming_it(tmp_path, capsys):
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    for out, message in [(afile, f"--out: {afile} exists and is not a directory"),
+                         (afile / "runs", f"--out: cannot create or write {afile / 'runs'}")]:
+        with pytest.raises(SystemExit) as exc:
+            run.main(["--out", str(out)])
+        assert exc.value.code == 2 and message in capsys.readouterr().err
+    assert os.listdir(tmp_path) == ["afile"]
+
+
+def test_first_ctrl_c_while_making_demos_or_compiling_stops_at_once(tmp_path, capsys, monkeypatch):
+    """Python runs signal handlers only in the main thread, between bytecodes: a compilation of
+    minutes (here: demos that never come) must not hold the first Ctrl-C until it ends."""
+    import signal
+    import threading
+
+    release, finished = threading.Event(), threading.Event()
+
+    def stuck_demos(args):  # runs once the handlers are installed: the Ctrl-C comes while it works
+        os.kill(os.getpid(), signal.SIGINT)
+        release.wait(120)
+        finished.set()
+        raise RuntimeError("released")
+
+    monkeypatch.setattr(run, "_make_expert", stuck_demos)
+    try:
+        code = run.main(["--out", str(tmp_path), "--name", "x"])
+    finally:
+        release.set()
+    assert code == 130 and not finished.is_set()  # returned while the work was still in progress
+    err = capsys.readouterr().err
+    assert "SIGINT: stopping now" in err and "nothing was kept" in err
     assert os.listdir(tmp_path) == []
 
 
