@@ -466,8 +466,9 @@ def training_memory(config: Config, seeds: int) -> int:
     o, d = env.observation_size, env.action_size
     dummy = Transition(*(jax.ShapeDtypeStruct((2,) + s, jnp.float32) for s in [(o,), (d,), (), (o,), (), (), ()]),
                        extras={})
-    trainer, keys, init, _ = make_seed_functions(config, seeds, 0, env=env)
-    state = jax.eval_shape(init, keys, HParams().as_arrays(), dummy)
+    trainer = make_trainer(config, env)
+    init = jax.vmap(trainer.init, in_axes=(0, None, None))
+    state = jax.eval_shape(init, jax.random.split(jax.random.PRNGKey(0), seeds), HParams().as_arrays(), dummy)
     state_bytes = sum(x.size * x.dtype.itemsize for x in jax.tree_util.tree_leaves(state))
     row_bytes = 4 * (2 * o + d + 5)
     return state_bytes + 4 * seeds * config.batch_size * row_bytes

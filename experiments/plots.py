@@ -24,7 +24,7 @@ def _arena(env, ax, grid=120):
     xx, yy = np.meshgrid(xs, ys)
     e = np.asarray(energy(env, jnp.stack([xx, yy], -1)))
     ax.contourf(xx, yy, e, levels=20, cmap="Greys", alpha=0.5)
-    ax.scatter(goals[:, 0], goals[:, 1], marker="*", s=200, c="gold", edgecolors="k", zorder=5)
+    ax.scatter(goals[:, 0], goals[:, 1], marker="*", s=200, c="gold", edgecolors="k", zorder=5, label="goals")
     ax.set_aspect("equal")
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
@@ -34,9 +34,12 @@ def trajectories(env, positions: np.ndarray, lengths: np.ndarray, path: str, tit
     """positions [L+1, E, 2], lengths [E] -> PNG of up to `max_episodes` paths over the reward energy."""
     fig, ax = plt.subplots(figsize=(5, 5))
     _arena(env, ax)
-    for e in range(min(max_episodes, positions.shape[1])):
+    shown = min(max_episodes, positions.shape[1])
+    for e in range(shown):
         n = int(lengths[e]) + 1
-        ax.plot(positions[:n, e, 0], positions[:n, e, 1], lw=0.8, alpha=0.7)
+        ax.plot(positions[:n, e, 0], positions[:n, e, 1], lw=0.8, alpha=0.7,
+                label=f"evaluation episodes ({shown} of {positions.shape[1]})" if e == 0 else None)
+    ax.legend(loc="upper left", fontsize=7, title="grey: the task's energy landscape", title_fontsize=7)
     ax.set_title(title)
     _save(fig, path)
 
@@ -63,9 +66,10 @@ def reward_field(env, estimator, est_state, policy, policy_params, obs_stats, pa
     fig, ax = plt.subplots(figsize=(5.5, 5))
     cs = ax.contourf(xx, yy, r_bar, levels=20, cmap="viridis")
     fig.colorbar(cs, ax=ax, label="mean_a r(s, a)")
-    ax.quiver(xx, yy, v[..., 0], v[..., 1], color="w", alpha=0.8)
+    ax.quiver(xx, yy, v[..., 0], v[..., 1], color="w", alpha=0.8, label="mean_a r(s, a) a (direction rewarded)")
     goals = np.asarray(env.unwrapped.goals)
-    ax.scatter(goals[:, 0], goals[:, 1], marker="*", s=200, c="gold", edgecolors="k", zorder=5)
+    ax.scatter(goals[:, 0], goals[:, 1], marker="*", s=200, c="gold", edgecolors="k", zorder=5, label="goals")
+    ax.legend(loc="upper left", fontsize=7, facecolor="0.85")
     ax.set_aspect("equal")
     ax.set_title(title)
     _save(fig, path)

@@ -455,6 +455,11 @@ def main(argv=None) -> int:
         result["iterations_done"] = stop["done"]
         result["env_params"] = dict(config.env_params)  # the physics preset, where the task has one
         result["env_steps"] = stop["done"] * config.batch_size * args.seeds
+        if _is_transfer(args):  # the reference a transfer run is measured against: the expert, unadapted
+            from experiments.zeroshot import expert_in
+
+            result["unadapted_expert"] = expert_in(args.env, args.eval_episodes, 20_000 + args.seed, "mean",
+                                                   args.physics, roles=("target",))["target"]
         common.write_json(os.path.join(work_dir, "eval.json"), result)
         _write_artifacts(args, config, hparams, states, result, work_dir, argv)
 
@@ -498,6 +503,11 @@ def main(argv=None) -> int:
               f"{s['episode_length_mean']:.2f} ± {s['episode_length_std']:.2f} (expert {e['episode_length_mean']:.2f} "
               f"± {e['episode_length_std']:.2f}), right-side ratio {s['right_ratio']:.3f} "
               f"(expert {e['right_ratio']:.3f}), success {s['success']:.3f}")
+    elif _is_transfer(args):
+        u = result["unadapted_expert"]
+        print(f"{args.env}/{args.algo}, {args.seeds} seed(s), {wall:.1f}s: return {s['return_mean']:.1f} ± "
+              f"{s['return_std']:.1f}, distance {s['distance_mean']:.2f} (the {e['env']} expert unadapted: return "
+              f"{u['return_mean']:.1f}, distance {u['distance_mean']:.2f}), episode length {s['length_mean']:.0f}")
     else:
         print(f"{args.env}/{args.algo}, {args.seeds} seed(s), {wall:.1f}s: return {s['return_mean']:.1f} ± "
               f"{s['return_std']:.1f} (expert {e['return_mean']:.1f} in {e['env']}), normalised "
@@ -635,6 +645,28 @@ def _render_policy(args, config, trainer, state, work_dir) -> None:
               file=sys.stderr)
 
 
+def _is_transfer(args) -> bool:
+    """Whether the run's task is another than the one its demos come from (slope_*, crippled_ant)."""
+    return args.env not in common.GOAL_TASKS and common.env_defaults(args.env)["source"] != args.env
+
+
+def _transfer_table(args, result) -> list:
+    """A transfer task pays its own reward (the x velocity), not the source task's: its returns are
+    compared with the source expert acting unadapted in the same task, and distances beside them."""
+    s, u, e = result["summary"], result["unadapted_expert"], result["expert"]
+    return [f"The task's reward is its own (x velocity), unlike the demos' {e['env']}: returns are compared "
+            f"with the {e['env']} expert acting unadapted in {args.env} (mean actions, {u['episodes']} episodes), "
+            "not with the demos' return.", "",
+            "| | return | distance (x) | episode length |", "|---|---|---|---|",
+            f"| {e['env']} expert, unadapted ({args.env}) | {u['return_mean']:.1f} ± {u['return_std']:.1f} | "
+            f"{u['distance_mean']:.2f} ± {u['distance_std']:.2f} | {u['length_mean']:.0f} |",
+            f"| {args.algo} ({args.env}) | {s['return_mean']:.1f} ± {s['return_std']:.1f} (± {s['return_seed_std']:.1f} "
+            f"over seeds) | {s['distance_mean']:.2f} ± {s['distance_std']:.2f} | {s['length_mean']:.0f} |",
+            "", f"Return relative to the unadapted expert: {s['return_mean'] / u['return_mean']:.3f}; distance "
+            f"relative to it: {s['distance_mean'] / u['distance_mean']:.3f}. An oracle (PPO on the task's reward) "
+            "is in docs/results/transfer*.md where it was run."]
+
+
 def _write_report(path, args, result):
     s, e = result["summary"], result["expert"]
     head = [f"# {args.algo} on {args.env}", "",
@@ -662,10 +694,11 @@ def _write_report(path, args, result):
             f"length {d['length_mean']:.0f} ± {d['length_std']:.0f}, {d['falls']} of {d['episodes']} ending in a fall"
             + (f"; actions clipped to ±{args.demo_action_bound:g} for training." if args.demo_action_bound < 1 else "."),
             "",
-            "| | return | normalised by the expert | episode length |", "|---|---|---|---|",
-            f"| expert ({e['env']}) | {e['return_mean']:.1f} ± {e['return_std']:.1f} | 1.000 | {e['length_mean']:.0f} |",
-            f"| {args.algo} ({args.env}) | {s['return_mean']:.1f} ± {s['return_std']:.1f} (± {s['return_seed_std']:.1f} "
-            f"over seeds) | {s['normalized_return']:.3f} | {s['length_mean']:.0f} |", "",
+            *(_transfer_table(args, result) if _is_transfer(args) else [
+                "| | return | normalised by the expert | episode length |", "|---|---|---|---|",
+                f"| expert ({e['env']}) | {e['return_mean']:.1f} ± {e['return_std']:.1f} | 1.000 | {e['length_mean']:.0f} |",
+                f"| {args.algo} ({args.env}) | {s['return_mean']:.1f} ± {s['return_std']:.1f} (± {s['return_seed_std']:.1f} "
+                f"over seeds) | {s['normalized_return']:.3f} | {s['length_mean']:.0f} |"]), "",
             "Figures: " + ", ".join(["learning_curves.png"] + [
                 label for name, label in (("policy.png", "policy.png (frames of one episode of the final policy)"),
                                           ("policy.gif", "policy.gif"))

@@ -60,9 +60,10 @@ def parse(argv=None):
     return args
 
 
-def expert_in(target: str, episodes: int, seed: int, actions: str = "mean", physics: str = "fast") -> dict:
+def expert_in(target: str, episodes: int, seed: int, actions: str = "mean", physics: str = "fast",
+              roles=("source", "target")) -> dict:
     """{"source": summary, "target": summary} of the source expert of `target` acting in both envs
-    (under `physics`), with its mean or sampled `actions`.
+    (or those of `roles`) under `physics`, with its mean or sampled `actions`.
 
     A summary holds the pooled return mean/std, episode length and distance along +x over
     `episodes` episodes (the same keys in both envs)."""
@@ -75,7 +76,7 @@ def expert_in(target: str, episodes: int, seed: int, actions: str = "mean", phys
     source = common.env_defaults(target)["source"]
     _, policy, params, stats, _ = common.load_expert_policy(source)
     out = {}
-    for role, name in (("source", source), ("target", target)):
+    for role, name in [(r, n) for r, n in (("source", source), ("target", target)) if r in roles]:
         env = envs_mjx.make(name, physics=physics)
         # One program per env: resets and the scan compile together instead of running op by op.
         evaluate = jax.jit(lambda p, s, k, env=env: rollout.evaluate(env, policy, p, s, k, episodes,

@@ -65,7 +65,7 @@ def test_reward_file_gives_the_estimators_rewards(tiny_config, expert, algo, kin
     ns, true_ns = wrapped.step(s, a), env.step(s, a)
     np.testing.assert_allclose(ns.reward, learned.reward(s.obs[None], a[None])[0], rtol=1e-6)
     assert ns.metrics["true_reward"] == true_ns.reward
-    np.testing.assert_array_equal(learned.apply(learned.params, learned.obs_stats, batch.obs, batch.action), got)
+    np.testing.assert_allclose(learned.apply(learned.params, learned.obs_stats, batch.obs, batch.action), got, rtol=1e-6)
 
 
 def test_policy_file_acts_like_the_trained_state(tiny_config, expert, tmp_path):

@@ -159,6 +159,12 @@ def test_tiny_slope_hopper_run_from_the_shipped_expert_writes_its_outputs(tmp_pa
         ev["per_seed"][0]["return_mean"])
     report = (out / "report.md").read_text()
     assert "| cairl_softplus (slope_hopper) |" in report  # the MuJoCo default
+    # a transfer task is measured against the source expert acting unadapted in it, not the demos' return
+    u = ev["unadapted_expert"]
+    assert u["env"] == "slope_hopper" and u["episodes"] == 2 and u["actions"] == "mean"
+    assert "| hopper expert, unadapted (slope_hopper) |" in report and "normalised by the expert" not in report
+    for name in ("policy.npz", "reward.npz"):  # what was learned, loadable without the run's internals
+        assert (out / name).is_file(), name
     # the demos: the expert's mean actions by default, falls dropped, and what they hold is reported
     demos = ev["expert"]["demos"]
     assert demos["demo_actions"] == "mean" and demos["falls_kept"] is False and demos["falls"] == 0

@@ -23,7 +23,7 @@ def test_shipped_expert_loads_and_gives_finite_actions_of_the_right_shape(source
     assert meta["env"] == source and meta["observation_size"] == env.observation_size
     for k in ("eval_return_mean", "command", "device", "date"):
         assert k in meta
-    state = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), 3))
+    state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), 3))  # one program, not op by op
     action, log_prob = policy.sample(params, normalization.normalize(stats, state.obs), jax.random.PRNGKey(1))
     assert action.shape == (3, env.action_size) and np.all(np.isfinite(action)) and np.all(np.abs(action) <= 1)
     assert np.all(np.isfinite(log_prob))
