@@ -11,7 +11,7 @@ What `reward` is depends on the file's `kind`:
     "airl":  g(s, a), AIRL's reward term of f = g + gamma h(s') - h(s) (the policy was trained on
              f - log pi; g is the part meant to transfer); `potential` is h(s).
     "gail":  softplus(d(s, a)) = -log(1 - D), the reward GAIL's policy was trained on.
-    "fairl": exp(d) (-d), clipped (estimators.gail.fairl_reward), likewise.
+    "fairl": exp(d) (-d), clipped (estimators.rewards.fairl_reward), likewise.
 The file holds the networks' parameters ("param/<path>", see `cairl_jax.npz_io`), the observation
 normaliser the networks were trained behind (`obs_mean`, `obs_var`, `obs_count`), `format_version`
 and JSON `metadata` (kind, algo, env, hidden sizes, softplus, absorbing, gamma, alpha, the policy
@@ -88,7 +88,7 @@ class LearnedReward(NamedTuple):
 def _networks(metadata):
     """(init(key, obs, action) -> params, reward_fn(params, x, a), potential_fn(params, x) | None)."""
     from cairl_jax.estimators.airl import ShapedRewardNet
-    from cairl_jax.estimators.gail import fairl_reward
+    from cairl_jax.estimators.rewards import fairl_reward, gail_reward
     from cairl_jax.networks import scalar_mlp
 
     hidden = tuple(int(h) for h in metadata["hidden"])
@@ -98,7 +98,7 @@ def _networks(metadata):
                 lambda p, x, a: net.apply(p, x, a, method=ShapedRewardNet.reward),
                 lambda p, x: net.apply(p, x, method=ShapedRewardNet.potential))
     net = scalar_mlp(hidden)
-    of_logit = jax.nn.softplus if metadata["kind"] == "gail" else fairl_reward
+    of_logit = gail_reward if metadata["kind"] == "gail" else fairl_reward
     return (lambda k, x, a: net.init(k, jnp.concatenate([x, a], -1)),
             lambda p, x, a: of_logit(net.apply(p, jnp.concatenate([x, a], -1))[..., 0]), None)
 

@@ -156,7 +156,7 @@ def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regu
         if is_bc:
             return state.estimator_state, jnp.zeros(acted.policy_rows.reward.shape), {}
         est = estimator(hp)
-        est_state, est_metrics = est.update(state.estimator_state, acted.disc_rows, acted.expert_rows, k_est)
+        est_state, est_metrics = est.update(state.estimator_state, acted.expert_rows, acted.disc_rows, k_est)
         learned = est.reward(est_state, acted.policy_rows)
         return est_state, learned, {f"est/{k}": v for k, v in est_metrics.items()}
 

@@ -2,7 +2,8 @@
 
 "State-only GAIL": a discriminator on s' alone (learning from observations), whose reward is
 log D - log(1 - D) = d(s'). It is built from the library's pieces (`discriminator`,
-`gradient_penalty`, a logistic loss) without editing any library file:
+`Discriminator`'s parts and its default logistic loss, `gradient_penalty`) without editing any
+library file:
 
     python examples/custom_method.py --iterations 50
 """
@@ -16,7 +17,7 @@ import jax.numpy as jnp
 import envs_mjx
 from cairl_jax import Config, HParams, make_trainer
 from cairl_jax.demos import collect_multigoal_demos, episode_stats
-from cairl_jax.estimators import disc_optimizer, discriminator, gradient_penalty
+from cairl_jax.estimators import Discriminator, disc_optimizer, discriminator, gradient_penalty
 from cairl_jax.networks import scalar_mlp
 
 
@@ -29,15 +30,13 @@ def state_only_gail(hp: HParams, hidden=(64, 64), num_steps=5, minibatch_size=25
     def logits(params, batch):
         return logit_of_next_obs(params, batch.next_obs)
 
-    return discriminator(
-        init_params=lambda key, sample: net.init(key, sample.next_obs),
+    parts = Discriminator(
+        init=lambda key, sample: net.init(key, sample.next_obs),
         logits=logits,
         reward=logits,  # log D - log(1 - D)
-        optimizer=disc_optimizer(hp.disc_lr),
-        num_steps=num_steps,
-        minibatch_size=minibatch_size,
-        regularisers=[gradient_penalty(lambda b: b.next_obs, logit_of_next_obs, hp.gp_coef)],
+        regularisers=(gradient_penalty(lambda b: b.next_obs, logit_of_next_obs, hp.gp_coef),),
     )
+    return discriminator(parts, disc_optimizer(hp.disc_lr), num_steps=num_steps, minibatch_size=minibatch_size)
 
 
 def main(iterations: int = 50, hidden=(64, 64), eval_episodes: int = 200, seed: int = 0) -> dict:

@@ -36,7 +36,7 @@ def outputs(algo: str) -> dict:
     expert, policy = batch(jax.random.PRNGKey(1)), batch(jax.random.PRNGKey(2))
     state = est.init(jax.random.PRNGKey(3), expert)
     before = est.reward(state, policy)
-    state, metrics = est.update(state, policy, expert, jax.random.PRNGKey(4))
+    state, metrics = est.update(state, expert, policy, jax.random.PRNGKey(4))
     after = est.reward(state, policy)
     return {"metrics": {k: float(v) for k, v in sorted(metrics.items())},
             "reward_before": np.asarray(before[:12], np.float64).tolist(),

@@ -58,13 +58,13 @@ def test_registered_algo_runs_and_learns_toy_problem(name):
     expert, policy = _batch(0, 32, +1.0), _batch(1, 32, -1.0)
     sample = _batch(2, 2, 0.0)
     state = _compile(est.init, jax.random.PRNGKey(0), sample)(jax.random.PRNGKey(0), sample)
-    update = _compile(est.update, state, policy, expert, jax.random.PRNGKey(0))
+    update = _compile(est.update, state, expert, policy, jax.random.PRNGKey(0))
     reward = _compile(est.reward, state, policy)
     r0 = reward(state, policy)
     assert r0.shape == (32,) and _finite(r0)
     history = []
     for i in range(CALLS):
-        state, m = update(state, policy, expert, jax.random.PRNGKey(100 + i))
+        state, m = update(state, expert, policy, jax.random.PRNGKey(100 + i))
         history.append(m)
     assert _finite(history)
     loss_keys = [k for k in history[0] if k.split("/")[-1] == "loss"]

@@ -14,9 +14,9 @@ import numpy as np
 import optax
 import pytest
 
-from cairl_jax.estimators import airl, cairl, fairl, gail, reward_discriminator, with_absorbing_state
+from cairl_jax.estimators import airl, cairl, discriminator, fairl, gail, reward_discriminator, with_absorbing_state
 from cairl_jax.estimators.airl import ShapedRewardNet
-from cairl_jax.estimators.gail import fairl_reward
+from cairl_jax.estimators.rewards import fairl_reward
 from cairl_jax.networks import scalar_mlp
 from cairl_jax.types import Transition
 
@@ -81,8 +81,8 @@ def test_cairl_reward_disc_loss_and_update_follow_eq7():
     and the new params follow p <- p - lr grad, where h_bar(s') is a constant (no gradient) evaluated once
     with the params from before the update (0 at true terminals)."""
     coef, lr = 0.3, 0.5
-    est = reward_discriminator(optax.sgd(lr), gamma=GAMMA, num_steps=2, minibatch_size=1, gp_coef=0.0,
-                               shaping_coef=coef, softplus=True, hidden=H)
+    est = discriminator(reward_discriminator(gamma=GAMMA, gp_coef=0.0, shaping_coef=coef, softplus=True, hidden=H),
+                        optax.sgd(lr), num_steps=2, minibatch_size=1)
     net = ShapedRewardNet(H, True)
     state = est.init(jax.random.PRNGKey(0), _batch(9, (2,)))
     n = 6
@@ -114,7 +114,7 @@ def test_cairl_reward_disc_loss_and_update_follow_eq7():
 
     @jax.jit
     def run(E, P, keys):
-        return jax.vmap(lambda e, p, k: est.update(state, p, e, k))(E, P, keys), jax.vmap(reference)(E, P)
+        return jax.vmap(lambda e, p, k: est.update(state, e, p, k))(E, P, keys), jax.vmap(reference)(E, P)
 
     (new_state, metrics), (params, out) = run(E, P, keys)
     # the logits of step 0 are those of _eq7_parts at the init params (a second, separate evaluation)
@@ -137,8 +137,8 @@ def test_cairl_gradient_penalty_of_r_minus_h_and_activation_penalty():
     reg = shaping + gp_coef ||grad_(s,a) [r_theta(s,a) - h_psi(s)]||^2 computed with jax.grad here,
     + activation_coef (x_E^2 + x_pi^2) / 2 on r_theta's pre-softplus outputs x."""
     gp, coef, act = 0.5, 0.2, 0.4
-    est = reward_discriminator(optax.sgd(0.0), gamma=GAMMA, num_steps=1, minibatch_size=1, gp_coef=gp,
-                               shaping_coef=coef, softplus=True, activation_coef=act, hidden=H)
+    est = discriminator(reward_discriminator(gamma=GAMMA, gp_coef=gp, shaping_coef=coef, softplus=True,
+                                             activation_coef=act, hidden=H), optax.sgd(0.0), num_steps=1, minibatch_size=1)
     net = ShapedRewardNet(H, True)
     state = est.init(jax.random.PRNGKey(5), _batch(0, (2,)))
     n = 5
@@ -158,7 +158,7 @@ def test_cairl_gradient_penalty_of_r_minus_h_and_activation_penalty():
 
     @jax.jit
     def run(E, P, keys):
-        return jax.vmap(lambda e, p, k: est.update(state, p, e, k))(E, P, keys)[1], jax.vmap(ref)(E, P)
+        return jax.vmap(lambda e, p, k: est.update(state, e, p, k))(E, P, keys)[1], jax.vmap(ref)(E, P)
 
     metrics, (reg, l_e, l_p) = run(E, P, keys)
     np.testing.assert_allclose(metrics["reg"], reg, rtol=1e-4, atol=1e-6)
@@ -199,7 +199,7 @@ def test_cairl_chain_annotates_state_logit_and_feeds_updated_d_phi():
 
     @jax.jit
     def run(E, P, keys):
-        new, m = jax.vmap(lambda e, p, k: est.update(states, p, e, k))(E, P, keys)
+        new, m = jax.vmap(lambda e, p, k: est.update(states, e, p, k))(E, P, keys)
         return new, m, jax.vmap(ref)(new[0].params, E, P)
 
     new, m, (l_e, l_p, d_e) = run(E, P, keys)
@@ -295,7 +295,7 @@ def test_with_absorbing_state_reward_and_shapes():
 def test_discriminator_regularisers_read_and_differentiate_through_logit_extras():
     """logits may return (logits, extras); a regulariser on those extras trains the network exactly
     as one that recomputes the same quantity itself."""
-    from cairl_jax.estimators.base import discriminator
+    from cairl_jax.estimators.base import Discriminator
 
     net = scalar_mlp(H)
     init = lambda key, sample: net.init(key, sample.obs)
@@ -306,10 +306,10 @@ def test_discriminator_regularisers_read_and_differentiate_through_logit_extras(
     expert, policy = _batch(0, (16,), obs_mean=0.5), _batch(1, (16,), obs_mean=-0.5)
     states = []
     for logits, reg in [(plain, square_recomputed), (with_extra, square_from_extras), (plain, None)]:
-        est = discriminator(init, logits, plain, optax.sgd(0.1), num_steps=3, minibatch_size=8,
-                            regularisers=[] if reg is None else [reg])
+        parts = Discriminator(init, logits, plain, regularisers=() if reg is None else (reg,))
+        est = discriminator(parts, optax.sgd(0.1), num_steps=3, minibatch_size=8)
         s0 = est.init(jax.random.PRNGKey(0), expert)
-        states.append(est.update(s0, policy, expert, jax.random.PRNGKey(1)))
+        states.append(est.update(s0, expert, policy, jax.random.PRNGKey(1)))
     (a, ma), (b, mb), (c, _) = states
     for x, y, z in zip(jax.tree_util.tree_leaves(a.params), jax.tree_util.tree_leaves(b.params),
                        jax.tree_util.tree_leaves(c.params)):

@@ -7,11 +7,13 @@ import optax
 
 from cairl_jax.config import Config, HParams
 from cairl_jax.estimators.absorbing import with_absorbing_state
-from cairl_jax.estimators.airl import airl
-from cairl_jax.estimators.base import RewardEstimator, chain, discriminator, gradient_penalty, obs_action
+from cairl_jax.estimators import rewards
+from cairl_jax.estimators.airl import airl, airl_discriminator
+from cairl_jax.estimators.base import (Discriminator, RewardEstimator, add_regularisers, chain, discriminator,
+                                       gradient_penalty, obs_action, with_extras)
+from cairl_jax.estimators.cairl import POTENTIAL, STATE_LOGIT, cairl, reward_discriminator, state_discriminator
 from cairl_jax.estimators.env_reward import env_reward
-from cairl_jax.estimators.cairl import cairl, reward_discriminator, state_discriminator
-from cairl_jax.estimators.gail import fairl, gail
+from cairl_jax.estimators.gail import fairl, fairl_discriminator, gail, gail_discriminator, sa_discriminator
 
 
 def disc_optimizer(lr) -> optax.GradientTransformation:
@@ -60,6 +62,7 @@ ALGOS: dict[str, Algo] = {
     "bc": Algo(lambda c, hp: None, "none", "behavioural cloning (max likelihood on the demos)"),
 }
 
-__all__ = ["ALGOS", "Algo", "RewardEstimator", "airl", "cairl", "chain", "discriminator", "disc_optimizer",
-           "env_reward", "fairl", "gail", "gradient_penalty", "obs_action", "reward_discriminator", "state_discriminator",
-           "with_absorbing_state"]
+__all__ = ["ALGOS", "Algo", "Discriminator", "POTENTIAL", "RewardEstimator", "STATE_LOGIT", "add_regularisers", "airl",
+           "airl_discriminator", "cairl", "chain", "disc_optimizer", "discriminator", "env_reward", "fairl",
+           "fairl_discriminator", "gail", "gail_discriminator", "gradient_penalty", "obs_action", "reward_discriminator",
+           "rewards", "sa_discriminator", "state_discriminator", "with_absorbing_state", "with_extras"]

@@ -57,8 +57,8 @@ def with_absorbing_state(inner: RewardEstimator, gamma: float) -> RewardEstimato
     def init(key, sample):
         return inner.init(key, augment(sample))
 
-    def update(state, policy, expert, key):
-        return inner.update(state, augment(policy), augment(expert), key)
+    def update(state, expert, policy, key):
+        return inner.update(state, augment(expert), augment(policy), key)
 
     def reward(state, batch):
         main, loops = _split(batch)

@@ -16,7 +16,8 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from cairl_jax.estimators.base import RewardEstimator, discriminator, gradient_penalty
+from cairl_jax.estimators import rewards
+from cairl_jax.estimators.base import Discriminator, RewardEstimator, discriminator, gradient_penalty
 from cairl_jax.networks import HIDDEN, MLP
 from cairl_jax.types import Transition
 
@@ -57,24 +58,33 @@ def sa_inputs(batch: Transition):
     return (batch.obs, batch.action)
 
 
-def airl(optimizer: optax.GradientTransformation, *, gamma, num_steps, minibatch_size, gp_coef,
-         softplus: bool = False, hidden=HIDDEN) -> RewardEstimator:
+def airl_discriminator(*, gamma, gp_coef, softplus: bool = False, hidden=HIDDEN) -> Discriminator:
+    """AIRL's parts: logit = f - log pi(a|s) with f = g + gamma (1 - term) h(s') - h(s), reward = the
+    logit (`rewards.log_odds_reward`), a gradient penalty on g - h; networks "reward" g(params, obs,
+    action) and "potential" h(params, obs)."""
     net = ShapedRewardNet(tuple(hidden), softplus)
 
-    def shaped(params, batch):
-        g, h, h_next = net.apply(params, batch.obs, batch.action, batch.next_obs)
-        return g + gamma * (1.0 - batch.terminated) * h_next - h
+    def g(params, obs, action):
+        return net.apply(params, obs, action, method=ShapedRewardNet.reward)
+
+    def h(params, obs):
+        return net.apply(params, obs, method=ShapedRewardNet.potential)
 
     def logits(params, batch):
-        return shaped(params, batch) - batch.log_prob
+        f = g(params, batch.obs, batch.action) + gamma * (1.0 - batch.terminated) * h(params, batch.next_obs) - h(
+            params, batch.obs)
+        return f - batch.log_prob
 
     def g_minus_h(params, x):
         obs, action = x
-        return net.apply(params, obs, action, method=ShapedRewardNet.reward) - net.apply(
-            params, obs, method=ShapedRewardNet.potential)
+        return g(params, obs, action) - h(params, obs)
 
-    return discriminator(
-        init_shaped(net), logits, logits, optimizer,
-        num_steps=num_steps, minibatch_size=minibatch_size,
-        regularisers=[gradient_penalty(sa_inputs, g_minus_h, gp_coef)],
-    )
+    return Discriminator(init=init_shaped(net), logits=logits, reward=lambda params, b: rewards.log_odds_reward(logits(params, b)),
+                         regularisers=(gradient_penalty(sa_inputs, g_minus_h, gp_coef),),
+                         networks={"reward": g, "potential": h})
+
+
+def airl(optimizer: optax.GradientTransformation, *, gamma, num_steps, minibatch_size, gp_coef,
+         softplus: bool = False, hidden=HIDDEN) -> RewardEstimator:
+    return discriminator(airl_discriminator(gamma=gamma, gp_coef=gp_coef, softplus=softplus, hidden=hidden),
+                         optimizer, num_steps=num_steps, minibatch_size=minibatch_size)

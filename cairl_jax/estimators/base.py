@@ -2,15 +2,19 @@
 
 A `RewardEstimator` is `(init, update, reward, annotate)`:
     init(key, sample: Transition[B]) -> state
-    update(state, policy: Transition[B], expert: Transition[B], key) -> (state, metrics)
+    update(state, expert: Transition[B], policy: Transition[B], key) -> (state, metrics)
     reward(state, batch: Transition[B]) -> [B]   (the learned reward handed to the policy)
     annotate(state, batch) -> batch              (adds `extras` read by estimators chained later)
 
 Batches carry normalised observations and `log_prob` = log pi(a|s) under the current policy
-(expert batches too), so an estimator never needs the policy itself.
+(expert batches too), so an estimator never needs the policy itself. Everywhere the expert side
+comes before the policy side: update(state, expert, policy, key), data_loss(logits_expert,
+logits_policy, ...), regulariser(params, expert, policy, key).
 
-`discriminator(...)` builds the common case - one network trained by a logistic loss plus
-regularisers - from a logit function and a reward function; `chain(...)` runs several in order.
+A discriminator is first a `Discriminator` value: its parts as pure functions (network init,
+logits, reward, the data loss, regularisers, ...). `discriminator(parts, optimizer, ...)` trains
+them; a variant of a shipped one is `parts._replace(data_loss=...)` or `add_regularisers(parts,
+...)`. `chain(...)` runs several estimators in order.
 """
 from __future__ import annotations
 
@@ -44,6 +48,39 @@ class DiscriminatorState(NamedTuple):
 Regulariser = Callable[[Any, Transition, Transition, jax.Array], jax.Array]
 
 
+class Discriminator(NamedTuple):
+    """The parts of one discriminator (expert = 1, policy = 0), each a pure function:
+
+    init(key, sample: Transition) -> params
+    logits(params, batch [B]) -> [B], or ([B], extras): per-row values computed on the way to the
+        logit (e.g. a potential h(s)) that regularisers read from `batch.extras`; they are computed
+        once per minibatch and differentiated through, so a penalty on them shares the logit's passes.
+    reward(params, batch [B]) -> [B]: the reward handed on (to the policy, or to later estimators).
+    data_loss(logits_expert [B], logits_policy [B], weight_expert, weight_policy) -> []: the loss on the
+        data (default `losses.logistic_loss`; weights are [B] or None, e.g. absorbing self-loops).
+    regularisers: `Regulariser`s, added to the data loss.
+    annotate(params, batch) -> batch, or None: extras for estimators chained after this one.
+    prepare(params, batch) -> batch, or None: once per update on both full batches with the params
+        from before it, e.g. to fix a bootstrap target for all the update's steps.
+    networks: named functions of (params, *inputs) that the parts are built on (e.g. CAIRL's
+        "potential": h(params, obs)), for regularisers written outside, like `gradient_penalty`.
+    """
+
+    init: Callable
+    logits: Callable
+    reward: Callable
+    data_loss: Callable = losses.logistic_loss
+    regularisers: tuple = ()
+    annotate: Callable | None = None
+    prepare: Callable | None = None
+    networks: dict = {}
+
+
+def add_regularisers(parts: Discriminator, *regularisers: Regulariser) -> Discriminator:
+    """`parts` with `regularisers` added to its loss."""
+    return parts._replace(regularisers=tuple(parts.regularisers) + tuple(regularisers))
+
+
 def sample_rows(key, batch: Transition, size: int) -> Transition:
     """`size` rows drawn uniformly with replacement from a [N] batch."""
     n = batch.obs.shape[0]
@@ -51,45 +88,32 @@ def sample_rows(key, batch: Transition, size: int) -> Transition:
     return jax.tree_util.tree_map(lambda x: x[idx], batch)
 
 
-def discriminator(
-    init_params: Callable[[jax.Array, Transition], Any],
-    logits: Callable[[Any, Transition], jax.Array],
-    reward: Callable[[Any, Transition], jax.Array],
-    optimizer: optax.GradientTransformation,
-    *,
-    num_steps: int,
-    minibatch_size: int,
-    regularisers: Sequence[Regulariser] = (),
-    annotate: Callable[[Any, Transition], Transition] | None = None,
-    prepare: Callable[[Any, Transition], Transition] | None = None,
-) -> RewardEstimator:
-    """A logistic discriminator, expert = 1, policy = 0, trained for `num_steps` minibatch steps.
+def discriminator(parts: Discriminator, optimizer: optax.GradientTransformation, *, num_steps: int,
+                  minibatch_size: int) -> RewardEstimator:
+    """Trains `parts` for `num_steps` minibatch steps per update, `minibatch_size` rows of each side:
 
-    loss(params) = logistic_loss(logits(expert), logits(policy)) + sum_k reg_k(params, ...);
-    logits(params, batch) returns [B], or ([B], extras): per-row values computed on the way to the
-    logit (e.g. a potential h(s)) that the regularisers then read from `batch.extras`. They are
-    computed once per minibatch and differentiated through, so a penalty on them shares the logit's
-    forward and backward passes instead of running the network again; their means are reported as
-    metrics `expert_<name>` / `policy_<name>`, next to the mean logits `expert_logit` / `policy_logit`;
-    rows may carry `extras["weight"]` (e.g. absorbing self-loops), used by the logistic loss.
-    prepare(params, batch) -> batch runs once per update on both full batches with the parameters
-    from before the update, e.g. to fix a bootstrap target for all `num_steps` steps.
+    loss(params) = data_loss(logits(expert), logits(policy)) + sum_k reg_k(params, expert, policy, key).
+
+    Metrics: `loss` (the data loss), `reg`, `expert_acc` / `policy_acc` (logit > 0 / < 0), the mean
+    logits `expert_logit` / `policy_logit`, and the means of the logit's extras as `expert_<name>` /
+    `policy_<name>` (worth watching for drift, e.g. CAIRL's potential).
     """
+    p = parts
 
     def init(key, sample):
-        params = init_params(key, sample)
+        params = p.init(key, sample)
         return DiscriminatorState(params, optimizer.init(params))
 
     def scored(params, batch):
-        out = logits(params, batch)
+        out = p.logits(params, batch)
         return (out[0], out[1]) if isinstance(out, tuple) else (out, {})
 
     def loss_fn(params, expert, policy, key):
         (le, e_extras), (lp, p_extras) = scored(params, expert), scored(params, policy)
         expert, policy = with_extras(expert, **e_extras), with_extras(policy, **p_extras)
-        data_loss = losses.logistic_loss(le, lp, expert.extras.get("weight"), policy.extras.get("weight"))
-        keys = jax.random.split(key, max(len(regularisers), 1))
-        reg = sum((r(params, expert, policy, k) for r, k in zip(regularisers, keys)), jnp.zeros(()))
+        data_loss = p.data_loss(le, lp, expert.extras.get("weight"), policy.extras.get("weight"))
+        keys = jax.random.split(key, max(len(p.regularisers), 1))
+        reg = sum((r(params, expert, policy, k) for r, k in zip(p.regularisers, keys)), jnp.zeros(()))
         metrics = {
             "loss": data_loss,
             "reg": reg,
@@ -98,14 +122,13 @@ def discriminator(
             "expert_logit": jnp.mean(le),
             "policy_logit": jnp.mean(lp),
         }
-        # The logit's own by-products (e.g. CAIRL's potential) are worth watching for drift.
         metrics.update({f"expert_{k}": jnp.mean(v) for k, v in e_extras.items()})
         metrics.update({f"policy_{k}": jnp.mean(v) for k, v in p_extras.items()})
         return data_loss + reg, metrics
 
-    def update(state, policy, expert, key):
-        if prepare is not None:
-            policy, expert = prepare(state.params, policy), prepare(state.params, expert)
+    def update(state, expert, policy, key):
+        if p.prepare is not None:
+            expert, policy = p.prepare(state.params, expert), p.prepare(state.params, policy)
 
         def step(carry, k):
             params, opt_state = carry
@@ -120,10 +143,10 @@ def discriminator(
         return DiscriminatorState(params, opt_state), jax.tree_util.tree_map(jnp.mean, metrics)
 
     def reward_fn(state, batch):
-        return reward(state.params, batch)
+        return p.reward(state.params, batch)
 
     def annotate_fn(state, batch):
-        return batch if annotate is None else annotate(state.params, batch)
+        return batch if p.annotate is None else p.annotate(state.params, batch)
 
     return RewardEstimator(init, update, reward_fn, annotate_fn)
 
@@ -146,12 +169,12 @@ def chain(*named: tuple[str, RewardEstimator]) -> RewardEstimator:
             states.append(s)
         return tuple(states)
 
-    def update(states, policy, expert, key):
+    def update(states, expert, policy, key):
         keys = jax.random.split(key, len(ests))
         new_states, metrics = [], {}
         for name, est, s, k in zip(names, ests, states, keys):
-            s, m = est.update(s, policy, expert, k)
-            policy, expert = est.annotate(s, policy), est.annotate(s, expert)
+            s, m = est.update(s, expert, policy, k)
+            expert, policy = est.annotate(s, expert), est.annotate(s, policy)
             new_states.append(s)
             metrics.update({f"{name}/{key_}": v for key_, v in m.items()})
         return tuple(new_states), metrics

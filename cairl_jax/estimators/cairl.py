@@ -19,7 +19,7 @@ import optax
 from cairl_jax import distributions as dist
 from cairl_jax import losses
 from cairl_jax.estimators.airl import ShapedRewardNet, init_shaped, sa_inputs
-from cairl_jax.estimators.base import RewardEstimator, chain, discriminator, gradient_penalty, with_extras
+from cairl_jax.estimators.base import Discriminator, RewardEstimator, chain, discriminator, gradient_penalty, with_extras
 from cairl_jax.networks import HIDDEN, scalar_mlp
 from cairl_jax.types import Transition
 
@@ -29,8 +29,9 @@ POTENTIAL = "potential"  # h_psi(s) of a minibatch row, from the logit's pass (s
 REWARD_PRE = "reward_preactivation"  # r_theta's output before the softplus, likewise
 
 
-def state_discriminator(optimizer, *, num_steps, minibatch_size, gp_coef, hidden=HIDDEN) -> RewardEstimator:
-    """D_phi(s) = sigmoid(d_phi(s)); annotates batches with extras["state_logit"] = d_phi(s)."""
+def state_discriminator(*, gp_coef, hidden=HIDDEN) -> Discriminator:
+    """D_phi(s) = sigmoid(d_phi(s)), logistic loss and a gradient penalty; annotates batches with
+    extras["state_logit"] = d_phi(s); networks["logit"](params, obs) = d_phi."""
     net = scalar_mlp(hidden)
 
     def logit_of_obs(params, obs):
@@ -42,12 +43,9 @@ def state_discriminator(optimizer, *, num_steps, minibatch_size, gp_coef, hidden
     def annotate(params, batch):
         return with_extras(batch, **{STATE_LOGIT: jax.lax.stop_gradient(logits(params, batch))})
 
-    return discriminator(
-        lambda key, sample: net.init(key, sample.obs), logits, logits, optimizer,
-        num_steps=num_steps, minibatch_size=minibatch_size,
-        regularisers=[gradient_penalty(lambda b: b.obs, logit_of_obs, gp_coef)],
-        annotate=annotate,
-    )
+    return Discriminator(init=lambda key, sample: net.init(key, sample.obs), logits=logits, reward=logits,
+                         regularisers=(gradient_penalty(lambda b: b.obs, logit_of_obs, gp_coef),),
+                         annotate=annotate, networks={"logit": logit_of_obs})
 
 
 def cairl_logit(f, state_logit, log_prob, log_u):
@@ -55,21 +53,30 @@ def cairl_logit(f, state_logit, log_prob, log_u):
     return f - (-state_logit + log_prob - log_u)
 
 
-def reward_discriminator(optimizer, *, gamma, num_steps, minibatch_size, gp_coef, shaping_coef,
-                         softplus: bool = True, activation_coef=0.0, hidden=HIDDEN) -> RewardEstimator:
+def reward_discriminator(*, gamma, gp_coef, shaping_coef, softplus: bool = True, activation_coef=0.0,
+                         hidden=HIDDEN) -> Discriminator:
+    """D_theta,psi of Eq. 7 (reads extras["state_logit"], so it runs after `state_discriminator` in a
+    chain): logistic loss + shaping penalty + activation penalty + gradient penalty on r - h; reward
+    r_theta(s, a). Its logits' extras: "potential" h_psi(s), "reward_preactivation". networks:
+    "reward" r_theta(params, obs, action), "potential" h_psi(params, obs)."""
     net = ShapedRewardNet(tuple(hidden), softplus)
 
+    def r(params, obs, action):
+        return net.apply(params, obs, action, method=ShapedRewardNet.reward)
+
+    def h(params, obs):
+        return net.apply(params, obs, method=ShapedRewardNet.potential)
+
     def prepare(params, batch: Transition):
-        h_next = net.apply(params, batch.next_obs, method=ShapedRewardNet.potential)
-        return with_extras(batch, **{TARGET_POTENTIAL: losses.target_potential(h_next, batch.terminated)})
+        return with_extras(batch, **{TARGET_POTENTIAL: losses.target_potential(h(params, batch.next_obs), batch.terminated)})
 
     def logits(params, batch):
-        r, pre = net.apply(params, batch.obs, batch.action, method=ShapedRewardNet.reward_and_preactivation)
-        h = net.apply(params, batch.obs, method=ShapedRewardNet.potential)
-        f = r + gamma * batch.extras[TARGET_POTENTIAL] - h
+        r_sa, pre = net.apply(params, batch.obs, batch.action, method=ShapedRewardNet.reward_and_preactivation)
+        h_s = h(params, batch.obs)
+        f = r_sa + gamma * batch.extras[TARGET_POTENTIAL] - h_s
         log_u = dist.log_uniform_density(batch.action.shape[-1])
         # h and the pre-activation go to the penalties below through extras: one pass of each net.
-        return cairl_logit(f, batch.extras[STATE_LOGIT], batch.log_prob, log_u), {POTENTIAL: h, REWARD_PRE: pre}
+        return cairl_logit(f, batch.extras[STATE_LOGIT], batch.log_prob, log_u), {POTENTIAL: h_s, REWARD_PRE: pre}
 
     def shaping(params, expert, policy, key):
         del params, key
@@ -82,26 +89,21 @@ def reward_discriminator(optimizer, *, gamma, num_steps, minibatch_size, gp_coef
 
     def r_minus_h(params, x):
         obs, action = x
-        return net.apply(params, obs, action, method=ShapedRewardNet.reward) - net.apply(
-            params, obs, method=ShapedRewardNet.potential)
+        return r(params, obs, action) - h(params, obs)
 
-    def reward(params, batch):
-        return net.apply(params, batch.obs, batch.action, method=ShapedRewardNet.reward)
-
-    return discriminator(
-        init_shaped(net), logits, reward, optimizer,
-        num_steps=num_steps, minibatch_size=minibatch_size,
-        regularisers=[shaping, activation, gradient_penalty(sa_inputs, r_minus_h, gp_coef)],
-        prepare=prepare,
-    )
+    return Discriminator(init=init_shaped(net), logits=logits, reward=lambda params, b: r(params, b.obs, b.action),
+                         regularisers=(shaping, activation, gradient_penalty(sa_inputs, r_minus_h, gp_coef)),
+                         prepare=prepare, networks={"reward": r, "potential": h})
 
 
 def cairl(state_optimizer: optax.GradientTransformation, reward_optimizer: optax.GradientTransformation, *,
           gamma, num_steps, minibatch_size, gp_coef, shaping_coef, softplus=True, activation_coef=0.0,
           hidden=HIDDEN) -> RewardEstimator:
-    common = dict(num_steps=num_steps, minibatch_size=minibatch_size, gp_coef=gp_coef, hidden=hidden)
+    """chain(("state", D_phi), ("reward", D_theta,psi)), each trained `num_steps` steps per update."""
+    steps = dict(num_steps=num_steps, minibatch_size=minibatch_size)
     return chain(
-        ("state", state_discriminator(state_optimizer, **common)),
-        ("reward", reward_discriminator(reward_optimizer, gamma=gamma, shaping_coef=shaping_coef,
-                                        softplus=softplus, activation_coef=activation_coef, **common)),
+        ("state", discriminator(state_discriminator(gp_coef=gp_coef, hidden=hidden), state_optimizer, **steps)),
+        ("reward", discriminator(reward_discriminator(gamma=gamma, gp_coef=gp_coef, shaping_coef=shaping_coef,
+                                                      softplus=softplus, activation_coef=activation_coef, hidden=hidden),
+                                 reward_optimizer, **steps)),
     )

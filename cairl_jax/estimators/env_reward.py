@@ -17,7 +17,7 @@ def env_reward() -> RewardEstimator:
     def init(key, sample: Transition):
         return ()
 
-    def update(state, policy: Transition, expert: Transition, key):
+    def update(state, expert: Transition, policy: Transition, key):
         return state, {}
 
     def reward(state, batch: Transition):

@@ -1,0 +1,30 @@
+"""GAIL with a positive-unlabelled discriminator loss (Xu & Denil, 2019): the policy's rows are
+unlabelled, a share `prior` of them taken to be expert-like.
+
+    python examples/pugail.py --iterations 50
+"""
+import jax
+import jax.numpy as jnp
+
+from cairl_jax.estimators import disc_optimizer, discriminator, gail_discriminator
+
+
+def pu_loss(prior=0.5, beta=0.0):
+    """prior E_E[-log D] + max(-beta, E_pi[-log(1 - D)] - prior E_E[-log(1 - D)]), D = sigmoid(d)."""
+    def loss(logits_expert, logits_policy, weight_expert=None, weight_policy=None):
+        positive = prior * jnp.mean(jax.nn.softplus(-logits_expert))
+        unlabelled = jnp.mean(jax.nn.softplus(logits_policy)) - prior * jnp.mean(jax.nn.softplus(logits_expert))
+        return positive + jnp.maximum(-beta, unlabelled)
+    return loss
+
+
+def pu_gail(config, hp, prior=0.5):
+    parts = gail_discriminator(gp_coef=hp.gp_coef, hidden=config.hidden)._replace(data_loss=pu_loss(prior))
+    return discriminator(parts, disc_optimizer(hp.disc_lr), num_steps=config.disc_steps,
+                         minibatch_size=config.disc_minibatch)
+
+
+if __name__ == "__main__":
+    import train_on_multigoal  # beside this file
+
+    train_on_multigoal.cli(pu_gail, "entropy", __doc__)
