@@ -17,7 +17,8 @@ import jax.numpy as jnp
 from cairl_jax import distributions as dist
 from cairl_jax import losses, normalization, ppo, rollout
 from cairl_jax.config import Config, HParams
-from cairl_jax.estimators import ALGOS, RewardEstimator
+from cairl_jax.estimators import RewardEstimator
+from cairl_jax.estimators import resolve as resolve_algo
 from cairl_jax.estimators.base import sample_rows
 from cairl_jax.networks import MLP, Policy, tanh_gaussian_policy, tanh_gmm_policy
 from cairl_jax.types import Transition
@@ -91,15 +92,14 @@ def _flatten(tree):
 def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regulariser: str | None = None) -> Trainer:
     """Builds the pure training functions for `config` on `env`.
 
-    estimator: hparams -> RewardEstimator; defaults to the registered `config.algo`. A custom
+    estimator: hparams -> RewardEstimator; defaults to `config.algo`'s (a registered name, or
+    "package.module:name" of an `estimators.Algo`, see `estimators.resolve`). A custom
     method passes its own (see examples/custom_method.py). regulariser: "kl" | "entropy" | "none"
     for the policy's per-step term; defaults to the algo's.
     """
     config.validate()
     if estimator is None or regulariser is None:
-        if config.algo not in ALGOS:
-            raise ValueError(f"unknown algo {config.algo!r}; valid: {', '.join(ALGOS)}")
-        algo = ALGOS[config.algo]
+        algo = resolve_algo(config.algo)
         estimator = estimator or (lambda hp: algo.build(config, hp))
         regulariser = regulariser or algo.regulariser
     is_bc = estimator(HParams()) is None

@@ -1,10 +1,11 @@
 """GAIL with a least-squares discriminator loss (LSGAN, Mao et al., 2017): only the data loss changes.
 
     python examples/lsgail.py --iterations 50
+    python -m experiments.run --env multigoal --algo examples.lsgail:LS_GAIL   # with the run's outputs
 """
 import jax.numpy as jnp
 
-from cairl_jax.estimators import disc_optimizer, discriminator, gail_discriminator
+from cairl_jax.estimators import Algo, disc_optimizer, discriminator, gail_discriminator
 
 
 def least_squares_loss(logits_expert, logits_policy, weight_expert=None, weight_policy=None):
@@ -17,6 +18,8 @@ def ls_gail(config, hp):
     return discriminator(parts, disc_optimizer(hp.disc_lr), num_steps=config.disc_steps,
                          minibatch_size=config.disc_minibatch)
 
+
+LS_GAIL = Algo(build=ls_gail, regulariser="entropy", description="GAIL with a least-squares discriminator loss")
 
 if __name__ == "__main__":
     import train_on_multigoal  # beside this file

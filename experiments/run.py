@@ -39,6 +39,7 @@ import time
 
 from cairl_jax.config import Config, HParams
 from cairl_jax.estimators import ALGOS
+from cairl_jax.estimators import resolve as resolve_algo
 
 import envs_mjx
 from experiments import common
@@ -65,7 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
     algos = "; ".join(f"{k}: {v.description}" for k, v in ALGOS.items())
     p.add_argument("--env", default="multigoal", help=f"task; one of {', '.join(CHOICE_ENVS)} (default multigoal)")
     p.add_argument("--algo", default=None, help=f"method (default: cairl on goal tasks, cairl_softplus -- the "
-                   f"paper's r_theta -- on MuJoCo tasks); one of: {algos}")
+                   f"paper's r_theta -- on MuJoCo tasks); one of: {algos}; or a method of your own as "
+                   "package.module:name of a cairl_jax.estimators.Algo, e.g. examples.lsgail:LS_GAIL")
     p.add_argument("--seeds", type=int, default=1, help="number of seeds, trained as one vmapped program (default 1)")
     p.add_argument("--seed", type=int, default=0, help="base random seed; seed i uses split(PRNGKey(seed))[i] (default 0)")
     p.add_argument("--iterations", type=int, default=None, help="training iterations (default: per env, see README)")
@@ -228,7 +230,13 @@ def parse(argv=None):
     if args.algo is None:
         args.algo = common.env_defaults(args.env)["algo"]
     if args.algo not in ALGOS:
-        parser.error(f"--algo: unknown algo {args.algo!r}; valid choices: {', '.join(ALGOS)}")
+        if ":" not in args.algo:
+            parser.error(f"--algo: unknown algo {args.algo!r}; valid choices: {', '.join(ALGOS)}, or "
+                         "package.module:name of a cairl_jax.estimators.Algo")
+        try:
+            resolve_algo(args.algo)
+        except ValueError as e:
+            parser.error(f"--algo: {e}")
     defaults = common.env_defaults(args.env)
     goal_task = args.env in common.GOAL_TASKS
     if args.resume is None and args.demos_file is not None and args.demos is not None:
@@ -273,7 +281,7 @@ def parse(argv=None):
     _check_demos(parser, args, goal_task)
     hparams = HParams(alpha=args.alpha, policy_lr=args.policy_lr, disc_lr=args.disc_lr, gp_coef=args.gp_coef,
                       shaping_coef=args.shaping_coef, activation_coef=args.activation_coef)
-    name = args.name or f"{args.env}-{args.algo}-{time.strftime('%Y%m%d-%H%M%S')}"
+    name = args.name or f"{args.env}-{args.algo.replace(':', '.')}-{time.strftime('%Y%m%d-%H%M%S')}"
     if os.sep in name or name.startswith("."):
         parser.error(f"--name: {name!r} must be a plain directory name")
     final_dir = os.path.join(args.out, name)
@@ -473,7 +481,7 @@ def main(argv=None) -> int:
                 plots.trajectories(env, ev["positions"][0], ev["length"][0], os.path.join(work_dir, "trajectories.png"),
                                    title)
                 if first.estimator_state is not None:
-                    est = ALGOS[args.algo].build(config, hparams.as_arrays())
+                    est = resolve_algo(args.algo).build(config, hparams.as_arrays())
                     plots.reward_field(env, est, first.estimator_state, trainer.policy, first.params["policy"],
                                        first.obs_stats, os.path.join(work_dir, "reward.png"), f"learned reward: {title}")
             else:
@@ -618,7 +626,7 @@ def _write_artifacts(args, config, hparams, states, result, work_dir, argv) -> N
             save_reward(os.path.join(work_dir, common.artifact_name("reward", i, args.seeds)), args.algo,
                         seed_state.estimator_state, seed_state.obs_stats,
                         {**common_meta, "gamma": config.gamma, "alpha": float(hparams.alpha),
-                         "regulariser": ALGOS[args.algo].regulariser, "seed_index": i, **made})
+                         "regulariser": resolve_algo(args.algo).regulariser, "seed_index": i, **made})
 
 
 def _render_policy(args, config, trainer, state, work_dir) -> None:

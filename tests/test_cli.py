@@ -36,6 +36,27 @@ def test_bad_flags_exit_2_with_message_and_write_nothing(argv, message, tmp_path
     assert os.listdir(tmp_path) == []
 
 
+def test_a_users_method_runs_by_module_and_name_and_bad_ones_are_named(tmp_path, capsys, monkeypatch):
+    """`--algo package.module:name` of an `estimators.Algo` trains like a shipped method, with the
+    run's outputs (no reward file: its reward's kind is unknown to the loader)."""
+    monkeypatch.syspath_prepend(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    argv = ["--env", "multigoal", "--algo", "examples.lsgail:LS_GAIL", "--iterations", "2", "--num-envs", "8",
+            "--unroll-length", "8", "--demos", "20", "--eval-episodes", "10", "--chunk", "1", "--no-plots",
+            "--out", str(tmp_path), "--name", "ls"]
+    assert run.main(argv) == 0
+    out = tmp_path / "ls"
+    assert json.loads((out / "config.json").read_text())["config"]["algo"] == "examples.lsgail:LS_GAIL"
+    assert (out / "policy.npz").is_file() and not (out / "reward.npz").exists()
+    assert "est/loss" in json.loads((out / "metrics.jsonl").read_text().splitlines()[0])
+    for algo, message in [("nomodule_xyz:X", "cannot import module 'nomodule_xyz'"),
+                          ("examples.lsgail:NOPE", "has no 'NOPE'"),
+                          ("examples.lsgail:ls_gail", "ls_gail is a function, not a cairl_jax.estimators.Algo")]:
+        with pytest.raises(SystemExit) as exc:
+            run.main(["--algo", algo, "--out", str(tmp_path / "bad")])
+        assert exc.value.code == 2 and message in capsys.readouterr().err, algo
+    assert not (tmp_path / "bad").exists()
+
+
 def test_out_that_is_a_file_or_below_one_exits_2_naming_it(tmp_path, capsys):
     afile = tmp_path / "afile"
     afile.write_text("x")

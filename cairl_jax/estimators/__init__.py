@@ -1,6 +1,7 @@
 """The methods of the paper as `RewardEstimator` values, and the registry the CLI uses."""
 from __future__ import annotations
 
+import importlib
 from typing import Callable, NamedTuple
 
 import optax
@@ -62,7 +63,27 @@ ALGOS: dict[str, Algo] = {
     "bc": Algo(lambda c, hp: None, "none", "behavioural cloning (max likelihood on the demos)"),
 }
 
-__all__ = ["ALGOS", "Algo", "Discriminator", "POTENTIAL", "RewardEstimator", "STATE_LOGIT", "add_regularisers", "airl",
+def resolve(name: str) -> Algo:
+    """The method `name`: a registered one (`ALGOS`), or "package.module:attr" naming an `Algo` value
+    defined outside this package (imported on the way), e.g. "examples.lsgail:LS_GAIL".
+    Raises ValueError naming what is wrong."""
+    if name in ALGOS:
+        return ALGOS[name]
+    if ":" not in name:
+        raise ValueError(f"unknown algo {name!r}; valid: {', '.join(ALGOS)}, or package.module:name of an Algo")
+    module, _, attr = name.partition(":")
+    try:
+        value = getattr(importlib.import_module(module), attr)
+    except ImportError as e:
+        raise ValueError(f"algo {name!r}: cannot import module {module!r} ({e})") from None
+    except AttributeError:
+        raise ValueError(f"algo {name!r}: module {module!r} has no {attr!r}") from None
+    if not isinstance(value, Algo):
+        raise ValueError(f"algo {name!r}: {attr} is a {type(value).__name__}, not a cairl_jax.estimators.Algo")
+    return value
+
+
+__all__ = ["ALGOS", "Algo", "resolve", "Discriminator", "POTENTIAL", "RewardEstimator", "STATE_LOGIT", "add_regularisers", "airl",
            "airl_discriminator", "cairl", "chain", "disc_optimizer", "discriminator", "env_reward", "fairl",
            "fairl_discriminator", "gail", "gail_discriminator", "gradient_penalty", "obs_action", "reward_discriminator",
            "rewards", "sa_discriminator", "state_discriminator", "with_absorbing_state", "with_extras"]
