@@ -106,21 +106,6 @@ def constrain(state, shard: str | None, m: Mesh, seed_axis: bool = True):
     return jax.lax.with_sharding_constraint(state, _full(prefix, state))
 
 
-def shard_seeds(states, m: Mesh):
-    """A vmapped TrainState (or any pytree with a leading [S] on every leaf) split along S over `m`."""
-    s = jax.tree_util.tree_leaves(states)[0].shape[0]
-    check_divisible("seeds", m, seeds=s)
-    return jax.device_put(states, split(m, 0))
-
-
-def shard_envs(state, m: Mesh, seed_axis: bool = False):
-    """A TrainState with `state.envs` split along num_envs over `m`, the rest replicated.
-    seed_axis: the state is vmapped ([S, num_envs, ...] env leaves)."""
-    num_envs = jax.tree_util.tree_leaves(state.envs)[0].shape[1 if seed_axis else 0]
-    check_divisible("envs", m, num_envs=num_envs)
-    return place(state, "envs", m, seed_axis)
-
-
 def jit_functions(trainer, shard: str | None, m: Mesh | None = None, *, seeds: int | None = None,
                   num_envs: int | None = None, donate: bool = True):
     """(init, run), jitted for the layout `shard` on mesh `m` (default: all local devices).

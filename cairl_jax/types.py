@@ -1,14 +1,11 @@
 """Typed pytrees that flow between the modules."""
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import jax
 
 Array = jax.Array
-PRNGKey = jax.Array
-Params = Any
-Metrics = dict
 
 
 class Transition(NamedTuple):
