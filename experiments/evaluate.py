@@ -103,15 +103,8 @@ def parse(argv=None):
     args.env = args.env or metadata["env"]
     if args.env not in envs_mjx.ENV_NAMES:
         parser.error(f"--env: unknown task {args.env!r}; valid: {', '.join(envs_mjx.ENV_NAMES)}")
-    task_params = envs_mjx.params(args.env)
     trained = metadata.get("env_params", {}) if args.env == metadata["env"] else {}
-    args.task_params = {}
-    for name in TASK_PARAMS:
-        value = getattr(args, name)
-        if value is not None and name not in task_params:
-            parser.error(f"--{name}: {args.env} has no parameter {name!r}; its parameters: {', '.join(task_params)}")
-        if name in task_params:
-            args.task_params[name] = value if value is not None else trained.get(name, task_params[name])
+    args.task_params = _task_params(parser, args, trained)
     mujoco = envs_mjx.has_physics(args.env)
     if not mujoco:
         if args.physics not in (None, "none"):
@@ -149,6 +142,18 @@ def parse(argv=None):
     if args.video is not None:
         _writable_file(parser, "video", args.video, ".gif")
     return args, metadata
+
+
+def _task_params(parser, args, trained: dict) -> dict:
+    """theta / k for args.env: the flag's value, else the policy's own (`trained`), else the task's."""
+    task_params, out = envs_mjx.params(args.env), {}
+    for name in TASK_PARAMS:
+        value = getattr(args, name)
+        if value is not None and name not in task_params:
+            parser.error(f"--{name}: {args.env} has no parameter {name!r}; its parameters: {', '.join(task_params)}")
+        if name in task_params:
+            out[name] = value if value is not None else trained.get(name, task_params[name])
+    return out
 
 
 def make_env(args, physics):

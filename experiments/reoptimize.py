@@ -24,11 +24,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import datetime
+import functools
 import json
 import os
 import shutil
 import sys
 import time
+from typing import Callable, NamedTuple
 
 import envs_mjx
 from experiments import common
@@ -101,17 +103,7 @@ def parse(argv=None):
     args.env = args.env or run_config.env
     if args.env not in envs_mjx.ENV_NAMES:
         parser.error(f"--env: unknown task {args.env!r}; valid: {', '.join(envs_mjx.ENV_NAMES)}")
-    task_params = envs_mjx.params(args.env)
-    same_task = args.env == run_config.env
-    env_params = {k: v for k, v in run_config.env_params} if same_task else {}
-    if "physics" in task_params and "physics" not in env_params:
-        env_params["physics"] = dict(run_config.env_params).get("physics", "fast")
-    for name in ("theta", "k"):
-        value = getattr(args, name)
-        if value is not None:
-            if name not in task_params:
-                parser.error(f"--{name}: {args.env} has no parameter {name!r}; its parameters: {', '.join(task_params)}")
-            env_params[name] = value
+    env_params = _env_params(parser, args, run_config)
     try:
         env = envs_mjx.make(args.env, **env_params)
     except ValueError as e:
@@ -138,14 +130,40 @@ def parse(argv=None):
     return args, rewards
 
 
+def _env_params(parser, args, run_config) -> dict:
+    """The env params to re-optimise in: the run's (in the run's task), its physics preset, and the flags'."""
+    task_params = envs_mjx.params(args.env)
+    env_params = dict(run_config.env_params) if args.env == run_config.env else {}
+    if "physics" in task_params and "physics" not in env_params:
+        env_params["physics"] = dict(run_config.env_params).get("physics", "fast")
+    for name in ("theta", "k"):
+        value = getattr(args, name)
+        if value is not None:
+            if name not in task_params:
+                parser.error(f"--{name}: {args.env} has no parameter {name!r}; its parameters: {', '.join(task_params)}")
+            env_params[name] = value
+    return env_params
+
+
 def _chunks(iterations: int, evals: int) -> list:
     """Iterations per chunk: `evals` chunks as even as they go (at most two sizes: two compilations)."""
     base, extra = divmod(iterations, evals)
     return [base + 1] * extra + [base] * (evals - extra)
 
 
-def main(argv=None) -> int:
-    args, rewards = parse(argv)
+class Programs(NamedTuple):
+    """The compiled pieces of a re-optimisation: the learner on a reward file's parameters (rp, rs),
+    PPO on the true reward, and the evaluation in the true env (its score dict per policy)."""
+
+    init_learner: Callable  # (rp, rs, key) -> TrainState
+    run_learner: Callable  # (rp, rs, state, n) -> (state, metrics [n])
+    init_oracle: Callable  # key -> TrainState
+    run_oracle: Callable  # (state, n) -> (state, metrics [n])
+    score: Callable  # (policy params, obs stats) -> {"return", "length", and "success" or "distance"}
+    alpha: float
+
+
+def programs(args, rewards) -> Programs:
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -153,36 +171,28 @@ def main(argv=None) -> int:
     from cairl_jax import rollout
     from cairl_jax.config import HParams
     from cairl_jax.estimators import env_reward
-    from cairl_jax.policy_io import load_policy, save_policy
     from cairl_jax.reward_io import with_learned_reward
     from cairl_jax.train import make_trainer
     from cairl_jax.types import Transition
 
-    config = args.config
-    env = common.make_env(config)
-    kind = rewards[0].kind
+    config, env, kind = args.config, common.make_env(args.config), rewards[0].kind
     hp_run = {k: float(v) for k, v in args.hparams.items() if k in HParams._fields}
-    hp = HParams(**{**hp_run, "alpha": float(rewards[0].metadata.get("alpha", hp_run.get("alpha", 1.0)))}).as_arrays()
+    alpha = float(rewards[0].metadata.get("alpha", hp_run.get("alpha", 1.0)))
+    hp = HParams(**{**hp_run, "alpha": alpha}).as_arrays()
     hp_oracle = HParams(**{**hp_run, "alpha": ORACLE_REWARD_SCALE}).as_arrays()
     # The trainer samples "expert" rows every step; PPO on a fixed reward ignores them.
     dummy = Transition(*(jnp.zeros((2,) + s) for s in [(env.observation_size,), (env.action_size,), (),
                                                         (env.observation_size,), (), (), ()]), extras={})
     apply = rewards[0].apply
 
-    def learner(reward_params, reward_stats):
+    def learner(reward_params, reward_stats):  # the reward's parameters are arguments: one program for every file
         wrapped = with_learned_reward(env, lambda o, a: apply(reward_params, reward_stats, o, a))
         return make_trainer(config, wrapped, estimator=lambda h: env_reward(), regulariser=REGULARISERS[kind])
 
     oracle = make_trainer(config, env, estimator=lambda h: env_reward(), regulariser="none")
-    policy = oracle.policy
-    init_learner = jax.jit(lambda rp, rs, key: learner(rp, rs).init(key, hp, dummy))
-    run_learner = jax.jit(lambda rp, rs, st, n: learner(rp, rs).run(st, hp, dummy, n), static_argnums=3)
-    init_oracle = jax.jit(lambda key: oracle.init(key, hp_oracle, dummy))
-    run_oracle = jax.jit(lambda st, n: oracle.run(st, hp_oracle, dummy, n), static_argnums=1)
     eval_key = jax.random.PRNGKey(20_000 + args.seed)
-    evaluate = jax.jit(lambda p, s: rollout.evaluate(env, policy, p, s, eval_key, args.eval_episodes,
+    evaluate = jax.jit(lambda p, s: rollout.evaluate(env, oracle.policy, p, s, eval_key, args.eval_episodes,
                                                      env.episode_length, "sample"))
-    goal_task = args.env in common.GOAL_TASKS
 
     def score(policy_params, obs_stats) -> dict:
         ev = jax.device_get(evaluate(policy_params, obs_stats))
@@ -193,68 +203,79 @@ def main(argv=None) -> int:
             out["distance"] = float(np.mean(ev["x_position"]))
         return out
 
+    return Programs(jax.jit(lambda rp, rs, key: learner(rp, rs).init(key, hp, dummy)),
+                    jax.jit(lambda rp, rs, st, n: learner(rp, rs).run(st, hp, dummy, n), static_argnums=3),
+                    jax.jit(lambda key: oracle.init(key, hp_oracle, dummy)),
+                    jax.jit(lambda st, n: oracle.run(st, hp_oracle, dummy, n), static_argnums=1), score, alpha)
+
+
+def train_curve(state, step, score, chunks, steps_per_iteration, progress):
+    """Trains `state` with step(state, n) over `chunks`, scoring the policy before and after each
+    chunk: (final state, [{"iteration", "env_steps", score..., "learned_return"}])."""
+    import numpy as np
+
+    curve = [{"iteration": 0, "env_steps": 0, **score(state.params["policy"], state.obs_stats)}]
+    for n in chunks:
+        state, metrics = step(state, n)
+        done = curve[-1]["iteration"] + n
+        curve.append({"iteration": done, "env_steps": done * steps_per_iteration,
+                      **score(state.params["policy"], state.obs_stats),
+                      # the training episodes' own return (of the learned reward, for a learner)
+                      "learned_return": common.finite_or_none(np.nanmean(np.asarray(metrics["episode_return"])))})
+        progress(curve[-1])
+    return state, curve
+
+
+def main(argv=None) -> int:
+    args, rewards = parse(argv)
+    import jax
+
+    from cairl_jax.policy_io import load_policy
+
+    config, kind = args.config, rewards[0].kind
+    env = common.make_env(config)
+    progs = programs(args, rewards)
     chunks = _chunks(config.num_iterations, args.evals)
-    steps_per_iteration = config.batch_size
     work = args.out + ".partial"
     shutil.rmtree(work, ignore_errors=True)
     os.makedirs(work)
     started = time.perf_counter()
     jobs = [(f"{kind} reward, seed {i}", i) for i in range(len(rewards))] + ([] if args.no_oracle else [("true reward", None)])
-    total_iterations = config.num_iterations * len(jobs)
     results = {"learned": [], "oracle": None}
     try:
         for j, (label, i) in enumerate(jobs):
             key = jax.random.PRNGKey(args.seed)  # every learner starts from the same policy and envs
             if i is None:
-                state = init_oracle(key)
-                step = lambda st, n: run_oracle(st, n)  # noqa: E731
+                state, step = progs.init_oracle(key), progs.run_oracle
             else:
                 rp, rs = rewards[i].params, rewards[i].obs_stats
-                state = init_learner(rp, rs, key)
-                step = lambda st, n, rp=rp, rs=rs: run_learner(rp, rs, st, n)  # noqa: E731
-            curve = [{"iteration": 0, "env_steps": 0, **score(state.params["policy"], state.obs_stats)}]
-            done = 0
-            for n in chunks:
-                state, metrics = step(state, n)
-                done += n
-                point = {"iteration": done, "env_steps": done * steps_per_iteration,
-                         **score(state.params["policy"], state.obs_stats)}
-                if i is not None:  # the learner's own (learned) episode return, for the record
-                    point["learned_return"] = common.finite_or_none(np.nanmean(np.asarray(metrics["episode_return"])))
-                curve.append(point)
+                state, step = progs.init_learner(rp, rs, key), functools.partial(progs.run_learner, rp, rs)
+
+            def progress(point, j=j, label=label):
                 spent = time.perf_counter() - started
-                finished = j * config.num_iterations + done
-                eta = spent / finished * (total_iterations - finished)
-                what = f"success {point['success']:.3f}" if goal_task else f"true return {point['return']:.1f}"
-                print(f"\rreoptimize {label}: iteration {done}/{config.num_iterations}, {what}, {spent:.0f} s, "
-                      f"ETA {eta:.0f} s", end="", file=sys.stderr, flush=True)
+                finished = j * config.num_iterations + point["iteration"]
+                what = f"success {point['success']:.3f}" if "success" in point else f"true return {point['return']:.1f}"
+                print(f"\rreoptimize {label}: iteration {point['iteration']}/{config.num_iterations}, {what}, "
+                      f"{spent:.0f} s, ETA {spent / finished * (config.num_iterations * len(jobs) - finished):.0f} s",
+                      end="", file=sys.stderr, flush=True)
+
+            state, curve = train_curve(state, step, progs.score, chunks, config.batch_size, progress)
             print(file=sys.stderr)
             entry = {"label": label, "final": curve[-1], "curve": curve}
             if i is None:
                 results["oracle"] = entry
-            else:
-                results["learned"].append({**entry, "reward_file": args.reward_files[i]})
-                save_policy(os.path.join(work, f"policy_seed{i}.npz"), state.params["policy"], state.obs_stats,
-                            {"env": args.env, "env_params": dict(config.env_params), "policy": config.policy,
-                             "num_modes": config.num_modes, "hidden": list(config.hidden),
-                             "observation_size": env.observation_size, "action_size": env.action_size,
-                             "reward_file": args.reward_files[i], "eval_return_mean": curve[-1]["return"],
-                             "command": _command(argv), "date": datetime.date.today().isoformat(),
-                             "device": jax.devices()[0].device_kind})
-        run_scores = []
-        for path in args.policy_files:
-            loaded = load_policy(path)
-            run_scores.append(score(loaded.params, loaded.obs_stats))
-        results["imitation"] = {"policy_files": args.policy_files, "per_seed": run_scores}
+                continue
+            results["learned"].append({**entry, "reward_file": args.reward_files[i]})
+            _save_policy(args, env, state, args.reward_files[i], curve[-1], os.path.join(work, f"policy_seed{i}.npz"),
+                         argv)
+        results["imitation"] = {"policy_files": args.policy_files, "per_seed": [
+            progs.score(p.params, p.obs_stats) for p in map(load_policy, args.policy_files)]}
         record = {"run": args.run, "env": args.env, "env_params": dict(config.env_params), "kind": kind,
-                  "algo": rewards[0].metadata["algo"], "regulariser": REGULARISERS[kind], "alpha": float(hp.alpha),
-                  "iterations": config.num_iterations, "env_steps": config.num_iterations * steps_per_iteration,
+                  "algo": rewards[0].metadata["algo"], "regulariser": REGULARISERS[kind], "alpha": progs.alpha,
+                  "iterations": config.num_iterations, "env_steps": config.num_iterations * config.batch_size,
                   "eval_episodes": args.eval_episodes, "command": _command(argv), "device": _device(),
                   "date": datetime.date.today().isoformat(), "seconds": time.perf_counter() - started, **results}
-        common.write_json(os.path.join(work, "reoptimize.json"), record)
-        lines = report(record)
-        common.write_atomic(os.path.join(work, "report.md"), "\n".join(lines) + "\n")
-        _plot(record, os.path.join(work, "curves.png"), goal_task)
+        lines = _write(record, work, args.env in common.GOAL_TASKS)
         if os.path.exists(args.out):
             shutil.rmtree(args.out)
         os.replace(work, args.out)
@@ -264,6 +285,26 @@ def main(argv=None) -> int:
     print("\n".join(lines[2:]))
     print(f"wrote {args.out}")
     return 0
+
+
+def _save_policy(args, env, state, reward_file, final, path, argv) -> None:
+    from cairl_jax.policy_io import save_policy
+
+    c = args.config
+    save_policy(path, state.params["policy"], state.obs_stats,
+                {"env": args.env, "env_params": dict(c.env_params), "policy": c.policy, "num_modes": c.num_modes,
+                 "hidden": list(c.hidden), "observation_size": env.observation_size, "action_size": env.action_size,
+                 "reward_file": reward_file, "eval_return_mean": final["return"], "command": _command(argv),
+                 "date": datetime.date.today().isoformat(), "device": _device()})
+
+
+def _write(record: dict, directory: str, goal_task: bool) -> list:
+    """reoptimize.json, report.md and curves.png in `directory`; returns the report's lines."""
+    common.write_json(os.path.join(directory, "reoptimize.json"), record)
+    lines = report(record)
+    common.write_atomic(os.path.join(directory, "report.md"), "\n".join(lines) + "\n")
+    _plot(record, os.path.join(directory, "curves.png"), goal_task)
+    return lines
 
 
 def _command(argv) -> str:

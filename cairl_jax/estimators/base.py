@@ -94,9 +94,8 @@ def discriminator(parts: Discriminator, optimizer: optax.GradientTransformation,
 
     loss(params) = data_loss(logits(expert), logits(policy)) + sum_k reg_k(params, expert, policy, key).
 
-    Metrics: `loss` (the data loss), `reg`, `expert_acc` / `policy_acc` (logit > 0 / < 0), the mean
-    logits `expert_logit` / `policy_logit`, and the means of the logit's extras as `expert_<name>` /
-    `policy_<name>` (worth watching for drift, e.g. CAIRL's potential).
+    Metrics: `loss` (the data loss), `reg`, `expert_acc` / `policy_acc` (logit > 0 / < 0), the mean logits
+    `expert_logit` / `policy_logit`, and the logit extras' means `expert_<name>` / `policy_<name>`.
     """
     p = parts
 
