@@ -22,8 +22,9 @@ install: $(PY)
 	fi
 	$(PY) -m pip install -q -e ".[dev,mjx,gym]"
 
-# Two test processes: while one compiles (single-threaded XLA), the other runs. On the 2-core CI
-# machine like CI's, cold compile cache: 644 s with 2 workers, 862 s serially (2026-12-12).
+# Two test processes: while one compiles (single-threaded XLA), the other runs. `bash .ci/run` on a
+# clean clone, 2-core machine like CI's, cold compile cache: 273 tests in 1675.5 s (2026-12-16;
+# over the 15-minute aim: most of it is compiling MJX programs).
 TEST_WORKERS ?= 2
 test:
 	$(PY) -m pytest -n $(TEST_WORKERS)
