@@ -27,3 +27,22 @@ def test_hopper_rollout_renders_to_a_png_strip(tmp_path):
     assert labelled.shape[:2] == (48 + 30, 3 * 64)
     band = labelled[:30, :, :3]
     assert band.min() < 0.5 and band.max() > 0.9  # dark text on a light band
+
+
+def test_render_episode_writes_labelled_frames_and_a_gif(tmp_path):
+    """The runs' policy.png / policy.gif and `experiments.evaluate --video`: one episode, 8 frames with
+    their time steps, and every 4th step animated."""
+    from PIL import Image
+
+    from experiments import common
+
+    env = envs_mjx.make("hopper", episode_length=9)
+    png, gif = tmp_path / "e.png", tmp_path / "e.gif"
+    common.render_episode(env, lambda k, obs: jax.numpy.zeros(env.action_size), jax.random.PRNGKey(0), str(png),
+                          str(gif), frames=4)
+    import matplotlib.image
+
+    strip = matplotlib.image.imread(str(png))
+    assert strip.shape[1] == 4 * 320 and strip.shape[0] == 240 + 30  # 4 frames side by side, a label band
+    with Image.open(gif) as g:
+        assert g.n_frames == 3  # steps 0, 4, 8 of the 10 states
