@@ -182,6 +182,7 @@ def bench_brax_ppo(args) -> dict:
     import functools
 
     import jax
+    import numpy as np
 
     shimmed = _shim_device_put_replicated(jax)
     from brax import envs as brax_envs

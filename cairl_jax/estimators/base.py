@@ -18,7 +18,7 @@ them; a variant of a shipped one is `parts._replace(data_loss=...)` or `add_regu
 """
 from __future__ import annotations
 
-from typing import Any, Callable, NamedTuple, Sequence
+from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
