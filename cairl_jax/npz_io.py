@@ -14,6 +14,32 @@ import numpy as np
 from flax import traverse_util
 
 PARAM_PREFIX = "param/"
+# The observation normaliser the networks were trained behind (cairl_jax.normalization.RunningStats).
+OBS_STATS_FIELDS = ("obs_mean", "obs_var", "obs_count")
+
+
+def obs_stats_fields(stats) -> dict:
+    """A RunningStats as the file's fixed fields."""
+    stats = jax.device_get(stats)
+    return {"obs_mean": np.asarray(stats.mean, np.float32), "obs_var": np.asarray(stats.var, np.float32),
+            "obs_count": np.asarray(stats.count, np.int32)}
+
+
+def obs_stats_from_fields(path, fields: dict, observation_size: int):
+    """The fields read back as a RunningStats, after checking their shapes against `observation_size`."""
+    from cairl_jax.normalization import RunningStats
+
+    for k in ("obs_mean", "obs_var"):
+        if fields[k].shape != (observation_size,):
+            raise ValueError(f"{path}: field {k!r} has shape {fields[k].shape}, expected ({observation_size},)")
+    return RunningStats(fields["obs_mean"], fields["obs_var"], fields["obs_count"])
+
+
+def check_metadata(metadata: dict, required: tuple, who: str) -> None:
+    """ValueError naming `who` (e.g. "save_policy") and the keys of `required` that `metadata` lacks."""
+    missing = [k for k in required if k not in metadata]
+    if missing:
+        raise ValueError(f"{who}: metadata lacks {', '.join(missing)}")
 
 
 def write(path, format_version: int, metadata: dict, fields: dict, params) -> None:

@@ -20,21 +20,13 @@ import jax
 from cairl_jax import normalization, npz_io
 
 FORMAT_VERSION = 1
-_FIELDS = ("obs_mean", "obs_var", "obs_count")
 REQUIRED_METADATA = ("env", "env_params", "policy", "hidden", "observation_size", "action_size")
 
 
 def save_policy(path, params, obs_stats: normalization.RunningStats, metadata: dict) -> None:
     """Writes `params` (a nested dict, e.g. `Policy.init`'s) and `obs_stats` to `path`, atomically."""
-    import numpy as np
-
-    missing = [k for k in REQUIRED_METADATA if k not in metadata]
-    if missing:
-        raise ValueError(f"save_policy: metadata lacks {', '.join(missing)}")
-    stats = jax.device_get(obs_stats)
-    npz_io.write(path, FORMAT_VERSION, metadata,
-                 {"obs_mean": np.asarray(stats.mean, np.float32), "obs_var": np.asarray(stats.var, np.float32),
-                  "obs_count": np.asarray(stats.count, np.int32)}, params)
+    npz_io.check_metadata(metadata, REQUIRED_METADATA, "save_policy")
+    npz_io.write(path, FORMAT_VERSION, metadata, npz_io.obs_stats_fields(obs_stats), params)
 
 
 def read_policy(path, template_params=None):
@@ -43,12 +35,8 @@ def read_policy(path, template_params=None):
     template_params (optional): params of the expected policy (e.g. `policy.init(key, obs_size)`);
     every leaf's path and shape must match. Raises ValueError naming the file and field.
     """
-    fields, flat, metadata = npz_io.read(path, "policy", FORMAT_VERSION, _FIELDS, REQUIRED_METADATA)
-    stats = normalization.RunningStats(fields["obs_mean"], fields["obs_var"], fields["obs_count"])
-    size = int(metadata["observation_size"])
-    for k in ("obs_mean", "obs_var"):
-        if fields[k].shape != (size,):
-            raise ValueError(f"{path}: field {k!r} has shape {fields[k].shape}, expected ({size},)")
+    fields, flat, metadata = npz_io.read(path, "policy", FORMAT_VERSION, npz_io.OBS_STATS_FIELDS, REQUIRED_METADATA)
+    stats = npz_io.obs_stats_from_fields(path, fields, int(metadata["observation_size"]))
     return npz_io.check_params(path, flat, template_params, "policy"), stats, metadata
 
 

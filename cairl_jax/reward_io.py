@@ -23,13 +23,11 @@ from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from cairl_jax import normalization, npz_io
 
 FORMAT_VERSION = 1
 KINDS = ("cairl", "airl", "gail", "fairl")
-_FIELDS = ("obs_mean", "obs_var", "obs_count")
 REQUIRED_METADATA = ("kind", "algo", "env", "env_params", "hidden", "softplus", "absorbing", "gamma",
                      "observation_size", "action_size")
 
@@ -58,13 +56,8 @@ def save_reward(path, algo: str, estimator_state, obs_stats: normalization.Runni
         raise ValueError(f"save_reward: algo {algo!r} has no reward to save; those that do: {', '.join(_ALGO_REWARDS)}")
     kind, softplus, absorbing, params_of = _ALGO_REWARDS[algo]
     metadata = {**metadata, "kind": kind, "algo": algo, "softplus": softplus, "absorbing": absorbing}
-    missing = [k for k in REQUIRED_METADATA if k not in metadata]
-    if missing:
-        raise ValueError(f"save_reward: metadata lacks {', '.join(missing)}")
-    stats = jax.device_get(obs_stats)
-    npz_io.write(path, FORMAT_VERSION, metadata,
-                 {"obs_mean": np.asarray(stats.mean, np.float32), "obs_var": np.asarray(stats.var, np.float32),
-                  "obs_count": np.asarray(stats.count, np.int32)}, params_of(estimator_state))
+    npz_io.check_metadata(metadata, REQUIRED_METADATA, "save_reward")
+    npz_io.write(path, FORMAT_VERSION, metadata, npz_io.obs_stats_fields(obs_stats), params_of(estimator_state))
 
 
 class LearnedReward(NamedTuple):
@@ -105,20 +98,17 @@ def _networks(metadata):
 
 def load_reward(path) -> LearnedReward:
     """The reward file at `path`, validated, as functions. Raises ValueError naming the file and field."""
-    fields, flat, metadata = npz_io.read(path, "reward", FORMAT_VERSION, _FIELDS, REQUIRED_METADATA)
+    fields, flat, metadata = npz_io.read(path, "reward", FORMAT_VERSION, npz_io.OBS_STATS_FIELDS, REQUIRED_METADATA)
     if metadata["kind"] not in KINDS:
         raise ValueError(f"{path}: field 'metadata' has kind {metadata['kind']!r}; valid: {', '.join(KINDS)}")
     obs_size, action_size = int(metadata["observation_size"]), int(metadata["action_size"])
-    for k in ("obs_mean", "obs_var"):
-        if fields[k].shape != (obs_size,):
-            raise ValueError(f"{path}: field {k!r} has shape {fields[k].shape}, expected ({obs_size},)")
+    stats = normalization.RunningStats(*(jnp.asarray(x) for x in npz_io.obs_stats_from_fields(path, fields, obs_size)))
     init, reward_of, potential_of = _networks(metadata)
     # An absorbing-state AIRL network reads one more input: the absorbing indicator (0 off it).
     net_obs_size = obs_size + bool(metadata["absorbing"])
     template = jax.eval_shape(lambda: init(jax.random.PRNGKey(0), jnp.zeros((1, net_obs_size)),
                                            jnp.zeros((1, action_size))))
     params = jax.tree_util.tree_map(jnp.asarray, npz_io.check_params(path, flat, template, "reward"))
-    stats = normalization.RunningStats(*(jnp.asarray(fields[k]) for k in _FIELDS))
 
     def inputs(stats_, obs):
         x = normalization.normalize(stats_, obs)

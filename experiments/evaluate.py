@@ -181,14 +181,13 @@ def evaluate_mjx(args, physics, modes: list) -> list:
     from cairl_jax import rollout
 
     env = make_env(args, physics)
-    first = _loaded(args.policies[0])
+    policies = [_loaded(path) for path in args.policies]
     e = args.episodes
     use_mean = np.repeat([m == "mean" for m in modes], e)
-    run = jax.jit(lambda p, s, k: rollout.evaluate(env, first.policy, p, s, k, e * len(modes), env.episode_length,
-                                                   use_mean))
+    run = jax.jit(lambda p, s, k: rollout.evaluate(env, policies[0].policy, p, s, k, e * len(modes),
+                                                   env.episode_length, use_mean))
     out = []
-    for path in args.policies:
-        loaded = _loaded(path)
+    for loaded in policies:
         ev = jax.device_get(run(loaded.params, loaded.obs_stats, jax.random.PRNGKey(args.seed)))
         ev = {k: np.asarray(v) for k, v in ev.items() if k != "positions"}
         if "goal_index" in ev:  # a goal task: ending at a goal is a success, not a fall
