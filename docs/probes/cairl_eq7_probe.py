@@ -6,7 +6,7 @@ Prints mean [5th, 95th percentile] of d_phi(s), h_psi(s), log pi(a|s), r_theta(s
 rows (E: expert rows) and the discriminators' losses/accuracies. 128 envs x 32 steps per iteration
 unless OVERRIDES set num_envs / unroll_length (any Config or HParams field, plus env, demos and action_bound).
 The expert's actions are clipped to +-action_bound as in experiments.run (default 0.97 on MuJoCo tasks);
-the third session's probes and the "1 (no clip)" row of method_notes ran unclipped: pass {"action_bound": 1}.
+The 2026-12-12 probes and the "1 (no clip)" row of method_notes ran unclipped: pass {"action_bound": 1}.
 They also ran on demos drawn before collect_demos used per-episode keys, so fresh demos give other numbers,
 and before HParams.activation_coef existed: the hyperparameters are the task's defaults (common.default_hparams,
 activation_coef 1e-4 on MuJoCo tasks), so add {"activation_coef": 0} to reproduce those rows.

@@ -11,7 +11,7 @@ freeze: K iterations, then 150 - K more twice from that state: with the reward d
 warmup: W iterations with policy_lr = 0 first (a traced hyperparameter, so the same program: the policy
     and value networks stay put, only the observation normaliser moves, while D_phi and D_theta,psi
     learn against the broad, untrained policy), then 15 and 135 iterations at the defaults.
-Used for docs/method_notes.md ("Open problem: multi-modality", twelfth session); not part of the library.
+Used for docs/method_notes.md ("Open problem: multi-modality", 2026-12-16); not part of the library.
 """
 import functools
 import sys
