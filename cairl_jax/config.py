@@ -11,6 +11,10 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 
+ADVANTAGE_NORMS = ("batch", "minibatch", "none")
+TARGET_POTENTIALS = ("update", "step")
+
+
 class HParams(NamedTuple):
     """Float hyperparameters (Table 3); each may be a traced scalar (or a [S] batch under vmap)."""
 
@@ -50,7 +54,16 @@ class Config:
     value_coef: float = 0.5
     value_gp_coef: float = 1e-4  # App. D.2: the gradient penalty is applied to the value network too
     max_grad_norm: float = 0.5
-    normalize_advantages: bool = True
+    # Advantage standardisation (Eq. 19's A_alpha = (A - mean A - alpha) / std A): over the whole
+    # rollout ("batch"), over each PPO minibatch ("minibatch", as OpenAI baselines' PPO2 does), or
+    # not at all ("none", A - alpha).
+    advantage_norm: str = "batch"
+    # PPO2's clipped value loss: max((V - t)^2, (V_old + clip(V - V_old, -eps, eps) - t)^2), eps = clip_eps.
+    value_clip: bool = False
+    # CAIRL's target potential h_bar(s') = stop_grad(h_psi(s')): evaluated once per discriminator update
+    # with the parameters from before it ("update"), or at every gradient step with the current ones
+    # ("step", App. D.2's reading).
+    target_potential: str = "update"
     policy: str = "gmm"  # "gmm" (tanh Gaussian mixture) or "gaussian" (tanh diagonal Gaussian)
     num_modes: int = 4
     hidden: tuple = (256, 256)
@@ -76,5 +89,8 @@ class Config:
             raise ValueError(f"config field 'value_gp_coef' must be >= 0, got {self.value_gp_coef}")
         if not 0.0 < self.clip_eps < 1.0:
             raise ValueError(f"config field 'clip_eps' must be in (0, 1), got {self.clip_eps}")
+        for name, valid in (("advantage_norm", ADVANTAGE_NORMS), ("target_potential", TARGET_POTENTIALS)):
+            if getattr(self, name) not in valid:
+                raise ValueError(f"config field {name!r} must be one of {', '.join(valid)}; got {getattr(self, name)!r}")
         if self.policy not in ("gmm", "gaussian"):
             raise ValueError(f"config field 'policy' must be one of gmm, gaussian; got {self.policy!r}")

@@ -220,19 +220,20 @@ def describe_demos(summary: dict) -> str:
 
 
 def collect_multigoal_demos(env_name: str, key: jax.Array, num_episodes: int,
-                            episode_length: int | None = None) -> Demos:
-    """`num_episodes` episodes of the scripted multi-goal expert, each to its own uniform goal."""
+                            episode_length: int | None = None, **env_params) -> Demos:
+    """`num_episodes` episodes of the scripted multi-goal expert, each to its own uniform goal, in
+    `envs_mjx.make(env_name, episode_length=..., **env_params)` (e.g. goal_radius, walls)."""
     length = envs_mjx.episode_length(env_name) if episode_length is None else int(episode_length)
-    env = _cached_env(env_name, length)
+    env = _cached_env(env_name, length, tuple(sorted(env_params.items())))
     num_goals = env.unwrapped.num_goals
     return collect_demos(env, _multigoal_actor(env, num_goals), (), key, num_episodes, env_name,
-                         {**envs_mjx.params(env_name), "episode_length": length}, source="scripted multi-goal expert",
-                         demo_actions="scripted")
+                         {**envs_mjx.params(env_name), **env_params, "episode_length": length},
+                         source="scripted multi-goal expert", demo_actions="scripted")
 
 
 @functools.lru_cache(maxsize=None)  # the same env object each time: one compilation per task
-def _cached_env(env_name: str, episode_length: int):
-    return envs_mjx.make(env_name, episode_length=episode_length)
+def _cached_env(env_name: str, episode_length: int, env_params: tuple = ()):
+    return envs_mjx.make(env_name, episode_length=episode_length, **dict(env_params))
 
 
 @functools.lru_cache(maxsize=None)  # one actor per env: a stable static argument for the jit

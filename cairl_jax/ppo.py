@@ -21,30 +21,44 @@ class PPOBatch(NamedTuple):
     obs: jax.Array
     action: jax.Array
     old_log_prob: jax.Array
-    advantages: jax.Array  # A_alpha, already shifted by -alpha and standardised
+    advantages: jax.Array  # A_alpha (see `train`: shifted by -alpha and, per Config.advantage_norm, standardised)
     targets: jax.Array  # value targets
+    old_values: jax.Array  # V_old(s), the value network's output at rollout time (for value clipping)
 
 
 def optimizer(lr, max_grad_norm: float) -> optax.GradientTransformation:
     return optax.chain(optax.clip_by_global_norm(max_grad_norm), optax.adam(lr, b1=0.0, b2=0.99))
 
 
-def ppo_loss(params, policy: Policy, value_apply, batch: PPOBatch, clip_eps, value_coef, value_gp_coef=0.0):
-    """-clip surrogate + value_coef * E[(V(s) - target)^2] + value_gp_coef * E[||grad_s V(s)||^2] -> (loss, metrics).
+def value_loss(value, targets, old_values, clip_eps=None):
+    """E[(V - t)^2], or PPO2's clipped form when `clip_eps` is given (all [B] -> []):
 
-    The last term is App. D.2's gradient penalty on the value network, at the batch's states.
+        E[max((V - t)^2, (V_old + clip(V - V_old, -eps, eps) - t)^2)].
+    """
+    squared = (value - targets) ** 2
+    if clip_eps is None:
+        return jnp.mean(squared)
+    clipped = old_values + jnp.clip(value - old_values, -clip_eps, clip_eps)
+    return jnp.mean(jnp.maximum(squared, (clipped - targets) ** 2))
+
+
+def ppo_loss(params, policy: Policy, value_apply, batch: PPOBatch, clip_eps, value_coef, value_gp_coef=0.0,
+             value_clip_eps=None):
+    """-clip surrogate + value_coef * value_loss + value_gp_coef * E[||grad_s V(s)||^2] -> (loss, metrics).
+
+    `value_loss` is clipped around the rollout's values when `value_clip_eps` is given. The last term
+    is App. D.2's gradient penalty on the value network, at the batch's states.
     """
     log_prob = policy.log_prob(params["policy"], batch.obs, batch.action)
     surrogate = losses.ppo_clip_objective(log_prob, batch.old_log_prob, batch.advantages, clip_eps)
     value_fn = lambda obs: value_apply(params["value"], obs)[..., 0]
-    value = value_fn(batch.obs)
-    value_loss = jnp.mean((value - batch.targets) ** 2)
+    v_loss = value_loss(value_fn(batch.obs), batch.targets, batch.old_values, value_clip_eps)
     value_gp = losses.input_gradient_penalty(value_fn, batch.obs, value_gp_coef)
     approx_kl = jnp.mean(batch.old_log_prob - log_prob)
     clip_frac = jnp.mean(jnp.abs(jnp.exp(log_prob - batch.old_log_prob) - 1.0) > clip_eps)
-    metrics = {"surrogate": surrogate, "value_loss": value_loss, "value_gp": value_gp, "approx_kl": approx_kl,
+    metrics = {"surrogate": surrogate, "value_loss": v_loss, "value_gp": value_gp, "approx_kl": approx_kl,
                "clip_frac": clip_frac}
-    return -surrogate + value_coef * value_loss + value_gp, metrics
+    return -surrogate + value_coef * v_loss + value_gp, metrics
 
 
 def bc_loss(params, policy: Policy, obs, action):

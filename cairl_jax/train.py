@@ -175,12 +175,21 @@ def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regu
         adv, targets = losses.gae(rewards.reshape(shape), values.reshape(shape), next_values.reshape(shape),
                                   traj.terminated, traj.truncated, config.gamma, config.gae_lambda)
         alpha_shift = hp.alpha if regulariser != "none" else 0.0
-        adv = losses.kl_advantages(adv.reshape(-1), alpha_shift, config.normalize_advantages)
-        rows = ppo.PPOBatch(pol.obs, pol.action, pol.log_prob, adv, targets.reshape(-1))
+        per_minibatch = config.advantage_norm == "minibatch"
+        adv = adv.reshape(-1)
+        if not per_minibatch:
+            adv = losses.kl_advantages(adv, alpha_shift, config.advantage_norm == "batch")
+        rows = ppo.PPOBatch(pol.obs, pol.action, pol.log_prob, adv, targets.reshape(-1), values)
+        value_clip_eps = config.clip_eps if config.value_clip else None
+
+        def loss(p, r):
+            if per_minibatch:  # PPO2 standardises each minibatch's advantages
+                r = r._replace(advantages=losses.kl_advantages(r.advantages, alpha_shift, True))
+            return ppo.ppo_loss(p, policy, value_net.apply, r, config.clip_eps, config.value_coef,
+                                config.value_gp_coef, value_clip_eps)
+
         params, opt_state, upd_metrics = ppo.minibatch_epochs(
-            lambda p, r: ppo.ppo_loss(p, policy, value_net.apply, r, config.clip_eps, config.value_coef,
-                                         config.value_gp_coef),
-            opt, params, state.opt_state, rows, k_upd, config.ppo_epochs, config.ppo_minibatches)
+            loss, opt, params, state.opt_state, rows, k_upd, config.ppo_epochs, config.ppo_minibatches)
         return params, opt_state, {"learned_reward": jnp.mean(learned), "policy_reward": jnp.mean(rewards),
                                    **{f"ppo/{k}": v for k, v in upd_metrics.items()}}
 

@@ -107,17 +107,23 @@ class MultiGoal(GoalSet, Env):
         )
 
 
-def multigoal() -> MultiGoal:
-    """Four goals at distance 6: east (6,0), west (-6,0), north (0,6), south (0,-6)."""
-    return MultiGoal(goals=((6.0, 0.0), (-6.0, 0.0), (0.0, 6.0), (0.0, -6.0)), goal_radius=0.5, reward_sigma=1.0,
-                     bounds=((-7.0, 7.0), (-7.0, 7.0)))
+# Far enough that no policy meets them within a time limit: "no walls" as a box.
+_UNBOUNDED = ((-1e6, 1e6), (-1e6, 1e6))
 
 
-def multigoal_asym() -> MultiGoal:
-    """The paper's 5x-bigger task with the east goal further: (60,0), (-30,0), (0,30), (0,-30)."""
+def multigoal(goal_radius: float = 0.5, walls: bool = True) -> MultiGoal:
+    """Four goals at distance 6: east (6,0), west (-6,0), north (0,6), south (0,-6), in the box
+    [-7, 7]^2 (walls=False: an unbounded plane). The paper gives neither walls nor a goal radius."""
+    return MultiGoal(goals=((6.0, 0.0), (-6.0, 0.0), (0.0, 6.0), (0.0, -6.0)), goal_radius=goal_radius,
+                     reward_sigma=1.0, bounds=((-7.0, 7.0), (-7.0, 7.0)) if walls else _UNBOUNDED)
+
+
+def multigoal_asym(goal_radius: float = 0.5, walls: bool = True) -> MultiGoal:
+    """The paper's 5x-bigger task with the east goal further: (60,0), (-30,0), (0,30), (0,-30), in
+    the box [-35, 65] x [-35, 35] (walls=False: an unbounded plane)."""
     return MultiGoal(
-        goals=((60.0, 0.0), (-30.0, 0.0), (0.0, 30.0), (0.0, -30.0)), goal_radius=0.5, reward_sigma=5.0,
-        bounds=((-35.0, 65.0), (-35.0, 35.0)),
+        goals=((60.0, 0.0), (-30.0, 0.0), (0.0, 30.0), (0.0, -30.0)), goal_radius=goal_radius, reward_sigma=5.0,
+        bounds=((-35.0, 65.0), (-35.0, 35.0)) if walls else _UNBOUNDED,
     )
 
 

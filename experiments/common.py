@@ -1,6 +1,7 @@
 """Shared by the CLI commands: per-env defaults, vmapped multi-seed training with progress, summaries."""
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import functools
 import hashlib
@@ -117,6 +118,60 @@ def env_params(env_name: str, physics: str | None) -> dict:
     return {"physics": physics} if physics is not None and envs_mjx.has_physics(env_name) else {}
 
 
+def parse_env_params(parser, env_name: str, items) -> dict:
+    """`--env-param NAME=VALUE` items -> `envs_mjx.make` params of `env_name`, each typed like its
+    default (bool: true/false/1/0); parser.error (exit 2) naming the item otherwise. The physics
+    preset has its own flag and is refused here."""
+    valid = {k: v for k, v in envs_mjx.params(env_name).items() if k != "physics"}
+    out = {}
+    for item in items or ():
+        name, sep, text = item.partition("=")
+        if not sep or name not in valid:
+            parser.error(f"--env-param: {item!r} is not NAME=VALUE with NAME one of {env_name}'s params: "
+                         f"{', '.join(valid)}" + (" (the physics preset is --physics)" if name == "physics" else ""))
+        default = valid[name]
+        try:
+            if isinstance(default, bool):
+                if text.lower() not in ("true", "false", "1", "0"):
+                    raise ValueError(text)
+                value = text.lower() in ("true", "1")
+            elif isinstance(default, int):
+                value = int(text)
+            else:
+                value = finite_float(text)
+        except (ValueError, argparse.ArgumentTypeError):
+            parser.error(f"--env-param {name}: {text!r} is not a {type(default).__name__} (default {default!r})")
+        if not isinstance(value, bool) and not value > 0:
+            parser.error(f"--env-param {name}: must be > 0, got {text}")
+        out[name] = value
+    return out
+
+
+def add_ppo_flags(parser) -> None:
+    """The PPO and CAIRL-target choices of `Config` that the point-task probes vary (issue on
+    multi-modality): --advantage-norm, --value-clip, --target-potential, --env-param."""
+    from cairl_jax.config import ADVANTAGE_NORMS, TARGET_POTENTIALS
+
+    parser.add_argument("--advantage-norm", default="batch", choices=ADVANTAGE_NORMS,
+                        help="standardise Eq. 19's advantages over the whole rollout ('batch', default), over each "
+                             "PPO minibatch ('minibatch', as OpenAI baselines' PPO2), or not at all ('none')")
+    parser.add_argument("--value-clip", action="store_true",
+                        help="PPO2's clipped value loss, max((V - t)^2, (V_old + clip(V - V_old, -0.2, 0.2) - t)^2) "
+                             "(default: the plain squared error)")
+    parser.add_argument("--target-potential", default="update", choices=TARGET_POTENTIALS,
+                        help="CAIRL: evaluate h_bar(s') = stop_grad(h(s')) once per discriminator update ('update', "
+                             "default) or at every gradient step with the current parameters ('step', App. D.2)")
+    parser.add_argument("--env-param", action="append", default=None, metavar="NAME=VALUE",
+                        help="a task parameter of envs_mjx.make, repeatable, e.g. episode_length=100, "
+                             "goal_radius=2, walls=false (the multi-goal tasks); the demos use it too")
+
+
+def ppo_config_fields(args) -> dict:
+    """The `Config` fields that `add_ppo_flags`' flags set."""
+    return {"advantage_norm": args.advantage_norm, "value_clip": bool(args.value_clip),
+            "target_potential": args.target_potential}
+
+
 def make_env(config: Config):
     """The env a config trains in: envs_mjx.make(config.env, **config.env_params)."""
     return envs_mjx.make(config.env, **dict(config.env_params))
@@ -124,13 +179,15 @@ def make_env(config: Config):
 
 def make_expert(env_name: str, key, num_episodes: int, demos_file: str | None = None,
                 action_bound: float | None = None, demo_actions: str = "mean", keep_falls: bool = False,
-                physics: str | None = None):
+                physics: str | None = None, task_params: dict | None = None):
     """Expert demos for training in `env_name`: (Transition [N] as device arrays, Demos).
 
     demos_file: a demo .npz to use instead (validated against the env's sizes; a file recorded under
     another physics preset than `physics` is used with a warning naming both). Otherwise goal tasks
     use the scripted expert, and the others the shipped expert of their source task acting with
     `demo_actions`, its falls dropped unless `keep_falls`, under `physics` (`expert_demos`, cached on disk).
+    task_params: goal tasks, the `envs_mjx.make` params the scripted expert acts under (episode_length,
+    goal_radius, walls).
     action_bound: the training Transition's actions are clipped to +-action_bound
     (`demos.bound_actions`; default: the env's "demo_action_bound"). Demos keeps the recorded actions.
     """
@@ -139,7 +196,7 @@ def make_expert(env_name: str, key, num_episodes: int, demos_file: str | None = 
         demos = load_demos(demos_file, env.observation_size, env.action_size)
         warn_physics_mismatch(demos_file, demos.metadata, physics, env_name)
     elif env_name in GOAL_TASKS:
-        demos = collect_multigoal_demos(env_name, key, num_episodes)
+        demos = collect_multigoal_demos(env_name, key, num_episodes, **(task_params or {}))
     else:
         demos = expert_demos(env_defaults(env_name)["source"], key, num_episodes, demo_actions=demo_actions,
                              keep_falls=keep_falls, physics=physics)
@@ -412,8 +469,6 @@ def render_episode(env, act, key, png: str | None = None, gif: str | None = None
 
 def finite_float(text: str) -> float:
     """argparse `type=` for float flags: a finite number (inf and nan are refused by name)."""
-    import argparse
-
     try:
         value = float(text)
     except ValueError:

@@ -101,6 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--demo-action-bound", type=common.finite_float, default=None, metavar="B",
                    help="clip the expert's actions to [-B, B] before training, 0 < B <= 1; 1 keeps them as recorded "
                         "(default 0.97 on MuJoCo tasks, whose experts act at the tanh bounds; 1 on goal tasks)")
+    common.add_ppo_flags(p)
     p.add_argument("--eval-episodes", type=int, default=None,
                    help="evaluation episodes per seed (default 500 goal tasks, 20 MuJoCo tasks)")
     p.add_argument("--video", action="store_true",
@@ -127,6 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
 RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_length", "alpha", "policy_lr",
             "disc_lr", "gp_coef", "shaping_coef", "activation_coef", "disc_rollouts", "demos", "demos_file",
             "demo_actions", "keep_falls", "physics", "demo_action_bound",
+            "advantage_norm", "value_clip", "target_potential", "env_param",
             "eval_episodes", "chunk", "checkpoint_every",
             "no_plots", "video", "time_budget")
 # ... of which these may differ under --force: they change neither the state nor the iterations done so far.
@@ -189,7 +191,8 @@ def _resume_args(parser, args, argv):
 STATE_ARGS = ("env", "algo", "seeds", "seed", "num_envs", "unroll_length", "demos", "demos_file", "chunk")
 # What a flag added after a run was made meant for that run (not today's default).
 LEGACY_ARGS = {"demo_action_bound": 1.0, "activation_coef": 0.0, "demo_actions": "sample", "keep_falls": True,
-               "physics": None}
+               "physics": None, "advantage_norm": "batch", "value_clip": False, "target_potential": "update",
+               "env_param": None}
 
 
 def _check_checkpoint_belongs(parser, ckpt_dir, saved):
@@ -269,9 +272,11 @@ def parse(argv=None):
     for flag in ("gp_coef", "shaping_coef", "activation_coef"):
         if not getattr(args, flag) >= 0:
             parser.error(f"--{flag.replace('_', '-')} must be >= 0, got {getattr(args, flag)}")
+    args.task_params = common.parse_env_params(parser, args.env, args.env_param)
     config = Config(env=args.env, algo=args.algo, num_envs=args.num_envs, unroll_length=args.unroll_length,
                     num_iterations=args.iterations, policy=defaults["policy"], disc_rollouts=args.disc_rollouts,
-                    env_params=tuple(common.env_params(args.env, args.physics).items()))
+                    **common.ppo_config_fields(args),
+                    env_params=tuple({**common.env_params(args.env, args.physics), **args.task_params}.items()))
     try:
         config.validate()
     except ValueError as e:
@@ -531,7 +536,8 @@ def _make_expert(args):
     from cairl_jax.demos import demo_summary, describe_demos
 
     expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000 + args.seed), args.demos, args.demos_file,
-                                       args.demo_action_bound, args.demo_actions, args.keep_falls, args.physics)
+                                       args.demo_action_bound, args.demo_actions, args.keep_falls, args.physics,
+                                       task_params=args.task_params)
     print("demos: " + describe_demos(demo_summary(demos)), file=sys.stderr, flush=True)
     return expert, demos
 

@@ -36,6 +36,7 @@ def parse(argv=None):
     p.add_argument("--eval-episodes", type=int, default=200, help="evaluation episodes per lane (default 200)")
     p.add_argument("--physics", default=None, metavar="PRESET",
                    help="MuJoCo tasks: 'fast' (default) or 'standard' physics; the demos are generated under it too")
+    common.add_ppo_flags(p)
     p.add_argument("--json", default=None, help="write the results to this JSON file")
     p.add_argument("--shard", choices=("none", "seeds", "envs"), default="none",
                    help="run over all local devices: 'seeds' splits the lanes (seeds x grid values) over them, "
@@ -49,6 +50,7 @@ def parse(argv=None):
     if bad:
         p.error(f"--algo: unknown or unsweepable {bad}; valid: {', '.join(a for a in ALGOS if a != 'bc')}")
     common.check_physics_flag(p, args.physics, args.env)
+    args.task_params = common.parse_env_params(p, args.env, args.env_param)
     if args.json is not None:  # before training, not after it
         common.check_output_file(p, "json", args.json)
     defaults = common.env_defaults(args.env)
@@ -83,7 +85,8 @@ def main(argv=None) -> int:
     from cairl_jax.train import make_trainer
 
     defaults = common.env_defaults(args.env)
-    expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000), defaults["demos"], physics=args.physics)
+    expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000), defaults["demos"], physics=args.physics,
+                                       task_params=args.task_params)
     n_vals = len(args.values)
     lanes = n_vals * args.seeds
     base = common.default_hparams(args.env)
@@ -98,7 +101,8 @@ def main(argv=None) -> int:
     expert_summary = (common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None]) if goal_task
                       else common.mujoco_expert_summary(demos))
     out = {"env": args.env, "iterations": args.iterations, "num_envs": args.num_envs, "unroll_length": args.unroll_length,
-           "seeds": args.seeds, "field": args.field, "physics": args.physics,
+           "seeds": args.seeds, "field": args.field, "physics": args.physics, "env_params": args.task_params,
+           **common.ppo_config_fields(args),
            "values": args.values, "expert": expert_summary, "results": {}}
     shard = None if args.shard == "none" else args.shard
     mesh = None
@@ -111,8 +115,8 @@ def main(argv=None) -> int:
             return 2
     for algo in args.algo:
         config = Config(env=args.env, algo=algo, num_iterations=args.iterations, policy=defaults["policy"],
-                        num_envs=args.num_envs, unroll_length=args.unroll_length,
-                        env_params=tuple(common.env_params(args.env, args.physics).items()))
+                        num_envs=args.num_envs, unroll_length=args.unroll_length, **common.ppo_config_fields(args),
+                        env_params=tuple({**common.env_params(args.env, args.physics), **args.task_params}.items()))
         trainer = make_trainer(config, common.make_env(config))
         init_lanes = jax.vmap(trainer.init, in_axes=(0, axes, None))
         run_lanes = jax.vmap(trainer.run, in_axes=(0, axes, None, None))

@@ -1,10 +1,13 @@
 """Reproduce the paper's Table 2: asymmetric multi-goal, episode timesteps and right-side ratio.
 
-    python -m experiments.table2 [--seeds 5] [--iterations N] [--methods airl,cairl,...]
+    python -m experiments.table2 [--seeds 10] [--iterations N] [--methods airl,cairl,...]
 
 Each method trains `--seeds` seeds as one vmapped program on CPU, then runs `--eval-episodes`
 stochastic evaluation episodes per seed. Writes docs/results/table2.md and table2.json (and the
-per-method curves into table2_curves.png).
+per-method curves into table2_curves.png). The table gives the pooled shares and each seed's goal
+shares: the paper's numbers fit seeds that each commit to one goal as well as seeds that each
+split their episodes, and only the per-seed shares tell the two apart. --tag names another pair of
+files (table2_<tag>.md/json), so variants (--advantage-norm, --env-param, ...) do not overwrite it.
 """
 from __future__ import annotations
 
@@ -34,14 +37,33 @@ PAPER = {  # Table 2 of the paper: (episode timesteps mean, std, right-side rati
 }
 
 
+GOAL_LETTERS = "EWNS"  # the tasks' goal order
+
+
+def committed(shares, threshold: float = 0.95):
+    """The goal letter a seed sends >= `threshold` of its episodes to, else None."""
+    best = max(range(len(shares)), key=lambda g: shares[g])
+    return GOAL_LETTERS[best] if shares[best] >= threshold else None
+
+
+def seed_label(shares) -> str:
+    """One seed's goal shares: its goal's letter if it commits to one, else E/W/N/S shares."""
+    return committed(shares) or "/".join(f"{g:.2f}" for g in shares)
+
+
 def parse(argv=None):
     p = argparse.ArgumentParser(prog="python -m experiments.table2", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--seeds", type=int, default=5, help="seeds per method (default 5)")
+    p.add_argument("--seeds", type=int, default=10, help="seeds per method (default 10)")
     p.add_argument("--iterations", type=int, default=None, help="iterations per run (default: the env's, see README)")
     p.add_argument("--eval-episodes", type=int, default=200, help="evaluation episodes per seed (default 200)")
     p.add_argument("--methods", default=",".join(ROWS), help=f"comma-separated paper row names (default all: {','.join(ROWS)})")
     p.add_argument("--out", default="docs/results", help="output directory (default docs/results)")
+    p.add_argument("--tag", default=None, help="write table2_<tag>.md/.json/_curves.png instead of table2.*")
+    p.add_argument("--num-envs", type=int, default=None, help="envs per seed (default: the task's, 64)")
+    p.add_argument("--unroll-length", type=int, default=None,
+                   help="steps per env per iteration (default: the task's, 32; the paper's PPO: 1 x 2048)")
+    common.add_ppo_flags(p)
     args = p.parse_args(argv)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     unknown = [m for m in methods if m not in ROWS]
@@ -50,8 +72,13 @@ def parse(argv=None):
     for flag in ("seeds", "eval_episodes"):
         if getattr(args, flag) < 1:
             p.error(f"--{flag.replace('_', '-')} must be >= 1")
-    if args.iterations is not None and args.iterations < 1:
-        p.error("--iterations must be >= 1")
+    for flag in ("iterations", "num_envs", "unroll_length"):
+        if getattr(args, flag) is not None and getattr(args, flag) < 1:
+            p.error(f"--{flag.replace('_', '-')} must be >= 1")
+    if args.tag is not None and not args.tag.replace("_", "").replace("-", "").isalnum():
+        p.error(f"--tag: {args.tag!r} must be letters, digits, '-' and '_'")
+    common.check_output_dir(p, "out", args.out)
+    args.task_params = common.parse_env_params(p, ENV, args.env_param)
     args.methods = methods
     return args
 
@@ -65,13 +92,15 @@ def main(argv=None) -> int:
 
     defaults = common.env_defaults(ENV)
     iterations = args.iterations or defaults["iterations"]
-    expert, demos = common.make_expert(ENV, jax.random.PRNGKey(10_000), defaults["demos"])
+    num_envs, unroll = args.num_envs or defaults["num_envs"], args.unroll_length or defaults["unroll_length"]
+    expert, demos = common.make_expert(ENV, jax.random.PRNGKey(10_000), defaults["demos"], task_params=args.task_params)
     rows = {"Expert": common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None])}
     curves = {}
     timings = {}
     for row in args.methods:
         algo = ROWS[row]
-        config = Config(env=ENV, algo=algo, num_iterations=iterations, policy=defaults["policy"])
+        config = Config(env=ENV, algo=algo, num_iterations=iterations, policy=defaults["policy"], num_envs=num_envs,
+                        unroll_length=unroll, env_params=tuple(args.task_params.items()), **common.ppo_config_fields(args))
         hp = common.default_hparams(ENV)
         lengths = []
         trainer, states, wall = common.train_seeds(
@@ -91,14 +120,18 @@ def main(argv=None) -> int:
         "machine": f"{jax.devices()[0].device_kind} ({jax.default_backend()}), host {platform.machine()} with "
                    f"{os.cpu_count()} cores, jax {jax.__version__}",
         "seeds": args.seeds, "iterations": iterations, "eval_episodes_per_seed": args.eval_episodes,
-        "train_seconds": timings,
+        "num_envs": num_envs, "unroll_length": unroll, "env_params": args.task_params,
+        **common.ppo_config_fields(args), "train_seconds": timings,
     }
-    common.write_json(os.path.join(args.out, "table2.json"), {"meta": meta, "rows": rows, "paper": PAPER})
+    stem = "table2" if args.tag is None else f"table2_{args.tag}"
+    common.write_json(os.path.join(args.out, f"{stem}.json"), {"meta": meta, "rows": rows, "paper": PAPER})
     lines = [
         "# Table 2: asymmetric multi-goal (ours vs the paper)", "",
         f"Command: `{meta['command']}`  ", f"Machine: {meta['machine']}  ", f"Date: {meta['date']}  ",
-        f"{args.seeds} seeds per method, {iterations} iterations of 2048 env steps, "
-        f"{args.eval_episodes} stochastic evaluation episodes per seed.", "",
+        f"{args.seeds} seeds per method, {iterations} iterations of {num_envs} x {unroll} env steps, "
+        f"{args.eval_episodes} stochastic evaluation episodes per seed.  ",
+        f"Options: advantage norm {args.advantage_norm}, value clip {'on' if args.value_clip else 'off'}, "
+        f"target potential {args.target_potential}, env params {args.task_params or 'the defaults'}.", "",
         "| method | ep. timesteps (ours) | right-side (ours) | success (ours) | ep. timesteps (paper) | right-side (paper) |",
         "|---|---|---|---|---|---|",
     ]
@@ -107,13 +140,24 @@ def main(argv=None) -> int:
         lines.append(f"| {row} | {s['episode_length_mean']:.2f} ± {s['episode_length_std']:.2f} | "
                      f"{s['right_ratio']:.3f} ± {s['right_ratio_seed_std']:.3f} | {s['success']:.3f} | "
                      f"{pm} ± {ps} | {pr} |")
+    limit = dict(args.task_params).get("episode_length", 400)
     lines += ["", "Right-side ratio: share of evaluation episodes that end at the east goal (60, 0), pooled over",
-              "seeds, ± its standard deviation over seeds. Episodes that hit the 400-step limit count as",
-              "400 timesteps and as not right-side. Raw numbers: table2.json; curves: table2_curves.png.", ""]
-    common.write_atomic(os.path.join(args.out, "table2.md"), "\n".join(lines))
+              f"seeds, ± its standard deviation over seeds. Episodes that hit the {limit}-step limit count as",
+              f"{limit} timesteps and as not right-side. Raw numbers: {stem}.json; curves: {stem}_curves.png.", "",
+              "Goal shares by seed (E/W/N/S, the share of that seed's episodes ending at each goal; a seed that",
+              "commits to one goal shows its letter):", "",
+              "| method | pooled E/W/N/S | seeds on one goal | by seed |", "|---|---|---|---|"]
+    for row, s in rows.items():
+        if row == "Expert":
+            continue
+        lines.append(f"| {row} | {'/'.join(f'{g:.2f}' for g in s['goal_shares'])} | "
+                     f"{sum(committed(seed) is not None for seed in s['seed_goal_shares'])} of "
+                     f"{len(s['seed_goal_shares'])} | {' '.join(seed_label(seed) for seed in s['seed_goal_shares'])} |")
+    lines.append("")
+    common.write_atomic(os.path.join(args.out, f"{stem}.md"), "\n".join(lines))
     if curves:
         plots.learning_curves({f"{r} episode length": c for r, c in curves.items()},
-                              os.path.join(args.out, "table2_curves.png"),
+                              os.path.join(args.out, f"{stem}_curves.png"),
                               keys=[f"{r} episode length" for r in curves])
     print("\n".join(lines))
     return 0

@@ -306,6 +306,39 @@ def test_sweep_lanes_train_at_the_tasks_run_defaults_and_bad_sizes_exit_2(capsys
         assert e.value.code == 2 and flag in capsys.readouterr().err
 
 
+def test_env_param_and_ppo_flags_reach_the_config_or_exit_2_naming_the_item(capsys):
+    """--env-param NAME=VALUE is typed like the task parameter's default and lands in the env params;
+    the PPO / target flags land in the Config fields; bad items exit 2 naming what is wrong."""
+    from experiments import run, sweep, table2
+
+    args = sweep.parse(["--env", "multigoal_asym", "--env-param", "walls=false", "--env-param", "goal_radius=2",
+                        "--env-param", "episode_length=100", "--advantage-norm", "minibatch", "--value-clip",
+                        "--target-potential", "step"])
+    assert args.task_params == {"walls": False, "goal_radius": 2.0, "episode_length": 100}
+    assert (args.advantage_norm, args.value_clip, args.target_potential) == ("minibatch", True, "step")
+    _, config, _, _ = run.parse(["--env", "multigoal", "--env-param", "goal_radius=1.5", "--value-clip"])
+    assert dict(config.env_params) == {"goal_radius": 1.5} and config.value_clip and config.advantage_norm == "batch"
+    assert table2.parse(["--env-param", "walls=0"]).task_params == {"walls": False}
+    for item, needle in [("walls=maybe", "walls"), ("radius=2", "goal_radius"), ("episode_length=0", "> 0"),
+                         ("goal_radius=inf", "goal_radius"), ("goal_radius", "NAME=VALUE")]:
+        with pytest.raises(SystemExit) as e:
+            sweep.parse(["--env", "multigoal", "--env-param", item])
+        assert e.value.code == 2 and needle in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        run.parse(["--env", "hopper", "--env-param", "physics=standard"])
+    assert e.value.code == 2 and "--physics" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        table2.parse(["--advantage-norm", "epoch"])
+    assert e.value.code == 2 and "--advantage-norm" in capsys.readouterr().err
+
+
+def test_table2_names_the_goal_each_seed_commits_to():
+    from experiments import table2
+
+    assert table2.committed([0.0, 0.97, 0.0, 0.01]) == "W" and table2.committed([0.5, 0.5, 0, 0]) is None
+    assert table2.seed_label([0, 0, 0, 1.0]) == "S" and table2.seed_label([0.5, 0.25, 0, 0]) == "0.50/0.25/0.00/0.00"
+
+
 def test_sweep_in_chunks_equals_one_chunk_and_shows_progress(tmp_path, capsys):
     """The sweep trains in jitted chunks for its progress line; the trainer's state carries its keys,
     so the chunking does not change the result."""

@@ -75,6 +75,22 @@ def _pairs(n, seed, same_sa=False):
     return e, p
 
 
+def _eq7_objective(net, coef):
+    """Eq. 7 logistic loss + shaping with constant targets hb (independently typed):
+    objective(params, e, p, hb_e, hb_p) -> (loss, (data, reg, l_e, l_p, h_e, h_p))."""
+    def objective(params, e, p, hb_e, hb_p):
+        r_e = net.apply(params, e.obs, e.action, method=ShapedRewardNet.reward)
+        h_e = net.apply(params, e.obs, method=ShapedRewardNet.potential)
+        r_p = net.apply(params, p.obs, p.action, method=ShapedRewardNet.reward)
+        h_p = net.apply(params, p.obs, method=ShapedRewardNet.potential)
+        l_e = r_e + GAMMA * hb_e - h_e + e.extras["state_logit"] - e.log_prob + LOG_U
+        l_p = r_p + GAMMA * hb_p - h_p + p.extras["state_logit"] - p.log_prob + LOG_U
+        data = jnp.mean(jax.nn.softplus(-l_e)) + jnp.mean(jax.nn.softplus(l_p))
+        reg = 0.5 * coef * (jnp.mean((GAMMA * hb_e - h_e) ** 2) + jnp.mean((GAMMA * hb_p - h_p) ** 2))
+        return data + reg, (data, reg, l_e, l_p, h_e, h_p)
+    return objective
+
+
 def test_cairl_reward_disc_loss_and_update_follow_eq7():
     """Two SGD steps from the fixed init, per (expert, policy) pair: the reported loss is the mean over the
     steps of softplus(-l_E) + softplus(l_pi) with l = Eq. 7 logits, the reported reg is the shaping penalty,
@@ -90,17 +106,7 @@ def test_cairl_reward_disc_loss_and_update_follow_eq7():
     keys = jax.random.split(jax.random.PRNGKey(1), n)
     assert bool(jnp.any(E.terminated > 0)) and bool(jnp.any(E.terminated == 0))
 
-    def objective(params, e, p, hb_e, hb_p):
-        """Eq. 7 logistic loss + shaping with constant targets hb (independently typed)."""
-        r_e = net.apply(params, e.obs, e.action, method=ShapedRewardNet.reward)
-        h_e = net.apply(params, e.obs, method=ShapedRewardNet.potential)
-        r_p = net.apply(params, p.obs, p.action, method=ShapedRewardNet.reward)
-        h_p = net.apply(params, p.obs, method=ShapedRewardNet.potential)
-        l_e = r_e + GAMMA * hb_e - h_e + e.extras["state_logit"] - e.log_prob + LOG_U
-        l_p = r_p + GAMMA * hb_p - h_p + p.extras["state_logit"] - p.log_prob + LOG_U
-        data = jnp.mean(jax.nn.softplus(-l_e)) + jnp.mean(jax.nn.softplus(l_p))
-        reg = 0.5 * coef * (jnp.mean((GAMMA * hb_e - h_e) ** 2) + jnp.mean((GAMMA * hb_p - h_p) ** 2))
-        return data + reg, (data, reg, l_e, l_p, h_e, h_p)
+    objective = _eq7_objective(net, coef)
 
     def reference(e, p):
         *_, hb_e, _ = _eq7_parts(net, state.params, e)  # target from the pre-update params
@@ -130,6 +136,48 @@ def test_cairl_reward_disc_loss_and_update_follow_eq7():
         np.testing.assert_allclose(metrics[name], (out[0][idx][:, 0] + out[1][idx][:, 0]) / 2, rtol=1e-5, atol=1e-6)
     for got, want in zip(jax.tree_util.tree_leaves(new_state.params), jax.tree_util.tree_leaves(params)):
         np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-6)
+
+
+def test_cairl_target_potential_per_step_is_the_current_params_h_without_gradient():
+    """target="step" (App. D.2): at each of three SGD steps h_bar(s') is h(s') of the params at that step
+    (0 at true terminals), a constant for the gradient; the shaping penalty reads the same target. The
+    per-update target (the default) gives other params after the first step, so the mode is not ignored."""
+    coef, lr = 0.3, 0.5
+    net = ShapedRewardNet(H, True)
+    objective = _eq7_objective(net, coef)
+    make = lambda target: discriminator(reward_discriminator(gamma=GAMMA, gp_coef=0.0, shaping_coef=coef, softplus=True,
+                                                             hidden=H, target=target),
+                                        optax.sgd(lr), num_steps=3, minibatch_size=1)
+    step_est, update_est = make("step"), make("update")
+    state = step_est.init(jax.random.PRNGKey(0), _batch(9, (2,)))
+    E, P = _pairs(4, 20)
+    keys = jax.random.split(jax.random.PRNGKey(1), 4)
+
+    def reference(e, p):
+        params, regs = state.params, []
+        for _ in range(3):
+            *_, hb_e, _ = _eq7_parts(net, params, e)  # the target from the current params
+            *_, hb_p, _ = _eq7_parts(net, params, p)
+            grads, aux = jax.grad(objective, has_aux=True)(params, e, p, hb_e, hb_p)
+            params = jax.tree_util.tree_map(lambda x, g: x - lr * g, params, grads)
+            regs.append(aux[1])
+        return params, sum(regs) / 3
+
+    @jax.jit
+    def run(E, P, keys):
+        step = jax.vmap(lambda e, p, k: step_est.update(state, e, p, k))(E, P, keys)
+        once = jax.vmap(lambda e, p, k: update_est.update(state, e, p, k))(E, P, keys)
+        return step, once, jax.vmap(reference)(E, P)
+
+    (step_state, metrics), (once_state, _), (params, reg) = run(E, P, keys)
+    np.testing.assert_allclose(metrics["reg"], reg, rtol=1e-5, atol=1e-7)
+    gaps = []
+    for got, want, once in zip(*(jax.tree_util.tree_leaves(t) for t in (step_state.params, params, once_state.params))):
+        np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-6)
+        gaps.append(float(jnp.max(jnp.abs(got - once))))
+    assert max(gaps) > 1e-3
+    with pytest.raises(ValueError, match="target"):
+        reward_discriminator(gamma=GAMMA, gp_coef=0.0, shaping_coef=coef, target="epoch")
 
 
 def test_cairl_gradient_penalty_of_r_minus_h_and_activation_penalty():

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from cairl_jax import losses
+from cairl_jax import losses, ppo
 
 
 def _sigmoid(x):
@@ -93,7 +93,6 @@ def test_input_gradient_penalty_quadratic_is_at_the_points():
 
 def test_ppo_loss_adds_the_value_gradient_penalty():
     """V(s) = s.w: the value GP is coef * ||w||^2, and the loss grows by exactly that."""
-    from cairl_jax import ppo
     from cairl_jax.networks import tanh_gaussian_policy
 
     rng = np.random.default_rng(6)
@@ -102,7 +101,8 @@ def test_ppo_loss_adds_the_value_gradient_penalty():
     policy = tanh_gaussian_policy(2, (8,))
     params = {"policy": policy.init(jax.random.PRNGKey(0), 3), "value": w}
     action = jnp.zeros((8, 2))
-    batch = ppo.PPOBatch(obs, action, policy.log_prob(params["policy"], obs, action), jnp.ones(8), jnp.zeros(8))
+    batch = ppo.PPOBatch(obs, action, policy.log_prob(params["policy"], obs, action), jnp.ones(8), jnp.zeros(8),
+                         jnp.zeros(8))
     value_apply = lambda v, s: (s @ v)[..., None]
     base, _ = ppo.ppo_loss(params, policy, value_apply, batch, 0.2, 0.5)
     with_gp, m = ppo.ppo_loss(params, policy, value_apply, batch, 0.2, 0.5, 0.1)
@@ -293,3 +293,18 @@ def test_minibatch_size_rounds_large_minibatches_to_gemm_rows():
         for k in (1, 2, 5):
             mb = ppo.minibatch_size(n, k)
             assert mb <= n // k and n // k - mb < ppo.GEMM_ROWS and (mb < 32 * 128 or mb % 128 == 0)
+
+
+def test_value_loss_plain_and_ppo2_clipped():
+    """Plain: mean (V - t)^2. Clipped (PPO2): mean max((V - t)^2, (V_old + clip(V - V_old, -eps, eps) - t)^2),
+    checked row by row against values worked out by hand (eps = 0.2)."""
+    v = jnp.asarray([1.0, 1.0, 0.0, 0.5])
+    old = jnp.asarray([0.0, 0.9, 0.0, 0.5])
+    t = jnp.asarray([1.0, 0.0, 2.0, -1.0])
+    # row 0: V moved 1.0 from V_old, clipped to 0.2: max(0, (0.2 - 1)^2) = 0.64
+    # row 1: moved 0.1 (inside the clip): max(1, 1) = 1;  row 2: no move: 4;  row 3: no move: 2.25
+    assert float(ppo.value_loss(v, t, old)) == pytest.approx((0.0 + 1.0 + 4.0 + 2.25) / 4)
+    assert float(ppo.value_loss(v, t, old, 0.2)) == pytest.approx((0.64 + 1.0 + 4.0 + 2.25) / 4)
+    # the clipped term never lowers the loss, and it stops the gradient of a row that moved too far
+    grad = jax.grad(lambda x: ppo.value_loss(x, t, old, 0.2))(v)
+    assert float(grad[0]) == 0.0 and float(grad[1]) == pytest.approx(2 * 1.0 / 4)

@@ -208,3 +208,23 @@ def test_registry():
     assert "multigoal" in str(err.value) and "nope" in str(err.value)
     with pytest.raises(ValueError, match="episode_length"):
         envs_mjx.make("multigoal", horizon=5)
+
+
+def test_walls_and_goal_radius_are_task_parameters():
+    """walls=False lets the point leave the box the default clips it to; goal_radius sets where an
+    episode ends; the scripted expert's demos honour both (a wider radius ends episodes sooner)."""
+    import envs_mjx
+
+    for walls, y in ((True, 7.0), (False, 8.9)):  # from (0, 6.9), two steps north; the box ends at 7
+        env = envs_mjx.make("multigoal", walls=walls)
+        s = env.reset(jax.random.PRNGKey(0))
+        s = s.replace(pipeline_state=jnp.asarray([0.0, 6.9]), obs=jnp.asarray([0.0, 6.9]))
+        for _ in range(2):
+            s = env.step(s, jnp.asarray([0.0, 1.0]))
+        assert float(s.obs[1]) == pytest.approx(y) and float(s.done) == 0.0
+    wide = envs_mjx.make("multigoal", goal_radius=2.0).unwrapped
+    assert wide.goal_radius == 2.0
+    narrow = collect_multigoal_demos("multigoal", jax.random.PRNGKey(5), 64)
+    broad = collect_multigoal_demos("multigoal", jax.random.PRNGKey(5), 64, goal_radius=2.0)
+    assert broad.metadata["env_params"]["goal_radius"] == 2.0
+    assert float(np.mean(broad.episode_length)) < float(np.mean(narrow.episode_length)) - 1.0

@@ -100,3 +100,29 @@ def test_discriminator_replay_holds_the_previous_rollouts(tiny_config, expert):
                                                                          past.action[n:]), rtol=1e-5, atol=1e-5)
     assert not np.array_equal(past.action[n:], past.action[:n])
     np.testing.assert_array_equal(acted1.replay.action[0], acted1.traj.action.reshape(n, -1))  # newest first
+
+
+def test_per_minibatch_advantages_and_value_clip_change_only_what_they_should(tiny_config, expert):
+    """advantage_norm="minibatch" standardises each PPO minibatch's advantages: with one minibatch per
+    epoch that is the whole batch, so it equals "batch"; with two it does not. value_clip at one epoch
+    and one minibatch cannot bind (V = V_old at the only step), so it equals the plain loss too."""
+    import dataclasses
+
+    hp = HParams().as_arrays()
+    state = make_trainer(tiny_config, envs_mjx.make("multigoal")).init(jax.random.PRNGKey(0), hp, expert)
+
+    def params_after(**fields):
+        trainer = make_trainer(dataclasses.replace(tiny_config, **fields), envs_mjx.make("multigoal"))
+        return jax.jit(trainer.step)(state, hp, expert)[0].params
+
+    one = dict(ppo_minibatches=1, ppo_epochs=1)
+    _leaves_close(params_after(advantage_norm="minibatch", **one), params_after(**one), rtol=1e-4, atol=1e-6)
+    _leaves_close(params_after(value_clip=True, **one), params_after(**one), rtol=1e-4, atol=1e-6)
+    two_batch, two_minibatch = params_after(ppo_minibatches=2), params_after(ppo_minibatches=2, advantage_norm="minibatch")
+    gap = max(float(jnp.max(jnp.abs(a - b))) for a, b in zip(jax.tree_util.tree_leaves(two_batch),
+                                                             jax.tree_util.tree_leaves(two_minibatch)))
+    assert gap > 1e-6
+    with pytest.raises(ValueError, match="advantage_norm"):
+        make_trainer(Config(advantage_norm="rollout"), envs_mjx.make("multigoal"))
+    with pytest.raises(ValueError, match="target_potential"):
+        make_trainer(Config(target_potential="epoch"), envs_mjx.make("multigoal"))

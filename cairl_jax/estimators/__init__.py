@@ -38,7 +38,7 @@ def _cairl(softplus):
     def build(c, hp):
         return cairl(disc_optimizer(hp.disc_lr), disc_optimizer(hp.disc_lr), gamma=c.gamma,
                      shaping_coef=hp.shaping_coef, softplus=softplus, activation_coef=hp.activation_coef,
-                     **_common(c, hp))
+                     target=c.target_potential, **_common(c, hp))
     return build
 
 
