@@ -87,22 +87,6 @@ def target_potential(h_next, terminated):
     return jnp.where(terminated > 0, 0.0, jax.lax.stop_gradient(h_next))
 
 
-def policy_regularised_reward(reward, log_prob, alpha, log_u, kind: str):
-    """Per-step reward handed to PPO, [T, B] -> [T, B].
-
-    kind "kl":      alpha * r - alpha * (log pi - log u)   (Eq. 16; KL to the uniform policy)
-    kind "entropy": alpha * r - alpha * log pi             (entropy bonus: survival-biased)
-    kind "none":    alpha * r
-    """
-    if kind == "kl":
-        return alpha * (reward - (log_prob - log_u))
-    if kind == "entropy":
-        return alpha * (reward - log_prob)
-    if kind == "none":
-        return alpha * reward
-    raise ValueError(f"unknown policy regulariser {kind!r}; valid: kl, entropy, none")
-
-
 def gae(rewards, values, next_values, terminated, truncated, gamma, lam):
     """Generalised advantage estimation that keeps terminations and truncations apart.
 

@@ -17,9 +17,8 @@ import jax.numpy as jnp
 from cairl_jax import distributions as dist
 from cairl_jax import losses, normalization, ppo, rollout
 from cairl_jax.config import Config, HParams
-from cairl_jax.estimators import RewardEstimator
-from cairl_jax.estimators import resolve as resolve_algo
 from cairl_jax.estimators.base import sample_rows
+from cairl_jax.methods import Method
 from cairl_jax.networks import MLP, Policy, tanh_gaussian_policy, tanh_gmm_policy
 from cairl_jax.types import Transition
 
@@ -76,9 +75,6 @@ class TrainStages(NamedTuple):
     update_policy: Callable
 
 
-EstimatorFn = Callable[[HParams], RewardEstimator]
-
-
 def make_policy(config: Config, action_size: int) -> Policy:
     if config.policy == "gmm":
         return tanh_gmm_policy(action_size, config.num_modes, config.hidden)
@@ -89,20 +85,15 @@ def _flatten(tree):
     return jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[2:]), tree)
 
 
-def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regulariser: str | None = None) -> Trainer:
-    """Builds the pure training functions for `config` on `env`.
+def make_trainer(config: Config, env, method: Method) -> Trainer:
+    """Builds the pure training functions of `method` (a `cairl_jax.methods.Method`, e.g.
+    `methods.METHODS["cairl"]` or `methods.resolve(config.algo)`) for `config` on `env`.
 
-    estimator: hparams -> RewardEstimator; defaults to `config.algo`'s (a registered name, or
-    "package.module:name" of an `estimators.Algo`, see `estimators.resolve`). A custom
-    method passes its own (see examples/custom_method.py). regulariser: "kl" | "entropy" | "none"
-    for the policy's per-step term; defaults to the algo's.
+    A method with an estimator trains it and PPO on its reward, regularised per step by
+    `method.regulariser`; one without (behavioural cloning) fits the policy to the demos instead.
     """
     config.validate()
-    if estimator is None or regulariser is None:
-        algo = resolve_algo(config.algo)
-        estimator = estimator or (lambda hp: algo.build(config, hp))
-        regulariser = regulariser or algo.regulariser
-    is_bc = estimator(HParams()) is None
+    learns_reward = method.estimator is not None
     policy = make_policy(config, env.action_size)
     value_net = MLP(tuple(config.hidden), 1)
     log_u = dist.log_uniform_density(env.action_size)
@@ -111,7 +102,10 @@ def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regu
     # Expert rows drawn per iteration. The discriminators draw disc_steps minibatches from them, so
     # more would only be normalised, scored by the policy and annotated for nothing (at 32768 envs
     # x 16 steps that was 524k rows of which 7.7k were used). BC trains on a full batch of them.
-    n_expert_rows = n_rows if is_bc else min(n_rows, config.disc_steps * config.disc_minibatch)
+    n_expert_rows = min(n_rows, config.disc_steps * config.disc_minibatch) if learns_reward else n_rows
+
+    def estimator(hp):
+        return method.estimator(config, hp)
 
     def normalise(stats, batch: Transition) -> Transition:
         return batch._replace(obs=normalization.normalize(stats, batch.obs),
@@ -124,7 +118,7 @@ def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regu
         opt_state = ppo.optimizer(hp.policy_lr, config.max_grad_norm).init(params)
         obs_stats = normalization.init(env.observation_size)
         sample = expert._replace(extras={})
-        est_state = None if is_bc else estimator(hp).init(k_est, jax.tree_util.tree_map(lambda x: x[:2], sample))
+        est_state = estimator(hp).init(k_est, jax.tree_util.tree_map(lambda x: x[:2], sample)) if learns_reward else None
         envs = rollout.init_envs(env, k_env, config.num_envs)
         replay = jax.tree_util.tree_map(lambda x: jnp.zeros((config.disc_rollouts - 1, n_rows) + x.shape[1:], x.dtype),
                                         sample)
@@ -153,28 +147,21 @@ def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regu
         return Acted(envs, traj, ends, obs_stats, pol, exp, disc, replay)
 
     def update_reward(state: TrainState, hp: HParams, acted: Acted, k_est):
-        if is_bc:
-            return state.estimator_state, jnp.zeros(acted.policy_rows.reward.shape), {}
         est = estimator(hp)
         est_state, est_metrics = est.update(state.estimator_state, acted.expert_rows, acted.disc_rows, k_est)
         learned = est.reward(est_state, acted.policy_rows)
         return est_state, learned, {f"est/{k}": v for k, v in est_metrics.items()}
 
-    def update_policy(state: TrainState, hp: HParams, acted: Acted, learned, k_upd):
+    def ppo_update(state: TrainState, hp: HParams, acted: Acted, learned, k_upd):
+        """PPO on the learned reward plus the method's per-step regulariser (Eq. 15-19)."""
         params, opt = state.params, ppo.optimizer(hp.policy_lr, config.max_grad_norm)
-        if is_bc:
-            params, opt_state, upd_metrics = ppo.minibatch_epochs(
-                lambda p, rows: ppo.bc_loss(p, policy, rows.obs, rows.action), opt, params, state.opt_state,
-                acted.expert_rows, k_upd, config.ppo_epochs, config.ppo_minibatches)
-            return params, opt_state, {f"ppo/{k}": v for k, v in upd_metrics.items()}
         pol, traj = acted.policy_rows, acted.traj
-        rewards = losses.policy_regularised_reward(learned, pol.log_prob, hp.alpha, log_u, regulariser)
+        rewards, alpha_shift = method.regulariser(learned, pol.log_prob, hp.alpha, log_u)
         values = value_net.apply(params["value"], pol.obs)[..., 0]
         next_values = value_net.apply(params["value"], pol.next_obs)[..., 0]
         shape = traj.reward.shape
         adv, targets = losses.gae(rewards.reshape(shape), values.reshape(shape), next_values.reshape(shape),
                                   traj.terminated, traj.truncated, config.gamma, config.gae_lambda)
-        alpha_shift = hp.alpha if regulariser != "none" else 0.0
         per_minibatch = config.advantage_norm == "minibatch"
         adv = adv.reshape(-1)
         if not per_minibatch:
@@ -192,6 +179,19 @@ def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regu
             loss, opt, params, state.opt_state, rows, k_upd, config.ppo_epochs, config.ppo_minibatches)
         return params, opt_state, {"learned_reward": jnp.mean(learned), "policy_reward": jnp.mean(rewards),
                                    **{f"ppo/{k}": v for k, v in upd_metrics.items()}}
+
+    def no_reward(state: TrainState, hp: HParams, acted: Acted, k_est):
+        return state.estimator_state, jnp.zeros(acted.policy_rows.reward.shape), {}
+
+    def bc_update(state: TrainState, hp: HParams, acted: Acted, learned, k_upd):
+        """Behavioural cloning: max likelihood of the iteration's expert rows (the rollout is only measured)."""
+        opt = ppo.optimizer(hp.policy_lr, config.max_grad_norm)
+        params, opt_state, upd_metrics = ppo.minibatch_epochs(
+            lambda p, rows: ppo.bc_loss(p, policy, rows.obs, rows.action), opt, state.params, state.opt_state,
+            acted.expert_rows, k_upd, config.ppo_epochs, config.ppo_minibatches)
+        return params, opt_state, {f"ppo/{k}": v for k, v in upd_metrics.items()}
+
+    update_reward, update_policy = (update_reward, ppo_update) if learns_reward else (no_reward, bc_update)
 
     def step(state: TrainState, hp: HParams, expert: Transition):
         key, k_roll, k_exp, k_est, k_upd = jax.random.split(state.key, 5)
@@ -230,10 +230,9 @@ def make_trainer(config: Config, env, estimator: EstimatorFn | None = None, regu
     return Trainer(init, step, run, evaluate, policy, TrainStages(act, update_reward, update_policy))
 
 
-def make_train(config: Config, env, expert: Transition, estimator: EstimatorFn | None = None,
-               regulariser: str | None = None):
+def make_train(config: Config, env, expert: Transition, method: Method):
     """train(key, hparams=HParams()) -> (final TrainState, metrics [num_iterations]); jit/vmap-able."""
-    trainer = make_trainer(config, env, estimator, regulariser)
+    trainer = make_trainer(config, env, method)
 
     def train(key, hparams: HParams = HParams()):
         state = trainer.init(key, hparams, expert)

@@ -2,9 +2,11 @@
 shaping term smooth. The rest of CAIRL is the library's, unchanged.
 
     python examples/cairl_potential_penalty.py --iterations 50
+    python -m experiments.run --env multigoal --algo examples.cairl_potential_penalty:CAIRL_POTENTIAL_PENALTY
 """
 from cairl_jax.estimators import (add_regularisers, chain, disc_optimizer, discriminator, gradient_penalty,
                                   reward_discriminator, state_discriminator)
+from cairl_jax.methods import Method, kl_to_uniform
 
 
 def cairl_potential_penalty(config, hp, coef=1e-2):
@@ -17,7 +19,9 @@ def cairl_potential_penalty(config, hp, coef=1e-2):
                  ("reward", discriminator(reward, disc_optimizer(hp.disc_lr), **steps)))
 
 
+CAIRL_POTENTIAL_PENALTY = Method(cairl_potential_penalty, kl_to_uniform, "CAIRL + a gradient penalty on h_psi")
+
 if __name__ == "__main__":
     import train_on_multigoal  # beside this file
 
-    train_on_multigoal.cli(cairl_potential_penalty, "kl", __doc__)
+    train_on_multigoal.cli(CAIRL_POTENTIAL_PENALTY, __doc__)

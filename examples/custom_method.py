@@ -15,9 +15,10 @@ import jax
 import jax.numpy as jnp
 
 import envs_mjx
-from cairl_jax import Config, HParams, make_trainer
+from cairl_jax import Config, HParams, Method, make_trainer
 from cairl_jax.demos import collect_multigoal_demos, episode_stats
 from cairl_jax.estimators import Discriminator, disc_optimizer, discriminator, gradient_penalty
+from cairl_jax.methods import entropy_bonus
 from cairl_jax.networks import scalar_mlp
 
 
@@ -44,8 +45,10 @@ def main(iterations: int = 50, hidden=(64, 64), eval_episodes: int = 200, seed: 
     demos = collect_multigoal_demos("multigoal", jax.random.PRNGKey(seed + 1), 200)
     expert = jax.tree_util.tree_map(jnp.asarray, demos.transitions)
     config = Config(env="multigoal", num_iterations=iterations, hidden=hidden, policy="gaussian")
-    # The method is a function of the (traceable) hyperparameters; "entropy" = soft-RL bonus.
-    trainer = make_trainer(config, env, estimator=lambda hp: state_only_gail(hp, hidden), regulariser="entropy")
+    # A method: its estimator as a function of the config and the (traceable) hyperparameters, and the
+    # policy's per-step regulariser (here soft RL's entropy bonus).
+    method = Method(lambda config, hp: state_only_gail(hp, hidden), entropy_bonus, "state-only GAIL")
+    trainer = make_trainer(config, env, method)
     hp = HParams(alpha=0.1).as_arrays()
     state = jax.jit(trainer.init)(jax.random.PRNGKey(seed), hp, expert)
     state, metrics = jax.jit(trainer.run, static_argnums=3)(state, hp, expert, iterations)

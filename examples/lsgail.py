@@ -5,7 +5,8 @@
 """
 import jax.numpy as jnp
 
-from cairl_jax.estimators import Algo, disc_optimizer, discriminator, gail_discriminator
+from cairl_jax.estimators import disc_optimizer, discriminator, gail_discriminator
+from cairl_jax.methods import Method, entropy_bonus
 
 
 def least_squares_loss(logits_expert, logits_policy, weight_expert=None, weight_policy=None):
@@ -19,9 +20,9 @@ def ls_gail(config, hp):
                          minibatch_size=config.disc_minibatch)
 
 
-LS_GAIL = Algo(build=ls_gail, regulariser="entropy", description="GAIL with a least-squares discriminator loss")
+LS_GAIL = Method(ls_gail, entropy_bonus, "GAIL with a least-squares discriminator loss")
 
 if __name__ == "__main__":
     import train_on_multigoal  # beside this file
 
-    train_on_multigoal.cli(ls_gail, "entropy", __doc__)
+    train_on_multigoal.cli(LS_GAIL, __doc__)

@@ -2,11 +2,13 @@
 unlabelled, a share `prior` of them taken to be expert-like.
 
     python examples/pugail.py --iterations 50
+    python -m experiments.run --env multigoal --algo examples.pugail:PU_GAIL
 """
 import jax
 import jax.numpy as jnp
 
 from cairl_jax.estimators import disc_optimizer, discriminator, gail_discriminator
+from cairl_jax.methods import Method, entropy_bonus
 
 
 def pu_loss(prior=0.5, beta=0.0):
@@ -24,7 +26,9 @@ def pu_gail(config, hp, prior=0.5):
                          minibatch_size=config.disc_minibatch)
 
 
+PU_GAIL = Method(pu_gail, entropy_bonus, "GAIL with a positive-unlabelled discriminator loss")
+
 if __name__ == "__main__":
     import train_on_multigoal  # beside this file
 
-    train_on_multigoal.cli(pu_gail, "entropy", __doc__)
+    train_on_multigoal.cli(PU_GAIL, __doc__)

@@ -45,6 +45,7 @@ def bench_seeds(args) -> dict:
 
     import envs_mjx
     from cairl_jax.config import Config
+    from cairl_jax.methods import METHODS
     from cairl_jax.train import make_trainer
     from experiments import common
 
@@ -54,7 +55,7 @@ def bench_seeds(args) -> dict:
     results = {"env": args.env, "algo": args.algo, "iterations_timed": args.iterations, "runs": []}
     for n_seeds in args.seeds:
         config = Config(env=args.env, algo=args.algo, policy=defaults["policy"])
-        trainer = make_trainer(config, envs_mjx.make(args.env))
+        trainer = make_trainer(config, envs_mjx.make(args.env), METHODS[args.algo])
         keys = jax.random.split(jax.random.PRNGKey(1), n_seeds)
         init = jax.jit(jax.vmap(trainer.init, in_axes=(0, None, None)))
         run = jax.jit(jax.vmap(trainer.run, in_axes=(0, None, None, None)), static_argnums=3)
@@ -467,9 +468,10 @@ def _bench_stages(env, env_name: str, n: int, algo: str, hp, expert, args, resul
     import jax
     import numpy as np
 
+    from cairl_jax.methods import METHODS
     from cairl_jax.train import make_trainer
 
-    trainer = make_trainer(_train_config(env_name, algo, n, args), env)
+    trainer = make_trainer(_train_config(env_name, algo, n, args), env, METHODS[algo])
     act, update_reward, update_policy = (jax.jit(f) for f in trainer.stages)
     state = jax.block_until_ready(jax.jit(trainer.init)(jax.random.PRNGKey(0), hp, expert))
     keys = jax.random.split(jax.random.PRNGKey(1), 4)
@@ -699,15 +701,15 @@ def main(argv=None) -> int:
         except ValueError:
             p.error(f"--num-envs: expected comma-separated integers, got {args.num_envs!r}")
         import envs_mjx
-        from cairl_jax.estimators import ALGOS
+        from cairl_jax.methods import METHODS
 
         unknown = [x for x in args.envs if not _valid_spec(x)]
         if unknown:
             p.error(f"--envs: unknown {unknown}; valid: {', '.join(envs_mjx.ENV_NAMES)}, each optionally "
                     f"@{'/@'.join(envs_mjx.PHYSICS_PRESETS)}")
-        bad = [a for a in args.algos if a not in ALGOS or a == "bc"]
+        bad = [a for a in args.algos if a not in METHODS or a == "bc"]
         if bad:
-            p.error(f"--algos: unknown {bad}; valid: {', '.join(a for a in ALGOS if a != 'bc')}")
+            p.error(f"--algos: unknown {bad}; valid: {', '.join(a for a in METHODS if a != 'bc')}")
         try:
             args.seeds = [int(x) for x in args.seeds.split(",")]
         except ValueError:
@@ -766,12 +768,12 @@ def main(argv=None) -> int:
                     f"@{'/@'.join(envs_mjx.PHYSICS_PRESETS)}) or brax:NAME")
         bench_envs(args, on_row=(lambda r: common.write_json(args.json, r)) if args.json else None)
         return 0
-    from cairl_jax.estimators import ALGOS
+    from cairl_jax.methods import METHODS
 
     if args.env not in common.ENV_DEFAULTS:
         p.error(f"--env: unknown {args.env!r}; valid: {', '.join(common.ENV_DEFAULTS)}")
-    if args.algo not in ALGOS:
-        p.error(f"--algo: unknown {args.algo!r}; valid: {', '.join(ALGOS)}")
+    if args.algo not in METHODS:
+        p.error(f"--algo: unknown {args.algo!r}; valid: {', '.join(METHODS)}")
     try:
         args.seeds = [int(x) for x in args.seeds.split(",")]
     except ValueError:

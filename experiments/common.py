@@ -21,6 +21,7 @@ from envs_mjx import multigoal as mg
 from cairl_jax import sharding
 from cairl_jax.config import Config, HParams
 from cairl_jax.demos import Demos, bound_actions, collect_demos, collect_multigoal_demos, episode_stats, load_demos, save_demos
+from cairl_jax.methods import resolve as resolve_method
 from cairl_jax.train import make_trainer
 
 # Table 3 (alpha) and our budgets. "demos": expert episodes; "source": the task the expert acted in
@@ -299,17 +300,17 @@ def expert_demos(source: str, key, num_episodes: int, expert_file: str | None = 
 
 
 def make_seed_functions(config: Config, seeds: int, base_seed: int = 0, shard: str | None = None, devices=None,
-                        env=None, estimator=None, regulariser: str | None = None):
+                        env=None, method=None):
     """(trainer, per-seed keys, jitted vmapped init, jitted vmapped run) for `seeds` seeds of `config`.
 
     shard: None (default: one device, as JAX places it), "seeds" (the [S] axis split over all local
     devices, or `devices`) or "envs" (each seed's env batch split over them, parameters
     replicated); see cairl_jax.sharding. seeds resp. config.num_envs must be divisible by the
     device count (ValueError naming the field otherwise). env: the built env (default
-    make_env(config)). estimator, regulariser: as for `make_trainer` (default: config.algo's).
+    make_env(config)). method: the `cairl_jax.methods.Method` to train (default: config.algo's).
     """
     env = make_env(config) if env is None else env
-    trainer = make_trainer(config, env, estimator, regulariser)
+    trainer = make_trainer(config, env, resolve_method(config.algo) if method is None else method)
     keys = jax.random.split(jax.random.PRNGKey(base_seed), seeds)
     mesh = None if shard is None else sharding.mesh(devices)
     init, run = sharding.jit_functions(trainer, shard, mesh, seeds=seeds, num_envs=config.num_envs)
@@ -521,7 +522,7 @@ def training_memory(config: Config, seeds: int) -> int:
     o, d = env.observation_size, env.action_size
     dummy = Transition(*(jax.ShapeDtypeStruct((2,) + s, jnp.float32) for s in [(o,), (d,), (), (o,), (), (), ()]),
                        extras={})
-    trainer = make_trainer(config, env)
+    trainer = make_trainer(config, env, resolve_method(config.algo))
     init = jax.vmap(trainer.init, in_axes=(0, None, None))
     state = jax.eval_shape(init, jax.random.split(jax.random.PRNGKey(0), seeds), HParams().as_arrays(), dummy)
     state_bytes = sum(x.size * x.dtype.itemsize for x in jax.tree_util.tree_leaves(state))

@@ -123,7 +123,7 @@ def main(argv=None) -> int:
     import numpy as np
 
     from cairl_jax.checkpoint import CheckpointStore, find_nonfinite
-    from cairl_jax.estimators import env_reward
+    from cairl_jax.methods import ENV_REWARD
     from cairl_jax.policy_io import save_policy
     from cairl_jax.types import Transition
     from experiments import plots
@@ -136,8 +136,7 @@ def main(argv=None) -> int:
     name = f"expert-{args.env}-{time.strftime('%Y%m%d-%H%M%S')}"
     run_dir = os.path.join(args.runs, name)
     os.makedirs(run_dir)
-    fns = common.make_seed_functions(config, 1, args.seed, env=env, estimator=lambda hp: env_reward(),
-                                     regulariser="none")
+    fns = common.make_seed_functions(config, 1, args.seed, env=env, method=ENV_REWARD)
     trainer = fns[0]
     history = {}
     problem = {}

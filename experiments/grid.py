@@ -19,13 +19,13 @@ PASSED_FLAGS = ("iterations", "num_envs", "unroll_length", "demo_action_bound", 
 
 def add_flags(p, *, envs, envs_default: str, algos_default: str, seeds_default: int) -> None:
     """The flags every grid command has: envs and methods, seeds, the budget, outputs."""
-    from cairl_jax.estimators import ALGOS
+    from cairl_jax.methods import METHODS
     from experiments import common
 
     p.add_argument("--envs", default=envs_default,
                    help=f"comma-separated tasks, of {', '.join(envs)} (default {envs_default})")
     p.add_argument("--algos", default=algos_default,
-                   help=f"comma-separated methods (default {algos_default}); of {', '.join(ALGOS)}")
+                   help=f"comma-separated methods (default {algos_default}); of {', '.join(METHODS)}")
     p.add_argument("--seeds", type=int, default=seeds_default, help=f"seeds per run, vmapped (default {seeds_default})")
     p.add_argument("--seed", type=int, default=0,
                    help="base random seed of every run (experiments.run --seed); another value gives other seeds (default 0)")
@@ -50,7 +50,7 @@ def add_flags(p, *, envs, envs_default: str, algos_default: str, seeds_default: 
 def check_flags(p, args, *, envs, expert_of) -> None:
     """Split --envs / --algos into lists and check every flag of `add_flags`, and that the expert
     `expert_of(env)` of each env is shipped, before anything is trained (p.error: exit 2)."""
-    from cairl_jax.estimators import ALGOS
+    from cairl_jax.methods import METHODS
     from experiments import common
 
     args.envs = [e.strip() for e in args.envs.split(",") if e.strip()]
@@ -58,9 +58,9 @@ def check_flags(p, args, *, envs, expert_of) -> None:
     bad = [e for e in args.envs if e not in envs]
     if bad or not args.envs:
         p.error(f"--envs: unknown {bad}; valid: {', '.join(envs)}")
-    bad = [a for a in args.algos if a not in ALGOS]
+    bad = [a for a in args.algos if a not in METHODS]
     if bad or not args.algos:
-        p.error(f"--algos: unknown {bad}; valid: {', '.join(ALGOS)}")
+        p.error(f"--algos: unknown {bad}; valid: {', '.join(METHODS)}")
     for flag in ("seeds", "eval_episodes", "iterations", "num_envs", "unroll_length"):
         v = getattr(args, flag)
         if v is not None and v < 1:

@@ -36,7 +36,7 @@ import envs_mjx
 from experiments import common
 
 # The per-step regulariser the re-optimising learner adds to each kind of learned reward.
-REGULARISERS = {"cairl": "kl", "airl": "entropy", "gail": "entropy", "fairl": "entropy"}
+REGULARISERS = {"cairl": "kl_to_uniform", "airl": "entropy_bonus", "gail": "entropy_bonus", "fairl": "entropy_bonus"}
 ORACLE_REWARD_SCALE = 0.1  # experiments.expert's default --reward-scale
 
 
@@ -170,7 +170,8 @@ def programs(args, rewards) -> Programs:
 
     from cairl_jax import rollout
     from cairl_jax.config import HParams
-    from cairl_jax.estimators import env_reward
+    from cairl_jax import methods
+    from cairl_jax.methods import ENV_REWARD, Method
     from cairl_jax.reward_io import with_learned_reward
     from cairl_jax.train import make_trainer
     from cairl_jax.types import Transition
@@ -187,9 +188,9 @@ def programs(args, rewards) -> Programs:
 
     def learner(reward_params, reward_stats):  # the reward's parameters are arguments: one program for every file
         wrapped = with_learned_reward(env, lambda o, a: apply(reward_params, reward_stats, o, a))
-        return make_trainer(config, wrapped, estimator=lambda h: env_reward(), regulariser=REGULARISERS[kind])
+        return make_trainer(config, wrapped, Method(ENV_REWARD.estimator, getattr(methods, REGULARISERS[kind])))
 
-    oracle = make_trainer(config, env, estimator=lambda h: env_reward(), regulariser="none")
+    oracle = make_trainer(config, env, ENV_REWARD)
     eval_key = jax.random.PRNGKey(20_000 + args.seed)
     evaluate = jax.jit(lambda p, s: rollout.evaluate(env, oracle.policy, p, s, eval_key, args.eval_episodes,
                                                      env.episode_length, "sample"))

@@ -38,8 +38,8 @@ import sys
 import time
 
 from cairl_jax.config import Config, HParams
-from cairl_jax.estimators import ALGOS
-from cairl_jax.estimators import resolve as resolve_algo
+from cairl_jax.methods import METHODS
+from cairl_jax.methods import resolve as resolve_algo
 
 import envs_mjx
 from experiments import common
@@ -63,11 +63,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m experiments.run", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=env_table())
-    algos = "; ".join(f"{k}: {v.description}" for k, v in ALGOS.items())
+    algos = "; ".join(f"{k}: {v.description}" for k, v in METHODS.items())
     p.add_argument("--env", default="multigoal", help=f"task; one of {', '.join(CHOICE_ENVS)} (default multigoal)")
     p.add_argument("--algo", default=None, help=f"method (default: cairl on goal tasks, cairl_softplus -- the "
                    f"paper's r_theta -- on MuJoCo tasks); one of: {algos}; or a method of your own as "
-                   "package.module:name of a cairl_jax.estimators.Algo, e.g. examples.lsgail:LS_GAIL")
+                   "package.module:name of a cairl_jax.methods.Method, e.g. examples.lsgail:LS_GAIL")
     p.add_argument("--seeds", type=int, default=1, help="number of seeds, trained as one vmapped program (default 1)")
     p.add_argument("--seed", type=int, default=0, help="base random seed; seed i uses split(PRNGKey(seed))[i] (default 0)")
     p.add_argument("--iterations", type=int, default=None, help="training iterations (default: per env, see README)")
@@ -232,10 +232,10 @@ def parse(argv=None):
         parser.error(f"--env: unknown env {args.env!r}; valid choices: {', '.join(CHOICE_ENVS)}")
     if args.algo is None:
         args.algo = common.env_defaults(args.env)["algo"]
-    if args.algo not in ALGOS:
+    if args.algo not in METHODS:
         if ":" not in args.algo:
-            parser.error(f"--algo: unknown algo {args.algo!r}; valid choices: {', '.join(ALGOS)}, or "
-                         "package.module:name of a cairl_jax.estimators.Algo")
+            parser.error(f"--algo: unknown algo {args.algo!r}; valid choices: {', '.join(METHODS)}, or "
+                         "package.module:name of a cairl_jax.methods.Method")
         try:
             resolve_algo(args.algo)
         except ValueError as e:
@@ -486,7 +486,7 @@ def main(argv=None) -> int:
                 plots.trajectories(env, ev["positions"][0], ev["length"][0], os.path.join(work_dir, "trajectories.png"),
                                    title)
                 if first.estimator_state is not None:
-                    est = resolve_algo(args.algo).build(config, hparams.as_arrays())
+                    est = resolve_algo(args.algo).estimator(config, hparams.as_arrays())
                     plots.reward_field(env, est, first.estimator_state, trainer.policy, first.params["policy"],
                                        first.obs_stats, os.path.join(work_dir, "reward.png"), f"learned reward: {title}")
             else:
@@ -632,7 +632,7 @@ def _write_artifacts(args, config, hparams, states, result, work_dir, argv) -> N
             save_reward(os.path.join(work_dir, common.artifact_name("reward", i, args.seeds)), args.algo,
                         seed_state.estimator_state, seed_state.obs_stats,
                         {**common_meta, "gamma": config.gamma, "alpha": float(hparams.alpha),
-                         "regulariser": resolve_algo(args.algo).regulariser, "seed_index": i, **made})
+                         "regulariser": resolve_algo(args.algo).regulariser.__name__, "seed_index": i, **made})
 
 
 def _render_policy(args, config, trainer, state, work_dir) -> None:

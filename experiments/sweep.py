@@ -16,7 +16,7 @@ import datetime
 import sys
 
 from cairl_jax.config import Config, HParams
-from cairl_jax.estimators import ALGOS
+from cairl_jax.methods import METHODS
 from experiments import common
 
 
@@ -24,7 +24,7 @@ def parse(argv=None):
     p = argparse.ArgumentParser(prog="python -m experiments.sweep", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default="multigoal", help=f"task; one of {', '.join(common.ENV_DEFAULTS)}")
-    p.add_argument("--algo", default="cairl", help=f"comma-separated methods from: {', '.join(ALGOS)}")
+    p.add_argument("--algo", default="cairl", help=f"comma-separated methods from: {', '.join(METHODS)}")
     p.add_argument("--seeds", type=int, default=4, help="seeds per grid value (default 4)")
     p.add_argument("--grid", default=None,
                    help=f"one float hyperparameter and its values, e.g. alpha=0.1,1,10; fields: {', '.join(HParams._fields)}")
@@ -46,9 +46,9 @@ def parse(argv=None):
     if args.env not in common.ENV_DEFAULTS:
         p.error(f"--env: unknown {args.env!r}; valid: {', '.join(common.ENV_DEFAULTS)}")
     args.algo = [a.strip() for a in args.algo.split(",") if a.strip()]
-    bad = [a for a in args.algo if a not in ALGOS or a == "bc"]
+    bad = [a for a in args.algo if a not in METHODS or a == "bc"]
     if bad:
-        p.error(f"--algo: unknown or unsweepable {bad}; valid: {', '.join(a for a in ALGOS if a != 'bc')}")
+        p.error(f"--algo: unknown or unsweepable {bad}; valid: {', '.join(a for a in METHODS if a != 'bc')}")
     common.check_physics_flag(p, args.physics, args.env)
     args.task_params = common.parse_env_params(p, args.env, args.env_param)
     if args.json is not None:  # before training, not after it
@@ -117,7 +117,7 @@ def main(argv=None) -> int:
         config = Config(env=args.env, algo=algo, num_iterations=args.iterations, policy=defaults["policy"],
                         num_envs=args.num_envs, unroll_length=args.unroll_length, **common.ppo_config_fields(args),
                         env_params=tuple({**common.env_params(args.env, args.physics), **args.task_params}.items()))
-        trainer = make_trainer(config, common.make_env(config))
+        trainer = make_trainer(config, common.make_env(config), METHODS[algo])
         init_lanes = jax.vmap(trainer.init, in_axes=(0, axes, None))
         run_lanes = jax.vmap(trainer.run, in_axes=(0, axes, None, None))
         if shard is None:

@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from cairl_jax.config import Config, HParams
-from cairl_jax.estimators import ALGOS
+from cairl_jax import methods
 from cairl_jax.types import Transition
 
 PATH = os.path.join(os.path.dirname(__file__), "data", "estimator_regression.json")
@@ -32,7 +32,7 @@ def batch(key, n=48, obs_size=3, action_size=2) -> Transition:
 
 def outputs(algo: str) -> dict:
     """Metrics of one update and the rewards before and after it, for `algo` on the fixed batches."""
-    est = ALGOS[algo].build(CONFIG, HP.as_arrays())
+    est = methods.METHODS[algo].estimator(CONFIG, HP.as_arrays())
     expert, policy = batch(jax.random.PRNGKey(1)), batch(jax.random.PRNGKey(2))
     state = est.init(jax.random.PRNGKey(3), expert)
     before = est.reward(state, policy)
@@ -43,7 +43,7 @@ def outputs(algo: str) -> dict:
             "reward_after": np.asarray(after[:12], np.float64).tolist()}
 
 
-METHODS = tuple(a for a in ALGOS if a != "bc")
+METHODS = tuple(a for a in methods.METHODS if a != "bc")
 
 if __name__ == "__main__":
     with open(PATH, "w") as f:

@@ -11,7 +11,7 @@ import cairl_jax
 import envs_mjx
 from cairl_jax import normalization
 from cairl_jax.config import Config, HParams
-from cairl_jax.estimators import ALGOS
+from cairl_jax.methods import METHODS
 from cairl_jax.policy_io import save_policy
 from cairl_jax.reward_io import save_reward, with_learned_reward
 
@@ -20,11 +20,11 @@ def _state(tiny_config, expert, algo):
     """A trainer's initial state with a non-trivial observation normaliser, and its estimator."""
     config = Config(**{**tiny_config.__dict__, "algo": algo, "policy": "gaussian"})
     env = envs_mjx.make("multigoal")
-    trainer = cairl_jax.make_trainer(config, env)
+    trainer = cairl_jax.make_trainer(config, env, METHODS[algo])
     hp = HParams().as_arrays()
     state = trainer.init(jax.random.PRNGKey(1), hp, expert)
     stats = normalization.update(state.obs_stats, expert.obs * 3.0 + 1.0)
-    return config, env, trainer, state._replace(obs_stats=stats), ALGOS[algo].build(config, hp)
+    return config, env, trainer, state._replace(obs_stats=stats), METHODS[algo].estimator(config, hp)
 
 
 def _meta(config, env):
@@ -65,7 +65,8 @@ def test_reward_file_gives_the_estimators_rewards(tiny_config, expert, algo, kin
     ns, true_ns = wrapped.step(s, a), env.step(s, a)
     np.testing.assert_allclose(ns.reward, learned.reward(s.obs[None], a[None])[0], rtol=1e-6)
     assert ns.metrics["true_reward"] == true_ns.reward
-    np.testing.assert_allclose(learned.apply(learned.params, learned.obs_stats, batch.obs, batch.action), got, rtol=1e-6)
+    np.testing.assert_allclose(learned.apply(learned.params, learned.obs_stats, batch.obs, batch.action), got, rtol=1e-5,
+                               atol=1e-6)  # eager vs jitted: float32 rounding
 
 
 def test_policy_file_acts_like_the_trained_state(tiny_config, expert, tmp_path):
@@ -125,7 +126,7 @@ def test_run_writes_loadable_policy_and_reward_and_evaluate_scores_the_run(tiny_
     from experiments import evaluate
 
     policy, reward = cairl_jax.load_policy(tiny_run / "policy.npz"), cairl_jax.load_reward(tiny_run / "reward.npz")
-    assert policy.metadata["algo"] == "cairl" and reward.kind == "cairl" and reward.metadata["regulariser"] == "kl"
+    assert policy.metadata["algo"] == "cairl" and reward.kind == "cairl" and reward.metadata["regulariser"] == "kl_to_uniform"
     obs = jnp.zeros((5, 2))
     assert policy.act(obs).shape == (5, 2) and reward.reward(obs, policy.act(obs)).shape == (5,)
     out = tmp_path / "ev.json"
@@ -172,10 +173,10 @@ def test_reoptimize_learns_from_the_reward_file_and_reports_against_the_run(tiny
     assert [p["iteration"] for p in learned["curve"]] == [0, 12, 24] and after["env_steps"] == 24 * 64 * 16
     assert after["success"] > before["success"] + 0.2, (before, after)
     assert after["length"] < before["length"]
-    assert record["kind"] == "cairl" and record["regulariser"] == "kl" and record["oracle"] is None
+    assert record["kind"] == "cairl" and record["regulariser"] == "kl_to_uniform" and record["oracle"] is None
     assert len(record["imitation"]["per_seed"]) == 1
     report = (out / "report.md").read_text()
-    assert "| PPO on its learned reward (cairl, kl regulariser" in report and "| the imitation run's (cairl) |" in report
+    assert "| PPO on its learned reward (cairl, kl_to_uniform regulariser" in report and "| the imitation run's (cairl) |" in report
     assert cairl_jax.load_policy(out / "policy_seed0.npz").metadata["reward_file"].endswith("reward.npz")
     assert (out / "curves.png").is_file() and not (tmp_path / "re.partial").exists()
     # bad input: one message naming the flag or the directory, exit 2, nothing written

@@ -37,7 +37,7 @@ def test_bad_flags_exit_2_with_message_and_write_nothing(argv, message, tmp_path
 
 
 def test_a_users_method_runs_by_module_and_name_and_bad_ones_are_named(tmp_path, capsys, monkeypatch):
-    """`--algo package.module:name` of an `estimators.Algo` trains like a shipped method, with the
+    """`--algo package.module:name` of a `methods.Method` trains like a shipped method, with the
     run's outputs (no reward file: its reward's kind is unknown to the loader)."""
     monkeypatch.syspath_prepend(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     argv = ["--env", "multigoal", "--algo", "examples.lsgail:LS_GAIL", "--iterations", "2", "--num-envs", "8",
@@ -50,7 +50,7 @@ def test_a_users_method_runs_by_module_and_name_and_bad_ones_are_named(tmp_path,
     assert "est/loss" in json.loads((out / "metrics.jsonl").read_text().splitlines()[0])
     for algo, message in [("nomodule_xyz:X", "cannot import module 'nomodule_xyz'"),
                           ("examples.lsgail:NOPE", "has no 'NOPE'"),
-                          ("examples.lsgail:ls_gail", "ls_gail is a function, not a cairl_jax.estimators.Algo")]:
+                          ("examples.lsgail:ls_gail", "ls_gail is a function, not a cairl_jax.methods.Method")]:
         with pytest.raises(SystemExit) as exc:
             run.main(["--algo", algo, "--out", str(tmp_path / "bad")])
         assert exc.value.code == 2 and message in capsys.readouterr().err, algo

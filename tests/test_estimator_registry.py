@@ -1,4 +1,4 @@
-"""Every registered method (cairl_jax.estimators.ALGOS) builds from a tiny Config, runs init / update /
+"""Every registered method (cairl_jax.methods.METHODS) builds from a tiny Config, runs init / update /
 reward with finite [B] outputs, and its discriminator learns a separable toy problem
 (expert obs ~ +1, policy obs ~ -1). One compiled update per method, called repeatedly."""
 import jax
@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from cairl_jax.config import Config, HParams
-from cairl_jax.estimators import ALGOS
+from cairl_jax import methods
+from cairl_jax.methods import METHODS
 from cairl_jax.types import Transition
 
 O, D = 2, 2
@@ -41,20 +42,22 @@ def _finite(tree):
 
 
 def test_registry_names_and_regularisers():
-    """The CLI's names are all there; each declares a valid policy regulariser; bc builds no estimator."""
-    assert {"cairl", "airl", "airl_absorb", "gail", "fairl", "bc"} <= set(ALGOS)
-    for name, algo in ALGOS.items():
-        assert algo.regulariser in ("kl", "entropy", "none"), name
-        assert algo.description
-    assert ALGOS["bc"].build(CONFIG, HParams()) is None
+    """The CLI's names are all there; each pairs its estimator with one of the policy regularisers;
+    bc has no estimator."""
+    assert {"cairl", "airl", "airl_absorb", "gail", "fairl", "bc"} <= set(METHODS)
+    for name, method in METHODS.items():
+        assert method.regulariser in (methods.kl_to_uniform, methods.entropy_bonus, methods.no_regulariser), name
+        assert method.description
+    assert METHODS["bc"].estimator is None
+    assert METHODS["cairl"].regulariser is methods.kl_to_uniform and METHODS["gail"].regulariser is methods.entropy_bonus
 
 
-@pytest.mark.parametrize("name", sorted(n for n in ALGOS if n != "bc"))
+@pytest.mark.parametrize("name", sorted(n for n in METHODS if n != "bc"))
 def test_registered_algo_runs_and_learns_toy_problem(name):
     """init + update + reward: finite metrics, rewards of shape [B]; the logistic loss (every discriminator's)
     falls by half over CALLS updates and the learned reward ranks expert rows above policy rows (not for
     FAIRL, whose reward exp(d)(-d) is not monotone in the logit d)."""
-    est = ALGOS[name].build(CONFIG, HParams(disc_lr=1e-2))
+    est = METHODS[name].estimator(CONFIG, HParams(disc_lr=1e-2))
     expert, policy = _batch(0, 32, +1.0), _batch(1, 32, -1.0)
     sample = _batch(2, 2, 0.0)
     state = _compile(est.init, jax.random.PRNGKey(0), sample)(jax.random.PRNGKey(0), sample)

@@ -1,5 +1,5 @@
 """Reward estimators: CAIRL's Eq. 7 logit, the chain, GAIL/FAIRL rewards, absorbing states.
-(Learning on a toy problem and the ALGOS registry: test_estimator_registry.py.)
+(Learning on a toy problem and the METHODS registry: test_estimator_registry.py.)
 
 References are computed from the networks' own r / h / d outputs (pulled out with `Module.apply`)
 combined by formulas typed here, not by the estimators' helpers. Single-row batches are used

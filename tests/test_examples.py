@@ -67,9 +67,9 @@ def test_potential_penalty_adds_exactly_its_gradient_penalty(tiny_config):
     assert float(m_with["reward/reg"]) > float(m_plain["reg"]) + 0.1 * penalty > 0
 
 
-@pytest.mark.parametrize("name, method, regulariser", [("lsgail", "ls_gail", "entropy"), ("pugail", "pu_gail", "entropy"),
-                                                       ("cairl_potential_penalty", "cairl_potential_penalty", "kl")])
-def test_example_method_learns_to_tell_expert_from_policy_and_trains(tiny_config, expert, name, method, regulariser):
+@pytest.mark.parametrize("name, method", [("lsgail", "LS_GAIL"), ("pugail", "PU_GAIL"),
+                                          ("cairl_potential_penalty", "CAIRL_POTENTIAL_PENALTY")])
+def test_example_method_learns_to_tell_expert_from_policy_and_trains(tiny_config, expert, name, method):
     """On fixed rows (the scripted expert's vs the same states with uniform random actions) the
     example's discriminator learns to score the expert's higher; and the method trains through
     make_trainer (a few iterations, finite results)."""
@@ -83,7 +83,7 @@ def test_example_method_learns_to_tell_expert_from_policy_and_trains(tiny_config
     log_u = dist.log_uniform_density(2)
     rows = rows._replace(log_prob=jnp.full(rows.reward.shape, log_u))
     random = rows._replace(action=jax.random.uniform(jax.random.PRNGKey(7), rows.action.shape, minval=-1, maxval=1))
-    est = getattr(module, method)(config, hp)
+    est = getattr(module, method).estimator(config, hp)
     state = est.init(jax.random.PRNGKey(0), rows)
     update = jax.jit(est.update)
     prefix = "reward/" if name.startswith("cairl") else ""
@@ -93,6 +93,6 @@ def test_example_method_learns_to_tell_expert_from_policy_and_trains(tiny_config
         gaps.append(float(m[prefix + "expert_logit"] - m[prefix + "policy_logit"]))
     assert gaps[-1] > 0.25 and gaps[-1] > gaps[0] + 0.2, gaps
     train = _load("train_on_multigoal").train
-    stats, metrics = train(getattr(module, method), regulariser, config, demos=50, eval_episodes=20)
+    stats, metrics = train(getattr(module, method), config, demos=50, eval_episodes=20)
     assert np.isfinite(stats["episode_length_mean"]) and 0.0 <= stats["success"] <= 1.0
     assert all(np.all(np.isfinite(np.asarray(v))) for k, v in metrics.items() if k.startswith("est/"))

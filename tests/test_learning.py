@@ -5,6 +5,7 @@ import numpy as np
 import envs_mjx
 from cairl_jax.config import Config, HParams
 from cairl_jax.demos import collect_multigoal_demos
+from cairl_jax.methods import METHODS
 from cairl_jax.train import make_trainer
 
 
@@ -13,7 +14,7 @@ def test_cairl_reaches_multigoal_targets():
     demos = collect_multigoal_demos("multigoal", jax.random.PRNGKey(0), 300)
     expert = jax.tree_util.tree_map(jax.numpy.asarray, demos.transitions)
     config = Config(env="multigoal", algo="cairl", num_iterations=60)
-    trainer = make_trainer(config, env)
+    trainer = make_trainer(config, env, METHODS[config.algo])
     hp = HParams(alpha=1.0).as_arrays()
     evaluate = jax.jit(trainer.evaluate, static_argnums=2)
     state = jax.jit(trainer.init)(jax.random.PRNGKey(3), hp, expert)

@@ -391,6 +391,7 @@ def test_time_limit_truncation_versus_termination(compiled):
 def test_trainer_runs_one_iteration_on_hopper(tiny_config):
     """The trainer, unchanged, vmaps the MJX task: one CAIRL iteration on 4 hoppers."""
     from cairl_jax.config import HParams
+    from cairl_jax.methods import METHODS
     from cairl_jax.train import make_trainer
     from cairl_jax.types import Transition
 
@@ -401,7 +402,7 @@ def test_trainer_runs_one_iteration_on_hopper(tiny_config):
     expert = Transition(obs=jax.random.normal(keys[0], (n, 11)), action=jax.random.uniform(keys[1], (n, 3), minval=-0.9,
                         maxval=0.9), reward=jnp.zeros(n), next_obs=jax.random.normal(keys[2], (n, 11)),
                         terminated=jnp.zeros(n), truncated=jnp.zeros(n), log_prob=jnp.zeros(n), extras={})
-    trainer = make_trainer(config, env)
+    trainer = make_trainer(config, env, METHODS[config.algo])
     hp = HParams().as_arrays()
     state = trainer.init(jax.random.PRNGKey(8), hp, expert)
     state, metrics = jax.jit(trainer.step)(state, hp, expert)

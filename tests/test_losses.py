@@ -254,22 +254,21 @@ def test_kl_advantages():
     assert abs(z.mean()) < 1e-5
 
 
-def test_policy_regularised_reward_kinds():
-    """kl: alpha (r - log pi + log u); entropy: alpha (r - log pi); none: alpha r; else ValueError."""
+def test_policy_regularisers_closed_form():
+    """kl_to_uniform: alpha (r - log pi + log u), shift alpha; entropy_bonus: alpha (r - log pi), shift
+    alpha; no_regulariser: alpha r, shift 0. The uniform policy pays no KL."""
+    from cairl_jax.methods import entropy_bonus, kl_to_uniform, no_regulariser
+
     r = jnp.array([[1.0, -2.0], [0.5, 3.0]])
     lp = jnp.array([[-1.0, 0.5], [2.0, -3.0]])
     alpha, log_u = 0.5, -2 * math.log(2)
     rn, lpn = np.asarray(r), np.asarray(lp)
-    np.testing.assert_allclose(losses.policy_regularised_reward(r, lp, alpha, log_u, "kl"),
-                               alpha * rn - alpha * lpn + alpha * log_u, rtol=1e-6)
-    np.testing.assert_allclose(losses.policy_regularised_reward(r, lp, alpha, log_u, "entropy"),
-                               alpha * rn - alpha * lpn, rtol=1e-6)
-    np.testing.assert_allclose(losses.policy_regularised_reward(r, lp, alpha, log_u, "none"), alpha * rn, rtol=1e-6)
-    # the uniform policy has zero KL penalty
-    u_lp = jnp.full_like(lp, log_u)
-    np.testing.assert_allclose(losses.policy_regularised_reward(r, u_lp, alpha, log_u, "kl"), alpha * rn, rtol=1e-6)
-    with pytest.raises(ValueError, match="kl, entropy, none"):
-        losses.policy_regularised_reward(r, lp, alpha, log_u, "kld")
+    for fn, want, shift in [(kl_to_uniform, alpha * rn - alpha * lpn + alpha * log_u, alpha),
+                            (entropy_bonus, alpha * rn - alpha * lpn, alpha), (no_regulariser, alpha * rn, 0.0)]:
+        got, got_shift = fn(r, lp, alpha, log_u)
+        np.testing.assert_allclose(got, want, rtol=1e-6)
+        assert float(got_shift) == shift, fn.__name__
+    np.testing.assert_allclose(kl_to_uniform(r, jnp.full_like(lp, log_u), alpha, log_u)[0], alpha * rn, rtol=1e-6)
 
 
 def test_weighted_mean():

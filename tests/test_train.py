@@ -7,7 +7,10 @@ import pytest
 
 import envs_mjx
 from cairl_jax.config import Config, HParams
+from cairl_jax.methods import METHODS, resolve
 from cairl_jax.train import make_train, make_trainer
+
+CAIRL = METHODS["cairl"]
 
 
 def _leaves_close(a, b, rtol=1e-5, atol=1e-6):
@@ -17,7 +20,7 @@ def _leaves_close(a, b, rtol=1e-5, atol=1e-6):
 
 @pytest.fixture(scope="module")
 def tiny_trainer(tiny_config):
-    return make_trainer(tiny_config, envs_mjx.make("multigoal"))
+    return make_trainer(tiny_config, envs_mjx.make("multigoal"), CAIRL)
 
 
 def test_jit_equals_eager(tiny_trainer, expert):
@@ -33,7 +36,7 @@ def test_jit_equals_eager(tiny_trainer, expert):
 
 def test_vmapped_seeds_equal_single_runs_and_are_deterministic(tiny_config, expert):
     """vmap(train)(keys)[i] == train(keys[i]); the same key twice gives bitwise-identical results."""
-    train = make_train(tiny_config, envs_mjx.make("multigoal"), expert)
+    train = make_train(tiny_config, envs_mjx.make("multigoal"), expert, CAIRL)
     keys = jax.random.split(jax.random.PRNGKey(1), 3)
     hp = HParams().as_arrays()
     batched_state, batched_metrics = jax.jit(jax.vmap(train, in_axes=(0, None)))(keys, hp)
@@ -51,7 +54,7 @@ def test_vmapped_seeds_equal_single_runs_and_are_deterministic(tiny_config, expe
 
 def test_vmap_over_float_hyperparameters(tiny_config, expert):
     """One program over a batch of alphas and learning rates equals separate runs with each value."""
-    train = make_train(tiny_config, envs_mjx.make("multigoal"), expert)
+    train = make_train(tiny_config, envs_mjx.make("multigoal"), expert, CAIRL)
     hp = HParams(alpha=jnp.array([1.0, 0.1]), policy_lr=jnp.array([1e-4, 3e-4]), disc_lr=jnp.array([4e-4, 1e-3]),
                  gp_coef=jnp.asarray(1e-4), shaping_coef=jnp.array([1e-4, 1e-2]))
     axes = HParams(alpha=0, policy_lr=0, disc_lr=0, gp_coef=None, shaping_coef=0, activation_coef=None)
@@ -66,9 +69,9 @@ def test_vmap_over_float_hyperparameters(tiny_config, expert):
 
 def test_bad_config_fails_with_field_name():
     with pytest.raises(ValueError, match="num_envs"):
-        make_trainer(Config(num_envs=0), envs_mjx.make("multigoal"))
+        make_trainer(Config(num_envs=0), envs_mjx.make("multigoal"), CAIRL)
     with pytest.raises(ValueError, match="valid"):
-        make_trainer(Config(algo="nope"), envs_mjx.make("multigoal"))
+        resolve("nope")
 
 
 def test_discriminator_replay_holds_the_previous_rollouts(tiny_config, expert):
@@ -78,7 +81,7 @@ def test_discriminator_replay_holds_the_previous_rollouts(tiny_config, expert):
 
     from cairl_jax import normalization
 
-    trainer = make_trainer(dataclasses.replace(tiny_config, disc_rollouts=2), envs_mjx.make("multigoal"))
+    trainer = make_trainer(dataclasses.replace(tiny_config, disc_rollouts=2), envs_mjx.make("multigoal"), CAIRL)
     hp = HParams().as_arrays()
     act, step = jax.jit(trainer.stages.act), jax.jit(trainer.step)
     keys = jax.random.split(jax.random.PRNGKey(5), 2)
@@ -109,10 +112,10 @@ def test_per_minibatch_advantages_and_value_clip_change_only_what_they_should(ti
     import dataclasses
 
     hp = HParams().as_arrays()
-    state = make_trainer(tiny_config, envs_mjx.make("multigoal")).init(jax.random.PRNGKey(0), hp, expert)
+    state = make_trainer(tiny_config, envs_mjx.make("multigoal"), CAIRL).init(jax.random.PRNGKey(0), hp, expert)
 
     def params_after(**fields):
-        trainer = make_trainer(dataclasses.replace(tiny_config, **fields), envs_mjx.make("multigoal"))
+        trainer = make_trainer(dataclasses.replace(tiny_config, **fields), envs_mjx.make("multigoal"), CAIRL)
         return jax.jit(trainer.step)(state, hp, expert)[0].params
 
     one = dict(ppo_minibatches=1, ppo_epochs=1)
@@ -123,6 +126,6 @@ def test_per_minibatch_advantages_and_value_clip_change_only_what_they_should(ti
                                                              jax.tree_util.tree_leaves(two_minibatch)))
     assert gap > 1e-6
     with pytest.raises(ValueError, match="advantage_norm"):
-        make_trainer(Config(advantage_norm="rollout"), envs_mjx.make("multigoal"))
+        make_trainer(Config(advantage_norm="rollout"), envs_mjx.make("multigoal"), CAIRL)
     with pytest.raises(ValueError, match="target_potential"):
-        make_trainer(Config(target_potential="epoch"), envs_mjx.make("multigoal"))
+        make_trainer(Config(target_potential="epoch"), envs_mjx.make("multigoal"), CAIRL)

@@ -18,7 +18,7 @@ import envs_mjx
 from cairl_jax import normalization, rollout
 from cairl_jax.config import Config, HParams
 from cairl_jax.train import make_trainer, _flatten
-from cairl_jax.estimators import ALGOS
+from cairl_jax.methods import METHODS
 from cairl_jax.estimators.cairl import STATE_LOGIT, ShapedRewardNet
 from experiments import common
 
@@ -35,10 +35,10 @@ expert, _ = common.make_expert(env_name, jax.random.PRNGKey(0), over.get("demos"
 config = Config(**{"env": env_name, "algo": algo, "policy": "gaussian", "num_envs": 128, "unroll_length": 32,
                    "num_iterations": iters, **cfg_over})
 hp = common.default_hparams(env_name, **hp_over).as_arrays()
-tr = make_trainer(config, env)
+tr = make_trainer(config, env, METHODS[algo])
 state = jax.jit(tr.init)(jax.random.PRNGKey(1), hp, expert)
 run = jax.jit(tr.run, static_argnums=3)
-est = ALGOS[algo].build(config, hp)
+est = METHODS[algo].estimator(config, hp)
 
 @jax.jit
 def probe(state, key):

@@ -23,7 +23,8 @@ import numpy as np
 
 import envs_mjx
 from cairl_jax.config import Config
-from cairl_jax.estimators import ALGOS, RewardEstimator
+from cairl_jax.estimators import RewardEstimator
+from cairl_jax.methods import METHODS, Method
 from cairl_jax.train import make_trainer
 from experiments import common
 
@@ -33,8 +34,8 @@ config = Config(env="multigoal", algo="cairl", num_envs=64, unroll_length=32, nu
 env = envs_mjx.make("multigoal")
 expert, _ = common.make_expert("multigoal", jax.random.PRNGKey(1), 500)
 hp = common.default_hparams("multigoal").as_arrays()
-algo = ALGOS["cairl"]
-trainer = make_trainer(config, env)
+algo = METHODS["cairl"]
+trainer = make_trainer(config, env, algo)
 
 
 @functools.lru_cache(maxsize=None)  # one jitted program per trainer (and per n), not one per call
@@ -54,7 +55,7 @@ def report(tr, states, label):
 
 
 def frozen_estimator(h):
-    learning = algo.build(config, h)
+    learning = algo.estimator(config, h)
     return RewardEstimator(learning.init, lambda state, policy, expert, key: (state, {}), learning.reward)
 
 
@@ -62,7 +63,7 @@ start = time.time()
 states = jax.jit(jax.vmap(trainer.init, in_axes=(0, None, None)))(jax.random.split(jax.random.PRNGKey(0), SEEDS), hp,
                                                                    expert)
 if MODE == "freeze":
-    frozen = make_trainer(config, env, frozen_estimator, algo.regulariser)
+    frozen = make_trainer(config, env, Method(lambda c, h: frozen_estimator(h), algo.regulariser))
     states = run(trainer, states, N)
     report(trainer, states, f"after {N} iterations")
     report(frozen, run(frozen, states, TOTAL - N), f"reward frozen at {N}, {TOTAL - N} more PPO iterations")

@@ -1,0 +1,107 @@
+"""Methods as values: what learns the reward and what regularises the policy, in one object.
+
+A `Method` is `(estimator, regulariser, description)`:
+    estimator(config, hparams) -> RewardEstimator; None for a method that learns no reward
+        (behavioural cloning: the policy is fit to the demos' actions instead of trained by PPO);
+    regulariser(reward [T, B], log_prob [T, B], alpha, log_u) -> (per-step PPO reward [T, B], shift):
+        the policy's per-step term, and the coefficient c of its -c log pi part, whose direct
+        gradient PPO's advantages carry as the constant -c (Eq. 19's A_alpha = A - alpha).
+
+`make_trainer(config, env, method)` trains any of them. The registry `METHODS` holds the paper's;
+each is a few lines of public parts, and a user's own is one `Method(...)` (see examples/), which
+`experiments.run --algo package.module:name` runs like a shipped one (`resolve`).
+"""
+from __future__ import annotations
+
+import importlib
+from typing import Callable, NamedTuple
+
+from cairl_jax.config import Config, HParams
+from cairl_jax.estimators import (RewardEstimator, airl, cairl, disc_optimizer, env_reward, fairl, gail,
+                                  with_absorbing_state)
+
+
+def kl_to_uniform(reward, log_prob, alpha, log_u):
+    """Eq. 16: alpha r - alpha (log pi - log u), the KL to the uniform policy; shift alpha."""
+    return alpha * (reward - (log_prob - log_u)), alpha
+
+
+def entropy_bonus(reward, log_prob, alpha, log_u):
+    """alpha r - alpha log pi, soft RL's entropy bonus (positive per step: survival-biased); shift alpha."""
+    del log_u
+    return alpha * (reward - log_prob), alpha
+
+
+def no_regulariser(reward, log_prob, alpha, log_u):
+    """alpha r: alpha is a reward scale (AIRL's f - log pi already holds the entropy term); shift 0."""
+    del log_prob, log_u
+    return alpha * reward, 0.0
+
+
+class Method(NamedTuple):
+    estimator: Callable[[Config, HParams], RewardEstimator] | None
+    regulariser: Callable = kl_to_uniform
+    description: str = ""
+
+
+def _steps(c: Config, hp: HParams) -> dict:
+    return dict(num_steps=c.disc_steps, minibatch_size=c.disc_minibatch, gp_coef=hp.gp_coef, hidden=c.hidden)
+
+
+def _cairl(softplus):
+    def estimator(c, hp):
+        return cairl(disc_optimizer(hp.disc_lr), disc_optimizer(hp.disc_lr), gamma=c.gamma,
+                     shaping_coef=hp.shaping_coef, softplus=softplus, activation_coef=hp.activation_coef,
+                     target=c.target_potential, **_steps(c, hp))
+    return estimator
+
+
+def _airl(softplus=False, absorb=False):
+    def estimator(c, hp):
+        est = airl(disc_optimizer(hp.disc_lr), gamma=c.gamma, softplus=softplus, **_steps(c, hp))
+        return with_absorbing_state(est, c.gamma) if absorb else est
+    return estimator
+
+
+METHODS: dict[str, Method] = {
+    # The paper's default ends r_theta in a softplus; in our runs that variant learned a positive
+    # per-step reward and a survival-biased policy (docs/method_notes.md), so `cairl` is linear.
+    "cairl": Method(_cairl(False), kl_to_uniform, "CAIRL (linear r_theta), KL-to-uniform PPO"),
+    "cairl_softplus": Method(_cairl(True), kl_to_uniform, "CAIRL with a softplus r_theta (the paper's App. D.2 choice)"),
+    "cairl_nokl": Method(_cairl(False), entropy_bonus, "CAIRL with an entropy bonus instead of the KL (survival-biased)"),
+    "airl": Method(_airl(), no_regulariser, "AIRL, reward f - log pi"),
+    "airl_absorb": Method(_airl(absorb=True), no_regulariser, "AIRL with absorbing states (Kostrikov et al.)"),
+    "airl_softplus": Method(_airl(softplus=True), no_regulariser, "AIRL with a softplus reward network"),
+    "gail": Method(lambda c, hp: gail(disc_optimizer(hp.disc_lr), **_steps(c, hp)), entropy_bonus,
+                   "GAIL, reward -log(1-D)"),
+    "fairl": Method(lambda c, hp: fairl(disc_optimizer(hp.disc_lr), **_steps(c, hp)), entropy_bonus,
+                    "FAIRL, reward exp(d)(-d), clipped"),
+    "bc": Method(None, no_regulariser, "behavioural cloning (max likelihood on the demos)"),
+}
+
+
+# PPO on the task's own reward (alpha scales it): the experts and the oracle rows; not an imitation method.
+ENV_REWARD = Method(lambda c, hp: env_reward(), no_regulariser, "PPO on the task's reward")
+
+
+def resolve(name: str) -> Method:
+    """The method `name`: a registered one (`METHODS`), or "package.module:attr" naming a `Method`
+    defined outside this package (imported on the way), e.g. "examples.lsgail:LS_GAIL".
+    Raises ValueError naming what is wrong."""
+    if name in METHODS:
+        return METHODS[name]
+    if ":" not in name:
+        raise ValueError(f"unknown algo {name!r}; valid: {', '.join(METHODS)}, or package.module:name of a Method")
+    module, _, attr = name.partition(":")
+    try:
+        value = getattr(importlib.import_module(module), attr)
+    except ImportError as e:
+        raise ValueError(f"algo {name!r}: cannot import module {module!r} ({e})") from None
+    except AttributeError:
+        raise ValueError(f"algo {name!r}: module {module!r} has no {attr!r}") from None
+    if not isinstance(value, Method):
+        raise ValueError(f"algo {name!r}: {attr} is a {type(value).__name__}, not a cairl_jax.methods.Method")
+    return value
+
+
+__all__ = ["ENV_REWARD", "METHODS", "Method", "entropy_bonus", "kl_to_uniform", "no_regulariser", "resolve"]
