@@ -94,6 +94,21 @@ def unroll(env, policy: Policy, policy_params, obs_stats, carry: EnvCarry, key, 
     return carry, traj, ends
 
 
+def episode_metrics(traj: Transition, ends: EpisodeEnds) -> dict:
+    """An unroll's training metrics (traj, ends: [T, B]): the mean env reward per step, and over the
+    episodes that ended in it their count, mean length and return (NaN, not 0, when none ended:
+    plots and summaries skip NaNs) and the share that ended in a true termination."""
+    n_done = jnp.sum(ends.done)
+    per_episode = jnp.where(n_done > 0, 1.0 / jnp.maximum(n_done, 1.0), jnp.nan)
+    return {
+        "env_reward": jnp.mean(traj.reward),
+        "episodes": n_done,
+        "episode_length": jnp.sum(ends.done * ends.episode_length) * per_episode,
+        "episode_return": jnp.sum(ends.done * ends.episode_return) * per_episode,
+        "terminated_frac": jnp.sum(traj.terminated) / jnp.maximum(n_done, 1.0),
+    }
+
+
 def evaluate(env, policy: Policy, policy_params, obs_stats, key, num_episodes: int, episode_length: int,
              actions: str = "sample"):
     """Runs `num_episodes` full episodes (no resets), the policy's actions sampled (`actions="sample"`,

@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 
 from cairl_jax import distributions as dist
-from cairl_jax import losses, normalization, ppo, rollout
+from cairl_jax import losses, normalization, ppo, replay, rollout
 from cairl_jax.config import Config, HParams
 from cairl_jax.estimators.base import sample_rows
 from cairl_jax.methods import Method
@@ -120,9 +120,8 @@ def make_trainer(config: Config, env, method: Method) -> Trainer:
         sample = expert._replace(extras={})
         est_state = estimator(hp).init(k_est, jax.tree_util.tree_map(lambda x: x[:2], sample)) if learns_reward else None
         envs = rollout.init_envs(env, k_env, config.num_envs)
-        replay = jax.tree_util.tree_map(lambda x: jnp.zeros((config.disc_rollouts - 1, n_rows) + x.shape[1:], x.dtype),
-                                        sample)
-        return TrainState(params, opt_state, est_state, obs_stats, envs, k_next, jnp.zeros((), jnp.int32), replay)
+        return TrainState(params, opt_state, est_state, obs_stats, envs, k_next, jnp.zeros((), jnp.int32),
+                          replay.init(sample, config.disc_rollouts, n_rows))
 
     def act(state: TrainState, expert: Transition, k_roll, k_exp) -> Acted:
         envs, traj, ends = rollout.unroll(env, policy, state.params["policy"], state.obs_stats, state.envs,
@@ -136,15 +135,12 @@ def make_trainer(config: Config, env, method: Method) -> Trainer:
         raw = _flatten(traj)
         pol = scored(raw)
         exp = scored(sample_rows(k_exp, expert._replace(extras={}), n_expert_rows))
-        disc, replay = pol, state.replay
+        disc, new_replay = pol, state.replay
         if config.disc_rollouts > 1:
-            # Slots not filled yet (the first iterations) hold this rollout again.
-            filled = jnp.arange(config.disc_rollouts - 1) < state.iteration
-            past = jax.tree_util.tree_map(
-                lambda r, c: jnp.where(filled.reshape((-1,) + (1,) * (r.ndim - 1)), r, c[None]), state.replay, raw)
-            disc = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), pol, scored(_flatten(past)))
-            replay = jax.tree_util.tree_map(lambda c, r: jnp.concatenate([c[None], r[:-1]]), raw, state.replay)
-        return Acted(envs, traj, ends, obs_stats, pol, exp, disc, replay)
+            past = scored(replay.past_rollouts(state.replay, raw, state.iteration))
+            disc = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), pol, past)
+            new_replay = replay.push(state.replay, raw)
+        return Acted(envs, traj, ends, obs_stats, pol, exp, disc, new_replay)
 
     def update_reward(state: TrainState, hp: HParams, acted: Acted, k_est):
         est = estimator(hp)
@@ -204,19 +200,9 @@ def make_trainer(config: Config, env, method: Method) -> Trainer:
             params, opt_state, upd_metrics = update_policy(state, hp, acted, learned, k_upd)
         metrics.update(upd_metrics)
 
-        traj, ends = acted.traj, acted.ends
-        n_done = jnp.sum(ends.done)
-        # NaN, not 0, for a rollout in which no episode ended (plots and summaries skip NaNs).
-        per_episode = jnp.where(n_done > 0, 1.0 / jnp.maximum(n_done, 1.0), jnp.nan)
-        metrics.update({
-            "env_reward": jnp.mean(traj.reward),
-            "entropy": -jnp.mean(acted.policy_rows.log_prob),
-            "expert_log_prob": jnp.mean(acted.expert_rows.log_prob),
-            "episodes": n_done,
-            "episode_length": jnp.sum(ends.done * ends.episode_length) * per_episode,
-            "episode_return": jnp.sum(ends.done * ends.episode_return) * per_episode,
-            "terminated_frac": jnp.sum(traj.terminated) / jnp.maximum(n_done, 1.0),
-        })
+        metrics.update(rollout.episode_metrics(acted.traj, acted.ends))
+        metrics.update({"entropy": -jnp.mean(acted.policy_rows.log_prob),
+                        "expert_log_prob": jnp.mean(acted.expert_rows.log_prob)})
         new_state = TrainState(params, opt_state, est_state, acted.obs_stats, acted.envs, key, state.iteration + 1,
                                acted.replay)
         return new_state, metrics

@@ -50,3 +50,30 @@ def test_the_outer_axis_is_folded_into_the_env_axis():
     assert "new_sizes=(15, 2)" in jaxpr  # [3, 5, 2] -> [15, 2]: one batch of 15 envs
     unbatched = jax.make_jaxpr(over_envs(_env_fn))(*_inputs((5,)))
     assert "reshape" not in str(unbatched)
+
+
+def test_episode_metrics_and_replay_closed_form():
+    """episode_metrics: means over the episodes that ended (NaN when none did); the replay keeps the
+    newest K - 1 rollouts and fills slots not yet written with the current one."""
+    from cairl_jax import replay
+    from cairl_jax.rollout import EpisodeEnds, episode_metrics
+    from cairl_jax.types import Transition
+
+    z = jnp.zeros((2, 3))
+    traj = Transition(obs=z[..., None], action=z[..., None], reward=jnp.arange(6.0).reshape(2, 3), next_obs=z[..., None],
+                      terminated=jnp.array([[0.0, 1, 0], [0, 0, 0]]), truncated=z, log_prob=z, extras={})
+    ends = EpisodeEnds(done=jnp.array([[0.0, 1, 0], [0, 0, 1]]), episode_length=jnp.array([[0.0, 4, 0], [0, 0, 8]]),
+                       episode_return=jnp.array([[0.0, 1, 0], [0, 0, 3]]))
+    m = episode_metrics(traj, ends)
+    assert (float(m["env_reward"]), float(m["episodes"]), float(m["episode_length"]), float(m["episode_return"]),
+            float(m["terminated_frac"])) == (2.5, 2.0, 6.0, 2.0, 0.5)
+    assert np.isnan(float(episode_metrics(traj, ends._replace(done=z))["episode_length"]))
+
+    rows = lambda v: Transition(*(jnp.full((2,), v) for _ in range(7)), extras={})
+    buf = replay.init(rows(0.0), 3, 2)  # two past rollouts of 2 rows
+    assert buf.obs.shape == (2, 2)
+    np.testing.assert_array_equal(replay.past_rollouts(buf, rows(5.0), 0).obs, [5, 5, 5, 5])  # nothing filled yet
+    buf = replay.push(replay.push(buf, rows(1.0)), rows(2.0))
+    np.testing.assert_array_equal(buf.obs[:, 0], [2, 1])  # newest first
+    np.testing.assert_array_equal(replay.past_rollouts(buf, rows(5.0), 1).obs, [2, 2, 5, 5])  # one slot filled
+    np.testing.assert_array_equal(replay.past_rollouts(buf, rows(5.0), 2).obs, [2, 2, 1, 1])
