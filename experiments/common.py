@@ -148,9 +148,37 @@ def parse_env_params(parser, env_name: str, items) -> dict:
     return out
 
 
-def add_ppo_flags(parser) -> None:
-    """The PPO and CAIRL-target choices of `Config` that the point-task probes vary (issue on
-    multi-modality): --advantage-norm, --value-clip, --target-potential, --env-param."""
+def task_params(parser, args) -> dict:
+    """The task parameters `add_training_flags`' flags give for args.env (--theta, --k, then each
+    --env-param), checked by building the env once; parser.error (exit 2) naming the flag otherwise."""
+    params = {}
+    for name in ("theta", "k"):
+        value = getattr(args, name, None)
+        if value is not None:
+            if name not in envs_mjx.params(args.env):
+                parser.error(f"--{name}: {args.env} has no parameter {name!r}; its parameters: "
+                             f"{', '.join(envs_mjx.params(args.env))}")
+            params[name] = value
+    params.update(parse_env_params(parser, args.env, args.env_param))
+    if params:
+        try:
+            envs_mjx.make(args.env, **params)
+        except ValueError as e:
+            flags = ", ".join(f"--{k}" if k in ("theta", "k") else f"--env-param {k}" for k in params)
+            parser.error(f"{flags}: {e}")
+    return params
+
+
+def add_training_flags(parser, transfer_params: bool = True) -> None:
+    """The task parameters and the PPO / CAIRL-target choices of `Config` shared by run, sweep and
+    table2: --theta and --k (unless not `transfer_params`), --env-param, --advantage-norm,
+    --value-clip, --target-potential."""
+    if transfer_params:
+        parser.add_argument("--theta", type=finite_float, default=None, metavar="DEG",
+                            help="slope_hopper / slope_walker2d: the floor's tilt in degrees, in [1, 15] (default 5)")
+        parser.add_argument("--k", type=finite_float, default=None,
+                            help="crippled_ant: the front legs' joint and control ranges scaled by k, one of 0.01, "
+                                 "0.25, 0.5, 0.75, 1 (the paper's; default 0.5)")
     from cairl_jax.config import ADVANTAGE_NORMS, TARGET_POTENTIALS
 
     parser.add_argument("--advantage-norm", default="batch", choices=ADVANTAGE_NORMS,

@@ -101,7 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--demo-action-bound", type=common.finite_float, default=None, metavar="B",
                    help="clip the expert's actions to [-B, B] before training, 0 < B <= 1; 1 keeps them as recorded "
                         "(default 0.97 on MuJoCo tasks, whose experts act at the tanh bounds; 1 on goal tasks)")
-    common.add_ppo_flags(p)
+    common.add_training_flags(p)
     p.add_argument("--eval-episodes", type=int, default=None,
                    help="evaluation episodes per seed (default 500 goal tasks, 20 MuJoCo tasks)")
     p.add_argument("--video", action="store_true",
@@ -128,7 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
 RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_length", "alpha", "policy_lr",
             "disc_lr", "gp_coef", "shaping_coef", "activation_coef", "disc_rollouts", "demos", "demos_file",
             "demo_actions", "keep_falls", "physics", "demo_action_bound",
-            "advantage_norm", "value_clip", "target_potential", "env_param",
+            "advantage_norm", "value_clip", "target_potential", "env_param", "theta", "k",
             "eval_episodes", "chunk", "checkpoint_every",
             "no_plots", "video", "time_budget")
 # ... of which these may differ under --force: they change neither the state nor the iterations done so far.
@@ -192,7 +192,7 @@ STATE_ARGS = ("env", "algo", "seeds", "seed", "num_envs", "unroll_length", "demo
 # What a flag added after a run was made meant for that run (not today's default).
 LEGACY_ARGS = {"demo_action_bound": 1.0, "activation_coef": 0.0, "demo_actions": "sample", "keep_falls": True,
                "physics": None, "advantage_norm": "batch", "value_clip": False, "target_potential": "update",
-               "env_param": None}
+               "env_param": None, "theta": None, "k": None}
 
 
 def _check_checkpoint_belongs(parser, ckpt_dir, saved):
@@ -272,7 +272,7 @@ def parse(argv=None):
     for flag in ("gp_coef", "shaping_coef", "activation_coef"):
         if not getattr(args, flag) >= 0:
             parser.error(f"--{flag.replace('_', '-')} must be >= 0, got {getattr(args, flag)}")
-    args.task_params = common.parse_env_params(parser, args.env, args.env_param)
+    args.task_params = common.task_params(parser, args)
     config = Config(env=args.env, algo=args.algo, num_envs=args.num_envs, unroll_length=args.unroll_length,
                     num_iterations=args.iterations, policy=defaults["policy"], disc_rollouts=args.disc_rollouts,
                     **common.ppo_config_fields(args),

@@ -36,7 +36,7 @@ def parse(argv=None):
     p.add_argument("--eval-episodes", type=int, default=200, help="evaluation episodes per lane (default 200)")
     p.add_argument("--physics", default=None, metavar="PRESET",
                    help="MuJoCo tasks: 'fast' (default) or 'standard' physics; the demos are generated under it too")
-    common.add_ppo_flags(p)
+    common.add_training_flags(p)
     p.add_argument("--json", default=None, help="write the results to this JSON file")
     p.add_argument("--shard", choices=("none", "seeds", "envs"), default="none",
                    help="run over all local devices: 'seeds' splits the lanes (seeds x grid values) over them, "
@@ -50,7 +50,7 @@ def parse(argv=None):
     if bad:
         p.error(f"--algo: unknown or unsweepable {bad}; valid: {', '.join(a for a in METHODS if a != 'bc')}")
     common.check_physics_flag(p, args.physics, args.env)
-    args.task_params = common.parse_env_params(p, args.env, args.env_param)
+    args.task_params = common.task_params(p, args)
     if args.json is not None:  # before training, not after it
         common.check_output_file(p, "json", args.json)
     defaults = common.env_defaults(args.env)

@@ -63,7 +63,7 @@ def parse(argv=None):
     p.add_argument("--num-envs", type=int, default=None, help="envs per seed (default: the task's, 64)")
     p.add_argument("--unroll-length", type=int, default=None,
                    help="steps per env per iteration (default: the task's, 32; the paper's PPO: 1 x 2048)")
-    common.add_ppo_flags(p)
+    common.add_training_flags(p, transfer_params=False)
     args = p.parse_args(argv)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     unknown = [m for m in methods if m not in ROWS]
@@ -78,7 +78,8 @@ def parse(argv=None):
     if args.tag is not None and not args.tag.replace("_", "").replace("-", "").isalnum():
         p.error(f"--tag: {args.tag!r} must be letters, digits, '-' and '_'")
     common.check_output_dir(p, "out", args.out)
-    args.task_params = common.parse_env_params(p, ENV, args.env_param)
+    args.env = ENV
+    args.task_params = common.task_params(p, args)
     args.methods = methods
     return args
 

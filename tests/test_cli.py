@@ -330,6 +330,14 @@ def test_env_param_and_ppo_flags_reach_the_config_or_exit_2_naming_the_item(caps
     with pytest.raises(SystemExit) as e:
         table2.parse(["--advantage-norm", "epoch"])
     assert e.value.code == 2 and "--advantage-norm" in capsys.readouterr().err
+    # the transfer tasks' parameters have flags of their own, checked against the task's ranges
+    assert run.parse(["--env", "slope_hopper", "--theta", "10"])[1].env_params == (("physics", "fast"), ("theta", 10.0))
+    for argv, needle in [(["--env", "slope_hopper", "--theta", "20"], "--theta: theta must be in [1, 15]"),
+                         (["--env", "crippled_ant", "--k", "0.3"], "--k: k must be one of"),
+                         (["--env", "hopper", "--theta", "5"], "--theta: hopper has no parameter 'theta'")]:
+        with pytest.raises(SystemExit) as e:
+            run.parse(argv)
+        assert e.value.code == 2 and needle in capsys.readouterr().err, argv
 
 
 def test_table2_names_the_goal_each_seed_commits_to():
