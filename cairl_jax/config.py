@@ -64,6 +64,10 @@ class Config:
     # with the parameters from before it ("update"), or at every gradient step with the current ones
     # ("step", App. D.2's reading).
     target_potential: str = "update"
+    # OpenAI baselines' PPO2 (the paper's PPO) does not tell time-limit cuts from terminals: with this
+    # on, a cut ends as a true terminal for every learner, value 0 in GAE and h_bar = 0 for CAIRL,
+    # policy and expert rows alike. Off (default): a cut bootstraps from V(s') and h(s').
+    timeouts_as_terminals: bool = False
     policy: str = "gmm"  # "gmm" (tanh Gaussian mixture) or "gaussian" (tanh diagonal Gaussian)
     num_modes: int = 4
     hidden: tuple = (256, 256)

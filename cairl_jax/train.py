@@ -107,6 +107,12 @@ def make_trainer(config: Config, env, method: Method) -> Trainer:
     def estimator(hp):
         return method.estimator(config, hp)
 
+    def as_terminal(rows: Transition) -> Transition:
+        """With config.timeouts_as_terminals, a time-limit cut is a true terminal (PPO2's reading)."""
+        if not config.timeouts_as_terminals:
+            return rows
+        return rows._replace(terminated=jnp.maximum(rows.terminated, rows.truncated), truncated=jnp.zeros_like(rows.truncated))
+
     def normalise(stats, batch: Transition) -> Transition:
         return batch._replace(obs=normalization.normalize(stats, batch.obs),
                               next_obs=normalization.normalize(stats, batch.next_obs))
@@ -126,6 +132,7 @@ def make_trainer(config: Config, env, method: Method) -> Trainer:
     def act(state: TrainState, expert: Transition, k_roll, k_exp) -> Acted:
         envs, traj, ends = rollout.unroll(env, policy, state.params["policy"], state.obs_stats, state.envs,
                                           k_roll, config.unroll_length)
+        traj = as_terminal(traj)
         obs_stats = normalization.update(state.obs_stats, traj.obs, config.obs_norm_decay)
 
         def scored(raw_rows):  # log pi_old under the *new* normaliser, so PPO's first ratio is exactly 1
@@ -134,7 +141,7 @@ def make_trainer(config: Config, env, method: Method) -> Trainer:
 
         raw = _flatten(traj)
         pol = scored(raw)
-        exp = scored(sample_rows(k_exp, expert._replace(extras={}), n_expert_rows))
+        exp = scored(as_terminal(sample_rows(k_exp, expert._replace(extras={}), n_expert_rows)))
         disc, new_replay = pol, state.replay
         if config.disc_rollouts > 1:
             past = scored(replay.past_rollouts(state.replay, raw, state.iteration))

@@ -172,7 +172,7 @@ def task_params(parser, args) -> dict:
 def add_training_flags(parser, transfer_params: bool = True) -> None:
     """The task parameters and the PPO / CAIRL-target choices of `Config` shared by run, sweep and
     table2: --theta and --k (unless not `transfer_params`), --env-param, --advantage-norm,
-    --value-clip, --target-potential."""
+    --value-clip, --target-potential, --timeouts-as-terminals."""
     if transfer_params:
         parser.add_argument("--theta", type=finite_float, default=None, metavar="DEG",
                             help="slope_hopper / slope_walker2d: the floor's tilt in degrees, in [1, 15] (default 5)")
@@ -190,6 +190,9 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
     parser.add_argument("--target-potential", default="update", choices=TARGET_POTENTIALS,
                         help="CAIRL: evaluate h_bar(s') = stop_grad(h(s')) once per discriminator update ('update', "
                              "default) or at every gradient step with the current parameters ('step', App. D.2)")
+    parser.add_argument("--timeouts-as-terminals", action="store_true",
+                        help="end an episode cut by the time limit as a true terminal (value 0, CAIRL's h_bar = 0), "
+                             "as OpenAI baselines' PPO2 does (default: a cut bootstraps)")
     parser.add_argument("--env-param", action="append", default=None, metavar="NAME=VALUE",
                         help="a task parameter of envs_mjx.make, repeatable, e.g. episode_length=100, "
                              "goal_radius=2, walls=false (the multi-goal tasks); the demos use it too")
@@ -198,7 +201,7 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
 def ppo_config_fields(args) -> dict:
     """The `Config` fields that `add_ppo_flags`' flags set."""
     return {"advantage_norm": args.advantage_norm, "value_clip": bool(args.value_clip),
-            "target_potential": args.target_potential}
+            "target_potential": args.target_potential, "timeouts_as_terminals": bool(args.timeouts_as_terminals)}
 
 
 def make_env(config: Config):

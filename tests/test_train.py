@@ -129,3 +129,25 @@ def test_per_minibatch_advantages_and_value_clip_change_only_what_they_should(ti
         make_trainer(Config(advantage_norm="rollout"), envs_mjx.make("multigoal"), CAIRL)
     with pytest.raises(ValueError, match="target_potential"):
         make_trainer(Config(target_potential="epoch"), envs_mjx.make("multigoal"), CAIRL)
+
+
+def test_timeouts_as_terminals_turn_time_limit_cuts_into_terminals(tiny_config, expert):
+    """With timeouts_as_terminals every time-limit cut of the rollout (and of the expert rows) is a true
+    terminal and nothing is left truncated; without it the cuts stay truncations."""
+    import dataclasses
+
+    env = envs_mjx.make("multigoal", episode_length=3)  # the untrained policy hardly reaches a goal in 3 steps
+    hp = HParams().as_arrays()
+    cut_expert = expert._replace(truncated=jnp.ones_like(expert.truncated))
+    rows = {}
+    for flag in (False, True):
+        trainer = make_trainer(dataclasses.replace(tiny_config, timeouts_as_terminals=flag), env, CAIRL)
+        state = trainer.init(jax.random.PRNGKey(0), hp, cut_expert)
+        k = jax.random.split(jax.random.PRNGKey(1))
+        rows[flag] = jax.jit(trainer.stages.act)(state, cut_expert, k[0], k[1])
+    plain, cut = rows[False], rows[True]
+    assert float(jnp.sum(plain.traj.truncated)) > 0  # the limit cut episodes
+    np.testing.assert_array_equal(cut.traj.terminated, jnp.maximum(plain.traj.terminated, plain.traj.truncated))
+    assert float(jnp.sum(cut.traj.truncated)) == 0.0
+    assert float(jnp.min(cut.expert_rows.terminated)) == 1.0 and float(jnp.min(plain.expert_rows.terminated)) == 0.0
+    assert float(jnp.sum(cut.expert_rows.truncated)) == 0.0 and float(jnp.min(plain.expert_rows.truncated)) == 1.0

@@ -5,7 +5,9 @@
 # ppo2:         the paper's PPO2 shape: 1 env x 2048 steps, per-minibatch advantages, clipped value loss
 # ppo2_step:    ppo2 with the target potential h_bar(s') re-evaluated at every gradient step (App. D.2)
 # default:      our defaults (64 x 32, batch advantages, plain value loss, target once per update)
+# step:         our defaults with h_bar(s') re-evaluated at every gradient step (App. D.2)
 # nowalls, limit100, radius2: the free level's accomplices, one at a time (softplus only)
+# timeouts:     time-limit cuts as true terminals (value 0, h_bar = 0), as OpenAI baselines' PPO2 treats them
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 PY=${PY:-.venv/bin/python}
@@ -14,18 +16,21 @@ COMMON="--env multigoal_asym --seeds 5 --iterations 300 --eval-episodes 200"
 run() {  # name, algos, flags...
   local name=$1 algos=$2; shift 2
   echo "== $name ($algos): $*"
-  $PY -m experiments.sweep $COMMON --algo "$algos" "$@" --json "$OUT/asym_$name.json" 2>&1 | tr '\r' '\n' | grep -v "it  " 
+  $PY -m experiments.sweep $COMMON --algo "$algos" "$@" --json "$OUT/asym_$name.json" 2>&1 | tr '\r' '\n' \
+      | grep --line-buffered -v "it  "
 }
-names=${*:-ppo2 ppo2_step default nowalls limit100 radius2}
+names=${*:-default step nowalls limit100 radius2 timeouts ppo2 ppo2_step}
 for n in $names; do
   case $n in
     ppo2) run ppo2 cairl_softplus,cairl --num-envs 1 --unroll-length 2048 --advantage-norm minibatch --value-clip ;;
     ppo2_step) run ppo2_step cairl_softplus,cairl --num-envs 1 --unroll-length 2048 --advantage-norm minibatch \
                    --value-clip --target-potential step ;;
     default) run default cairl_softplus,cairl ;;
+    step) run step cairl_softplus,cairl --target-potential step ;;
     nowalls) run nowalls cairl_softplus --env-param walls=false ;;
     limit100) run limit100 cairl_softplus --env-param episode_length=100 ;;
     radius2) run radius2 cairl_softplus --env-param goal_radius=2 ;;
+    timeouts) run timeouts cairl_softplus,cairl --timeouts-as-terminals ;;
     *) echo "unknown $n"; exit 2 ;;
   esac
 done

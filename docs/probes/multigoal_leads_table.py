@@ -1,0 +1,63 @@
+"""The table of `docs/probes/multigoal_leads.sh`'s sweeps: one row per (setting, method), with the
+pooled and per-seed goal shares, from docs/results/multimodal/asym_<name>.json.
+
+    python docs/probes/multigoal_leads_table.py   # writes docs/results/multimodal/leads.md
+"""
+import json
+import os
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DIR = os.path.join(HERE, "..", "results", "multimodal")
+SETTINGS = {  # name -> what differs from our defaults
+    "default": "our defaults: 64 envs x 32 steps, batch advantages, plain value loss, h_bar once per update",
+    "step": "h_bar(s') from the current parameters at every gradient step (App. D.2)",
+    "timeouts": "time-limit cuts as true terminals (value 0, h_bar = 0), as PPO2 does",
+    "ppo2": "PPO2's shape: 1 env x 2048 steps, per-minibatch advantages, clipped value loss",
+    "ppo2_step": "ppo2 + h_bar(s') from the current parameters at every gradient step (App. D.2)",
+    "nowalls": "no walls (an unbounded plane)",
+    "limit100": "time limit 100 steps (ours: 400)",
+    "radius2": "goal radius 2 (ours: 0.5)",
+}
+LETTERS = "EWNS"
+
+
+def seed_label(shares):
+    best = max(range(4), key=lambda g: shares[g])
+    return LETTERS[best] if shares[best] >= 0.95 else "/".join(f"{g:.2f}" for g in shares)
+
+
+def main() -> int:
+    lines = ["# Multi-modality leads on multigoal_asym (Table 2's task)", "",
+             "Made by `bash docs/probes/multigoal_leads.sh`, tabulated by `python docs/probes/multigoal_leads_table.py`.",
+             "Each row: 5 seeds trained as one vmapped program, 300 iterations of 2048 env steps, 200 stochastic",
+             "evaluation episodes per seed. Expert (the scripted one, 500 demos): see each JSON's `expert`.", "",
+             "| setting | method | ep. length | right-side | success | pooled E/W/N/S | by seed | wall s | date, machine |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    found = 0
+    for name, what in SETTINGS.items():
+        path = os.path.join(DIR, f"asym_{name}.json")
+        if not os.path.isfile(path):
+            lines.append(f"| {name}: {what} | - | not run | | | | | | |")
+            continue
+        found += 1
+        with open(path) as f:
+            d = json.load(f)
+        for algo, res in d["results"].items():
+            (r,) = res["rows"]
+            lines.append(
+                f"| {name}: {what} | {algo} | {r['episode_length_mean']:.1f} ± {r['episode_length_std']:.1f} | "
+                f"{r['right_ratio']:.3f} | {r['success']:.3f} | {'/'.join(f'{g:.2f}' for g in r['goal_shares'])} | "
+                f"{' '.join(seed_label(s) for s in r['seed_goal_shares'])} | {res['wall_s_incl_compile']:.0f} | "
+                f"{d['meta']['date']}, {d['meta']['device']} |")
+    lines += ["", "Right-side: share of episodes ending at the east goal (60, 0); the expert's is 0.25. By seed: the",
+              "goal a seed sends >= 95% of its episodes to, else its four shares. Episodes cut by the time limit",
+              "count at the limit's length and reach no goal.", ""]
+    with open(os.path.join(DIR, "leads.md"), "w") as f:
+        f.write("\n".join(lines))
+    print("\n".join(lines))
+    return 0 if found else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
