@@ -67,13 +67,15 @@ def test_device_put_replicated_shim_stacks_one_copy_per_device():
     import numpy as np
 
     fake_jax = types.SimpleNamespace(tree_util=jax.tree_util, sharding=jax.sharding, device_put=jax.device_put)
-    assert bench._shim_device_put_replicated(fake_jax) is True
+    from experiments.bench.brax_ppo import _shim_device_put_replicated
+
+    assert _shim_device_put_replicated(fake_jax) is True
     x = {"w": np.arange(3.0), "b": np.float32(2.0)}
     y = fake_jax.device_put_replicated(x, jax.devices())
     n = len(jax.devices())
     assert y["w"].shape == (n, 3) and y["b"].shape == (n,)
     np.testing.assert_array_equal(jax.pmap(lambda t: t["w"] * t["b"])(y), np.tile(np.arange(3.0) * 2, (n, 1)))
-    assert bench._shim_device_put_replicated(fake_jax) is False  # present now: left alone
+    assert _shim_device_put_replicated(fake_jax) is False  # present now: left alone
 
 
 @pytest.mark.parametrize("argv, message", [
