@@ -107,12 +107,14 @@ def constrain(state, shard: str | None, m: Mesh, seed_axis: bool = True):
 
 
 def jit_functions(trainer, shard: str | None, m: Mesh | None = None, *, seeds: int | None = None,
-                  num_envs: int | None = None, donate: bool = True):
+                  num_envs: int | None = None, donate: bool = True, hp_axes=None):
     """(init, run), jitted for the layout `shard` on mesh `m` (default: all local devices).
 
     seeds=None: single-seed `trainer.init(key, hp, expert)` / `trainer.run(state, hp, expert, n)`;
     seeds=S: the vmapped ones, with keys [S] and states with a leading [S] axis (as
-    experiments.common.make_seed_functions). `run`'s iteration count is static and its state
+    experiments.common.make_seed_functions); hp_axes: the hyperparameters' vmap axes there (None:
+    shared by every seed; an HParams of 0 / None: per-seed values of those fields, e.g. a sweep's
+    grid). `run`'s iteration count is static and its state
     argument is donated unless donate=False. Pass num_envs (and seeds) to have their divisibility
     by the device count checked here, with a ValueError naming the field.
     """
@@ -122,8 +124,8 @@ def jit_functions(trainer, shard: str | None, m: Mesh | None = None, *, seeds: i
         raise ValueError("shard='seeds' needs seeds=S (a vmapped state)")
     init_fn, run_fn = trainer.init, trainer.run
     if vmapped:
-        init_fn = jax.vmap(trainer.init, in_axes=(0, None, None))
-        run_fn = jax.vmap(trainer.run, in_axes=(0, None, None, None))
+        init_fn = jax.vmap(trainer.init, in_axes=(0, hp_axes, None))
+        run_fn = jax.vmap(trainer.run, in_axes=(0, hp_axes, None, None))
     donate_argnums = (0,) if donate else ()
     if shard is None:
         return (jax.jit(init_fn),

@@ -331,7 +331,7 @@ def expert_demos(source: str, key, num_episodes: int, expert_file: str | None = 
 
 
 def make_seed_functions(config: Config, seeds: int, base_seed: int = 0, shard: str | None = None, devices=None,
-                        env=None, method=None):
+                        env=None, method=None, keys=None, hp_axes=None):
     """(trainer, per-seed keys, jitted vmapped init, jitted vmapped run) for `seeds` seeds of `config`.
 
     shard: None (default: one device, as JAX places it), "seeds" (the [S] axis split over all local
@@ -339,12 +339,14 @@ def make_seed_functions(config: Config, seeds: int, base_seed: int = 0, shard: s
     replicated); see cairl_jax.sharding. seeds resp. config.num_envs must be divisible by the
     device count (ValueError naming the field otherwise). env: the built env (default
     make_env(config)). method: the `cairl_jax.methods.Method` to train (default: config.algo's).
+    keys: the seeds' PRNG keys [S] (default: split(PRNGKey(base_seed), seeds)); hp_axes: see
+    `sharding.jit_functions` (e.g. a sweep's lanes, each with its own value of one field).
     """
     env = make_env(config) if env is None else env
     trainer = make_trainer(config, env, resolve_method(config.algo) if method is None else method)
-    keys = jax.random.split(jax.random.PRNGKey(base_seed), seeds)
+    keys = jax.random.split(jax.random.PRNGKey(base_seed), seeds) if keys is None else keys
     mesh = None if shard is None else sharding.mesh(devices)
-    init, run = sharding.jit_functions(trainer, shard, mesh, seeds=seeds, num_envs=config.num_envs)
+    init, run = sharding.jit_functions(trainer, shard, mesh, seeds=seeds, num_envs=config.num_envs, hp_axes=hp_axes)
     return trainer, keys, init, run
 
 

@@ -82,7 +82,6 @@ def main(argv=None) -> int:
     import numpy as np
 
     from cairl_jax import sharding
-    from cairl_jax.train import make_trainer
 
     defaults = common.env_defaults(args.env)
     expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000), defaults["demos"], physics=args.physics,
@@ -117,21 +116,11 @@ def main(argv=None) -> int:
         config = Config(env=args.env, algo=algo, num_iterations=args.iterations, policy=defaults["policy"],
                         num_envs=args.num_envs, unroll_length=args.unroll_length, **common.ppo_config_fields(args),
                         env_params=tuple({**common.env_params(args.env, args.physics), **args.task_params}.items()))
-        trainer = make_trainer(config, common.make_env(config), METHODS[algo])
-        init_lanes = jax.vmap(trainer.init, in_axes=(0, axes, None))
-        run_lanes = jax.vmap(trainer.run, in_axes=(0, axes, None, None))
-        if shard is None:
-            init_fn, run_fn = init_lanes, run_lanes
-        else:
-            def init_fn(k, h, e):
-                return sharding.constrain(init_lanes(k, h, e), shard, mesh)
-
-            def run_fn(states, h, e, n):
-                states, metrics = run_lanes(sharding.constrain(states, shard, mesh), h, e, n)
-                return sharding.constrain(states, shard, mesh), metrics
         # the training loop of experiments.run: jitted chunks of --chunk iterations with a progress line
         # (the trainer's state carries its keys, so the result is that of one call)
-        functions = (trainer, keys, jax.jit(init_fn), jax.jit(run_fn, static_argnums=3))
+        functions = common.make_seed_functions(config, lanes, shard=shard, method=METHODS[algo], keys=keys,
+                                               hp_axes=axes)
+        trainer = functions[0]
         _, states, wall = common.train_seeds(config, hp, expert, lanes, chunk=args.chunk,
                                              label=f"{args.env}/{algo} {lanes} lanes", functions=functions)
         ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000), args.eval_episodes)

@@ -12,10 +12,7 @@ def bench_seeds(args) -> dict:
     import jax
     import numpy as np
 
-    import envs_mjx
     from cairl_jax.config import Config
-    from cairl_jax.methods import METHODS
-    from cairl_jax.train import make_trainer
     from experiments import common
 
     defaults = common.env_defaults(args.env)
@@ -24,10 +21,7 @@ def bench_seeds(args) -> dict:
     results = {"env": args.env, "algo": args.algo, "iterations_timed": args.iterations, "runs": []}
     for n_seeds in args.seeds:
         config = Config(env=args.env, algo=args.algo, policy=defaults["policy"])
-        trainer = make_trainer(config, envs_mjx.make(args.env), METHODS[args.algo])
-        keys = jax.random.split(jax.random.PRNGKey(1), n_seeds)
-        init = jax.jit(jax.vmap(trainer.init, in_axes=(0, None, None)))
-        run = jax.jit(jax.vmap(trainer.run, in_axes=(0, None, None, None)), static_argnums=3)
+        _, keys, init, run = common.make_seed_functions(config, n_seeds, base_seed=1)
         t0 = time.perf_counter()
         states = jax.block_until_ready(init(keys, hp, expert))
         states, _ = run(states, hp, expert, args.iterations)
