@@ -26,7 +26,7 @@ for n in $names; do
     ppo2_step) run ppo2_step cairl_softplus,cairl --num-envs 1 --unroll-length 2048 --advantage-norm minibatch \
                    --value-clip --target-potential step ;;
     default) run default cairl_softplus,cairl ;;
-    step) run step cairl_softplus,cairl --target-potential step ;;
+    step) run step cairl_softplus --target-potential step ;;
     nowalls) run nowalls cairl_softplus --env-param walls=false ;;
     limit100) run limit100 cairl_softplus --env-param episode_length=100 ;;
     radius2) run radius2 cairl_softplus --env-param goal_radius=2 ;;

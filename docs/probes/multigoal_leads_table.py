@@ -5,6 +5,7 @@ pooled and per-seed goal shares, from docs/results/multimodal/asym_<name>.json.
 """
 import json
 import os
+import re
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -27,6 +28,26 @@ def seed_label(shares):
     return LETTERS[best] if shares[best] >= 0.95 else "/".join(f"{g:.2f}" for g in shares)
 
 
+LINE = re.compile(r"^(\S+)\s+-\s+len\s+([\d.]+) ±\s+([\d.]+)\s+right ([\d.]+) ± [\d.]+\s+success ([\d.]+)\s+goals "
+                  r"([\d. ]+?)\s+by seed (.*)$")
+WALL = re.compile(r"^(\S+): \d+ lanes x \d+ iterations in ([\d.]+) s")
+
+
+def rows_from_log(path):
+    """{algo: (row, wall)} from a sweep's printed lines (a run stopped before it wrote its JSON)."""
+    rows, walls = {}, {}
+    for line in open(path):
+        m, w = LINE.match(line.strip()), WALL.match(line.strip())
+        if m:
+            rows[m[1]] = {"episode_length_mean": float(m[2]), "episode_length_std": float(m[3]),
+                          "right_ratio": float(m[4]), "success": float(m[5]),
+                          "goal_shares": [float(g) for g in m[6].split()],
+                          "seed_goal_shares": [[float(g) for g in seed.split("/")] for seed in m[7].split()]}
+        if w:
+            walls[w[1]] = float(w[2])
+    return {a: (r, walls.get(a, float("nan"))) for a, r in rows.items()}
+
+
 def main() -> int:
     lines = ["# Multi-modality leads on multigoal_asym (Table 2's task)", "",
              "Made by `bash docs/probes/multigoal_leads.sh`, tabulated by `python docs/probes/multigoal_leads_table.py`.",
@@ -36,20 +57,28 @@ def main() -> int:
              "|---|---|---|---|---|---|---|---|---|"]
     found = 0
     for name, what in SETTINGS.items():
-        path = os.path.join(DIR, f"asym_{name}.json")
-        if not os.path.isfile(path):
+        # asym_<name>.json, or the parts of a setting run one method at a time: asym_<name>_<part>.json,
+        # and asym_<name>_<part>.log (a sweep's printed lines, where it stopped before writing its JSON)
+        parts = sorted(f for f in os.listdir(DIR) if f == f"asym_{name}.json" or (
+            f.startswith(f"asym_{name}_") and f.endswith((".json", ".log"))))
+        if not parts:
             lines.append(f"| {name}: {what} | - | not run | | | | | | |")
             continue
+        done = {}
+        for part in parts:
+            if part.endswith(".log"):
+                done.update({a: (r, wall, f"see {part}") for a, (r, wall) in rows_from_log(os.path.join(DIR, part)).items()})
+                continue
+            with open(os.path.join(DIR, part)) as f:
+                d = json.load(f)
+            when = f"{d['meta']['date']}, {d['meta']['device']}"
+            done.update({algo: (res["rows"][0], res["wall_s_incl_compile"], when) for algo, res in d["results"].items()})
         found += 1
-        with open(path) as f:
-            d = json.load(f)
-        for algo, res in d["results"].items():
-            (r,) = res["rows"]
+        for algo, (r, wall, when) in done.items():
             lines.append(
                 f"| {name}: {what} | {algo} | {r['episode_length_mean']:.1f} ± {r['episode_length_std']:.1f} | "
                 f"{r['right_ratio']:.3f} | {r['success']:.3f} | {'/'.join(f'{g:.2f}' for g in r['goal_shares'])} | "
-                f"{' '.join(seed_label(s) for s in r['seed_goal_shares'])} | {res['wall_s_incl_compile']:.0f} | "
-                f"{d['meta']['date']}, {d['meta']['device']} |")
+                f"{' '.join(seed_label(s) for s in r['seed_goal_shares'])} | {wall:.0f} | {when} |")
     lines += ["", "Right-side: share of episodes ending at the east goal (60, 0); the expert's is 0.25. By seed: the",
               "goal a seed sends >= 95% of its episodes to, else its four shares. Episodes cut by the time limit",
               "count at the limit's length and reach no goal.", ""]
