@@ -22,9 +22,10 @@ install: $(PY)
 	fi
 	$(PY) -m pip install -q -e ".[dev,mjx,gym]"
 
-# Two test processes: while one compiles (single-threaded XLA), the other runs. `bash .ci/run` on a
-# clean clone, 2-core machine like CI's, cold compile cache: 273 tests in 1675.5 s (2026-12-16;
-# over the 15-minute aim: most of it is compiling MJX programs).
+# Two test processes: while one compiles (single-threaded XLA), the other runs. tests/conftest.py
+# compiles at XLA's backend optimisation level 0 (compiling is most of the suite's time). On the
+# 2-core machine like CI's, with cold compile and demo caches: 282 tests in 854 s (2026-12-17;
+# 273 tests took 1675.5 s at the default level on 2026-12-16).
 TEST_WORKERS ?= 2
 test:
 	$(PY) -m pytest -n $(TEST_WORKERS)

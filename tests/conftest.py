@@ -8,6 +8,11 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 # Demos generated from the shipped experts are cached here, not in the user's ~/.cache.
 os.environ.setdefault("CAIRL_JAX_CACHE", os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), ".jax_cache", "cairl_jax"))
 
+# The tests compile many small programs and run each briefly; on CPU most of their compile time is
+# LLVM's optimisation passes, which level 0 skips (a hopper trainer test: 38 s -> 28 s cold).
+if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
+
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import pytest  # noqa: E402
