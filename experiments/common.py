@@ -173,14 +173,14 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
     """The task parameters and the PPO / CAIRL-target choices of `Config` shared by run, sweep and
     table2: --theta and --k (unless not `transfer_params`), --env-param, --advantage-norm,
     --value-clip, --target-potential, --timeouts-as-terminals."""
+    from cairl_jax.config import ADVANTAGE_NORMS, TARGET_POTENTIALS
+
     if transfer_params:
         parser.add_argument("--theta", type=finite_float, default=None, metavar="DEG",
                             help="slope_hopper / slope_walker2d: the floor's tilt in degrees, in [1, 15] (default 5)")
         parser.add_argument("--k", type=finite_float, default=None,
                             help="crippled_ant: the front legs' joint and control ranges scaled by k, one of 0.01, "
                                  "0.25, 0.5, 0.75, 1 (the paper's; default 0.5)")
-    from cairl_jax.config import ADVANTAGE_NORMS, TARGET_POTENTIALS
-
     parser.add_argument("--advantage-norm", default="batch", choices=ADVANTAGE_NORMS,
                         help="standardise Eq. 19's advantages over the whole rollout ('batch', default), over each "
                              "PPO minibatch ('minibatch', as OpenAI baselines' PPO2), or not at all ('none')")
