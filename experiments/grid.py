@@ -96,13 +96,39 @@ def run_flags(args, env: str, algo: str, name: str, extra=()) -> list:
     return flags
 
 
-def run_cells(cells, runs_dir: str):
+def same_cell(flags_a, flags_b) -> bool:
+    """Whether two cells' run flags ask for the same run (their --name, a timestamp, aside)."""
+    def strip(flags):
+        flags = list(flags)
+        if "--name" in flags:
+            i = flags.index("--name")
+            del flags[i:i + 2]
+        return flags
+    return strip(flags_a) == strip(flags_b)
+
+
+def run_cells(cells, runs_dir: str, done=None, on_cell=None):
     """cells: [(key, flags)] -> ({key: eval.json + run_dir, flags}, {key: [S, iterations] returns}),
-    or the non-zero exit code of the first run that failed (the later cells are not run)."""
+    or the non-zero exit code of the first run that failed (the later cells are not run).
+
+    done: {key: result} of cells finished before (a grid's JSON): a cell whose result was made with
+    the same flags (`same_cell`) and whose run directory still holds its eval.json is not run again.
+    on_cell(results, curves): called after every cell, e.g. to rewrite the table."""
     from experiments import run
 
     results, curves = {}, {}
     for key, flags in cells:
+        prior = (done or {}).get(key)
+        if prior is not None and same_cell(prior.get("flags", ()), flags) and os.path.isfile(
+                os.path.join(prior["run_dir"], "eval.json")):
+            print(f"== {' / '.join(map(str, key))}: done before ({prior['run_dir']}), skipped", file=sys.stderr, flush=True)
+            results[key] = prior
+            history = os.path.join(prior["run_dir"], "metrics.jsonl")
+            if os.path.isfile(history):
+                curves[key] = run._read_history(history)["episode_return"]
+            if on_cell is not None:
+                on_cell(results, curves)
+            continue
         print(f"== {' / '.join(map(str, key))}: python -m experiments.run {' '.join(flags)}", file=sys.stderr, flush=True)
         code = run.main(flags)
         if code != 0:
@@ -113,6 +139,8 @@ def run_cells(cells, runs_dir: str):
             ev = json.load(f)
         results[key] = {**ev, "run_dir": run_dir, "flags": flags}
         curves[key] = run._read_history(os.path.join(run_dir, "metrics.jsonl"))["episode_return"]
+        if on_cell is not None:
+            on_cell(results, curves)
     return results, curves
 
 

@@ -9,6 +9,11 @@ paper's side by side), the raw evaluations and the learning curves are written t
 (table4<tag>.md / .json / _curves.png) with the command, machine and date. A cell is the mean ±
 std over seeds of each seed's mean evaluation return, and (in brackets) that mean over the expert's
 return in the same demos.
+
+The grid resumes at the cell level: the table and its JSON are rewritten after every cell (cells
+not run yet shown as "not run"), and a cell already in --out's table4<tag>.json, made with the same
+flags and with its run directory still there, is not run again. So a grid cut by a time limit
+continues where it stopped when the same command is given again.
 """
 from __future__ import annotations
 
@@ -104,23 +109,42 @@ def seed_stats(ev: dict):
     return mean, float(per_seed.std()), mean / ev["expert"]["return_mean"]
 
 
+def previous_cells(args) -> dict:
+    """{(demos, env, algo): result} of the cells in an earlier table4<tag>.json in --out, {} if none."""
+    import json
+
+    path = os.path.join(args.out, f"table4{args.tag}.json")
+    if not os.path.isfile(path):
+        return {}
+    try:
+        with open(path) as f:
+            return {(r["demos"], r["env"], r["algo"]): r for r in json.load(f)["runs"]}
+    except (OSError, ValueError, KeyError) as e:
+        print(f"warning: {path} cannot be read ({e}); every cell runs again", file=sys.stderr)
+        return {}
+
+
 def main(argv=None) -> int:
     args = parse(argv)
     stamp = grid.stamp()
     cells = [((n, env, algo), grid.run_flags(args, env, algo, f"table4-{env}-{algo}-d{n}-{stamp}", ["--demos", str(n)]))
              for n in args.demos for env in args.envs for algo in args.algos]
-    done = grid.run_cells(cells, args.runs)
+    meta = grid.meta("experiments.table4", argv)
+
+    def write(results, curves, gym=None):  # after every cell: the table so far, cells not run shown as such
+        record = {"meta": meta, "paper": {str(n): rows for n, rows in PAPER.items()},
+                  "runs": [{"demos": n, "env": e, "algo": a, **r,
+                            **({"gymnasium": gym["cells"][(n, e, a)]} if gym else {})} for (n, e, a), r in results.items()],
+                  **({"gymnasium_expert": gym["expert"]} if gym else {})}
+        return grid.write_outputs(args, "table4", record, table(args, results, meta, gym),
+                                  {f"{e} / {a} / {n} demos": c for (n, e, a), c in curves.items()})
+
+    done = grid.run_cells(cells, args.runs, done=previous_cells(args), on_cell=write)
     if isinstance(done, int):
         return done
     results, curves = done
-    meta = grid.meta("experiments.table4", argv)
     gym = gymnasium_scores(args, results) if args.gymnasium else None
-    record = {"meta": meta, "paper": {str(n): rows for n, rows in PAPER.items()},
-              "runs": [{"demos": n, "env": e, "algo": a, **r,
-                        **({"gymnasium": gym["cells"][(n, e, a)]} if gym else {})} for (n, e, a), r in results.items()],
-              **({"gymnasium_expert": gym["expert"]} if gym else {})}
-    base = grid.write_outputs(args, "table4", record, table(args, results, meta, gym),
-                              {f"{e} / {a} / {n} demos": c for (n, e, a), c in curves.items()})
+    base = write(results, curves, gym)
     print(f"wrote {base}.md, .json, _curves.png")
     return 0
 
@@ -136,12 +160,17 @@ def table(args, results, meta, gym=None) -> str:
     for n in args.demos:
         lines += [f"## {n} expert episodes", "", "| method | " + " | ".join(args.envs) + " |",
                   "|---|" + "---|" * len(args.envs)]
-        expert = {e: results[(n, e, args.algos[0])]["expert"] for e in args.envs}
+        expert = {e: next((results[(n, e, a)]["expert"] for a in args.algos if (n, e, a) in results), None)
+                  for e in args.envs}
         lines.append("| expert (ours) | " + " | ".join(
-            f"{expert[e]['return_mean']:.1f} ± {expert[e]['return_std']:.1f}" for e in args.envs) + " |")
+            f"{expert[e]['return_mean']:.1f} ± {expert[e]['return_std']:.1f}" if expert[e] else "not run"
+            for e in args.envs) + " |")
         for algo in args.algos:
             cells = []
             for e in args.envs:
+                if (n, e, algo) not in results:
+                    cells.append("not run")
+                    continue
                 mean, std, norm = seed_stats(results[(n, e, algo)])
                 cells.append(f"{mean:.1f} ± {std:.1f} ({norm:.2f})")
             lines.append(f"| {algo} | " + " | ".join(cells) + " |")

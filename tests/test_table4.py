@@ -110,3 +110,27 @@ def test_gymnasium_table_scores_each_seeds_policy_against_the_expert(fake_run, t
     assert cell["gymnasium"]["per_seed"] == [expert, expert] and cell["gymnasium"]["falls"] == 0
     md = (out / "table4_g.md").read_text()
     assert "### In Gymnasium v4 (MuJoCo C), 4 expert episodes" in md and f"| gail | {expert:.1f} ± 0.0 (1.00) |" in md
+
+
+def test_a_stopped_grid_continues_without_redoing_its_finished_cells(fake_run, monkeypatch, tmp_path):
+    """The table is rewritten after every cell (cells not run yet shown as such); run again, a cell
+    already in the JSON with the same flags is skipped, and one with another budget runs again."""
+    out, runs = tmp_path / "out", tmp_path / "runs"
+    argv = ["--envs", "hopper", "--algos", "gail,cairl_softplus", "--demos", "4", "--seeds", "2", "--iterations", "2",
+            "--runs", str(runs), "--out", str(out)]
+    stamps = iter(range(10))
+    monkeypatch.setattr(table4.grid, "stamp", lambda: f"t{next(stamps)}")  # a new run name per grid, as in life
+    working = run.main
+    monkeypatch.setattr(run, "main", lambda a: working(a) if "gail" in a else 3)  # the second cell fails
+    assert table4.main(argv) == 3
+    md = (out / "table4.md").read_text()
+    assert "| gail | 20.0 ± 10.0 (0.20) |" in md and "| cairl_softplus | not run |" in md
+    monkeypatch.setattr(run, "main", working)
+    fake_run.clear()
+    assert table4.main(argv) == 0
+    assert [c[c.index("--algo") + 1] for c in fake_run] == ["cairl_softplus"]  # gail was not run again
+    md = (out / "table4.md").read_text()
+    assert "| gail | 20.0 ± 10.0 (0.20) |" in md and "| cairl_softplus | 60.0 ± 10.0 (0.60) |" in md
+    fake_run.clear()
+    assert table4.main(argv[:-4] + ["--iterations", "3"] + argv[-4:]) == 0  # another budget: every cell again
+    assert [c[c.index("--algo") + 1] for c in fake_run] == ["gail", "cairl_softplus"]
