@@ -204,6 +204,29 @@ def ppo_config_fields(args) -> dict:
             "target_potential": args.target_potential, "timeouts_as_terminals": bool(args.timeouts_as_terminals)}
 
 
+# Where each shipped expert's evaluation lives: `python -m experiments.evaluate experts/<task>.npz --physics
+# fast,standard --gymnasium --episodes 20 --out docs/results/experts_eval/<task>_cpu.json`.
+EXPERT_EVAL = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs", "results",
+                           "experts_eval", "{task}_cpu.json")
+
+
+def expert_reference_return(task: str, physics: str | None = None):
+    """(return, description) of task's shipped expert acting with its mean action in our env under
+    `physics` (default fast), from its evaluation file (EXPERT_EVAL: 20 episodes); None where that
+    file or row is missing. The score a learner's return is normalised by, never the demos'."""
+    path = EXPERT_EVAL.format(task=task)
+    if not os.path.isfile(path):
+        return None
+    with open(path) as f:
+        d = json.load(f)
+    where = f"mjx, {physics or 'fast'} physics"
+    for row in d.get("rows", ()):
+        if row.get("where") == where and row.get("actions") == "mean":
+            s = row["summary"]
+            return float(s["return_mean"]), f"{d['policy']} with mean actions, {s['episodes']} episodes ({where}, {d['date']})"
+    return None
+
+
 def make_env(config: Config):
     """The env a config trains in: envs_mjx.make(config.env, **config.env_params)."""
     return envs_mjx.make(config.env, **dict(config.env_params))

@@ -102,11 +102,18 @@ def gymnasium_scores(args, results) -> dict:
     return out
 
 
-def seed_stats(ev: dict):
-    """eval.json -> (mean, std over seeds of the per-seed mean return, that mean / the expert's)."""
+def reference_return(args, env: str) -> float | None:
+    """The expert's own mean-action return in our env (`common.expert_reference_return`), the normaliser."""
+    ref = common.expert_reference_return(env, args.physics)
+    return None if ref is None else ref[0]
+
+
+def seed_stats(ev: dict, reference: float | None):
+    """eval.json -> (mean, std over seeds of the per-seed mean return, that mean / `reference`, the
+    expert's mean-action return; NaN where there is none: never the demos' return)."""
     per_seed = np.array([s["return_mean"] for s in ev["per_seed"]], np.float64)
     mean = float(per_seed.mean())
-    return mean, float(per_seed.std()), mean / ev["expert"]["return_mean"]
+    return mean, float(per_seed.std()), mean / reference if reference else float("nan")
 
 
 def previous_cells(args) -> dict:
@@ -155,14 +162,18 @@ def table(args, results, meta, gym=None) -> str:
              f"`{meta['command']}` on {meta['device']} ({meta['machine']}), {meta['date']}.", "",
              "Each method learns in the task from that many episodes of the task's own shipped expert, with the",
              "same budget. Ours: mean ± std over seeds of the per-seed mean evaluation return, and in brackets",
-             "that mean over the expert's return in the same demos. Expert: the demos' mean return ± std over",
+             "that mean over the expert's own return with its mean action in our env (20 episodes, from",
+             "docs/results/experts_eval/; never the few demos' return). Demos: their mean return ± std over",
              "episodes. Paper: its Table 4 (5 seeds; its CAIRL row beside our cairl_softplus).", ""]
     for n in args.demos:
         lines += [f"## {n} expert episodes", "", "| method | " + " | ".join(args.envs) + " |",
                   "|---|" + "---|" * len(args.envs)]
         expert = {e: next((results[(n, e, a)]["expert"] for a in args.algos if (n, e, a) in results), None)
                   for e in args.envs}
-        lines.append("| expert (ours) | " + " | ".join(
+        refs = {e: reference_return(args, e) for e in args.envs}
+        lines.append("| expert (ours, mean action) | " + " | ".join(
+            f"{refs[e]:.1f}" if refs[e] else "not evaluated" for e in args.envs) + " |")
+        lines.append("| demos (ours) | " + " | ".join(
             f"{expert[e]['return_mean']:.1f} ± {expert[e]['return_std']:.1f}" if expert[e] else "not run"
             for e in args.envs) + " |")
         for algo in args.algos:
@@ -171,7 +182,7 @@ def table(args, results, meta, gym=None) -> str:
                 if (n, e, algo) not in results:
                     cells.append("not run")
                     continue
-                mean, std, norm = seed_stats(results[(n, e, algo)])
+                mean, std, norm = seed_stats(results[(n, e, algo)], refs[e])
                 cells.append(f"{mean:.1f} ± {std:.1f} ({norm:.2f})")
             lines.append(f"| {algo} | " + " | ".join(cells) + " |")
         paper = PAPER.get(n)

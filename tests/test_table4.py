@@ -69,10 +69,13 @@ def test_table_cells_are_seed_mean_and_std_over_the_expert(fake_run, tmp_path):
         ("gail", "4"), ("cairl_softplus", "4"), ("gail", "100"), ("cairl_softplus", "100")]
     assert all(c[c.index("--iterations") + 1] == "2" and c[c.index("--seeds") + 1] == "2" for c in fake_run)
     md = (out / "table4_t.md").read_text()
-    assert "| gail | 20.0 ± 10.0 (0.20) |" in md                  # mean, population std over seeds, / expert 100
-    assert "| cairl_softplus | 60.0 ± 10.0 (0.60) |" in md
-    assert "| cairl_softplus | 5.0 ± 0.0 (0.05) |" in md
-    assert "| expert (ours) | 100.0 ± 5.0 |" in md
+    # mean, population std over seeds, / the expert's own mean-action return (not the demos' 100)
+    ref, _ = common.expert_reference_return("hopper")
+    assert ref > 3000 and common.expert_reference_return("no_such_task") is None
+    assert f"| gail | 20.0 ± 10.0 ({20 / ref:.2f}) |" in md
+    assert f"| cairl_softplus | 60.0 ± 10.0 ({60 / ref:.2f}) |" in md
+    assert f"| cairl_softplus | 5.0 ± 0.0 ({5 / ref:.2f}) |" in md
+    assert "| demos (ours) | 100.0 ± 5.0 |" in md and f"| expert (ours, mean action) | {ref:.1f} |" in md
     assert "| cairl_softplus (paper) | 3565.4 ± 233 |" in md       # the paper's 4-demo CAIRL on Hopper
     assert "| cairl_softplus (paper) | 3571.6 ± 309 |" in md       # and its 100-demo one
     raw = json.loads((out / "table4_t.json").read_text())
@@ -124,13 +127,14 @@ def test_a_stopped_grid_continues_without_redoing_its_finished_cells(fake_run, m
     monkeypatch.setattr(run, "main", lambda a: working(a) if "gail" in a else 3)  # the second cell fails
     assert table4.main(argv) == 3
     md = (out / "table4.md").read_text()
-    assert "| gail | 20.0 ± 10.0 (0.20) |" in md and "| cairl_softplus | not run |" in md
+    ref, _ = common.expert_reference_return("hopper")
+    assert f"| gail | 20.0 ± 10.0 ({20 / ref:.2f}) |" in md and "| cairl_softplus | not run |" in md
     monkeypatch.setattr(run, "main", working)
     fake_run.clear()
     assert table4.main(argv) == 0
     assert [c[c.index("--algo") + 1] for c in fake_run] == ["cairl_softplus"]  # gail was not run again
     md = (out / "table4.md").read_text()
-    assert "| gail | 20.0 ± 10.0 (0.20) |" in md and "| cairl_softplus | 60.0 ± 10.0 (0.60) |" in md
+    assert f"| gail | 20.0 ± 10.0 ({20 / ref:.2f}) |" in md and f"| cairl_softplus | 60.0 ± 10.0 ({60 / ref:.2f}) |" in md
     fake_run.clear()
     assert table4.main(argv[:-4] + ["--iterations", "3"] + argv[-4:]) == 0  # another budget: every cell again
     assert [c[c.index("--algo") + 1] for c in fake_run] == ["gail", "cairl_softplus"]
