@@ -464,7 +464,7 @@ def main(argv=None) -> int:
         if args.env in common.GOAL_TASKS:
             result = _goal_results(ev, demos, wall, args.seeds)
         else:
-            result = _mujoco_results(ev, demos, wall, args.seeds)
+            result = _mujoco_results(ev, demos, wall, args.seeds, args)
         result["iterations_done"] = stop["done"]
         result["env_params"] = dict(config.env_params)  # the physics preset, where the task has one
         result["env_steps"] = stop["done"] * config.batch_size * args.seeds
@@ -523,7 +523,7 @@ def main(argv=None) -> int:
               f"{u['return_mean']:.1f}, distance {u['distance_mean']:.2f}), episode length {s['length_mean']:.0f}")
     else:
         print(f"{args.env}/{args.algo}, {args.seeds} seed(s), {wall:.1f}s: return {s['return_mean']:.1f} ± "
-              f"{s['return_std']:.1f} (expert {e['return_mean']:.1f} in {e['env']}), normalised "
+              f"{s['return_std']:.1f} (expert {e['reference_return']:.1f}: {e['reference']}), normalised "
               f"{s['normalized_return']:.3f}, episode length {s['length_mean']:.0f}")
     print(f"wrote {final_dir}")
     return 0
@@ -589,15 +589,20 @@ def _goal_results(ev, demos, wall, seeds) -> dict:
                          for s in range(seeds)]}
 
 
-def _mujoco_results(ev, demos, wall, seeds) -> dict:
+def _mujoco_results(ev, demos, wall, seeds, args) -> dict:
+    """eval.json's numbers. Normalised returns are over the expert's own mean-action return in this
+    env (`common.expert_reference_return`), the demos' return only where the expert was not evaluated."""
     import numpy as np
 
     from cairl_jax.demos import demo_summary
 
     expert = common.mujoco_expert_summary(demos)
     expert["demos"] = demo_summary(demos)
+    reference = None if _is_transfer(args) else common.expert_reference_return(args.env, args.physics)
+    expert["reference_return"], expert["reference"] = (
+        reference if reference is not None else (expert["return_mean"], "the demos' mean return"))
     ret, length = np.asarray(ev["return"]), np.asarray(ev["length"])  # [S, E]
-    summary = common.mujoco_summary(ret, length, expert["return_mean"], ev.get("x_position"))
+    summary = common.mujoco_summary(ret, length, expert["reference_return"], ev.get("x_position"))
     per_seed = [{"return_mean": float(r.mean()), "return_std": float(r.std()), "length_mean": float(l.mean())}
                 for r, l in zip(ret, length)]
     return {"summary": summary, "expert": expert, "train_seconds": wall, "per_seed": per_seed}
@@ -710,7 +715,9 @@ def _write_report(path, args, result):
             "",
             *(_transfer_table(args, result) if _is_transfer(args) else [
                 "| | return | normalised by the expert | episode length |", "|---|---|---|---|",
-                f"| expert ({e['env']}) | {e['return_mean']:.1f} ± {e['return_std']:.1f} | 1.000 | {e['length_mean']:.0f} |",
+                f"| expert ({e['reference']}) | {e['reference_return']:.1f} | 1.000 | |",
+                f"| demos ({e['env']}) | {e['return_mean']:.1f} ± {e['return_std']:.1f} | "
+                f"{e['return_mean'] / e['reference_return']:.3f} | {e['length_mean']:.0f} |",
                 f"| {args.algo} ({args.env}) | {s['return_mean']:.1f} ± {s['return_std']:.1f} (± {s['return_seed_std']:.1f} "
                 f"over seeds) | {s['normalized_return']:.3f} | {s['length_mean']:.0f} |"]), "",
             "Figures: " + ", ".join(["learning_curves.png"] + [

@@ -366,3 +366,24 @@ def test_sweep_in_chunks_equals_one_chunk_and_shows_progress(tmp_path, capsys):
         assert "2/2 it" in captured.err and "multigoal/cairl 2 lanes" in captured.err
         assert len(r["rows"][0]["seed_goal_shares"]) == 1 and "by seed" in captured.out
     assert results[0] == results[1]
+
+
+def test_imitation_runs_are_normalised_by_the_experts_own_return_not_the_demos():
+    """eval.json's normalised return: over the shipped expert's mean-action return in our env (its
+    evaluation file), with the demos' return beside it; a transfer task keeps the demos' (its own table)."""
+    import argparse
+
+    import jax
+    import numpy as np
+
+    from cairl_jax.demos import collect_multigoal_demos
+    from experiments import common, run
+
+    demos = collect_multigoal_demos("multigoal", jax.random.PRNGKey(0), 4)  # any demos: their return is not the scale
+    ev = {"return": np.full((2, 3), 1000.0), "length": np.full((2, 3), 100.0)}
+    ref, where = common.expert_reference_return("hopper", "fast")
+    result = run._mujoco_results(ev, demos, 1.0, 2, argparse.Namespace(env="hopper", physics="fast"))
+    assert result["expert"]["reference_return"] == ref and "mean actions" in result["expert"]["reference"]
+    assert result["summary"]["normalized_return"] == pytest.approx(1000.0 / ref)
+    transfer = run._mujoco_results(ev, demos, 1.0, 2, argparse.Namespace(env="slope_hopper", physics="fast"))
+    assert transfer["expert"]["reference"] == "the demos' mean return"
