@@ -199,7 +199,7 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
 
 
 def ppo_config_fields(args) -> dict:
-    """The `Config` fields that `add_ppo_flags`' flags set."""
+    """The `Config` fields that `add_training_flags`' PPO / CAIRL flags set."""
     return {"advantage_norm": args.advantage_norm, "value_clip": bool(args.value_clip),
             "target_potential": args.target_potential, "timeouts_as_terminals": bool(args.timeouts_as_terminals)}
 

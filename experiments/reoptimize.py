@@ -33,10 +33,12 @@ import time
 from typing import Callable, NamedTuple
 
 import envs_mjx
+from cairl_jax import methods
 from experiments import common
 
 # The per-step regulariser the re-optimising learner adds to each kind of learned reward.
-REGULARISERS = {"cairl": "kl_to_uniform", "airl": "entropy_bonus", "gail": "entropy_bonus", "fairl": "entropy_bonus"}
+REGULARISERS = {"cairl": methods.kl_to_uniform, "airl": methods.entropy_bonus, "gail": methods.entropy_bonus,
+                "fairl": methods.entropy_bonus}
 ORACLE_REWARD_SCALE = 0.1  # experiments.expert's default --reward-scale
 
 
@@ -170,7 +172,6 @@ def programs(args, rewards) -> Programs:
 
     from cairl_jax import rollout
     from cairl_jax.config import HParams
-    from cairl_jax import methods
     from cairl_jax.methods import ENV_REWARD, Method
     from cairl_jax.reward_io import with_learned_reward
     from cairl_jax.train import make_trainer
@@ -188,7 +189,7 @@ def programs(args, rewards) -> Programs:
 
     def learner(reward_params, reward_stats):  # the reward's parameters are arguments: one program for every file
         wrapped = with_learned_reward(env, lambda o, a: apply(reward_params, reward_stats, o, a))
-        return make_trainer(config, wrapped, Method(ENV_REWARD.estimator, getattr(methods, REGULARISERS[kind])))
+        return make_trainer(config, wrapped, Method(ENV_REWARD.estimator, REGULARISERS[kind]))
 
     oracle = make_trainer(config, env, ENV_REWARD)
     eval_key = jax.random.PRNGKey(20_000 + args.seed)
@@ -272,7 +273,7 @@ def main(argv=None) -> int:
         results["imitation"] = {"policy_files": args.policy_files, "per_seed": [
             progs.score(p.params, p.obs_stats) for p in map(load_policy, args.policy_files)]}
         record = {"run": args.run, "env": args.env, "env_params": dict(config.env_params), "kind": kind,
-                  "algo": rewards[0].metadata["algo"], "regulariser": REGULARISERS[kind], "alpha": progs.alpha,
+                  "algo": rewards[0].metadata["algo"], "regulariser": REGULARISERS[kind].__name__, "alpha": progs.alpha,
                   "iterations": config.num_iterations, "env_steps": config.num_iterations * config.batch_size,
                   "eval_episodes": args.eval_episodes, "command": _command(argv), "device": _device(),
                   "date": datetime.date.today().isoformat(), "seconds": time.perf_counter() - started, **results}

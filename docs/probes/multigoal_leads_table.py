@@ -8,6 +8,9 @@ import os
 import re
 import sys
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", ".."))
+from experiments.table2 import seed_label  # noqa: E402  (the goal a seed commits to, as table2.md names it)
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 DIR = os.path.join(HERE, "..", "results", "multimodal")
 SETTINGS = {  # name -> what differs from our defaults
@@ -20,14 +23,6 @@ SETTINGS = {  # name -> what differs from our defaults
     "limit100": "time limit 100 steps (ours: 400)",
     "radius2": "goal radius 2 (ours: 0.5)",
 }
-LETTERS = "EWNS"
-
-
-def seed_label(shares):
-    best = max(range(4), key=lambda g: shares[g])
-    return LETTERS[best] if shares[best] >= 0.95 else "/".join(f"{g:.2f}" for g in shares)
-
-
 LINE = re.compile(r"^(\S+)\s+-\s+len\s+([\d.]+) ±\s+([\d.]+)\s+right ([\d.]+) ± [\d.]+\s+success ([\d.]+)\s+goals "
                   r"([\d. ]+?)\s+by seed (.*)$")
 WALL = re.compile(r"^(\S+): \d+ lanes x \d+ iterations in ([\d.]+) s")
