@@ -121,37 +121,11 @@ def collect_demos(env, act: Actor, actor_params, key: jax.Array, num_episodes: i
     """
     if num_episodes < 1:
         raise ValueError(f"num_episodes must be >= 1, got {num_episodes}")
-    limit = num_episodes if keep_falls else MAX_ATTEMPTS_PER_EPISODE * num_episodes
-    parts, reasons, kept, attempts = [], [], 0, 0
-    while kept < num_episodes and attempts < limit:
-        size = min(max_batch, num_episodes, limit - attempts)  # one shape for every batch but a last one: one compile
-        ids = jnp.arange(attempts, attempts + size)
-        keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(ids)
-        part = jax.device_get(_rollout(keys, actor_params, env, act))
-        part_reasons = _end_reasons(part)
-        parts.append(part)
-        reasons.append(part_reasons)
-        attempts += size
-        kept += int(np.sum(part_reasons != END_REASONS.index("fall"))) if not keep_falls else size
-        if on_batch is not None:
-            on_batch(min(kept, num_episodes), num_episodes)
-    outs = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    reason = np.concatenate(reasons)  # [attempts] index into END_REASONS
+    outs, reason, kept = _roll_until_kept(env, act, actor_params, key, num_episodes, max_batch, on_batch, keep_falls)
     valid_all = outs["valid"] > 0
     ep_len_all = valid_all.sum(axis=1).astype(np.int32)
     ep_ret_all = np.where(valid_all, outs["reward"], 0.0).sum(axis=1).astype(np.float32)
-    fell = reason == END_REASONS.index("fall")
-    keep = np.ones_like(fell) if keep_falls else ~fell
-    if not keep_falls:
-        if not np.any(keep):
-            raise ValueError(f"every one of the {attempts} episodes of {env_name} ended in a fall ({source}); "
-                             "a demo set made only of falls teaches falling: use a stronger expert, or keep them "
-                             "on purpose (keep_falls / --keep-falls)")
-        if kept < num_episodes:
-            raise ValueError(f"only {kept} of {attempts} episodes of {env_name} ended without a fall "
-                             f"({100 * np.mean(fell):.0f}% fell; {source}); {num_episodes} were asked for: ask for "
-                             "fewer, use a stronger expert, or keep the falls (keep_falls / --keep-falls)")
-        keep &= np.cumsum(keep) <= num_episodes  # the first num_episodes that did not fall
+    keep = _kept_episodes(reason, kept, num_episodes, keep_falls, env_name, source)
     outs = {k: v[keep] for k, v in outs.items()}
     valid = outs["valid"] > 0  # [E, T], a prefix of each row
     ep_len = valid.sum(axis=1).astype(np.int32)  # [E], >= 1
@@ -170,6 +144,44 @@ def collect_demos(env, act: Actor, actor_params, key: jax.Array, num_episodes: i
                 "demo_actions": demo_actions, "falls_kept": bool(keep_falls), "collected": collected}
     return Demos(transitions, np.repeat(np.arange(num_episodes, dtype=np.int32), ep_len), ep_len, ep_ret, ep_goal,
                  env_name, metadata)
+
+
+def _roll_until_kept(env, act, actor_params, key, num_episodes, max_batch, on_batch, keep_falls):
+    """(episodes' step outputs [attempts, T], end reasons [attempts], episodes that count): batches
+    of episodes until `num_episodes` count (all of them, or those without a fall), at most
+    MAX_ATTEMPTS_PER_EPISODE * num_episodes episodes."""
+    limit = num_episodes if keep_falls else MAX_ATTEMPTS_PER_EPISODE * num_episodes
+    parts, reasons, kept, attempts = [], [], 0, 0
+    while kept < num_episodes and attempts < limit:
+        size = min(max_batch, num_episodes, limit - attempts)  # one shape for every batch but a last one: one compile
+        ids = jnp.arange(attempts, attempts + size)
+        keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(ids)
+        part = jax.device_get(_rollout(keys, actor_params, env, act))
+        part_reasons = _end_reasons(part)
+        parts.append(part)
+        reasons.append(part_reasons)
+        attempts += size
+        kept += int(np.sum(part_reasons != END_REASONS.index("fall"))) if not keep_falls else size
+        if on_batch is not None:
+            on_batch(min(kept, num_episodes), num_episodes)
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}, np.concatenate(reasons), kept
+
+
+def _kept_episodes(reason, kept, num_episodes, keep_falls, env_name, source) -> np.ndarray:
+    """[attempts] bool: the first `num_episodes` episodes that count; ValueError if too few do."""
+    fell = reason == END_REASONS.index("fall")
+    if keep_falls:
+        return np.ones_like(fell)
+    attempts = reason.size
+    if not np.any(~fell):
+        raise ValueError(f"every one of the {attempts} episodes of {env_name} ended in a fall ({source}); "
+                         "a demo set made only of falls teaches falling: use a stronger expert, or keep them "
+                         "on purpose (keep_falls / --keep-falls)")
+    if kept < num_episodes:
+        raise ValueError(f"only {kept} of {attempts} episodes of {env_name} ended without a fall "
+                         f"({100 * np.mean(fell):.0f}% fell; {source}); {num_episodes} were asked for: ask for "
+                         "fewer, use a stronger expert, or keep the falls (keep_falls / --keep-falls)")
+    return ~fell & (np.cumsum(~fell) <= num_episodes)  # the first num_episodes that did not fall
 
 
 def _end_reasons(outs: dict) -> np.ndarray:
@@ -296,6 +308,37 @@ def save_demos(path: str | os.PathLike, demos: Demos) -> None:
     os.replace(tmp, path)
 
 
+def _check_shapes(fields, observation_size, action_size, fail):
+    """(transitions, episodes) of a demo file's arrays, each checked against the others and the env's
+    widths; fail(field, message) raises."""
+    n = fields["obs"].shape[0] if fields["obs"].ndim else 0
+    if n == 0:
+        fail("obs", "is empty: the file holds no transitions")
+    widths = {"obs": observation_size, "next_obs": observation_size, "actions": action_size}
+    for k in tuple(_TRANSITION_FIELDS) + ("episode_ids",):
+        v = fields[k]
+        want_ndim = 2 if k in widths else 1
+        if v.ndim != want_ndim or v.shape[0] != n:
+            fail(k, f"has shape {v.shape}, expected {n} rows{' of vectors' if want_ndim == 2 else ''}")
+        if k in widths and widths[k] is not None and v.shape[1] != widths[k]:
+            fail(k, f"has width {v.shape[1]}, but the env's {'action' if k == 'actions' else 'observation'} "
+                    f"size is {widths[k]}")
+        if np.issubdtype(v.dtype, np.floating) and not np.all(np.isfinite(v)):
+            fail(k, f"has {int(np.sum(~np.isfinite(v)))} non-finite (NaN/Inf) values")
+    lengths = fields["episode_lengths"]
+    num_episodes = lengths.shape[0] if lengths.ndim == 1 else -1
+    for k in _EPISODE_FIELDS:
+        if fields[k].shape != (num_episodes,) or num_episodes < 1:
+            fail(k, f"has shape {fields[k].shape}, expected one entry per episode ({lengths.shape})")
+    if not np.all(np.isfinite(fields["episode_returns"])):
+        fail("episode_returns", "has non-finite (NaN/Inf) values")
+    if np.any(lengths < 1) or int(lengths.sum()) != n:
+        fail("episode_lengths", f"must be >= 1 and sum to the {n} transitions (sums to {int(lengths.sum())})")
+    if not np.array_equal(fields["episode_ids"], np.repeat(np.arange(num_episodes), lengths)):
+        fail("episode_ids", "does not match episode_lengths (expected 0..E-1 in runs of each length)")
+    return n, num_episodes
+
+
 def load_demos(path: str | os.PathLike, observation_size: int | None = None, action_size: int | None = None) -> Demos:
     """Read and validate a demo file; raises ValueError naming the file and the field.
 
@@ -334,31 +377,8 @@ def load_demos(path: str | os.PathLike, observation_size: int | None = None, act
             fail("metadata", f"is not JSON ({e})")
     if not isinstance(metadata, dict) or any(k not in metadata for k in METADATA_KEYS):
         fail("metadata", f"must be a JSON object with keys {', '.join(METADATA_KEYS)}")
-    n = fields["obs"].shape[0] if fields["obs"].ndim else 0
-    if n == 0:
-        fail("obs", "is empty: the file holds no transitions")
-    widths = {"obs": observation_size, "next_obs": observation_size, "actions": action_size}
-    for k in tuple(_TRANSITION_FIELDS) + ("episode_ids",):
-        v = fields[k]
-        want_ndim = 2 if k in widths else 1
-        if v.ndim != want_ndim or v.shape[0] != n:
-            fail(k, f"has shape {v.shape}, expected {n} rows{' of vectors' if want_ndim == 2 else ''}")
-        if k in widths and widths[k] is not None and v.shape[1] != widths[k]:
-            fail(k, f"has width {v.shape[1]}, but the env's {'action' if k == 'actions' else 'observation'} "
-                    f"size is {widths[k]}")
-        if np.issubdtype(v.dtype, np.floating) and not np.all(np.isfinite(v)):
-            fail(k, f"has {int(np.sum(~np.isfinite(v)))} non-finite (NaN/Inf) values")
+    n, num_episodes = _check_shapes(fields, observation_size, action_size, fail)
     lengths = fields["episode_lengths"]
-    num_episodes = lengths.shape[0] if lengths.ndim == 1 else -1
-    for k in _EPISODE_FIELDS:
-        if fields[k].shape != (num_episodes,) or num_episodes < 1:
-            fail(k, f"has shape {fields[k].shape}, expected one entry per episode ({lengths.shape})")
-    if not np.all(np.isfinite(fields["episode_returns"])):
-        fail("episode_returns", "has non-finite (NaN/Inf) values")
-    if np.any(lengths < 1) or int(lengths.sum()) != n:
-        fail("episode_lengths", f"must be >= 1 and sum to the {n} transitions (sums to {int(lengths.sum())})")
-    if not np.array_equal(fields["episode_ids"], np.repeat(np.arange(num_episodes), lengths)):
-        fail("episode_ids", "does not match episode_lengths (expected 0..E-1 in runs of each length)")
     transitions = Transition(log_prob=np.zeros(n, np.float32), extras={},
                              **{t: np.asarray(fields[f], np.float32) for f, t in _TRANSITION_FIELDS.items()})
     demos = Demos(transitions, fields["episode_ids"].astype(np.int32), lengths.astype(np.int32),

@@ -13,7 +13,8 @@ the target env's own reward, which the imitation methods never see. There --out 
 The trainer is the same one-jit `train_step` the imitation methods use, with the reward
 estimator `env_reward()` (r = alpha * r_env, alpha = --reward-scale) and a tanh-Gaussian policy.
 Writes the run under runs/expert-<env>-<time>/ (metrics.jsonl, checkpoints/, learning_curves.png,
-eval.json) and the policy file --out (default experts/<env>.npz), which `experiments.demos` and
+eval.json; runs/.expert-<env>-<time>.partial until it finishes, where Ctrl-C or SIGTERM stops it
+after the current chunk with a checkpoint, exit 130 / 143, as `experiments.run` does) and the policy file --out (default experts/<env>.npz), which `experiments.demos` and
 `experiments.run` read. The policy file is written only after training and evaluation finished
 with finite values; an existing one is replaced only with --overwrite. It holds the better, by
 evaluation, of the final policy and the one of the chunk with the best mean training return
@@ -32,6 +33,7 @@ import time
 
 import envs_mjx
 from experiments import common
+from experiments.rundir import RunDirectory
 
 # PPO settings for the locomotion experts; iterations * num_envs * unroll_length env steps.
 EXPERT_ENVS = ("hopper", "walker2d", "halfcheetah", "ant", "humanoid")
@@ -118,76 +120,90 @@ def expert_config(args):
 
 def main(argv=None) -> int:
     args = parse(argv)
-    import jax
+    config, hparams = expert_config(args)
+    env = common.make_env(config)
+    rd = RunDirectory(os.path.join(args.runs, f"expert-{args.env}-{time.strftime('%Y%m%d-%H%M%S')}"))
+    with rd:
+        code = _train_and_ship(args, argv, config, hparams, env, rd)
+    return rd.exit_code if rd.exit_code is not None else code
+
+
+class _Best:
+    """On the host: the policy of the chunk with the best mean training return (PPO's return can
+    fall back after a peak; the one kept is whichever of it and the final one evaluates better)."""
+
+    def __init__(self):
+        self.ret, self.iteration, self.policy, self.obs_stats = -float("inf"), 0, None, None
+
+    def __call__(self, done, states, metrics):
+        import jax
+        import numpy as np
+
+        chunk_return = np.asarray(metrics["episode_return"])
+        if np.isfinite(chunk_return).any() and np.nanmean(chunk_return) > self.ret:
+            self.ret, self.iteration = float(np.nanmean(chunk_return)), done
+            self.policy, self.obs_stats = jax.device_get(states.params["policy"]), jax.device_get(states.obs_stats)
+
+
+def _train_and_ship(args, argv, config, hparams, env, rd) -> int:
+    """Trains in the run directory `rd`, evaluates, writes eval.json and the policy file; the exit code."""
     import jax.numpy as jnp
     import numpy as np
 
-    from cairl_jax.checkpoint import CheckpointStore, find_nonfinite
     from cairl_jax.methods import ENV_REWARD
-    from cairl_jax.policy_io import save_policy
     from cairl_jax.types import Transition
     from experiments import plots
 
-    config, hparams = expert_config(args)
-    env = common.make_env(config)
     # The trainer samples "expert" rows every step; PPO on the env reward ignores them.
     dummy = Transition(*(jnp.zeros((2,) + s) for s in [(env.observation_size,), (env.action_size,), (),
                                                         (env.observation_size,), (), (), ()]), extras={})
-    name = f"expert-{args.env}-{time.strftime('%Y%m%d-%H%M%S')}"
-    run_dir = os.path.join(args.runs, name)
-    os.makedirs(run_dir)
     fns = common.make_seed_functions(config, 1, args.seed, env=env, method=ENV_REWARD)
-    trainer = fns[0]
-    history = {}
-    problem = {}
-    store = CheckpointStore(os.path.join(run_dir, "checkpoints"))
     meta = {"run_config": {**common.config_dict(config, hparams), "argv": sys.argv[1:] if argv is None else list(argv)}}
-    common.write_json(os.path.join(run_dir, "config.json"), meta["run_config"])
+    common.write_json(rd.path("config.json"), meta["run_config"])
+    rd.open_store()
+    history, best = {}, _Best()
 
     def on_chunk(first, metrics):
         for k, v in metrics.items():
             history.setdefault(k, []).append(np.asarray(v))
 
-    started = time.perf_counter()
-    progress = {"done": 0}
-    # PPO's return can fall back after a peak (no lr decay); keep, on the host, the policy of the
-    # chunk with the best mean training return, and ship whichever of it and the final one
-    # evaluates better.
-    best = {"return": -np.inf, "policy": None, "obs_stats": None, "iteration": 0}
-
-    def after_chunk(done, states, metrics):
-        bad = find_nonfinite(metrics, states, done - next(iter(metrics.values())).shape[1])
-        if bad is not None:
-            problem["what"] = bad
-            return True
-        progress["done"] = done
-        chunk_return = np.asarray(metrics["episode_return"])
-        if np.isfinite(chunk_return).any() and np.nanmean(chunk_return) > best["return"]:
-            best.update({"return": float(np.nanmean(chunk_return)), "iteration": done,
-                         "policy": jax.device_get(states.params["policy"]), "obs_stats": jax.device_get(states.obs_stats)})
-        out_of_time = args.time_budget is not None and time.perf_counter() - started > args.time_budget
-        if done == config.num_iterations or out_of_time or (done // args.chunk) % args.checkpoint_every == 0:
-            store.save(done, states, meta)
-        if out_of_time and done < config.num_iterations:
-            print(f"\n--time-budget {args.time_budget:g}s reached after {done} iterations", file=sys.stderr)
-        return out_of_time
-
-    try:
-        trainer, states, wall = common.train_seeds(config, hparams, dummy, 1, args.seed, args.chunk, on_chunk,
-                                                   label=f"expert {args.env}", after_chunk=after_chunk,
-                                                   functions=fns, progress_metric="episode_return")
-    finally:
-        store.close()
+    trainer, states, wall = common.train_seeds(
+        config, hparams, dummy, 1, args.seed, args.chunk, on_chunk, label=f"expert {args.env}", functions=fns, progress_metric="episode_return", cancelled=rd.cancelled,
+        after_chunk=rd.after_chunk(meta, config.num_iterations, args.chunk, args.checkpoint_every, args.time_budget,
+                                   on_finite=best))
     hist = {k: np.concatenate(v, axis=1) for k, v in history.items()}
-    with open(os.path.join(run_dir, "metrics.jsonl"), "w") as f:
+    with open(rd.path("metrics.jsonl"), "w") as f:
         for i in range(hist["episode_return"].shape[1]):
             f.write(json.dumps({"iteration": i + 1, **{k: common.finite_or_none(v[0, i]) for k, v in hist.items()}}) + "\n")
-    if problem:
-        print(f"error: {problem['what']}; no policy file written. Checkpoints: {run_dir}/checkpoints", file=sys.stderr)
-        return 3
-    eval_key = jax.random.PRNGKey(20_000 + args.seed)
+    code = rd.stopped_early()
+    if code is not None:
+        print(f"no policy file written; the run is in {rd.work_dir}", file=sys.stderr)
+        return code
+    rd.restore_signals()
+    states, result = _choose_and_evaluate(args, env, trainer, states, best, rd.done)
+    result.update(train_seconds=wall, env_steps=rd.done * config.batch_size,
+                  env_steps_per_s=rd.done * config.batch_size / wall)
+    common.write_json(rd.path("eval.json"), result)
+    if not args.no_plots:
+        plots.learning_curves(hist, rd.path("learning_curves.png"))
+    _save_expert(args, argv, config, env, states, result, rd.done)
+    rd.finish()
+    print(f"expert {args.env} ({args.physics} physics): return {result['return_mean']:.1f} ± {result['return_std']:.1f} "
+          f"sampled ({result['falls']} falls), {result['mean_action_return_mean']:.1f} with mean actions "
+          f"({result['mean_action_falls']} falls) over {result['episodes']} episodes (length {result['length_mean']:.0f}), "
+          f"{result['env_steps']} env steps in {wall:.1f}s; wrote {args.out} and {rd.final_dir}")
+    return 0
+
+
+def _choose_and_evaluate(args, env, trainer, states, best, done):
+    """(states, eval.json's numbers) of the policy kept: the final one or the best-training-return
+    one, whichever does better with mean actions (the demos are drawn with them)."""
+    import jax
+    import numpy as np
+
     from cairl_jax import rollout
 
+    eval_key = jax.random.PRNGKey(20_000 + args.seed)
     e = args.eval_episodes
     use_mean = np.arange(2 * e) < e  # mean-action and sampled episodes in one compiled program
 
@@ -202,30 +218,31 @@ def main(argv=None) -> int:
                 {k: np.asarray(v)[e:] for k, v in ev.items() if k != "positions"})
 
     ev_mean, ev = both(states)
-    chosen, chosen_at = "final", progress["done"]
-    # The demos are drawn with the mean action, so the policy kept is the one whose mean action does better.
-    if best["policy"] is not None and best["iteration"] != progress["done"]:
-        best_states = states._replace(params={**states.params, "policy": best["policy"]}, obs_stats=best["obs_stats"])
+    chosen, chosen_at = "final", done
+    if best.policy is not None and best.iteration != done:
+        best_states = states._replace(params={**states.params, "policy": best.policy}, obs_stats=best.obs_stats)
         best_mean, best_sampled = both(best_states)
         print(f"evaluation (mean actions): final policy {np.mean(ev_mean['return']):.1f}, best-training-return "
-              f"policy (iteration {best['iteration']}) {np.mean(best_mean['return']):.1f}", file=sys.stderr)
+              f"policy (iteration {best.iteration}) {np.mean(best_mean['return']):.1f}", file=sys.stderr)
         if np.mean(best_mean["return"]) > np.mean(ev_mean["return"]):
-            states, ev_mean, ev, chosen, chosen_at = (best_states, best_mean, best_sampled, "best training return",
-                                                      best["iteration"])
-    ret, length = ev["return"], ev["length"]
-    steps = progress["done"] * config.batch_size
+            states, ev_mean, ev, chosen, chosen_at = best_states, best_mean, best_sampled, "best training return", \
+                best.iteration
+    ret = ev["return"]
+    return states, {"return_mean": float(np.mean(ret)), "return_std": float(np.std(ret)),
+                    "length_mean": float(np.mean(ev["length"])), "falls": int(np.sum(ev["terminated"] > 0)),
+                    "mean_action_return_mean": float(np.mean(ev_mean["return"])),
+                    "mean_action_return_std": float(np.std(ev_mean["return"])),
+                    "mean_action_falls": int(np.sum(ev_mean["terminated"] > 0)),
+                    "episodes": int(ret.size), "policy_chosen": chosen, "policy_iteration": chosen_at}
+
+
+def _save_expert(args, argv, config, env, states, result, done) -> None:
+    """The policy file --out, its metadata holding both evaluations and how it was made."""
+    import jax
+
+    from cairl_jax.policy_io import save_policy
+
     final = jax.tree_util.tree_map(lambda x: x[0], states)
-    result = {"return_mean": float(np.mean(ret)), "return_std": float(np.std(ret)),
-              "length_mean": float(np.mean(length)), "falls": int(np.sum(ev["terminated"] > 0)),
-              "mean_action_return_mean": float(np.mean(ev_mean["return"])),
-              "mean_action_return_std": float(np.std(ev_mean["return"])),
-              "mean_action_falls": int(np.sum(ev_mean["terminated"] > 0)),
-              "episodes": int(ret.size), "train_seconds": wall,
-              "env_steps": steps, "env_steps_per_s": steps / wall, "policy_chosen": chosen,
-              "policy_iteration": chosen_at}
-    common.write_json(os.path.join(run_dir, "eval.json"), result)
-    if not args.no_plots:
-        plots.learning_curves(hist, os.path.join(run_dir, "learning_curves.png"))
     metadata = {
         "env": args.env, "env_params": {**envs_mjx.params(args.env), "physics": args.physics}, "policy": config.policy,
         "hidden": list(config.hidden), "observation_size": env.observation_size, "action_size": env.action_size,
@@ -233,20 +250,14 @@ def main(argv=None) -> int:
         "eval_length_mean": result["length_mean"], "eval_episodes": result["episodes"],
         "eval_falls": result["falls"], "eval_mean_action_return_mean": result["mean_action_return_mean"],
         "eval_mean_action_falls": result["mean_action_falls"],
-        "env_steps": steps, "iterations": progress["done"], "train_seconds": round(wall, 1),
-        "policy_chosen": chosen, "policy_iteration": chosen_at,
+        "env_steps": result["env_steps"], "iterations": done, "train_seconds": round(result["train_seconds"], 1),
+        "policy_chosen": result["policy_chosen"], "policy_iteration": result["policy_iteration"],
         "command": "python -m experiments.expert " + " ".join(sys.argv[1:] if argv is None else argv),
         "device": jax.devices()[0].device_kind, "jax": jax.__version__,
         "date": datetime.date.today().isoformat(),
     }
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     save_policy(args.out, final.params["policy"], final.obs_stats, metadata)
-    print(f"expert {args.env} ({args.physics} physics): return {result['return_mean']:.1f} ± {result['return_std']:.1f} "
-          f"sampled ({result['falls']} falls), {result['mean_action_return_mean']:.1f} with mean actions "
-          f"({result['mean_action_falls']} falls) over {result['episodes']} episodes (length {result['length_mean']:.0f}), "
-          f"{steps} env steps in {wall:.1f}s; "
-          f"wrote {args.out} and {run_dir}")
-    return 0
 
 
 if __name__ == "__main__":

@@ -32,8 +32,6 @@ import argparse
 import csv
 import json
 import os
-import shutil
-import signal
 import sys
 import time
 
@@ -43,6 +41,7 @@ from cairl_jax.methods import resolve as resolve_algo
 
 import envs_mjx
 from experiments import common
+from experiments.rundir import RunDirectory, partial_dir
 
 CHOICE_ENVS = tuple(common.ENV_DEFAULTS)
 
@@ -86,21 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--activation-coef", type=common.finite_float, default=None,
                    help="CAIRL: L2 coefficient on r_theta's pre-softplus output, which keeps the softplus unit from dying "
                         "at its floor; not in the paper (default 1e-4 on MuJoCo tasks, 0 on goal tasks)")
-    p.add_argument("--demos", type=int, default=None,
-                   help="expert episodes to use (default: 500 goal tasks, 100 imitation, 1000 transfer tasks)")
-    p.add_argument("--demos-file", default=None, metavar="PATH",
-                   help="a demo .npz (format of `python -m experiments.demos`) instead of the shipped expert's")
-    p.add_argument("--demo-actions", default="mean", choices=None, metavar="MODE",
-                   help="how the shipped expert acts when the demos are generated: 'mean' (its deterministic mean "
-                        "action, the expert acting as one; default) or 'sample' (actions drawn with its noise)")
-    p.add_argument("--keep-falls", action="store_true",
-                   help="keep generated demo episodes that ended in a fall (default: drop them and roll out more)")
-    p.add_argument("--physics", default=None, metavar="PRESET",
-                   help="MuJoCo tasks: the simulation preset, 'fast' (brax's MJX models; default) or 'standard' "
-                        "(Gymnasium v4's model files, as far as MJX allows); demos are generated under the same one")
-    p.add_argument("--demo-action-bound", type=common.finite_float, default=None, metavar="B",
-                   help="clip the expert's actions to [-B, B] before training, 0 < B <= 1; 1 keeps them as recorded "
-                        "(default 0.97 on MuJoCo tasks, whose experts act at the tanh bounds; 1 on goal tasks)")
+    _add_demo_flags(p)
     common.add_training_flags(p)
     p.add_argument("--eval-episodes", type=int, default=None,
                    help="evaluation episodes per seed (default 500 goal tasks, 20 MuJoCo tasks)")
@@ -124,6 +109,25 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _add_demo_flags(p) -> None:
+    """Where the demonstrations come from and how the expert acts in them."""
+    p.add_argument("--demos", type=int, default=None,
+                   help="expert episodes to use (default: 500 goal tasks, 100 imitation, 1000 transfer tasks)")
+    p.add_argument("--demos-file", default=None, metavar="PATH",
+                   help="a demo .npz (format of `python -m experiments.demos`) instead of the shipped expert's")
+    p.add_argument("--demo-actions", default="mean", choices=None, metavar="MODE",
+                   help="how the shipped expert acts when the demos are generated: 'mean' (its deterministic mean "
+                        "action, the expert acting as one; default) or 'sample' (actions drawn with its noise)")
+    p.add_argument("--keep-falls", action="store_true",
+                   help="keep generated demo episodes that ended in a fall (default: drop them and roll out more)")
+    p.add_argument("--physics", default=None, metavar="PRESET",
+                   help="MuJoCo tasks: the simulation preset, 'fast' (brax's MJX models; default) or 'standard' "
+                        "(Gymnasium v4's model files, as far as MJX allows); demos are generated under the same one")
+    p.add_argument("--demo-action-bound", type=common.finite_float, default=None, metavar="B",
+                   help="clip the expert's actions to [-B, B] before training, 0 < B <= 1; 1 keeps them as recorded "
+                        "(default 0.97 on MuJoCo tasks, whose experts act at the tanh bounds; 1 on goal tasks)")
+
+
 # Flags recorded in config.json["args"]; with --resume a given flag must equal its saved value.
 RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_length", "alpha", "policy_lr",
             "disc_lr", "gp_coef", "shaping_coef", "activation_coef", "disc_rollouts", "demos", "demos_file",
@@ -133,7 +137,6 @@ RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_le
             "no_plots", "video", "time_budget")
 # ... of which these may differ under --force: they change neither the state nor the iterations done so far.
 SAFE_OVERRIDES = ("iterations", "eval_episodes", "checkpoint_every", "no_plots", "video", "time_budget")
-NONFINITE_EXIT = 3
 
 
 def _explicit_flags(argv) -> dict:
@@ -226,20 +229,7 @@ def parse(argv=None):
         args = _resume_args(parser, args, argv)
     elif args.force:
         parser.error("--force only applies with --resume")
-    if args.env in envs_mjx.ENV_NAMES and args.env not in CHOICE_ENVS:
-        parser.error(f"--env: {args.env!r} has no expert demonstrations yet; trainable now: {', '.join(CHOICE_ENVS)}")
-    if args.env not in CHOICE_ENVS:
-        parser.error(f"--env: unknown env {args.env!r}; valid choices: {', '.join(CHOICE_ENVS)}")
-    if args.algo is None:
-        args.algo = common.env_defaults(args.env)["algo"]
-    if args.algo not in METHODS:
-        if ":" not in args.algo:
-            parser.error(f"--algo: unknown algo {args.algo!r}; valid choices: {', '.join(METHODS)}, or "
-                         "package.module:name of a cairl_jax.methods.Method")
-        try:
-            resolve_algo(args.algo)
-        except ValueError as e:
-            parser.error(f"--algo: {e}")
+    _check_env_and_algo(parser, args)
     defaults = common.env_defaults(args.env)
     goal_task = args.env in common.GOAL_TASKS
     if args.resume is None and args.demos_file is not None and args.demos is not None:
@@ -258,20 +248,7 @@ def parse(argv=None):
         args.physics = "fast"  # recorded in config.json and eval.json like any choice
     if args.video and goal_task:
         parser.error(f"--video: {args.env} is not a MuJoCo task (its figures are trajectories.png and reward.png)")
-    for flag in ("seeds", "iterations", "num_envs", "unroll_length", "demos", "eval_episodes", "chunk",
-                 "checkpoint_every", "disc_rollouts"):
-        if getattr(args, flag) < 1:
-            parser.error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
-    if not 0 < args.demo_action_bound <= 1:
-        parser.error(f"--demo-action-bound must be in (0, 1], got {args.demo_action_bound}")
-    if args.time_budget is not None and not args.time_budget > 0:
-        parser.error(f"--time-budget must be > 0 seconds, got {args.time_budget}")
-    for flag in ("alpha", "policy_lr", "disc_lr"):
-        if not getattr(args, flag) > 0:
-            parser.error(f"--{flag.replace('_', '-')} must be > 0, got {getattr(args, flag)}")
-    for flag in ("gp_coef", "shaping_coef", "activation_coef"):
-        if not getattr(args, flag) >= 0:
-            parser.error(f"--{flag.replace('_', '-')} must be >= 0, got {getattr(args, flag)}")
+    _check_ranges(parser, args)
     args.task_params = common.task_params(parser, args)
     config = Config(env=args.env, algo=args.algo, num_envs=args.num_envs, unroll_length=args.unroll_length,
                     num_iterations=args.iterations, policy=defaults["policy"], disc_rollouts=args.disc_rollouts,
@@ -293,6 +270,42 @@ def parse(argv=None):
     if os.path.exists(final_dir) and not args.overwrite and args.resume is None:
         parser.error(f"run directory {final_dir} exists; pass --overwrite or choose another --name")
     return args, config, hparams, final_dir
+
+
+def _check_env_and_algo(parser, args) -> None:
+    """--env trainable here; --algo a shipped method or package.module:name (default: the task's)."""
+    if args.env in envs_mjx.ENV_NAMES and args.env not in CHOICE_ENVS:
+        parser.error(f"--env: {args.env!r} has no expert demonstrations yet; trainable now: {', '.join(CHOICE_ENVS)}")
+    if args.env not in CHOICE_ENVS:
+        parser.error(f"--env: unknown env {args.env!r}; valid choices: {', '.join(CHOICE_ENVS)}")
+    if args.algo is None:
+        args.algo = common.env_defaults(args.env)["algo"]
+    if args.algo not in METHODS:
+        if ":" not in args.algo:
+            parser.error(f"--algo: unknown algo {args.algo!r}; valid choices: {', '.join(METHODS)}, or "
+                         "package.module:name of a cairl_jax.methods.Method")
+        try:
+            resolve_algo(args.algo)
+        except ValueError as e:
+            parser.error(f"--algo: {e}")
+
+
+def _check_ranges(parser, args) -> None:
+    """Every numeric flag inside its range (exit 2 naming the flag)."""
+    for flag in ("seeds", "iterations", "num_envs", "unroll_length", "demos", "eval_episodes", "chunk",
+                 "checkpoint_every", "disc_rollouts"):
+        if getattr(args, flag) < 1:
+            parser.error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
+    if not 0 < args.demo_action_bound <= 1:
+        parser.error(f"--demo-action-bound must be in (0, 1], got {args.demo_action_bound}")
+    if args.time_budget is not None and not args.time_budget > 0:
+        parser.error(f"--time-budget must be > 0 seconds, got {args.time_budget}")
+    for flag in ("alpha", "policy_lr", "disc_lr"):
+        if not getattr(args, flag) > 0:
+            parser.error(f"--{flag.replace('_', '-')} must be > 0, got {getattr(args, flag)}")
+    for flag in ("gp_coef", "shaping_coef", "activation_coef"):
+        if not getattr(args, flag) >= 0:
+            parser.error(f"--{flag.replace('_', '-')} must be >= 0, got {getattr(args, flag)}")
 
 
 def _check_memory(parser, args, config):
@@ -339,177 +352,133 @@ def _check_demos(parser, args, goal_task):
 
 def main(argv=None) -> int:
     args, config, hparams, final_dir = parse(argv)
+    restored = _restore(args, config, hparams, final_dir) if args.resume is not None else None
+    rd = RunDirectory(final_dir, f"python -m experiments.run --resume {partial_dir(final_dir)}",
+                      resuming=restored is not None)
+    with rd:
+        code = _train_and_write(args, config, hparams, argv, rd, restored)
+    return rd.exit_code if rd.exit_code is not None else code
+
+
+def _restore(args, config, hparams, final_dir):
+    """(expert, demos, states, start) from --resume's latest readable checkpoint, read where the run
+    lies now (a corrupt step changes nothing on disk); a finished run becomes .partial again."""
+    from cairl_jax.checkpoint import CheckpointError, CheckpointMismatch, CheckpointStore
+
+    src_ckpt = os.path.join(os.path.normpath(args.resume), "checkpoints")
+    with CheckpointStore(src_ckpt, create=False) as src:
+        start = src.latest_step()
+        if start is None:
+            raise SystemExit(f"--resume: no complete checkpoint in {src_ckpt}")
+        if start > args.iterations:
+            raise SystemExit(f"--resume: the checkpoint is at iteration {start}, past --iterations {args.iterations}")
+        expert, demos = _make_expert(args)
+        template = common.state_template(config, hparams, expert, args.seeds, args.seed)
+        try:
+            states, _, start, skipped = src.restore_last_good(template)
+        except CheckpointMismatch as e:  # a checkpoint of another config: say which, keep the files
+            raise SystemExit(f"--resume: cannot restore checkpoint {src_ckpt}/{start}: {e}; nothing was changed") from None
+        except CheckpointError as e:
+            raise SystemExit(f"--resume: {e}; nothing was changed") from None
+        for step, why in skipped:
+            print(f"warning: checkpoint {src_ckpt}/{step} cannot be read ({why}); resuming from iteration "
+                  f"{start}, the last one that can (the unreadable steps are removed)", file=sys.stderr)
+    work_dir = partial_dir(final_dir)
+    if os.path.normpath(args.resume) == os.path.normpath(final_dir):
+        os.replace(final_dir, work_dir)  # a finished run becomes in-progress again while it trains
+    with CheckpointStore(os.path.join(work_dir, "checkpoints"), create=False) as store:
+        store.discard_after(start)  # unreadable steps, and none can be newer than the one restored
+    return expert, demos, states, start
+
+
+def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
+    """Trains inside the run directory `rd`, then evaluates and writes every output; the exit code."""
     import jax
 
-    from cairl_jax.checkpoint import CheckpointError, CheckpointMismatch, CheckpointStore, find_nonfinite
-    from experiments import plots
-
-    work_dir = os.path.join(args.out, f".{os.path.basename(final_dir)}.partial")
-    ckpt_dir = os.path.join(work_dir, "checkpoints")
-    resuming = args.resume is not None
-    expert = demos = states = None
-    if resuming:
-        # Restore first, from where the run lies now: a corrupt step changes nothing on disk.
-        src_ckpt = os.path.join(os.path.normpath(args.resume), "checkpoints")
-        with CheckpointStore(src_ckpt, create=False) as src:
-            start = src.latest_step()
-            if start is None:
-                raise SystemExit(f"--resume: no complete checkpoint in {src_ckpt}")
-            if start > args.iterations:
-                raise SystemExit(f"--resume: the checkpoint is at iteration {start}, past --iterations {args.iterations}")
-            expert, demos = _make_expert(args)
-            template = common.state_template(config, hparams, expert, args.seeds, args.seed)
-            try:
-                states, _, start, skipped = src.restore_last_good(template)
-            except CheckpointMismatch as e:  # a checkpoint of another config: say which, keep the files
-                raise SystemExit(f"--resume: cannot restore checkpoint {src_ckpt}/{start}: {e}; "
-                                 "nothing was changed") from None
-            except CheckpointError as e:
-                raise SystemExit(f"--resume: {e}; nothing was changed") from None
-            for step, why in skipped:
-                print(f"warning: checkpoint {src_ckpt}/{step} cannot be read ({why}); resuming from iteration "
-                      f"{start}, the last one that can (the unreadable steps are removed)", file=sys.stderr)
-        if os.path.normpath(args.resume) == os.path.normpath(final_dir):
-            os.replace(final_dir, work_dir)  # a finished run becomes in-progress again while it trains
-        store = CheckpointStore(ckpt_dir, create=False)
-        store.discard_after(start)  # unreadable steps, and none can be newer than the one restored
-    else:
-        shutil.rmtree(work_dir, ignore_errors=True)
-        os.makedirs(work_dir)
-        store, start = None, 0
+    expert, demos, states, start = restored or (None, None, None, 0)
+    rd.done = start
     run_config = {**common.config_dict(config, hparams), "seeds": args.seeds, "seed": args.seed, "demos": args.demos,
                   "args": {k: getattr(args, k) for k in RUN_ARGS},
                   "argv": sys.argv[1:] if argv is None else list(argv)}
-    resume_hint = f"python -m experiments.run --resume {work_dir}"
-    # "trained": a chunk has finished since this process started (so the compilations are done and a
-    # first signal can wait for the chunk in flight)
-    stop = {"signal": None, "nonfinite": None, "done": start, "trained": False, "abort": False}
-    started = time.perf_counter()
-    saved = {"any": resuming}
+    common.write_json(rd.path("config.json"), run_config)
+    rd.open_store(create=not rd.resuming)
+    if expert is None:
+        expert, demos = common.interruptibly(_make_expert, args, cancelled=rd.cancelled)
+    trainer, states, wall = _train(args, config, hparams, expert, rd, {"run_config": run_config}, states, start)
+    code = rd.stopped_early()
+    if code is not None:
+        return code
+    rd.restore_signals()
+    history = _read_history(rd.path("metrics.jsonl"))
+    _write_csv(rd.path("metrics.csv"), history)
+    ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000 + args.seed), args.eval_episodes)
+    if args.env in common.GOAL_TASKS:
+        result = _goal_results(ev, demos, wall, args.seeds)
+    else:
+        result = _mujoco_results(ev, demos, wall, args.seeds, args)
+    result["iterations_done"] = rd.done
+    result["env_params"] = dict(config.env_params)  # the physics preset, where the task has one
+    result["env_steps"] = rd.done * config.batch_size * args.seeds
+    if _is_transfer(args):  # the reference a transfer run is measured against: the expert, unadapted
+        from experiments.zeroshot import expert_in
 
-    def on_signal(signum, frame):
-        if stop["signal"] is not None or not stop["trained"]:  # a second one, or still compiling: stop now
-            # (raised by `common.interruptibly`'s wait, not here: a handler may run inside any callback)
-            stop["signal"], stop["abort"] = stop["signal"] or signum, True
-            print(f"\n{signal.Signals(signum).name}: stopping now", file=sys.stderr, flush=True)
-            return
-        stop["signal"] = signum
-        print(f"\n{signal.Signals(signum).name}: stopping after the current chunk (again to stop at once)",
-              file=sys.stderr, flush=True)
+        result["unadapted_expert"] = expert_in(args.env, args.eval_episodes, 20_000 + args.seed, "mean",
+                                               args.physics, roles=("target",))["target"]
+    common.write_json(rd.path("eval.json"), result)
+    _write_artifacts(args, config, hparams, states, result, rd.work_dir, argv)
+    if not args.no_plots:
+        _write_plots(args, config, hparams, trainer, states, ev, history, rd.work_dir)
+    _write_report(rd.path("report.md"), args, result)
+    rd.finish()
+    _print_summary(args, result, wall)
+    print(f"wrote {rd.final_dir}")
+    return 0
 
-    old_handlers = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        common.write_json(os.path.join(work_dir, "config.json"), run_config)
-        if store is None:
-            store = CheckpointStore(ckpt_dir)
-        meta = {"run_config": run_config}
-        if expert is None:
-            expert, demos = common.interruptibly(_make_expert, args, cancelled=lambda: stop["abort"])
-        jl_path = os.path.join(work_dir, "metrics.jsonl")
-        if resuming:
-            _truncate_jsonl(jl_path, start)
 
-        def after_init(states):
-            if not resuming:
-                store.save(0, states, meta)
-                saved["any"] = True
+def _train(args, config, hparams, expert, rd, meta, states, start):
+    """common.train_seeds with metrics.jsonl written after every chunk and rd's checkpoints."""
+    jl_path = rd.path("metrics.jsonl")
+    if rd.resuming:
+        _truncate_jsonl(jl_path, start)
+    after_chunk = rd.after_chunk(meta, config.num_iterations, args.chunk, args.checkpoint_every, args.time_budget)
+    with open(jl_path, "a" if rd.resuming else "w") as jl:
+        def on_chunk(first, metrics):
+            names = sorted(metrics)
+            for i in range(next(iter(metrics.values())).shape[1]):
+                for s in range(args.seeds):
+                    row = {"iteration": first + i + 1, "seed": s,
+                           **{k: common.finite_or_none(metrics[k][s, i]) for k in names}}
+                    jl.write(json.dumps(row) + "\n")
+            jl.flush()
 
-        def after_chunk(done, states, metrics):
-            first = done - next(iter(metrics.values())).shape[1]
-            problem = find_nonfinite(metrics, states, first)
-            if problem is not None:  # keep the last finite checkpoint: this state is not saved
-                stop["nonfinite"] = problem
-                return True
-            stop["done"] = done
-            stop["trained"] = True
-            out_of_time = args.time_budget is not None and time.perf_counter() - started > args.time_budget
-            if (stop["signal"] is not None or done == config.num_iterations or out_of_time
-                    or (done // args.chunk) % args.checkpoint_every == 0):
-                store.save(done, states, meta)
-            if out_of_time and done < config.num_iterations:
-                print(f"\n--time-budget {args.time_budget:g}s reached after iteration {done}", file=sys.stderr)
-            return stop["signal"] is not None or out_of_time
+        return common.train_seeds(
+            config, hparams, expert, args.seeds, args.seed, args.chunk, on_chunk,
+            label=f"{args.env}/{args.algo} x{args.seeds}", states=states, start=start, after_chunk=after_chunk,
+            after_init=None if rd.resuming else (lambda s: rd.save(0, s, meta)), cancelled=rd.cancelled)
 
-        with open(jl_path, "a" if resuming else "w") as jl:
-            def on_chunk(first, metrics):
-                names = sorted(metrics)
-                for i in range(next(iter(metrics.values())).shape[1]):
-                    for s in range(args.seeds):
-                        row = {"iteration": first + i + 1, "seed": s,
-                               **{k: common.finite_or_none(metrics[k][s, i]) for k in names}}
-                        jl.write(json.dumps(row) + "\n")
-                jl.flush()
 
-            trainer, states, wall = common.train_seeds(
-                config, hparams, expert, args.seeds, args.seed, args.chunk, on_chunk,
-                label=f"{args.env}/{args.algo} x{args.seeds}", states=states, start=start,
-                after_chunk=after_chunk, after_init=after_init, cancelled=lambda: stop["abort"])
-        if stop["nonfinite"] is not None:
-            print(f"error: {stop['nonfinite']}; training stopped. The last finite checkpoint (iteration "
-                  f"{store.latest_step()}) is kept in {ckpt_dir}", file=sys.stderr)
-            store.close()
-            return NONFINITE_EXIT
-        if stop["signal"] is not None:
-            print(f"interrupted after iteration {store.latest_step()}; checkpoint in {ckpt_dir}.\n"
-                  f"resume with: {resume_hint}", file=sys.stderr)
-            store.close()
-            return 128 + stop["signal"]
-        for sig, handler in old_handlers.items():  # from here on Ctrl-C interrupts at once
-            signal.signal(sig, handler)
-        store.close()
-        history = _read_history(jl_path)
-        _write_csv(os.path.join(work_dir, "metrics.csv"), history)
+def _write_plots(args, config, hparams, trainer, states, ev, history, work_dir) -> None:
+    """learning_curves.png; trajectories.png and reward.png (goal tasks) or policy.png (MuJoCo tasks)."""
+    import jax
 
-        ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000 + args.seed), args.eval_episodes)
-        if args.env in common.GOAL_TASKS:
-            result = _goal_results(ev, demos, wall, args.seeds)
-        else:
-            result = _mujoco_results(ev, demos, wall, args.seeds, args)
-        result["iterations_done"] = stop["done"]
-        result["env_params"] = dict(config.env_params)  # the physics preset, where the task has one
-        result["env_steps"] = stop["done"] * config.batch_size * args.seeds
-        if _is_transfer(args):  # the reference a transfer run is measured against: the expert, unadapted
-            from experiments.zeroshot import expert_in
+    from experiments import plots
 
-            result["unadapted_expert"] = expert_in(args.env, args.eval_episodes, 20_000 + args.seed, "mean",
-                                                   args.physics, roles=("target",))["target"]
-        common.write_json(os.path.join(work_dir, "eval.json"), result)
-        _write_artifacts(args, config, hparams, states, result, work_dir, argv)
+    plots.learning_curves(history, os.path.join(work_dir, "learning_curves.png"),
+                          env_steps_per_iteration=config.batch_size)
+    first = jax.tree_util.tree_map(lambda x: x[0], states)
+    title = f"{args.algo} on {args.env} (seed 0)"
+    if args.env not in common.GOAL_TASKS:
+        _render_policy(args, config, trainer, first, work_dir)
+        return
+    env = common.make_env(config)
+    plots.trajectories(env, ev["positions"][0], ev["length"][0], os.path.join(work_dir, "trajectories.png"), title)
+    if first.estimator_state is not None:
+        est = resolve_algo(args.algo).estimator(config, hparams.as_arrays())
+        plots.reward_field(env, est, first.estimator_state, trainer.policy, first.params["policy"],
+                           first.obs_stats, os.path.join(work_dir, "reward.png"), f"learned reward: {title}")
 
-        if not args.no_plots:
-            plots.learning_curves(history, os.path.join(work_dir, "learning_curves.png"),
-                                  env_steps_per_iteration=config.batch_size)
-            first = jax.tree_util.tree_map(lambda x: x[0], states)
-            title = f"{args.algo} on {args.env} (seed 0)"
-            if args.env in common.GOAL_TASKS:
-                env = common.make_env(config)
-                plots.trajectories(env, ev["positions"][0], ev["length"][0], os.path.join(work_dir, "trajectories.png"),
-                                   title)
-                if first.estimator_state is not None:
-                    est = resolve_algo(args.algo).estimator(config, hparams.as_arrays())
-                    plots.reward_field(env, est, first.estimator_state, trainer.policy, first.params["policy"],
-                                       first.obs_stats, os.path.join(work_dir, "reward.png"), f"learned reward: {title}")
-            else:
-                _render_policy(args, config, trainer, first, work_dir)
-        _write_report(os.path.join(work_dir, "report.md"), args, result)
-        if os.path.exists(final_dir):
-            shutil.rmtree(final_dir)
-        os.replace(work_dir, final_dir)
-    except BaseException as e:
-        if not saved["any"]:
-            shutil.rmtree(work_dir, ignore_errors=True)  # nothing worth keeping yet
-            if isinstance(e, KeyboardInterrupt):
-                print("interrupted before the first checkpoint: nothing was kept", file=sys.stderr)
-                return 128 + (stop["signal"] or signal.SIGINT)
-            raise
-        print(f"{type(e).__name__}: run directory kept in {work_dir} (checkpoints in {ckpt_dir}); "
-              f"resume with: {resume_hint}", file=sys.stderr)
-        if isinstance(e, KeyboardInterrupt):
-            return 128 + (stop["signal"] or signal.SIGINT)
-        raise
-    finally:
-        for sig, handler in old_handlers.items():
-            signal.signal(sig, handler)
+
+def _print_summary(args, result, wall) -> None:
     s, e = result["summary"], result["expert"]
     if args.env in common.GOAL_TASKS:
         print(f"{args.env}/{args.algo}, {args.seeds} seed(s), {wall:.1f}s: episode length "
@@ -525,8 +494,6 @@ def main(argv=None) -> int:
         print(f"{args.env}/{args.algo}, {args.seeds} seed(s), {wall:.1f}s: return {s['return_mean']:.1f} ± "
               f"{s['return_std']:.1f} (expert {e['reference_return']:.1f}: {e['reference']}), normalised "
               f"{s['normalized_return']:.3f}, episode length {s['length_mean']:.0f}")
-    print(f"wrote {final_dir}")
-    return 0
 
 
 def _make_expert(args):

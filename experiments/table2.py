@@ -84,6 +84,41 @@ def parse(argv=None):
     return args
 
 
+def _table_lines(args, meta, rows, stem) -> list:
+    """table2.md: ours beside the paper's, then each method's goal shares by seed."""
+    iterations, num_envs, unroll = meta["iterations"], meta["num_envs"], meta["unroll_length"]
+    lines = [
+        "# Table 2: asymmetric multi-goal (ours vs the paper)", "",
+        f"Command: `{meta['command']}`  ", f"Machine: {meta['machine']}  ", f"Date: {meta['date']}  ",
+        f"{args.seeds} seeds per method, {iterations} iterations of {num_envs} x {unroll} env steps, "
+        f"{args.eval_episodes} stochastic evaluation episodes per seed.  ",
+        f"Options: advantage norm {args.advantage_norm}, value clip {'on' if args.value_clip else 'off'}, "
+        f"target potential {args.target_potential}, timeouts {'as terminals' if args.timeouts_as_terminals else 'bootstrap'}, env params {args.task_params or 'the defaults'}.", "",
+        "| method | ep. timesteps (ours) | right-side (ours) | success (ours) | ep. timesteps (paper) | right-side (paper) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for row, s in rows.items():
+        pm, ps, pr = PAPER[row]
+        lines.append(f"| {row} | {s['episode_length_mean']:.2f} ± {s['episode_length_std']:.2f} | "
+                     f"{s['right_ratio']:.3f} ± {s['right_ratio_seed_std']:.3f} | {s['success']:.3f} | "
+                     f"{pm} ± {ps} | {pr} |")
+    limit = dict(args.task_params).get("episode_length", 400)
+    lines += ["", "Right-side ratio: share of evaluation episodes that end at the east goal (60, 0), pooled over",
+              f"seeds, ± its standard deviation over seeds. Episodes that hit the {limit}-step limit count as",
+              f"{limit} timesteps and as not right-side. Raw numbers: {stem}.json; curves: {stem}_curves.png.", "",
+              "Goal shares by seed (E/W/N/S, the share of that seed's episodes ending at each goal; a seed that",
+              "commits to one goal shows its letter):", "",
+              "| method | pooled E/W/N/S | seeds on one goal | by seed |", "|---|---|---|---|"]
+    for row, s in rows.items():
+        if row == "Expert":
+            continue
+        lines.append(f"| {row} | {'/'.join(f'{g:.2f}' for g in s['goal_shares'])} | "
+                     f"{sum(committed(seed) is not None for seed in s['seed_goal_shares'])} of "
+                     f"{len(s['seed_goal_shares'])} | {' '.join(seed_label(seed) for seed in s['seed_goal_shares'])} |")
+    lines.append("")
+    return lines
+
+
 def main(argv=None) -> int:
     args = parse(argv)
     import jax
@@ -126,35 +161,7 @@ def main(argv=None) -> int:
     }
     stem = "table2" if args.tag is None else f"table2_{args.tag}"
     common.write_json(os.path.join(args.out, f"{stem}.json"), {"meta": meta, "rows": rows, "paper": PAPER})
-    lines = [
-        "# Table 2: asymmetric multi-goal (ours vs the paper)", "",
-        f"Command: `{meta['command']}`  ", f"Machine: {meta['machine']}  ", f"Date: {meta['date']}  ",
-        f"{args.seeds} seeds per method, {iterations} iterations of {num_envs} x {unroll} env steps, "
-        f"{args.eval_episodes} stochastic evaluation episodes per seed.  ",
-        f"Options: advantage norm {args.advantage_norm}, value clip {'on' if args.value_clip else 'off'}, "
-        f"target potential {args.target_potential}, timeouts {'as terminals' if args.timeouts_as_terminals else 'bootstrap'}, env params {args.task_params or 'the defaults'}.", "",
-        "| method | ep. timesteps (ours) | right-side (ours) | success (ours) | ep. timesteps (paper) | right-side (paper) |",
-        "|---|---|---|---|---|---|",
-    ]
-    for row, s in rows.items():
-        pm, ps, pr = PAPER[row]
-        lines.append(f"| {row} | {s['episode_length_mean']:.2f} ± {s['episode_length_std']:.2f} | "
-                     f"{s['right_ratio']:.3f} ± {s['right_ratio_seed_std']:.3f} | {s['success']:.3f} | "
-                     f"{pm} ± {ps} | {pr} |")
-    limit = dict(args.task_params).get("episode_length", 400)
-    lines += ["", "Right-side ratio: share of evaluation episodes that end at the east goal (60, 0), pooled over",
-              f"seeds, ± its standard deviation over seeds. Episodes that hit the {limit}-step limit count as",
-              f"{limit} timesteps and as not right-side. Raw numbers: {stem}.json; curves: {stem}_curves.png.", "",
-              "Goal shares by seed (E/W/N/S, the share of that seed's episodes ending at each goal; a seed that",
-              "commits to one goal shows its letter):", "",
-              "| method | pooled E/W/N/S | seeds on one goal | by seed |", "|---|---|---|---|"]
-    for row, s in rows.items():
-        if row == "Expert":
-            continue
-        lines.append(f"| {row} | {'/'.join(f'{g:.2f}' for g in s['goal_shares'])} | "
-                     f"{sum(committed(seed) is not None for seed in s['seed_goal_shares'])} of "
-                     f"{len(s['seed_goal_shares'])} | {' '.join(seed_label(seed) for seed in s['seed_goal_shares'])} |")
-    lines.append("")
+    lines = _table_lines(args, meta, rows, stem)
     common.write_atomic(os.path.join(args.out, f"{stem}.md"), "\n".join(lines))
     if curves:
         plots.learning_curves({f"{r} episode length": c for r, c in curves.items()},

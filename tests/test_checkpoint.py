@@ -16,7 +16,7 @@ import pytest
 
 from cairl_jax.checkpoint import CheckpointStore, find_nonfinite
 from cairl_jax.config import HParams
-from experiments import common, run
+from experiments import common, run, rundir
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TINY_FLAGS = ["--env", "multigoal", "--algo", "cairl", "--seeds", "1", "--num-envs", "8", "--unroll-length", "8",
@@ -356,7 +356,7 @@ def test_nonfinite_state_stops_naming_the_leaf_and_keeps_the_last_finite_checkpo
 
     monkeypatch.setattr(common, "make_seed_functions", poisoned)
     argv = TINY_FLAGS + ["--iterations", "5", "--checkpoint-every", "1", "--out", str(tmp_path), "--name", "nan"]
-    assert run.main(argv) == run.NONFINITE_EXIT
+    assert run.main(argv) == rundir.NONFINITE_EXIT
     err = capsys.readouterr().err
     assert "non-finite value in state leaf .params['policy']['mean']['params']['Dense_0']['bias'] after iteration 3" in err
     partial = tmp_path / ".nan.partial"

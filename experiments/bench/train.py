@@ -241,10 +241,33 @@ def _bench_train_row(env, env_name: str, n: int, n_seeds: int, algo: str, raw: f
             "program_memory": _program_memory(compiled), "trace_dir": trace_dir}
 
 
+def _train_meta(args, device, n_dev) -> dict:
+    """What a bench train result was measured with: versions, device, settings, command."""
+    import jax
+    import mujoco
+
+    try:
+        from importlib.metadata import version
+
+        mjx_version = version("mujoco-mjx")
+    except Exception:
+        mjx_version = None
+    return {"date": datetime.date.today().isoformat(), "jax": jax.__version__,
+            "jaxlib": getattr(__import__("jaxlib"), "__version__", None), "mujoco": mujoco.__version__,
+            "mujoco_mjx": mjx_version, "device": str(device.device_kind), "platform": device.platform,
+            "devices_used": n_dev, "shard": args.shard, "seeds": args.seeds,
+            "unroll_length": args.unroll_length, "iterations": args.iterations, "repeats": args.repeats,
+            "value_gp_coef": args.value_gp_coef,  # None: the config's default (1e-4)
+            # settings that change the compiled program without changing our code
+            "xla_flags": os.environ.get("XLA_FLAGS"),
+            "matmul_precision": jax.config.jax_default_matmul_precision,
+            "compilation_cache": jax.config.jax_compilation_cache_dir or os.environ.get("JAX_COMPILATION_CACHE_DIR"),
+            "command": "python -m experiments.bench " + " ".join(args.argv)}
+
+
 def bench_train(args) -> dict:
     """Training env-steps/s of each algo (the whole train step) against raw stepping, per env and N."""
     import jax
-    import mujoco
 
     from cairl_jax import sharding
     from cairl_jax.config import HParams
@@ -254,25 +277,9 @@ def bench_train(args) -> dict:
     mesh = None if shard is None else sharding.mesh()
     n_dev = 1 if mesh is None else sharding.num_devices(mesh)
     device = jax.devices()[0]
-    try:
-        from importlib.metadata import version
-
-        mjx_version = version("mujoco-mjx")
-    except Exception:
-        mjx_version = None
     steps = args.unroll_length * args.iterations
-    results = {"raw_steps": steps, "rows": [], "raw": [], "rollout": [],
-               "meta": {"date": datetime.date.today().isoformat(), "jax": jax.__version__,
-                        "jaxlib": getattr(__import__("jaxlib"), "__version__", None), "mujoco": mujoco.__version__,
-                        "mujoco_mjx": mjx_version, "device": str(device.device_kind), "platform": device.platform,
-                        "devices_used": n_dev, "shard": args.shard, "seeds": args.seeds,
-                        "unroll_length": args.unroll_length, "iterations": args.iterations, "repeats": args.repeats,
-                        "value_gp_coef": args.value_gp_coef,  # None: the config's default (1e-4)
-                        # settings that change the compiled program without changing our code
-                        "xla_flags": os.environ.get("XLA_FLAGS"),
-                        "matmul_precision": jax.config.jax_default_matmul_precision,
-                        "compilation_cache": jax.config.jax_compilation_cache_dir or os.environ.get("JAX_COMPILATION_CACHE_DIR"),
-                        "command": "python -m experiments.bench " + " ".join(args.argv)}}
+    results = {"raw_steps": steps, "rows": [], "raw": [], "rollout": [], "meta": _train_meta(args, device, n_dev)}
+
     def save():
         if args.out:
             os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)

@@ -1,0 +1,163 @@
+"""A run directory while it is made, shared by every command that trains (`experiments.run`,
+`experiments.expert`): where it lives, how a signal stops it, when it checkpoints, and what is kept
+when it fails.
+
+    with RunDirectory(final_dir, resume_hint) as rd:
+        rd.open_store()
+        ... common.train_seeds(..., after_chunk=rd.after_chunk(...), cancelled=rd.cancelled)
+        code = rd.stopped_early()   # a signal or a NaN: the checkpoint is kept, nothing evaluated
+        if code is not None: return code
+        rd.finish()          # <out>/.<name>.partial -> <out>/<name>
+    if rd.exit_code is not None: return rd.exit_code
+
+Until `finish()` the files are in `<out>/.<name>.partial`. SIGINT / SIGTERM stop after the current
+chunk, with a checkpoint; while nothing has trained yet (demos, compilation) or at a second signal
+they stop at once (`cancelled()` is what `common.interruptibly` polls). Leaving with an exception
+removes the directory if no checkpoint was saved, else keeps it and prints how to resume; a
+KeyboardInterrupt leaves the `with` block with `exit_code` 128 + the signal's number.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import sys
+import time
+
+NONFINITE_EXIT = 3  # a metric or the state became NaN/Inf
+
+
+def partial_dir(final_dir: str) -> str:
+    """<out>/.<name>.partial: where the run directory <out>/<name> is made."""
+    return os.path.join(os.path.dirname(final_dir), f".{os.path.basename(final_dir)}.partial")
+
+
+class RunDirectory:
+    """Host-side control of one training run's directory (see the module docstring)."""
+
+    def __init__(self, final_dir: str, resume_hint: str | None = None, resuming: bool = False):
+        self.final_dir = final_dir
+        self.work_dir = partial_dir(final_dir)
+        self.ckpt_dir = os.path.join(self.work_dir, "checkpoints")
+        self.resume_hint = resume_hint
+        self.resuming = resuming
+        self.started = time.perf_counter()  # --time-budget counts from here (demos and compilation included)
+        self.store = None
+        self.signal = None        # the first SIGINT / SIGTERM received
+        self.abort = False        # stop at once (raised by `common.interruptibly`'s wait)
+        self.trained = False      # a chunk has finished in this process: compilation is over
+        self.saved = resuming     # a checkpoint exists that is worth keeping the directory for
+        self.nonfinite = None     # what became NaN/Inf, and when
+        self.done = 0             # iterations finished and accepted
+        self.exit_code = None
+        self._old_handlers = {}
+        if not resuming:
+            shutil.rmtree(self.work_dir, ignore_errors=True)
+            os.makedirs(self.work_dir)
+
+    def cancelled(self) -> bool:
+        return self.abort
+
+    def _on_signal(self, signum, frame):
+        if self.signal is not None or not self.trained:  # a second one, or still compiling: stop now
+            self.signal, self.abort = self.signal or signum, True
+            print(f"\n{signal.Signals(signum).name}: stopping now", file=sys.stderr, flush=True)
+            return
+        self.signal = signum
+        print(f"\n{signal.Signals(signum).name}: stopping after the current chunk (again to stop at once)",
+              file=sys.stderr, flush=True)
+
+    def __enter__(self):
+        self._old_handlers = {sig: signal.signal(sig, self._on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def restore_signals(self) -> None:
+        """From here on Ctrl-C interrupts at once (evaluation and writing are not resumable)."""
+        for sig, handler in self._old_handlers.items():
+            signal.signal(sig, handler)
+        self._old_handlers = {}
+
+    def __exit__(self, kind, error, tb):
+        self.restore_signals()
+        if self.store is not None:
+            self.store.close()
+        if error is None:
+            return False
+        interrupted = isinstance(error, KeyboardInterrupt)
+        if not self.saved:
+            shutil.rmtree(self.work_dir, ignore_errors=True)  # nothing worth keeping yet
+            if interrupted:
+                print("interrupted before the first checkpoint: nothing was kept", file=sys.stderr)
+        else:
+            hint = f"; resume with: {self.resume_hint}" if self.resume_hint else ""
+            print(f"{type(error).__name__}: run directory kept in {self.work_dir} (checkpoints in "
+                  f"{self.ckpt_dir}){hint}", file=sys.stderr)
+        if interrupted:
+            self.exit_code = 128 + (self.signal or signal.SIGINT)
+        return interrupted
+
+    def open_store(self, create: bool = True):
+        """The checkpoint store in <work dir>/checkpoints (kept open until the block ends)."""
+        from cairl_jax.checkpoint import CheckpointStore
+
+        if self.store is None:
+            self.store = CheckpointStore(self.ckpt_dir, create=create)
+        return self.store
+
+    def save(self, step: int, states, meta: dict) -> None:
+        self.store.save(step, states, meta)
+        self.saved = True
+
+    def after_chunk(self, meta: dict, num_iterations: int, chunk: int, checkpoint_every: int,
+                    time_budget: float | None, on_finite=None):
+        """`common.train_seeds`'s after_chunk: stops on a non-finite metric or state (that state is not
+        saved: the last finite checkpoint stays), on a signal or past `time_budget` seconds; checkpoints
+        every `checkpoint_every` chunks, at the end and whenever it stops. on_finite(done, states,
+        metrics), if given, sees every accepted chunk first."""
+        from cairl_jax.checkpoint import find_nonfinite
+
+        def after_chunk(done, states, metrics):
+            problem = find_nonfinite(metrics, states, done - next(iter(metrics.values())).shape[1])
+            if problem is not None:
+                self.nonfinite = problem
+                return True
+            self.done, self.trained = done, True
+            if on_finite is not None:
+                on_finite(done, states, metrics)
+            out_of_time = time_budget is not None and time.perf_counter() - self.started > time_budget
+            if (self.signal is not None or done == num_iterations or out_of_time
+                    or (done // chunk) % checkpoint_every == 0):
+                self.save(done, states, meta)
+            if out_of_time and done < num_iterations:
+                print(f"\n--time-budget {time_budget:g}s reached after iteration {done}", file=sys.stderr)
+            return self.signal is not None or out_of_time
+
+        return after_chunk
+
+    def stopped_early(self) -> int | None:
+        """The exit code of a run stopped by a non-finite value (3) or a signal (128 + its number),
+        with the message saying what is kept; None for a run that may go on to evaluation."""
+        if self.nonfinite is not None:
+            print(f"error: {self.nonfinite}; training stopped. The last finite checkpoint (iteration "
+                  f"{self.store.latest_step()}) is kept in {self.ckpt_dir}", file=sys.stderr)
+            return NONFINITE_EXIT
+        if self.signal is not None:
+            hint = f".\nresume with: {self.resume_hint}" if self.resume_hint else ""
+            print(f"interrupted after iteration {self.store.latest_step()}; checkpoint in {self.ckpt_dir}{hint}",
+                  file=sys.stderr)
+            return 128 + self.signal
+        return None
+
+    def finish(self) -> None:
+        """Closes the store and renames the directory to its final name (replacing an older one)."""
+        self.restore_signals()
+        if self.store is not None:
+            self.store.close()
+            self.store = None
+        if os.path.exists(self.final_dir):
+            shutil.rmtree(self.final_dir)
+        os.replace(self.work_dir, self.final_dir)
+
+    def path(self, name: str) -> str:
+        return os.path.join(self.work_dir, name)
+
