@@ -20,7 +20,7 @@ install: $(PY)
 	    (apt-get update -qq && apt-get install -y -qq libosmesa6) >/dev/null || echo "note: could not install libosmesa6; rendering will not work"; \
 	  else echo "note: install libosmesa6 (or set MUJOCO_GL=egl on a GPU machine) to render videos"; fi; \
 	fi
-	$(PY) -m pip install -q -e ".[dev,mjx,gym]"
+	$(PY) -m pip install -q -e ".[dev,mjx,gym,eval]"
 
 # Two test processes: while one compiles (single-threaded XLA), the other runs. tests/conftest.py
 # compiles at XLA's backend optimisation level 0 (compiling is most of the suite's time). On the

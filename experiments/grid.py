@@ -12,6 +12,11 @@ import os
 import platform
 import sys
 
+# The oracle cell: PPO on the task's own reward (which no imitation method sees) at the grid's budget
+# and PPO settings, the reward scaled by 0.1 as the shipped experts were trained (experiments.expert).
+ORACLE = "oracle"
+ORACLE_FLAGS = ("--algo", "cairl_jax.methods:ENV_REWARD", "--alpha", "0.1")
+
 # Flags of a grid command passed through unchanged to every run when given.
 PASSED_FLAGS = ("iterations", "num_envs", "unroll_length", "demo_action_bound", "activation_coef", "physics",
                 "demo_actions")
@@ -25,7 +30,8 @@ def add_flags(p, *, envs, envs_default: str, algos_default: str, seeds_default: 
     p.add_argument("--envs", default=envs_default,
                    help=f"comma-separated tasks, of {', '.join(envs)} (default {envs_default})")
     p.add_argument("--algos", default=algos_default,
-                   help=f"comma-separated methods (default {algos_default}); of {', '.join(METHODS)}")
+                   help=f"comma-separated methods (default {algos_default}); of {', '.join(METHODS)}, or "
+                        f"'{ORACLE}' (PPO on the task's true reward, same budget: the reference a method should reach)")
     p.add_argument("--seeds", type=int, default=seeds_default, help=f"seeds per run, vmapped (default {seeds_default})")
     p.add_argument("--seed", type=int, default=0,
                    help="base random seed of every run (experiments.run --seed); another value gives other seeds (default 0)")
@@ -58,9 +64,9 @@ def check_flags(p, args, *, envs, expert_of) -> None:
     bad = [e for e in args.envs if e not in envs]
     if bad or not args.envs:
         p.error(f"--envs: unknown {bad}; valid: {', '.join(envs)}")
-    bad = [a for a in args.algos if a not in METHODS]
+    bad = [a for a in args.algos if a not in METHODS and a != ORACLE]
     if bad or not args.algos:
-        p.error(f"--algos: unknown {bad}; valid: {', '.join(METHODS)}")
+        p.error(f"--algos: unknown {bad}; valid: {', '.join(METHODS)}, {ORACLE}")
     for flag in ("seeds", "eval_episodes", "iterations", "num_envs", "unroll_length"):
         v = getattr(args, flag)
         if v is not None and v < 1:
@@ -85,7 +91,8 @@ def check_flags(p, args, *, envs, expert_of) -> None:
 
 def run_flags(args, env: str, algo: str, name: str, extra=()) -> list:
     """The `experiments.run` argv of one cell: the env, algo, seeds and budget of the grid's args."""
-    flags = ["--env", env, "--algo", algo, "--seeds", str(args.seeds), "--seed", str(args.seed),
+    flags = ["--env", env, *(ORACLE_FLAGS if algo == ORACLE else ("--algo", algo)), "--seeds", str(args.seeds),
+             "--seed", str(args.seed),
              "--eval-episodes", str(args.eval_episodes), "--out", args.runs, "--name", name, "--no-plots",
              *extra]
     for flag in PASSED_FLAGS:

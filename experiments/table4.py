@@ -4,7 +4,8 @@
     python -m experiments.table4 --envs hopper --demos 4 --seeds 2 --iterations 150 --num-envs 128
 
 Every (demos, env, algo) cell is one `experiments.run --env E --algo A --demos N` (its seeds one
-vmapped program) at the same budget; the run directories go under --runs. The table (ours and the
+vmapped program) at the same budget; the `oracle` row is PPO on the task's true reward at that
+budget (`--algo cairl_jax.methods:ENV_REWARD --alpha 0.1`), what an imitation method should reach; the run directories go under --runs. The table (ours and the
 paper's side by side), the raw evaluations and the learning curves are written to --out
 (table4<tag>.md / .json / _curves.png) with the command, machine and date. A cell is the mean ±
 std over seeds of each seed's mean evaluation return, and (in brackets) that mean over the expert's
@@ -23,7 +24,7 @@ import sys
 
 import numpy as np
 
-from experiments import common, grid
+from experiments import aggregate, common, grid
 
 TABLE4_ENVS = ("hopper", "halfcheetah", "walker2d", "ant", "humanoid")
 
@@ -49,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m experiments.table4", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     grid.add_flags(p, envs=TABLE4_ENVS, envs_default=",".join(TABLE4_ENVS),
-                   algos_default="gail,airl,fairl,cairl_softplus", seeds_default=5)
+                   algos_default="gail,airl,fairl,cairl_softplus,oracle", seeds_default=5)
     p.add_argument("--demos", default="4,100", help="comma-separated numbers of expert episodes (default 4,100)")
     p.add_argument("--gymnasium", action="store_true",
                    help="also score every cell's policies (each seed's, mean actions) and the expert in Gymnasium's "
@@ -116,6 +117,32 @@ def seed_stats(ev: dict, reference: float | None):
     return mean, float(per_seed.std()), mean / reference if reference else float("nan")
 
 
+def normalised_scores(args, results, n):
+    """({algo: [seeds, tasks]}, tasks) of the n-demo cells: each seed's mean return over the task
+    expert's own mean-action return, for the tasks where every algo has a cell and the expert one."""
+    per_seed = {}
+    for algo in args.algos:
+        per_seed[algo] = {}
+        for e in args.envs:
+            ref = reference_return(args, e)
+            if (n, e, algo) in results and ref:
+                per_seed[algo][e] = [s["return_mean"] / ref for s in results[(n, e, algo)]["per_seed"]]
+    return aggregate.score_matrices(per_seed, args.envs)
+
+
+def write_profiles(args, results, base) -> list:
+    """<base>_profile_d<n>.png for each demos count with an aggregate: the paths written."""
+    if not aggregate.rliable_available():
+        return []
+    paths = []
+    for n in args.demos:
+        scores, tasks = normalised_scores(args, results, n)
+        if scores:
+            paths.append(f"{base}_profile_d{n}.png")
+            aggregate.plot_profiles(scores, paths[-1], f"Table 4, {n} demos: {', '.join(tasks)} x {args.seeds} seeds")
+    return paths
+
+
 def previous_cells(args) -> dict:
     """{(demos, env, algo): result} of the cells in an earlier table4<tag>.json in --out, {} if none."""
     import json
@@ -143,8 +170,10 @@ def main(argv=None) -> int:
                   "runs": [{"demos": n, "env": e, "algo": a, **r,
                             **({"gymnasium": gym["cells"][(n, e, a)]} if gym else {})} for (n, e, a), r in results.items()],
                   **({"gymnasium_expert": gym["expert"]} if gym else {})}
-        return grid.write_outputs(args, "table4", record, table(args, results, meta, gym),
+        base = grid.write_outputs(args, "table4", record, table(args, results, meta, gym),
                                   {f"{e} / {a} / {n} demos": c for (n, e, a), c in curves.items()})
+        write_profiles(args, results, base)
+        return base
 
     done = grid.run_cells(cells, args.runs, done=previous_cells(args), on_cell=write)
     if isinstance(done, int):
@@ -152,7 +181,7 @@ def main(argv=None) -> int:
     results, curves = done
     gym = gymnasium_scores(args, results) if args.gymnasium else None
     base = write(results, curves, gym)
-    print(f"wrote {base}.md, .json, _curves.png")
+    print(f"wrote {base}.md, .json, _curves.png" + (", _profile_d<n>.png" if aggregate.rliable_available() else ""))
     return 0
 
 
@@ -164,7 +193,8 @@ def table(args, results, meta, gym=None) -> str:
              "same budget. Ours: mean ± std over seeds of the per-seed mean evaluation return, and in brackets",
              "that mean over the expert's own return with its mean action in our env (20 episodes, from",
              "docs/results/experts_eval/; never the few demos' return). Demos: their mean return ± std over",
-             "episodes. Paper: its Table 4 (5 seeds; its CAIRL row beside our cairl_softplus).", ""]
+             "episodes. Paper: its Table 4 (5 seeds; its CAIRL row beside our cairl_softplus). oracle: PPO on",
+             "the task's true reward at the same budget and PPO settings (the paper has no such row).", ""]
     for n in args.demos:
         lines += [f"## {n} expert episodes", "", "| method | " + " | ".join(args.envs) + " |",
                   "|---|" + "---|" * len(args.envs)]
@@ -191,6 +221,7 @@ def table(args, results, meta, gym=None) -> str:
                 lines.append(f"| {row} (paper) | " + " | ".join(
                     "{:.1f} ± {:.0f}".format(*paper[row][e]) for e in args.envs) + " |")
         lines.append("")
+        lines += aggregate.iqm_lines(*normalised_scores(args, results, n))
         if gym:
             lines += [f"### In Gymnasium v4 (MuJoCo C), {n} expert episodes", "",
                       f"Mean actions, {args.gym_episodes} episodes per seed's policy; in brackets over the shipped "

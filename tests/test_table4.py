@@ -78,6 +78,9 @@ def test_table_cells_are_seed_mean_and_std_over_the_expert(fake_run, tmp_path):
     assert "| demos (ours) | 100.0 ± 5.0 |" in md and f"| expert (ours, mean action) | {ref:.1f} |" in md
     assert "| cairl_softplus (paper) | 3565.4 ± 233 |" in md       # the paper's 4-demo CAIRL on Hopper
     assert "| cairl_softplus (paper) | 3571.6 ± 309 |" in md       # and its 100-demo one
+    # the aggregate: IQM over tasks x seeds of the same normalised scores (2 values: their mean), its profile
+    assert f"| gail | {20 / ref:.3f} | [" in md and f"| cairl_softplus | {5 / ref:.3f} | [{5 / ref:.3f}, {5 / ref:.3f}] |" in md
+    assert (out / "table4_t_profile_d4.png").is_file() and (out / "table4_t_profile_d100.png").is_file()
     raw = json.loads((out / "table4_t.json").read_text())
     assert len(raw["runs"]) == 4 and raw["paper"]["4"]["gail"]["hopper"] == [3227.6, 403]
     assert (out / "table4_t_curves.png").stat().st_size > 0
@@ -138,3 +141,15 @@ def test_a_stopped_grid_continues_without_redoing_its_finished_cells(fake_run, m
     fake_run.clear()
     assert table4.main(argv[:-4] + ["--iterations", "3"] + argv[-4:]) == 0  # another budget: every cell again
     assert [c[c.index("--algo") + 1] for c in fake_run] == ["gail", "cairl_softplus"]
+
+
+def test_the_oracle_row_is_ppo_on_the_true_reward_at_the_same_budget(fake_run, tmp_path):
+    out = tmp_path / "out"
+    assert table4.main(["--envs", "hopper", "--algos", "gail,oracle", "--demos", "4", "--seeds", "2", "--iterations",
+                        "2", "--runs", str(tmp_path / "runs"), "--out", str(out)]) == 0
+    gail, oracle = fake_run
+    assert oracle[oracle.index("--algo") + 1] == "cairl_jax.methods:ENV_REWARD" and "0.1" == oracle[oracle.index("--alpha") + 1]
+    strip = lambda c: [f for i, f in enumerate(c) if not (c[i - 1] in ("--algo", "--alpha", "--name") or f in ("--algo", "--alpha", "--name"))]
+    assert strip(gail) == strip(oracle)  # the same budget, seeds and flags otherwise
+    ref, _ = common.expert_reference_return("hopper")
+    assert f"| oracle | 1.5 ± 0.5 ({1.5 / ref:.2f}) |" in (out / "table4.md").read_text()
