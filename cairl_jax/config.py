@@ -26,9 +26,14 @@ class HParams(NamedTuple):
     # CAIRL: coef * E[x^2] on r_theta's pre-softplus output x, so the softplus unit cannot die at its
     # floor (not in the paper; experiments.run uses 1e-4 on MuJoCo tasks, docs/method_notes.md).
     activation_coef: float = 0.0
+    # The task's parameter as data (envs_mjx `with_task_param`, read with Config.vary_task_param):
+    # slope_*'s theta in degrees, crippled_ant's k; None (NaN as an array): the value in
+    # config.env_params. Lanes of one program may differ in it. (None also keeps HParams(...) written
+    # as a vmap axes spec without this field valid.)
+    task_param: float | None = None
 
     def as_arrays(self) -> "HParams":
-        return HParams(*(jnp.asarray(v, jnp.float32) for v in self))
+        return HParams(*(jnp.asarray(jnp.nan if v is None else v, jnp.float32) for v in self))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,6 +73,10 @@ class Config:
     # on, a cut ends as a true terminal for every learner, value 0 in GAE and h_bar = 0 for CAIRL,
     # policy and expert rows alike. Off (default): a cut bootstraps from V(s') and h(s').
     timeouts_as_terminals: bool = False
+    # The rollouts take the env's task parameter (slope_*'s theta, crippled_ant's k) from each lane's
+    # HParams.task_param, so lanes of one program train in differently tilted / crippled envs
+    # (experiments.sweep --grid theta=...); False: every lane in the env of env_params.
+    vary_task_param: bool = False
     policy: str = "gmm"  # "gmm" (tanh Gaussian mixture) or "gaussian" (tanh diagonal Gaussian)
     num_modes: int = 4
     hidden: tuple = (256, 256)

@@ -59,8 +59,25 @@ def over_envs(fn):
     return apply
 
 
-def init_envs(env, key, num_envs: int) -> EnvCarry:
-    state = over_envs(env.reset)(jax.random.split(key, num_envs))
+def reset_envs(env, keys, task_param=None):
+    """env.reset over keys [B]; with `task_param` (a scalar, traced or batched by outer vmaps) the env
+    is `env.with_task_param(task_param)`, its varied model arrays passed per env so that outer lanes
+    fold into the env axis like the states do (see `over_envs`)."""
+    if task_param is None:
+        return over_envs(env.reset)(keys)
+    return over_envs(lambda p, k: env.with_task_param(p).reset(k))(jnp.broadcast_to(task_param, keys.shape[:1]), keys)
+
+
+def step_envs(env, states, actions, task_param=None):
+    """env.step over states and actions [B]; `task_param` as in `reset_envs`."""
+    if task_param is None:
+        return over_envs(env.step)(states, actions)
+    return over_envs(lambda p, s, a: env.with_task_param(p).step(s, a))(
+        jnp.broadcast_to(task_param, actions.shape[:1]), states, actions)
+
+
+def init_envs(env, key, num_envs: int, task_param=None) -> EnvCarry:
+    state = reset_envs(env, jax.random.split(key, num_envs), task_param)
     zeros = jnp.zeros((num_envs,))
     return EnvCarry(state, zeros, zeros)
 
@@ -69,23 +86,24 @@ def _where(mask, a, b):
     return jax.tree_util.tree_map(lambda x, y: jnp.where(mask.reshape(mask.shape + (1,) * (x.ndim - 1)), x, y), a, b)
 
 
-def unroll(env, policy: Policy, policy_params, obs_stats, carry: EnvCarry, key, length: int):
+def unroll(env, policy: Policy, policy_params, obs_stats, carry: EnvCarry, key, length: int, task_param=None):
     """T = `length` steps of B envs. Returns (carry, Transition [T, B], EpisodeEnds [T, B]).
 
-    `next_obs` is the successor before the auto-reset; `log_prob` is log pi_old(a|s).
+    `next_obs` is the successor before the auto-reset; `log_prob` is log pi_old(a|s). task_param:
+    the env's task parameter as data (`reset_envs`), None: the env as built.
     """
 
     def step(c: EnvCarry, k):
         k_act, k_reset = jax.random.split(k)
         s = c.state
         action, log_prob = policy.sample(policy_params, normalization.normalize(obs_stats, s.obs), k_act)
-        ns = over_envs(env.step)(s, action)
+        ns = step_envs(env, s, action, task_param)
         truncated = ns.info["truncation"]
         terminated = ns.done * (1.0 - truncated)
         tr = Transition(s.obs, action, ns.reward, ns.obs, terminated, truncated, log_prob, {})
         ep_ret, ep_len = c.episode_return + ns.reward, c.episode_length + 1
         ends = EpisodeEnds(ns.done, ep_ret, ep_len)
-        fresh = over_envs(env.reset)(jax.random.split(k_reset, ns.done.shape[0]))
+        fresh = reset_envs(env, jax.random.split(k_reset, ns.done.shape[0]), task_param)
         done = ns.done > 0
         new_carry = EnvCarry(_where(done, fresh, ns), jnp.where(done, 0.0, ep_ret), jnp.where(done, 0.0, ep_len))
         return new_carry, (tr, ends)
@@ -110,7 +128,7 @@ def episode_metrics(traj: Transition, ends: EpisodeEnds) -> dict:
 
 
 def evaluate(env, policy: Policy, policy_params, obs_stats, key, num_episodes: int, episode_length: int,
-             actions: str = "sample"):
+             actions: str = "sample", task_param=None):
     """Runs `num_episodes` full episodes (no resets), the policy's actions sampled (`actions="sample"`,
     the default), its deterministic mean action ("mean"), or per episode as a [E] bool array says
     (True: mean; see `networks.act`).
@@ -118,14 +136,15 @@ def evaluate(env, policy: Policy, policy_params, obs_stats, key, num_episodes: i
     Returns a dict of [E] arrays: "length", "return", "terminated" (1.0 where the episode ended on a
     true terminal state, e.g. a fall, not the time limit), and the env's metrics at the end of each
     episode (e.g. "goal_index" for multi-goal tasks), plus "positions" [L+1, E, obs] for plots.
+    task_param: the env's task parameter as data (`reset_envs`), None: the env as built.
     """
     k_reset, k_run = jax.random.split(key)
-    state = over_envs(env.reset)(jax.random.split(k_reset, num_episodes))
+    state = reset_envs(env, jax.random.split(k_reset, num_episodes), task_param)
 
     def step(c, k):
         s, alive, ret, length, terminated, metrics = c
         action = act(policy, policy_params, normalization.normalize(obs_stats, s.obs), k, actions)
-        ns = over_envs(env.step)(s, action)
+        ns = step_envs(env, s, action, task_param)
         ns = _where(alive > 0, ns, s)
         ret = ret + alive * ns.reward
         length = length + alive

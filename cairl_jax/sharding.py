@@ -81,7 +81,7 @@ def state_shardings(shard: str | None, m: Mesh, seed_axis: bool = True):
         return split(m, 0)
     rep = replicated(m)
     return TrainState(params=rep, opt_state=rep, estimator_state=rep, obs_stats=rep,
-                      envs=split(m, 1 if seed_axis else 0), key=rep, iteration=rep, replay=rep)
+                      envs=split(m, 1 if seed_axis else 0), key=rep, iteration=rep, replay=rep, task_param=rep)
 
 
 def _full(prefix, tree):

@@ -32,6 +32,7 @@ class TrainState(NamedTuple):
     key: jax.Array
     iteration: jax.Array
     replay: Transition  # [disc_rollouts - 1, T*B] raw rows of the previous rollouts, newest first
+    task_param: jax.Array  # [] the env's task parameter (HParams.task_param at init; NaN: as built)
 
 
 class Trainer(NamedTuple):
@@ -96,8 +97,6 @@ def make_trainer(config: Config, env, method: Method) -> Trainer:
     learns_reward = method.estimator is not None
     policy = make_policy(config, env.action_size)
     value_net = MLP(tuple(config.hidden), 1)
-    log_u = dist.log_uniform_density(env.action_size)
-    episode_length = env.episode_length
     n_rows = config.batch_size
     # Expert rows drawn per iteration. The discriminators draw disc_steps minibatches from them, so
     # more would only be normalised, scored by the policy and annotated for nothing (at 32768 envs
@@ -107,41 +106,74 @@ def make_trainer(config: Config, env, method: Method) -> Trainer:
     def estimator(hp):
         return method.estimator(config, hp)
 
-    def as_terminal(rows: Transition) -> Transition:
-        """With config.timeouts_as_terminals, a time-limit cut is a true terminal (PPO2's reading)."""
-        if not config.timeouts_as_terminals:
-            return rows
-        return rows._replace(terminated=jnp.maximum(rows.terminated, rows.truncated), truncated=jnp.zeros_like(rows.truncated))
-
-    def normalise(stats, batch: Transition) -> Transition:
-        return batch._replace(obs=normalization.normalize(stats, batch.obs),
-                              next_obs=normalization.normalize(stats, batch.next_obs))
-
     def init(key, hp: HParams, expert: Transition) -> TrainState:
         k_pi, k_v, k_env, k_est, k_next = jax.random.split(key, 5)
         params = {"policy": policy.init(k_pi, env.observation_size),
                   "value": value_net.init(k_v, jnp.zeros((1, env.observation_size)))}
         opt_state = ppo.optimizer(hp.policy_lr, config.max_grad_norm).init(params)
-        obs_stats = normalization.init(env.observation_size)
         sample = expert._replace(extras={})
         est_state = estimator(hp).init(k_est, jax.tree_util.tree_map(lambda x: x[:2], sample)) if learns_reward else None
-        envs = rollout.init_envs(env, k_env, config.num_envs)
-        return TrainState(params, opt_state, est_state, obs_stats, envs, k_next, jnp.zeros((), jnp.int32),
-                          replay.init(sample, config.disc_rollouts, n_rows))
+        task_param = jnp.asarray(jnp.nan if hp.task_param is None else hp.task_param, jnp.float32)
+        return TrainState(params, opt_state, est_state, normalization.init(env.observation_size),
+                          rollout.init_envs(env, k_env, config.num_envs, _env_param(config, task_param)), k_next,
+                          jnp.zeros((), jnp.int32), replay.init(sample, config.disc_rollouts, n_rows), task_param)
+
+    act = make_act(config, env, policy, n_expert_rows)
+    if learns_reward:
+        update_reward = make_reward_update(estimator)
+        update_policy = make_ppo_update(config, policy, value_net, method.regulariser,
+                                        dist.log_uniform_density(env.action_size))
+    else:
+        update_reward, update_policy = no_reward_update, make_bc_update(config, policy)
+    stages = TrainStages(act, update_reward, update_policy)
+    step = make_step(stages)
+
+    def run(state, hp, expert, num_iterations: int):
+        return jax.lax.scan(lambda s, _: step(s, hp, expert), state, None, length=num_iterations)
+
+    def evaluate(state: TrainState, key, num_episodes: int):
+        return rollout.evaluate(env, policy, state.params["policy"], state.obs_stats, key, num_episodes,
+                                env.episode_length, task_param=_env_param(config, state.task_param))
+
+    return Trainer(init, step, run, evaluate, policy, stages)
+
+
+def _env_param(config: Config, task_param):
+    """The task parameter the rollouts pass to the env: the state's with config.vary_task_param,
+    else None (the env as built: a program without per-env model arrays)."""
+    return task_param if config.vary_task_param else None
+
+
+def as_terminal(config: Config, rows: Transition) -> Transition:
+    """With config.timeouts_as_terminals, a time-limit cut is a true terminal (PPO2's reading)."""
+    if not config.timeouts_as_terminals:
+        return rows
+    return rows._replace(terminated=jnp.maximum(rows.terminated, rows.truncated), truncated=jnp.zeros_like(rows.truncated))
+
+
+def _normalise(stats, batch: Transition) -> Transition:
+    return batch._replace(obs=normalization.normalize(stats, batch.obs),
+                          next_obs=normalization.normalize(stats, batch.next_obs))
+
+
+def make_act(config: Config, env, policy: Policy, n_expert_rows: int) -> Callable:
+    """Algorithm 1's acting stage: act(state, expert, k_roll, k_exp) -> Acted. Unrolls the policy
+    [T = unroll_length, B = num_envs] steps, updates the observation normaliser, draws
+    `n_expert_rows` expert rows and, with disc_rollouts > 1, the replay's past policy rows."""
 
     def act(state: TrainState, expert: Transition, k_roll, k_exp) -> Acted:
-        envs, traj, ends = rollout.unroll(env, policy, state.params["policy"], state.obs_stats, state.envs,
-                                          k_roll, config.unroll_length)
-        traj = as_terminal(traj)
+        envs, traj, ends = rollout.unroll(env, policy, state.params["policy"], state.obs_stats, state.envs, k_roll,
+                                          config.unroll_length, _env_param(config, state.task_param))
+        traj = as_terminal(config, traj)
         obs_stats = normalization.update(state.obs_stats, traj.obs, config.obs_norm_decay)
 
         def scored(raw_rows):  # log pi_old under the *new* normaliser, so PPO's first ratio is exactly 1
-            rows = normalise(obs_stats, raw_rows)
+            rows = _normalise(obs_stats, raw_rows)
             return rows._replace(log_prob=policy.log_prob(state.params["policy"], rows.obs, rows.action))
 
         raw = _flatten(traj)
         pol = scored(raw)
-        exp = scored(as_terminal(sample_rows(k_exp, expert._replace(extras={}), n_expert_rows)))
+        exp = scored(as_terminal(config, sample_rows(k_exp, expert._replace(extras={}), n_expert_rows)))
         disc, new_replay = pol, state.replay
         if config.disc_rollouts > 1:
             past = scored(replay.past_rollouts(state.replay, raw, state.iteration))
@@ -149,28 +181,47 @@ def make_trainer(config: Config, env, method: Method) -> Trainer:
             new_replay = replay.push(state.replay, raw)
         return Acted(envs, traj, ends, obs_stats, pol, exp, disc, new_replay)
 
+    return act
+
+
+def make_reward_update(estimator: Callable) -> Callable:
+    """The reward stage: update_reward(state, hp, acted, k_est) -> (estimator state, reward [T*B],
+    metrics); `estimator(hp)` is the method's estimator (both discriminators for CAIRL), trained on
+    the expert and policy rows, then scoring the rollout's rows."""
+
     def update_reward(state: TrainState, hp: HParams, acted: Acted, k_est):
         est = estimator(hp)
         est_state, est_metrics = est.update(state.estimator_state, acted.expert_rows, acted.disc_rows, k_est)
         learned = est.reward(est_state, acted.policy_rows)
         return est_state, learned, {f"est/{k}": v for k, v in est_metrics.items()}
 
+    return update_reward
+
+
+def no_reward_update(state: TrainState, hp: HParams, acted: Acted, k_est):
+    """The reward stage of a method without one (behavioural cloning): zeros, nothing trained."""
+    return state.estimator_state, jnp.zeros(acted.policy_rows.reward.shape), {}
+
+
+def make_ppo_update(config: Config, policy: Policy, value_net: MLP, regulariser: Callable, log_u) -> Callable:
+    """The policy stage: PPO on the learned reward plus the method's per-step regulariser (Eq. 15-19),
+    update_policy(state, hp, acted, learned [T*B], k_upd) -> (params, opt_state, metrics)."""
+    value_clip_eps = config.clip_eps if config.value_clip else None
+    per_minibatch = config.advantage_norm == "minibatch"
+
     def ppo_update(state: TrainState, hp: HParams, acted: Acted, learned, k_upd):
-        """PPO on the learned reward plus the method's per-step regulariser (Eq. 15-19)."""
         params, opt = state.params, ppo.optimizer(hp.policy_lr, config.max_grad_norm)
         pol, traj = acted.policy_rows, acted.traj
-        rewards, alpha_shift = method.regulariser(learned, pol.log_prob, hp.alpha, log_u)
+        rewards, alpha_shift = regulariser(learned, pol.log_prob, hp.alpha, log_u)
         values = value_net.apply(params["value"], pol.obs)[..., 0]
         next_values = value_net.apply(params["value"], pol.next_obs)[..., 0]
         shape = traj.reward.shape
         adv, targets = losses.gae(rewards.reshape(shape), values.reshape(shape), next_values.reshape(shape),
                                   traj.terminated, traj.truncated, config.gamma, config.gae_lambda)
-        per_minibatch = config.advantage_norm == "minibatch"
         adv = adv.reshape(-1)
         if not per_minibatch:
             adv = losses.kl_advantages(adv, alpha_shift, config.advantage_norm == "batch")
         rows = ppo.PPOBatch(pol.obs, pol.action, pol.log_prob, adv, targets.reshape(-1), values)
-        value_clip_eps = config.clip_eps if config.value_clip else None
 
         def loss(p, r):
             if per_minibatch:  # PPO2 standardises each minibatch's advantages
@@ -183,44 +234,44 @@ def make_trainer(config: Config, env, method: Method) -> Trainer:
         return params, opt_state, {"learned_reward": jnp.mean(learned), "policy_reward": jnp.mean(rewards),
                                    **{f"ppo/{k}": v for k, v in upd_metrics.items()}}
 
-    def no_reward(state: TrainState, hp: HParams, acted: Acted, k_est):
-        return state.estimator_state, jnp.zeros(acted.policy_rows.reward.shape), {}
+    return ppo_update
+
+
+def make_bc_update(config: Config, policy: Policy) -> Callable:
+    """Behavioural cloning's policy stage: max likelihood of the iteration's expert rows (the
+    rollout is only measured); same signature as `make_ppo_update`'s."""
 
     def bc_update(state: TrainState, hp: HParams, acted: Acted, learned, k_upd):
-        """Behavioural cloning: max likelihood of the iteration's expert rows (the rollout is only measured)."""
         opt = ppo.optimizer(hp.policy_lr, config.max_grad_norm)
         params, opt_state, upd_metrics = ppo.minibatch_epochs(
             lambda p, rows: ppo.bc_loss(p, policy, rows.obs, rows.action), opt, state.params, state.opt_state,
             acted.expert_rows, k_upd, config.ppo_epochs, config.ppo_minibatches)
         return params, opt_state, {f"ppo/{k}": v for k, v in upd_metrics.items()}
 
-    update_reward, update_policy = (update_reward, ppo_update) if learns_reward else (no_reward, bc_update)
+    return bc_update
+
+
+def make_step(stages: TrainStages) -> Callable:
+    """Algorithm 1's iteration, step(state, hp, expert) -> (state, metrics): act -> update_reward ->
+    update_policy, each under a named scope that labels its ops in HLO and profiler traces."""
 
     def step(state: TrainState, hp: HParams, expert: Transition):
         key, k_roll, k_exp, k_est, k_upd = jax.random.split(state.key, 5)
-        # Named scopes label each stage's ops in compiled HLO and profiler traces (experiments.traces).
         with jax.named_scope("act"):
-            acted = act(state, expert, k_roll, k_exp)
+            acted = stages.act(state, expert, k_roll, k_exp)
         with jax.named_scope("update_reward"):
-            est_state, learned, metrics = update_reward(state, hp, acted, k_est)
+            est_state, learned, metrics = stages.update_reward(state, hp, acted, k_est)
         with jax.named_scope("update_policy"):
-            params, opt_state, upd_metrics = update_policy(state, hp, acted, learned, k_upd)
+            params, opt_state, upd_metrics = stages.update_policy(state, hp, acted, learned, k_upd)
         metrics.update(upd_metrics)
-
         metrics.update(rollout.episode_metrics(acted.traj, acted.ends))
         metrics.update({"entropy": -jnp.mean(acted.policy_rows.log_prob),
                         "expert_log_prob": jnp.mean(acted.expert_rows.log_prob)})
         new_state = TrainState(params, opt_state, est_state, acted.obs_stats, acted.envs, key, state.iteration + 1,
-                               acted.replay)
+                               acted.replay, state.task_param)
         return new_state, metrics
 
-    def run(state, hp, expert, num_iterations: int):
-        return jax.lax.scan(lambda s, _: step(s, hp, expert), state, None, length=num_iterations)
-
-    def evaluate(state: TrainState, key, num_episodes: int):
-        return rollout.evaluate(env, policy, state.params["policy"], state.obs_stats, key, num_episodes, episode_length)
-
-    return Trainer(init, step, run, evaluate, policy, TrainStages(act, update_reward, update_policy))
+    return step
 
 
 def make_train(config: Config, env, expert: Transition, method: Method):

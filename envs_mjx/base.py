@@ -87,6 +87,15 @@ class Env(abc.ABC):
     def unwrapped(self) -> "Env":
         return self
 
+    # The task parameter `with_task_param` sets ("theta" for slope_*, "k" for crippled_ant); None: none.
+    task_param_name = None
+
+    def with_task_param(self, value) -> "Env":
+        """This env with its task parameter at `value`, a float32 scalar that may be traced (one per
+        lane of a vmapped sweep), with no recompilation; NaN: the value it was built with. An env
+        without a task parameter returns itself."""
+        return self
+
 
 class Wrapper(Env):
     def __init__(self, env: Env):
@@ -109,6 +118,18 @@ class Wrapper(Env):
     @property
     def unwrapped(self):
         return self.env.unwrapped
+
+    @property
+    def task_param_name(self):
+        return self.env.task_param_name
+
+    def with_task_param(self, value) -> "Env":
+        inner = self.env.with_task_param(value)
+        if inner is self.env:
+            return self
+        wrapped = object.__new__(type(self))  # not copy.copy: __getattr__ would recurse on the bare copy
+        wrapped.__dict__.update(self.__dict__, env=inner)
+        return wrapped
 
     def __getattr__(self, name):
         return getattr(self.env, name)

@@ -27,6 +27,8 @@ Tasks (factories below):
 """
 from __future__ import annotations
 
+import copy
+import functools
 import importlib.resources
 import math
 import types
@@ -118,6 +120,12 @@ def _numeric(model: mujoco.MjModel, name: str) -> Optional[np.ndarray]:
     return None
 
 
+# clip_init_qpos keeps the start pose this far (rad / m) inside the joint ranges: on a bound exactly,
+# MJX counts the limit as active and MuJoCo C does not (their velocities then differ by 1e-2 from the
+# first step on crippled_ant; 1e-3 inside, by 1e-4 over 25 steps).
+START_POSE_MARGIN = 1e-3
+
+
 class Locomotion(Env):
     """A MuJoCo body rewarded for moving along +x, on MJX.
 
@@ -143,7 +151,8 @@ class Locomotion(Env):
       reset_noise_scale: reset adds U(-s, s) noise to `init_qpos`, and to zero velocities
         U(-s, s) (`qvel_noise="uniform"`) or s * N(0, 1) (`qvel_noise="normal"`).
       init_qpos: [nq] the noise-free start pose; None: the model's `qpos0`.
-      clip_init_qpos: clip the start pose of limited hinge/slide joints into their ranges.
+      clip_init_qpos: clip the start pose of limited hinge/slide joints into their ranges (to
+        START_POSE_MARGIN inside them).
       slope: floor tilt in radians about the y axis; the floor is `z = x * tan(slope)`.
       terminate_when_unhealthy: False: never terminate, and pay the healthy bonus only while
         healthy.
@@ -206,10 +215,12 @@ class Locomotion(Env):
         qpos = np.array(model.qpos0 if init_qpos is None else init_qpos, dtype=np.float64)
         if qpos.shape != (model.nq,):
             raise ValueError(f"init_qpos must have shape ({model.nq},), got {qpos.shape}")
+        self._raw_init_qpos = qpos.copy()  # before clipping: another task parameter clips it anew
+        self.task_param_name, self._vary = None, None  # set by the tasks with a parameter (with_task_param)
         self._joint_lo, self._joint_hi = self._limited_ranges(model)
         self.clip_init_qpos = bool(clip_init_qpos)
         if self.clip_init_qpos:
-            qpos = np.clip(qpos, self._joint_lo, self._joint_hi)
+            qpos = np.clip(qpos, self._joint_lo + START_POSE_MARGIN, self._joint_hi - START_POSE_MARGIN)
         qpos.setflags(write=False)
         self._init_qpos = qpos
         self.action_to_ctrlrange = bool(action_to_ctrlrange)
@@ -225,11 +236,20 @@ class Locomotion(Env):
         """[nq] lower and upper bounds: the ranges of limited 1-dof joints, +-inf elsewhere."""
         lo, hi = np.full(model.nq, -np.inf), np.full(model.nq, np.inf)
         for j in range(model.njnt):
-            one_dof = model.jnt_type[j] in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
+            # int(): a numpy int32 is not `in` a tuple of mjtJoint members, though it compares == to one
+            one_dof = int(model.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
             if one_dof and model.jnt_limited[j]:
                 a = model.jnt_qposadr[j]
                 lo[a], hi[a] = model.jnt_range[j]
         return lo, hi
+
+    def with_task_param(self, value) -> "Locomotion":
+        """This env with its task parameter (`task_param_name`: slope_*'s theta in degrees,
+        crippled_ant's k) at `value`, a float32 scalar that may be traced, e.g. one per lane of a
+        vmapped sweep: the MJX model's arrays that depend on it are replaced, nothing is recompiled.
+        NaN: the value the env was built with (bitwise the same env). Other tasks return themselves.
+        The value is not range-checked here (it may be traced): `experiments.sweep` checks it."""
+        return self if self._vary is None else self._vary(self, jnp.asarray(value, jnp.float32))
 
     @property
     def init_qpos(self) -> np.ndarray:
@@ -306,7 +326,7 @@ class Locomotion(Env):
         m, s = self.mj_model, self.reset_noise_scale
         qpos = jnp.asarray(self._init_qpos, jnp.float32) + jax.random.uniform(k_pos, (m.nq,), minval=-s, maxval=s)
         if self.clip_init_qpos:
-            qpos = jnp.clip(qpos, self._joint_lo, self._joint_hi)
+            qpos = jnp.clip(qpos, self._joint_lo + START_POSE_MARGIN, self._joint_hi - START_POSE_MARGIN)
         if self.qvel_noise == "uniform":
             qvel = jax.random.uniform(k_vel, (m.nv,), minval=-s, maxval=s)
         else:
@@ -378,6 +398,20 @@ def tilt_floor(spec: mujoco.MjSpec, theta_degrees: float, floor: str = "floor") 
     return spec
 
 
+def _vary_theta(env: Locomotion, theta: jax.Array) -> Locomotion:
+    """`env` (a slope task) with its floor at `theta` degrees: the floor's row of the MJX model's
+    geom_quat (as `tilt_floor` sets it) and the tan(theta) of the height readout."""
+    built = jnp.isnan(theta)
+    half = jnp.deg2rad(theta) / 2.0
+    zero = jnp.zeros_like(half)
+    floor = env.mj_model.geom("floor").id
+    quat = jnp.where(built, env.mjx_model.geom_quat[floor], jnp.stack([jnp.cos(half), zero, -jnp.sin(half), zero]))
+    varied = copy.copy(env)
+    varied.mjx_model = env.mjx_model.replace(geom_quat=env.mjx_model.geom_quat.at[floor].set(quat))
+    varied._tan_slope = jnp.where(built, env._tan_slope, jnp.tan(2.0 * half))
+    return varied
+
+
 def _check_theta(theta: float) -> float:
     lo, hi = SLOPE_DEGREES_RANGE
     if not (lo <= theta <= hi):
@@ -437,7 +471,8 @@ def slope_hopper(theta: float = 5.0, physics: str = DEFAULT_PHYSICS) -> Locomoti
     substeps.
     """
     theta = _check_theta(theta)
-    return _hopper(_planar_model("hopper.xml", theta, check_physics(physics)), math.radians(theta), _VELOCITY_REWARD)
+    return _with_theta(_hopper(_planar_model("hopper.xml", theta, check_physics(physics)), math.radians(theta),
+                               _VELOCITY_REWARD))
 
 
 def slope_walker2d(theta: float = 5.0, physics: str = DEFAULT_PHYSICS) -> Locomotion:
@@ -448,7 +483,13 @@ def slope_walker2d(theta: float = 5.0, physics: str = DEFAULT_PHYSICS) -> Locomo
     degrees the toes start 1.5 cm inside the floor.
     """
     theta = _check_theta(theta)
-    return _walker(_planar_model("walker2d.xml", theta, check_physics(physics)), math.radians(theta), _VELOCITY_REWARD)
+    return _with_theta(_walker(_planar_model("walker2d.xml", theta, check_physics(physics)), math.radians(theta),
+                               _VELOCITY_REWARD))
+
+
+def _with_theta(env: Locomotion) -> Locomotion:
+    env.task_param_name, env._vary = "theta", _vary_theta
+    return env
 
 
 def halfcheetah(physics: str = DEFAULT_PHYSICS) -> Locomotion:
@@ -542,7 +583,37 @@ def crippled_ant(k: float = 0.5, physics: str = DEFAULT_PHYSICS) -> Locomotion:
     Reward = x velocity only (no healthy bonus, no control cost); terminates as `ant`. The
     start pose is Ant's, clipped into the shrunk joint ranges (also after the reset noise).
     """
-    return _ant(crippled_ant_spec(k, physics).compile(), physics, healthy_reward=0.0, ctrl_cost_weight=0.0, clip_init_qpos=True)
+    env = _ant(crippled_ant_spec(k, physics).compile(), physics, healthy_reward=0.0, ctrl_cost_weight=0.0,
+               clip_init_qpos=True)
+    env.task_param_name, env._vary = "k", functools.partial(_vary_k, built_k=float(k))
+    return env
+
+
+def _vary_k(env: Locomotion, k: jax.Array, built_k: float) -> Locomotion:
+    """`env` (crippled_ant built with `built_k`) crippled by `k` instead: the crippled joints' ranges
+    (shrunk about their midpoints to k times Ant's width) and their motors' ctrlrange (k times
+    Ant's) in the MJX model, the joint bounds of the start pose, and that pose clipped into them."""
+    m, mj = env.mjx_model, env.mj_model
+    built = jnp.isnan(k)
+    crippled = {j for leg in CRIPPLED_LEGS.values() for j in leg["joints"]}
+    joint_ids = [mj.joint(name).id for name in sorted(crippled)]
+    motor_ids = [i for i in range(mj.nu) if mj.actuator_trnid[i, 0] in joint_ids]
+    lo, hi = mj.jnt_range[joint_ids, 0], mj.jnt_range[joint_ids, 1]
+    mid, full_half = (lo + hi) / 2.0, (hi - lo) / 2.0 / built_k  # Ant's own half-widths
+    ranges = jnp.stack([mid - k * full_half, mid + k * full_half], axis=-1)
+    jnt_range = m.jnt_range.at[np.array(joint_ids)].set(jnp.where(built, m.jnt_range[np.array(joint_ids)], ranges))
+    ctrl = mj.actuator_ctrlrange[motor_ids] / built_k * k
+    ctrlrange = m.actuator_ctrlrange.at[np.array(motor_ids)].set(
+        jnp.where(built, m.actuator_ctrlrange[np.array(motor_ids)], ctrl))
+    varied = copy.copy(env)
+    varied.mjx_model = m.replace(jnt_range=jnt_range, actuator_ctrlrange=ctrlrange)
+    adr = np.array([mj.jnt_qposadr[j] for j in joint_ids])
+    varied._joint_lo = jnp.asarray(env._joint_lo, jnp.float32).at[adr].set(jnt_range[np.array(joint_ids), 0])
+    varied._joint_hi = jnp.asarray(env._joint_hi, jnp.float32).at[adr].set(jnt_range[np.array(joint_ids), 1])
+    varied._init_qpos = jnp.where(built, jnp.asarray(env._init_qpos, jnp.float32),
+                                  jnp.clip(jnp.asarray(env._raw_init_qpos, jnp.float32),
+                                           varied._joint_lo + START_POSE_MARGIN, varied._joint_hi - START_POSE_MARGIN))
+    return varied
 
 
 def humanoid(physics: str = DEFAULT_PHYSICS) -> Locomotion:

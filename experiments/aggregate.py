@@ -94,8 +94,14 @@ def plot_profiles(scores: dict, path: str, title: str = "", reps: int = 2000) ->
     plt.close(fig)
 
 
-def iqm_lines(scores: dict, tasks: list, missing: str = "") -> list:
-    """Markdown lines: each algo's IQM [95% CI] over `tasks`, or why there is none."""
+def scores_key(scores: dict) -> tuple:
+    """A hashable key of a score set (to reuse an aggregate of the same numbers)."""
+    return tuple((a, s.shape, s.tobytes()) for a, s in sorted(scores.items()))
+
+
+def iqm_lines(scores: dict, tasks: list, missing: str = "", memo: dict | None = None) -> list:
+    """Markdown lines: each algo's IQM [95% CI] over `tasks`, or why there is none. memo: a dict kept
+    across calls, so that a table rewritten with the same scores does not bootstrap them again."""
     if not scores:
         return [f"No aggregate: {missing or 'no task has a cell of every method with an expert return'}.", ""]
     if not rliable_available():
@@ -103,6 +109,10 @@ def iqm_lines(scores: dict, tasks: list, missing: str = "") -> list:
     lines = [f"IQM of normalised scores over {len(tasks)} task(s) ({', '.join(tasks)}) x "
              f"{next(iter(scores.values())).shape[0]} seeds, 95% stratified-bootstrap interval (rliable):", "",
              "| method | IQM | 95% CI |", "|---|---|---|"]
-    for algo, (iqm, low, high) in iqm_intervals(scores).items():
+    key = ("iqm", scores_key(scores))
+    intervals = memo[key] if memo is not None and key in memo else iqm_intervals(scores)
+    if memo is not None:
+        memo[key] = intervals
+    for algo, (iqm, low, high) in intervals.items():
         lines.append(f"| {algo} | {iqm:.3f} | [{low:.3f}, {high:.3f}] |")
     return lines + [""]

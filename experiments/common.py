@@ -502,7 +502,8 @@ def mujoco_summary(returns: np.ndarray, lengths: np.ndarray, expert_return: floa
 
 
 def config_dict(config: Config, hparams: HParams) -> dict:
-    return {"config": dataclasses.asdict(config), "hparams": {k: float(v) for k, v in hparams._asdict().items()}}
+    # None for a NaN (task_param: the env as built), so that the file is standard JSON
+    return {"config": dataclasses.asdict(config), "hparams": {k: None if v is None else finite_or_none(v) for k, v in hparams._asdict().items()}}
 
 
 def render_episode(env, act, key, png: str | None = None, gif: str | None = None, frames: int = 8) -> None:

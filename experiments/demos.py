@@ -18,7 +18,7 @@ import os
 import sys
 
 import envs_mjx
-from experiments import common
+from experiments import common, flags
 from experiments.expert import EXPERT_ENVS
 
 
@@ -28,15 +28,14 @@ def build_parser() -> argparse.ArgumentParser:
     choices = EXPERT_ENVS + common.GOAL_TASKS
     p.add_argument("--env", required=True, help=f"task the expert acts in; one of {', '.join(choices)}")
     p.add_argument("--n", type=int, default=1000, help="number of episodes (default 1000)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    flags.add(p, "seed", 0, what="random seed of the episodes")
     p.add_argument("--expert", default=None, metavar="PATH",
                    help="expert policy file for MuJoCo tasks (default experts/<env>.npz)")
     p.add_argument("--demo-actions", default="mean", metavar="MODE",
                    help="MuJoCo experts: 'mean' (the deterministic mean action; default) or 'sample' (with its noise)")
     p.add_argument("--keep-falls", action="store_true",
                    help="keep episodes that ended in a fall (default: drop them and roll out more, up to 20 per one asked for)")
-    p.add_argument("--physics", default="fast", metavar="PRESET",
-                   help="MuJoCo tasks: 'fast' (brax's MJX models; default) or 'standard' (Gymnasium v4's models)")
+    flags.add(p, "physics", "fast")
     p.add_argument("--out", default=None, help="output .npz (default demos/<env>-n<N>.npz)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     return p

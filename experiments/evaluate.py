@@ -24,7 +24,7 @@ import platform
 import sys
 
 import envs_mjx
-from experiments import common
+from experiments import common, flags
 
 ACTIONS = ("mean", "sample")
 TASK_PARAMS = ("theta", "k")  # the transfer tasks' parameters, flags of their own
@@ -50,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--actions", default="mean,sample",
                    help="comma-separated: 'mean' (the deterministic mean action) and/or 'sample' (default mean,sample)")
     p.add_argument("--episodes", type=int, default=20, help="episodes per setting and policy (default 20)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    flags.add(p, "seed", 0, what="random seed of the episodes")
     p.add_argument("--video", default=None, metavar="F.gif",
                    help="also render one episode of the first policy (first MJX setting, first --actions mode) to "
                         "F.gif and its frames, with their time steps, to F.png (MuJoCo tasks)")

@@ -32,7 +32,7 @@ import sys
 import time
 
 import envs_mjx
-from experiments import common
+from experiments import common, flags
 from experiments.rundir import RunDirectory
 
 # PPO settings for the locomotion experts; iterations * num_envs * unroll_length env steps.
@@ -53,11 +53,10 @@ def build_parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", required=True, help=f"source task, one of {', '.join(EXPERT_ENVS)}; or a transfer "
                                                 f"task for the oracle, one of {', '.join(ORACLE_ENVS)} (needs --out)")
-    p.add_argument("--iterations", type=int, default=None,
-                   help="PPO iterations (default per env: " + ", ".join(f"{k} {v['iterations']}" for k, v in EXPERT_DEFAULTS.items())
-                        + "; a transfer task: its experiments.run budget)")
-    p.add_argument("--num-envs", type=int, default=2048, help="parallel envs (default 2048)")
-    p.add_argument("--unroll-length", type=int, default=32, help="steps per env per iteration (default 32)")
+    flags.add(p, "iterations", None, "per env: " + ", ".join(f"{k} {v['iterations']}" for k, v in EXPERT_DEFAULTS.items())
+              + "; a transfer task: its experiments.run budget", what="PPO iterations")
+    flags.add(p, "num_envs", 2048)
+    flags.add(p, "unroll_length", 32)
     p.add_argument("--ppo-epochs", type=int, default=4, help="passes over each rollout (default 4)")
     p.add_argument("--ppo-minibatches", type=int, default=16, help="minibatches per pass (default 16)")
     p.add_argument("--lr", type=common.finite_float, default=3e-4, help="policy/value learning rate (default 3e-4)")
@@ -66,11 +65,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--time-budget", type=common.finite_float, default=None, metavar="SECONDS",
                    help="stop training at the first chunk boundary after SECONDS of wall time (compile "
                         "included), then evaluate and write the policy as usual (default: no limit)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--physics", default="fast", metavar="PRESET",
-                   help="simulation preset: 'fast' (brax's MJX models; default) or 'standard' (Gymnasium v4's models)")
-    p.add_argument("--eval-episodes", type=int, default=64, help="final evaluation episodes (default 64)")
-    p.add_argument("--chunk", type=int, default=10, help="iterations per jitted chunk between progress updates (default 10)")
+    flags.add(p, "seed", 0)
+    flags.add(p, "physics", "fast")
+    flags.add(p, "eval_episodes", 64, what="final evaluation episodes, with mean actions and as many sampled")
+    flags.add(p, "chunk", 10)
     p.add_argument("--checkpoint-every", type=int, default=5, help="checkpoint every K chunks (default 5; last 3 kept)")
     p.add_argument("--out", default=None, help="policy file to write (default experts/<env>.npz)")
     p.add_argument("--runs", default="runs", help="parent directory of the run directory (default runs)")

@@ -25,29 +25,27 @@ PASSED_FLAGS = ("iterations", "num_envs", "unroll_length", "demo_action_bound", 
 def add_flags(p, *, envs, envs_default: str, algos_default: str, seeds_default: int) -> None:
     """The flags every grid command has: envs and methods, seeds, the budget, outputs."""
     from cairl_jax.methods import METHODS
-    from experiments import common
+    from experiments import common, flags
 
     p.add_argument("--envs", default=envs_default,
                    help=f"comma-separated tasks, of {', '.join(envs)} (default {envs_default})")
     p.add_argument("--algos", default=algos_default,
                    help=f"comma-separated methods (default {algos_default}); of {', '.join(METHODS)}, or "
                         f"'{ORACLE}' (PPO on the task's true reward, same budget: the reference a method should reach)")
-    p.add_argument("--seeds", type=int, default=seeds_default, help=f"seeds per run, vmapped (default {seeds_default})")
-    p.add_argument("--seed", type=int, default=0,
-                   help="base random seed of every run (experiments.run --seed); another value gives other seeds (default 0)")
-    p.add_argument("--iterations", type=int, default=None, help="iterations per run (default: the env's, see README)")
-    p.add_argument("--num-envs", type=int, default=None, help="envs per seed (default: the env's)")
-    p.add_argument("--unroll-length", type=int, default=None, help="steps per env per iteration (default: the env's)")
+    flags.add(p, "seeds", seeds_default, what="seeds per run, one vmapped program")
+    flags.add(p, "seed", 0, what="base random seed of every run (experiments.run --seed); another value gives other seeds")
+    flags.add(p, "iterations", None, "the env's, see README", what="iterations per run")
+    flags.add(p, "num_envs", None, "the env's")
+    flags.add(p, "unroll_length", None, "the env's")
     p.add_argument("--demo-action-bound", type=common.finite_float, default=None, metavar="B",
                    help="passed to every run: clip expert actions to [-B, B] (default: the run's, 0.97 on MuJoCo tasks)")
     p.add_argument("--activation-coef", type=common.finite_float, default=None,
                    help="passed to every run: CAIRL's L2 on r_theta's pre-softplus output (default: the run's, 1e-4 on MuJoCo tasks)")
-    p.add_argument("--physics", default=None, metavar="PRESET",
-                   help="passed to every run: 'fast' or 'standard' physics (default: the run's, fast)")
+    flags.add(p, "physics", None, "the run's, fast")
     p.add_argument("--demo-actions", default=None, metavar="MODE",
                    help="passed to every run: the expert's 'mean' or 'sample'd actions in the demos (default: the run's, mean)")
     p.add_argument("--keep-falls", action="store_true", help="passed to every run: keep demo episodes that ended in a fall")
-    p.add_argument("--eval-episodes", type=int, default=20, help="evaluation episodes per seed (default 20)")
+    flags.add(p, "eval_episodes", 20)
     p.add_argument("--runs", default="runs", help="parent of the run directories (default runs)")
     p.add_argument("--out", default="docs/results", help="where the table and plot go (default docs/results)")
     p.add_argument("--tag", default="", help="suffix of the output names, e.g. _cpu (default none)")
@@ -114,8 +112,24 @@ def same_cell(flags_a, flags_b) -> bool:
     return strip(flags_a) == strip(flags_b)
 
 
+def training_curve(history_path: str, result: dict) -> dict:
+    """A cell's learning curve: {"return": [S, T] training episode returns, "env_steps": [T] env
+    steps of one seed after each iteration, "wall_s": [T] training seconds (compile included; NaN in
+    runs made before wall_s was recorded)}."""
+    import numpy as np
+
+    from experiments import run
+
+    history = run._read_history(history_path)
+    ret = history["episode_return"]
+    seeds, iterations = ret.shape
+    per_iteration = result["env_steps"] / max(1, result["iterations_done"] * seeds)
+    wall = history["wall_s"][0] if "wall_s" in history else np.full(iterations, np.nan)
+    return {"return": ret, "env_steps": np.arange(1, iterations + 1) * per_iteration, "wall_s": wall}
+
+
 def run_cells(cells, runs_dir: str, done=None, on_cell=None):
-    """cells: [(key, flags)] -> ({key: eval.json + run_dir, flags}, {key: [S, iterations] returns}),
+    """cells: [(key, flags)] -> ({key: eval.json + run_dir, flags}, {key: `training_curve`}),
     or the non-zero exit code of the first run that failed (the later cells are not run).
 
     done: {key: result} of cells finished before (a grid's JSON): a cell whose result was made with
@@ -132,7 +146,7 @@ def run_cells(cells, runs_dir: str, done=None, on_cell=None):
             results[key] = prior
             history = os.path.join(prior["run_dir"], "metrics.jsonl")
             if os.path.isfile(history):
-                curves[key] = run._read_history(history)["episode_return"]
+                curves[key] = training_curve(history, prior)
             if on_cell is not None:
                 on_cell(results, curves)
             continue
@@ -145,15 +159,15 @@ def run_cells(cells, runs_dir: str, done=None, on_cell=None):
         with open(os.path.join(run_dir, "eval.json")) as f:
             ev = json.load(f)
         results[key] = {**ev, "run_dir": run_dir, "flags": flags}
-        curves[key] = run._read_history(os.path.join(run_dir, "metrics.jsonl"))["episode_return"]
+        curves[key] = training_curve(os.path.join(run_dir, "metrics.jsonl"), results[key])
         if on_cell is not None:
             on_cell(results, curves)
     return results, curves
 
 
 def write_outputs(args, name: str, record: dict, markdown: str, curves: dict) -> str:
-    """Write <out>/<name><tag>.json (record), .md (markdown) and _curves.png (curves: {label: [S, T]
-    returns}); returns the path without extension."""
+    """Write <out>/<name><tag>.json (record), .md (markdown) and _curves.png (curves: {label:
+    `training_curve`}); returns the path without extension."""
     from experiments import common, plots
 
     os.makedirs(args.out, exist_ok=True)

@@ -106,24 +106,28 @@ def curves_against_steps(curves: dict, path: str, ylabel: str, title: str):
 
 
 def transfer_curves(curves: dict, path: str):
-    """curves: "env / algo" -> [S, N] training episode returns. One panel per env, one line per
-    algo (mean over seeds, band = min..max over seeds)."""
+    """curves: "env / algo" -> {"return": [S, N] training episode returns, "env_steps": [N],
+    "wall_s": [N]} (`experiments.grid.training_curve`). One column per env, against env steps (top)
+    and wall time (bottom); one line per algo: the mean over seeds, shaded between the seeds' min
+    and max."""
     envs = sorted({k.split(" / ")[0] for k in curves})
-    fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.4), squeeze=False)
-    for ax, env in zip(axes[0], envs):
-        for label, c in curves.items():
-            if label.split(" / ")[0] != env:
-                continue
-            c = np.asarray(c, np.float64)
-            x = np.arange(1, c.shape[1] + 1)
-            with warnings.catch_warnings():  # iterations in which no episode ended are NaN for every seed
-                warnings.simplefilter("ignore", RuntimeWarning)
-                ax.plot(x, np.nanmean(c, axis=0), lw=1.3, label=label.split(" / ")[1])
-                ax.fill_between(x, np.nanmin(c, axis=0), np.nanmax(c, axis=0), alpha=0.2)
-        ax.set_title(env)
-        ax.set_xlabel("iteration")
-        ax.set_ylabel("training episode return")
-        ax.legend(fontsize=8)
+    fig, axes = plt.subplots(2, len(envs), figsize=(5 * len(envs), 6.4), squeeze=False)
+    for col, env in enumerate(envs):
+        for row, (xkey, xlabel) in enumerate((("env_steps", "env steps (one seed)"),
+                                              ("wall_s", "wall time, s (compile included)"))):
+            ax = axes[row][col]
+            for label, c in curves.items():
+                if label.split(" / ")[0] != env:
+                    continue
+                ret, x = np.asarray(c["return"], np.float64), np.asarray(c[xkey], np.float64)
+                with warnings.catch_warnings():  # iterations in which no episode ended are NaN for every seed
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    ax.plot(x, np.nanmean(ret, axis=0), lw=1.3, label=label.split(" / ", 1)[1])
+                    ax.fill_between(x, np.nanmin(ret, axis=0), np.nanmax(ret, axis=0), alpha=0.2)
+            ax.set_title(env)
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel("training episode return")
+            ax.legend(fontsize=8)
     _save(fig, path)
 
 

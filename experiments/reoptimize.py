@@ -34,7 +34,7 @@ from typing import Callable, NamedTuple
 
 import envs_mjx
 from cairl_jax import methods
-from experiments import common
+from experiments import common, flags
 
 # The per-step regulariser the re-optimising learner adds to each kind of learned reward.
 REGULARISERS = {"cairl": methods.kl_to_uniform, "airl": methods.entropy_bonus, "gail": methods.entropy_bonus,
@@ -50,15 +50,14 @@ def build_parser() -> argparse.ArgumentParser:
                                                "action sizes as the run's")
     p.add_argument("--theta", type=common.finite_float, default=None, help="slope in degrees (slope tasks; default: the run's)")
     p.add_argument("--k", type=common.finite_float, default=None, help="crippled legs' range factor (crippled_ant; default: the run's)")
-    p.add_argument("--iterations", type=int, default=None,
-                   help="PPO iterations (default: as many as the run trained, the same env-step budget)")
-    p.add_argument("--num-envs", type=int, default=None, help="parallel envs (default: the run's)")
-    p.add_argument("--unroll-length", type=int, default=None, help="steps per env per iteration (default: the run's)")
+    flags.add(p, "iterations", None, "as many as the run trained, the same env-step budget", what="PPO iterations")
+    flags.add(p, "num_envs", None, "the run's")
+    flags.add(p, "unroll_length", None, "the run's")
     p.add_argument("--evals", type=int, default=10,
                    help="evaluations of the true return along training, for the curves (default 10)")
-    p.add_argument("--eval-episodes", type=int, default=None, help="episodes per evaluation (default: the run's)")
+    flags.add(p, "eval_episodes", None, "the run's", what="episodes per evaluation")
     p.add_argument("--no-oracle", action="store_true", help="skip PPO on the true reward")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    flags.add(p, "seed", 0)
     p.add_argument("--out", default=None, help="output directory (default RUN/reoptimize-<env>)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output directory")
     return p
@@ -178,7 +177,7 @@ def programs(args, rewards) -> Programs:
     from cairl_jax.types import Transition
 
     config, env, kind = args.config, common.make_env(args.config), rewards[0].kind
-    hp_run = {k: float(v) for k, v in args.hparams.items() if k in HParams._fields}
+    hp_run = {k: float(v) for k, v in args.hparams.items() if k in HParams._fields and v is not None}
     alpha = float(rewards[0].metadata.get("alpha", hp_run.get("alpha", 1.0)))
     hp = HParams(**{**hp_run, "alpha": alpha}).as_arrays()
     hp_oracle = HParams(**{**hp_run, "alpha": ORACLE_REWARD_SCALE}).as_arrays()

@@ -40,7 +40,7 @@ from cairl_jax.methods import METHODS
 from cairl_jax.methods import resolve as resolve_algo
 
 import envs_mjx
-from experiments import common
+from experiments import common, flags
 from experiments.rundir import RunDirectory, partial_dir
 
 CHOICE_ENVS = tuple(common.ENV_DEFAULTS)
@@ -67,13 +67,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--algo", default=None, help=f"method (default: cairl on goal tasks, cairl_softplus -- the "
                    f"paper's r_theta -- on MuJoCo tasks); one of: {algos}; or a method of your own as "
                    "package.module:name of a cairl_jax.methods.Method, e.g. examples.lsgail:LS_GAIL")
-    p.add_argument("--seeds", type=int, default=1, help="number of seeds, trained as one vmapped program (default 1)")
-    p.add_argument("--seed", type=int, default=0, help="base random seed; seed i uses split(PRNGKey(seed))[i] (default 0)")
-    p.add_argument("--iterations", type=int, default=None, help="training iterations (default: per env, see README)")
-    p.add_argument("--num-envs", type=int, default=None,
-                   help="parallel envs per seed (default: 64 for goal tasks, 512 for MuJoCo tasks)")
-    p.add_argument("--unroll-length", type=int, default=None,
-                   help="steps per env per iteration; num_envs*unroll_length = rollout batch (default 32)")
+    flags.add(p, "seeds", 1)
+    flags.add(p, "seed", 0)
+    flags.add(p, "iterations", None, "per env, see README")
+    flags.add(p, "num_envs", None, "64 for goal tasks, 512 for MuJoCo tasks")
+    flags.add(p, "unroll_length", None, "32")
     p.add_argument("--disc-rollouts", type=int, default=1, metavar="K",
                    help="the discriminators draw policy rows from this rollout and the K-1 before it (Table 3's "
                         "'discriminator rollouts' read as a replay; default 1: this rollout only)")
@@ -87,14 +85,13 @@ def build_parser() -> argparse.ArgumentParser:
                         "at its floor; not in the paper (default 1e-4 on MuJoCo tasks, 0 on goal tasks)")
     _add_demo_flags(p)
     common.add_training_flags(p)
-    p.add_argument("--eval-episodes", type=int, default=None,
-                   help="evaluation episodes per seed (default 500 goal tasks, 20 MuJoCo tasks)")
+    flags.add(p, "eval_episodes", None, "500 goal tasks, 20 MuJoCo tasks")
     p.add_argument("--video", action="store_true",
                    help="MuJoCo tasks: also write policy.gif, an animation of one episode of the final policy")
     p.add_argument("--time-budget", type=common.finite_float, default=None, metavar="SECONDS",
                    help="stop training at the first chunk boundary after SECONDS of wall time (compile included), "
                         "then evaluate and finish as usual; eval.json records the iterations done (default: none)")
-    p.add_argument("--chunk", type=int, default=10, help="iterations per jitted chunk between progress updates (default 10)")
+    flags.add(p, "chunk", 10)
     p.add_argument("--out", default="runs", help="parent directory of run directories (default runs)")
     p.add_argument("--name", default=None, help="run directory name (default <env>-<algo>-<timestamp>)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing run directory of the same name")
@@ -120,9 +117,7 @@ def _add_demo_flags(p) -> None:
                         "action, the expert acting as one; default) or 'sample' (actions drawn with its noise)")
     p.add_argument("--keep-falls", action="store_true",
                    help="keep generated demo episodes that ended in a fall (default: drop them and roll out more)")
-    p.add_argument("--physics", default=None, metavar="PRESET",
-                   help="MuJoCo tasks: the simulation preset, 'fast' (brax's MJX models; default) or 'standard' "
-                        "(Gymnasium v4's model files, as far as MJX allows); demos are generated under the same one")
+    flags.add(p, "physics", None, "fast; demos are generated under the same one")
     p.add_argument("--demo-action-bound", type=common.finite_float, default=None, metavar="B",
                    help="clip the expert's actions to [-B, B] before training, 0 < B <= 1; 1 keeps them as recorded "
                         "(default 0.97 on MuJoCo tasks, whose experts act at the tanh bounds; 1 on goal tasks)")
@@ -438,17 +433,21 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
 def _train(args, config, hparams, expert, rd, meta, states, start):
     """common.train_seeds with metrics.jsonl written after every chunk and rd's checkpoints."""
     jl_path = rd.path("metrics.jsonl")
+    wall = {"before": 0.0, "chunk_start": time.perf_counter()}  # wall_s: training seconds, compile included
     if rd.resuming:
-        _truncate_jsonl(jl_path, start)
+        wall["before"] = _truncate_jsonl(jl_path, start)
     after_chunk = rd.after_chunk(meta, config.num_iterations, args.chunk, args.checkpoint_every, args.time_budget)
     with open(jl_path, "a" if rd.resuming else "w") as jl:
         def on_chunk(first, metrics):
-            names = sorted(metrics)
-            for i in range(next(iter(metrics.values())).shape[1]):
+            names, n = sorted(metrics), next(iter(metrics.values())).shape[1]
+            now = time.perf_counter()
+            for i in range(n):  # a chunk's seconds spread evenly over its iterations
+                elapsed = wall["before"] + (now - wall["chunk_start"]) * (i + 1) / n
                 for s in range(args.seeds):
-                    row = {"iteration": first + i + 1, "seed": s,
+                    row = {"iteration": first + i + 1, "seed": s, "wall_s": round(elapsed, 3),
                            **{k: common.finite_or_none(metrics[k][s, i]) for k in names}}
                     jl.write(json.dumps(row) + "\n")
+            wall["before"], wall["chunk_start"] = wall["before"] + now - wall["chunk_start"], now
             jl.flush()
 
         return common.train_seeds(
@@ -509,13 +508,15 @@ def _make_expert(args):
     return expert, demos
 
 
-def _truncate_jsonl(path, last_iteration):
-    """Drops metrics rows after `last_iteration` (written after the checkpoint the run resumes from)."""
+def _truncate_jsonl(path, last_iteration) -> float:
+    """Drops metrics rows after `last_iteration` (written after the checkpoint the run resumes from);
+    returns the wall_s of the last row kept (0 if none), where the resumed run's clock goes on."""
     lines = []
     if os.path.exists(path):
         with open(path) as f:
             lines = [line for line in f if line.strip() and json.loads(line)["iteration"] <= last_iteration]
     common.write_atomic(path, "".join(lines))
+    return float(json.loads(lines[-1]).get("wall_s") or 0.0) if lines else 0.0
 
 
 def _read_history(path):

@@ -3,10 +3,13 @@
     python -m experiments.sweep --env multigoal --algo cairl --seeds 32
     python -m experiments.sweep --env multigoal_asym --algo cairl,airl --seeds 5 --grid alpha=0.1,1,10
     python -m experiments.sweep --env multigoal --seeds 32 --shard seeds   # lanes over all local devices
+    python -m experiments.sweep --env slope_hopper --algo cairl_softplus --seeds 5 --grid theta=1,5,10,15
 
 Every (seed, grid value) pair is one lane of a single `jax.vmap`ped training program; each lane
 trains at the task's `experiments.run` defaults (envs, unroll, iterations) unless a flag says
-otherwise. Prints a line per grid value (goal tasks: episode length, right-side ratio, success; MuJoCo tasks: return,
+otherwise. A grid over a task parameter (theta, k) trains each lane in its own tilted / crippled
+env, still one compiled program: the env takes the value as data (`envs_mjx` `with_task_param`).
+Prints a line per grid value (goal tasks: episode length, right-side ratio, success; MuJoCo tasks: return,
 per-seed returns, episode length, normalised return, distance) and writes --json if given.
 """
 from __future__ import annotations
@@ -17,7 +20,12 @@ import sys
 
 from cairl_jax.config import Config, HParams
 from cairl_jax.methods import METHODS
-from experiments import common
+from experiments import common, flags
+
+
+# Task parameters a grid may vary as data, one value per lane in one program (HParams.task_param).
+TASK_FIELDS = ("theta", "k")
+SWEEPABLE = tuple(f for f in HParams._fields if f != "task_param") + TASK_FIELDS
 
 
 def parse(argv=None):
@@ -25,17 +33,17 @@ def parse(argv=None):
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default="multigoal", help=f"task; one of {', '.join(common.ENV_DEFAULTS)}")
     p.add_argument("--algo", default="cairl", help=f"comma-separated methods from: {', '.join(METHODS)}")
-    p.add_argument("--seeds", type=int, default=4, help="seeds per grid value (default 4)")
+    flags.add(p, "seeds", 4, what="seeds per grid value, all lanes one vmapped program")
     p.add_argument("--grid", default=None,
-                   help=f"one float hyperparameter and its values, e.g. alpha=0.1,1,10; fields: {', '.join(HParams._fields)}")
-    p.add_argument("--iterations", type=int, default=None, help="iterations (default: per env, as experiments.run)")
-    p.add_argument("--num-envs", type=int, default=None, help="envs per lane (default: per env, as experiments.run)")
-    p.add_argument("--unroll-length", type=int, default=None,
-                   help="steps per env per iteration (default: per env, as experiments.run)")
-    p.add_argument("--chunk", type=int, default=10, help="iterations per jitted chunk between progress updates (default 10)")
-    p.add_argument("--eval-episodes", type=int, default=200, help="evaluation episodes per lane (default 200)")
-    p.add_argument("--physics", default=None, metavar="PRESET",
-                   help="MuJoCo tasks: 'fast' (default) or 'standard' physics; the demos are generated under it too")
+                   help="one float hyperparameter and its values, e.g. alpha=0.1,1,10, or a task parameter (theta on "
+                        "slope_hopper / slope_walker2d, k on crippled_ant), each lane in its own env of one program; "
+                        f"fields: {', '.join(SWEEPABLE)}")
+    flags.add(p, "iterations", None, "per env, as experiments.run")
+    flags.add(p, "num_envs", None, "per env, as experiments.run", what="parallel envs per lane")
+    flags.add(p, "unroll_length", None, "per env, as experiments.run")
+    flags.add(p, "chunk", 10)
+    flags.add(p, "eval_episodes", 200, what="evaluation episodes per lane")
+    flags.add(p, "physics", None, "fast; the demos are generated under it too")
     common.add_training_flags(p)
     p.add_argument("--json", default=None, help="write the results to this JSON file")
     p.add_argument("--shard", choices=("none", "seeds", "envs"), default="none",
@@ -60,47 +68,106 @@ def parse(argv=None):
     for flag in ("seeds", "eval_episodes", "iterations", "num_envs", "unroll_length", "chunk"):
         if getattr(args, flag) < 1:
             p.error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
-    args.field, args.values = None, [None]
+    args.field, args.values, args.label = None, [None], None
     if args.grid:
         field, _, vals = args.grid.partition("=")
-        if field not in HParams._fields:
-            p.error(f"--grid: unknown field {field!r}; valid: {', '.join(HParams._fields)}")
+        if field not in SWEEPABLE:
+            p.error(f"--grid: unknown field {field!r}; valid: {', '.join(SWEEPABLE)}")
         try:
             args.values = [float(v) for v in vals.split(",")]
         except ValueError:
             p.error(f"--grid: values must be comma-separated floats, got {vals!r}")
         if not args.values or any(not (0 <= v < float("inf")) for v in args.values):
             p.error(f"--grid: need at least one value, each finite and non-negative, got {vals!r}")
-        args.field = field
+        args.field, args.label = field, field
+        if field in TASK_FIELDS:
+            _check_task_grid(p, args, field)
+            args.field = "task_param"
     return args
+
+
+def _check_task_grid(p, args, field) -> None:
+    """--grid theta=... / k=...: the env has that parameter, each value is valid for it, --theta /
+    --k is not also given; exits 2 naming the flag otherwise."""
+    import envs_mjx
+
+    built = envs_mjx.make(args.env, **{**common.env_params(args.env, args.physics), **args.task_params})
+    if built.task_param_name != field:
+        has = {"theta": "slope_hopper, slope_walker2d", "k": "crippled_ant"}[field]
+        p.error(f"--grid: {args.env} has no task parameter {field!r} to vary (it has: {built.task_param_name}); "
+                f"{field} belongs to {has}")
+    if getattr(args, field, None) is not None:
+        p.error(f"--grid {field}=... and --{field} exclude each other (the grid sets {field} per lane)")
+    for v in args.values:
+        try:
+            envs_mjx.make(args.env, **{field: v})
+        except ValueError as e:
+            p.error(f"--grid {field}={v:g}: {e}")
+
+
+def _lanes(args):
+    """(hparams, their vmap axes, keys) of the lanes: every (grid value, seed) pair, value-major; the
+    seeds' keys are the same for every value."""
+    import jax
+    import jax.numpy as jnp
+
+    base = common.default_hparams(args.env)
+    keys = jnp.tile(jax.random.split(jax.random.PRNGKey(0), args.seeds), (len(args.values), 1))
+    if not args.field:
+        return base.as_arrays(), None, keys
+    vals = jnp.repeat(jnp.asarray(args.values, jnp.float32), args.seeds)
+    axes = HParams(*[0 if f == args.field else None for f in HParams._fields])
+    return base.as_arrays()._replace(**{args.field: vals}), axes, keys
+
+
+def _expert_summary(args, demos):
+    """(the expert's summary, the return a MuJoCo lane is normalised by): the expert's own mean-action
+    return where it was evaluated, as experiments.run does, else the demos'; NaN for a transfer task,
+    whose reward is its own; None on goal tasks."""
+    if args.env in common.GOAL_TASKS:
+        return common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None]), None
+    summary = common.mujoco_expert_summary(demos)
+    if common.env_defaults(args.env)["source"] != args.env:
+        summary["reference_return"], summary["reference"] = None, "none (a transfer task's own reward)"
+        return summary, float("nan")
+    summary["reference_return"], summary["reference"] = (
+        common.expert_reference_return(args.env, args.physics) or (summary["return_mean"], "the demos' mean return"))
+    return summary, summary["reference_return"]
+
+
+def _summary_row(ev, sl, goal_task, reference):
+    """(JSON row, printed text) of the lanes `sl` of an evaluation."""
+    import numpy as np
+
+    if goal_task:
+        s = common.multigoal_summary(np.asarray(ev["length"][sl]), np.asarray(ev["goal_index"][sl]))
+        return s, (f"len {s['episode_length_mean']:7.2f} ± {s['episode_length_std']:6.2f}  right "
+                   f"{s['right_ratio']:.3f} ± {s['right_ratio_seed_std']:.3f}  success {s['success']:.3f}  "
+                   f"goals {' '.join(f'{g:.2f}' for g in s['goal_shares'])}  by seed "
+                   + " ".join("/".join(f"{g:.2f}" for g in seed) for seed in s["seed_goal_shares"]))
+    x = np.asarray(ev["x_position"][sl]) if "x_position" in ev else None
+    s = common.mujoco_summary(np.asarray(ev["return"][sl]), np.asarray(ev["length"][sl]), reference, x)
+    s["seed_returns"] = [float(r) for r in np.asarray(ev["return"][sl]).mean(axis=1)]
+    return s, (f"return {s['return_mean']:8.1f} ± {s['return_std']:6.1f}  seeds "
+               f"{' '.join(f'{r:.1f}' for r in s['seed_returns'])}  len {s['length_mean']:6.1f}  "
+               f"normalised {s['normalized_return']:.3f}" + (f"  distance {s['distance_mean']:.2f}" if x is not None else ""))
 
 
 def main(argv=None) -> int:
     args = parse(argv)
     import jax
-    import jax.numpy as jnp
-    import numpy as np
 
     from cairl_jax import sharding
 
     defaults = common.env_defaults(args.env)
     expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000), defaults["demos"], physics=args.physics,
                                        task_params=args.task_params)
-    n_vals = len(args.values)
-    lanes = n_vals * args.seeds
-    base = common.default_hparams(args.env)
-    if args.field:
-        vals = jnp.repeat(jnp.asarray(args.values, jnp.float32), args.seeds)  # lane = value-major
-        hp = base.as_arrays()._replace(**{args.field: vals})
-        axes = HParams(*[0 if f == args.field else None for f in HParams._fields])
-    else:
-        hp, axes = base.as_arrays(), None
-    keys = jnp.tile(jax.random.split(jax.random.PRNGKey(0), args.seeds), (n_vals, 1))
+    lanes = len(args.values) * args.seeds
+    hp, axes, keys = _lanes(args)
     goal_task = args.env in common.GOAL_TASKS
-    expert_summary = (common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None]) if goal_task
-                      else common.mujoco_expert_summary(demos))
+    expert_summary, reference = _expert_summary(args, demos)
     out = {"env": args.env, "iterations": args.iterations, "num_envs": args.num_envs, "unroll_length": args.unroll_length,
-           "seeds": args.seeds, "field": args.field, "physics": args.physics, "env_params": args.task_params,
+           "seeds": args.seeds, "field": args.label, "physics": args.physics, "env_params": args.task_params,
            **common.ppo_config_fields(args),
            "values": args.values, "expert": expert_summary, "results": {}}
     shard = None if args.shard == "none" else args.shard
@@ -115,7 +182,8 @@ def main(argv=None) -> int:
     for algo in args.algo:
         config = Config(env=args.env, algo=algo, num_iterations=args.iterations, policy=defaults["policy"],
                         num_envs=args.num_envs, unroll_length=args.unroll_length, **common.ppo_config_fields(args),
-                        env_params=tuple({**common.env_params(args.env, args.physics), **args.task_params}.items()))
+                        env_params=tuple({**common.env_params(args.env, args.physics), **args.task_params}.items()),
+                        vary_task_param=args.field == "task_param")
         # the training loop of experiments.run: jitted chunks of --chunk iterations with a progress line
         # (the trainer's state carries its keys, so the result is that of one call)
         functions = common.make_seed_functions(config, lanes, shard=shard, method=METHODS[algo], keys=keys,
@@ -127,24 +195,9 @@ def main(argv=None) -> int:
         rows = []
         for i, v in enumerate(args.values):
             sl = slice(i * args.seeds, (i + 1) * args.seeds)
-            label = f"{args.field}={v:g}" if args.field else "-"
-            if goal_task:
-                s = common.multigoal_summary(np.asarray(ev["length"][sl]), np.asarray(ev["goal_index"][sl]))
-                text = (f"len {s['episode_length_mean']:7.2f} ± {s['episode_length_std']:6.2f}  right "
-                        f"{s['right_ratio']:.3f} ± {s['right_ratio_seed_std']:.3f}  success {s['success']:.3f}  "
-                        f"goals {' '.join(f'{g:.2f}' for g in s['goal_shares'])}  by seed "
-                        + " ".join("/".join(f"{g:.2f}" for g in seed) for seed in s["seed_goal_shares"]))
-            else:
-                x = np.asarray(ev["x_position"][sl]) if "x_position" in ev else None
-                s = common.mujoco_summary(np.asarray(ev["return"][sl]), np.asarray(ev["length"][sl]),
-                                          expert_summary["return_mean"], x)
-                s["seed_returns"] = [float(r) for r in np.asarray(ev["return"][sl]).mean(axis=1)]
-                text = (f"return {s['return_mean']:8.1f} ± {s['return_std']:6.1f}  seeds "
-                        f"{' '.join(f'{r:.1f}' for r in s['seed_returns'])}  len {s['length_mean']:6.1f}  "
-                        f"normalised {s['normalized_return']:.3f}"
-                        + (f"  distance {s['distance_mean']:.2f}" if x is not None else ""))
-            rows.append({"value": v, **s})
-            print(f"{algo:15s} {label:14s} {text}", flush=True)
+            row, text = _summary_row(ev, sl, goal_task, reference)
+            rows.append({"value": v, **row})
+            print(f"{algo:15s} {f'{args.label}={v:g}' if args.field else '-':14s} {text}", flush=True)
         out["results"][algo] = {"rows": rows, "wall_s_incl_compile": wall, "lanes": lanes}
         print(f"{algo}: {lanes} lanes x {args.iterations} iterations in {wall:.1f} s (compile included)", flush=True)
     out["meta"] = {"date": datetime.date.today().isoformat(), "jax": jax.__version__,

@@ -18,7 +18,7 @@ import platform
 import sys
 
 from cairl_jax.config import Config
-from experiments import common
+from experiments import common, flags
 
 ENV = "multigoal_asym"
 # Paper row name -> our algo name.
@@ -54,15 +54,14 @@ def seed_label(shares) -> str:
 def parse(argv=None):
     p = argparse.ArgumentParser(prog="python -m experiments.table2", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--seeds", type=int, default=10, help="seeds per method (default 10)")
-    p.add_argument("--iterations", type=int, default=None, help="iterations per run (default: the env's, see README)")
-    p.add_argument("--eval-episodes", type=int, default=200, help="evaluation episodes per seed (default 200)")
+    flags.add(p, "seeds", 10, what="seeds per method, one vmapped program")
+    flags.add(p, "iterations", None, "the env's, see README")
+    flags.add(p, "eval_episodes", 200)
     p.add_argument("--methods", default=",".join(ROWS), help=f"comma-separated paper row names (default all: {','.join(ROWS)})")
     p.add_argument("--out", default="docs/results", help="output directory (default docs/results)")
     p.add_argument("--tag", default=None, help="write table2_<tag>.md/.json/_curves.png instead of table2.*")
-    p.add_argument("--num-envs", type=int, default=None, help="envs per seed (default: the task's, 64)")
-    p.add_argument("--unroll-length", type=int, default=None,
-                   help="steps per env per iteration (default: the task's, 32; the paper's PPO: 1 x 2048)")
+    flags.add(p, "num_envs", None, "the task's, 64")
+    flags.add(p, "unroll_length", None, "the task's, 32; the paper's PPO: 1 x 2048")
     common.add_training_flags(p, transfer_params=False)
     args = p.parse_args(argv)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]

@@ -130,16 +130,21 @@ def normalised_scores(args, results, n):
     return aggregate.score_matrices(per_seed, args.envs)
 
 
-def write_profiles(args, results, base) -> list:
-    """<base>_profile_d<n>.png for each demos count with an aggregate: the paths written."""
+def write_profiles(args, results, base, memo=None) -> list:
+    """<base>_profile_d<n>.png for each demos count with an aggregate: the paths written. memo: a
+    dict kept across calls; a profile whose scores have not changed since is not drawn again."""
     if not aggregate.rliable_available():
         return []
+    memo = {} if memo is None else memo
     paths = []
     for n in args.demos:
         scores, tasks = normalised_scores(args, results, n)
         if scores:
             paths.append(f"{base}_profile_d{n}.png")
-            aggregate.plot_profiles(scores, paths[-1], f"Table 4, {n} demos: {', '.join(tasks)} x {args.seeds} seeds")
+            key = ("profile", n, aggregate.scores_key(scores))
+            if memo.get(key) != paths[-1] or not os.path.isfile(paths[-1]):
+                aggregate.plot_profiles(scores, paths[-1], f"Table 4, {n} demos: {', '.join(tasks)} x {args.seeds} seeds")
+                memo[key] = paths[-1]
     return paths
 
 
@@ -165,14 +170,16 @@ def main(argv=None) -> int:
              for n in args.demos for env in args.envs for algo in args.algos]
     meta = grid.meta("experiments.table4", argv)
 
+    memo = {}  # the bootstrap aggregates of score sets already computed (the table is rewritten per cell)
+
     def write(results, curves, gym=None):  # after every cell: the table so far, cells not run shown as such
         record = {"meta": meta, "paper": {str(n): rows for n, rows in PAPER.items()},
                   "runs": [{"demos": n, "env": e, "algo": a, **r,
                             **({"gymnasium": gym["cells"][(n, e, a)]} if gym else {})} for (n, e, a), r in results.items()],
                   **({"gymnasium_expert": gym["expert"]} if gym else {})}
-        base = grid.write_outputs(args, "table4", record, table(args, results, meta, gym),
+        base = grid.write_outputs(args, "table4", record, table(args, results, meta, gym, memo),
                                   {f"{e} / {a} / {n} demos": c for (n, e, a), c in curves.items()})
-        write_profiles(args, results, base)
+        write_profiles(args, results, base, memo)
         return base
 
     done = grid.run_cells(cells, args.runs, done=previous_cells(args), on_cell=write)
@@ -185,7 +192,7 @@ def main(argv=None) -> int:
     return 0
 
 
-def table(args, results, meta, gym=None) -> str:
+def table(args, results, meta, gym=None, memo=None) -> str:
     """The markdown table: per demos count, ours and (where the paper has the cell) the paper's."""
     lines = ["# Table 4 (imitation benchmark)", "",
              f"`{meta['command']}` on {meta['device']} ({meta['machine']}), {meta['date']}.", "",
@@ -221,7 +228,7 @@ def table(args, results, meta, gym=None) -> str:
                 lines.append(f"| {row} (paper) | " + " | ".join(
                     "{:.1f} ± {:.0f}".format(*paper[row][e]) for e in args.envs) + " |")
         lines.append("")
-        lines += aggregate.iqm_lines(*normalised_scores(args, results, n))
+        lines += aggregate.iqm_lines(*normalised_scores(args, results, n), memo=memo)
         if gym:
             lines += [f"### In Gymnasium v4 (MuJoCo C), {n} expert episodes", "",
                       f"Mean actions, {args.gym_episodes} episodes per seed's policy; in brackets over the shipped "

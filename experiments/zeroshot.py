@@ -18,7 +18,7 @@ import argparse
 import os
 import sys
 
-from experiments import common, grid
+from experiments import common, flags, grid
 from experiments.transfer import TRANSFER_ENVS
 
 
@@ -28,11 +28,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--envs", default=",".join(TRANSFER_ENVS),
                    help=f"comma-separated target tasks, of {', '.join(TRANSFER_ENVS)} (default all)")
     p.add_argument("--episodes", type=int, default=20, help="evaluation episodes per env (default 20)")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the episodes (default 0)")
+    flags.add(p, "seed", 0, what="random seed of the episodes")
     p.add_argument("--actions", default="mean", metavar="MODE",
                    help="the expert's 'mean' action (default; as it acts in the demos) or 'sample'd actions")
-    p.add_argument("--physics", default="fast", metavar="PRESET",
-                   help="'fast' (brax's MJX models; default) or 'standard' (Gymnasium v4's models)")
+    flags.add(p, "physics", "fast")
     p.add_argument("--out", default=None, help="directory for zeroshot<tag>.md / .json (default: print only)")
     p.add_argument("--tag", default="", help="suffix of the output names, e.g. _cpu (default none)")
     return p

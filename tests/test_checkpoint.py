@@ -89,7 +89,7 @@ def _saved_leaves(store, step):
 def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path, capsys):
     """`python -m experiments.run` on multigoal (CPU): --iterations 4 straight, vs --iterations 2 and
     then `--resume <that finished dir> --force --iterations 4`, write the same metrics.jsonl and
-    metrics.csv (byte for byte), the same eval.json (but for its wall time) and a final checkpoint
+    metrics.csv (byte for byte but for the wall_s clock, which goes on across the resume), the same eval.json (but for its wall time) and a final checkpoint
     with bitwise-equal leaves. In-process, with TINY_FLAGS like the other CLI-level tests here, so
     its programs (init, the 1-iteration chunk, evaluate) come from the persistent compile cache."""
     def argv(name, iterations):
@@ -100,10 +100,20 @@ def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path, capsys):
     assert run.main(["--resume", str(tmp_path / "split"), "--force", "--iterations", "4"]) == 0
     straight, split = tmp_path / "straight", tmp_path / "split"
     assert sorted(os.listdir(tmp_path)) == ["split", "straight"]  # no .partial left
+    def without_wall(text, csv=False):  # wall_s, the training clock, is the one column that may differ
+        if csv:
+            lines = [line.split(",") for line in text.splitlines()]
+            col = lines[0].index("wall_s")
+            return [line[:col] + line[col + 1:] for line in lines]
+        return [{k: v for k, v in json.loads(line).items() if k != "wall_s"} for line in text.splitlines()]
+
     for name in ("metrics.jsonl", "metrics.csv"):
-        assert (straight / name).read_text() == (split / name).read_text(), name
+        assert without_wall((straight / name).read_text(), name.endswith("csv")) == without_wall(
+            (split / name).read_text(), name.endswith("csv")), name
     rows = [json.loads(line) for line in (split / "metrics.jsonl").read_text().splitlines()]
     assert [r["iteration"] for r in rows] == [1, 2, 3, 4]
+    walls = [r["wall_s"] for r in rows]  # the resumed run's clock goes on from where the first stopped
+    assert all(w > 0 for w in walls) and walls == sorted(walls)
     ev_straight, ev_split = (json.loads((d / "eval.json").read_text()) for d in (straight, split))
     assert ev_straight.pop("train_seconds") >= 0 and ev_split.pop("train_seconds") >= 0
     assert ev_straight == ev_split

@@ -306,6 +306,29 @@ def test_sweep_lanes_train_at_the_tasks_run_defaults_and_bad_sizes_exit_2(capsys
         assert e.value.code == 2 and flag in capsys.readouterr().err
 
 
+def test_sweep_grid_over_theta_or_k_is_validated_and_becomes_task_param_lanes(capsys):
+    """--grid theta=... (slope tasks) / k=... (crippled_ant) vary HParams.task_param per lane; a task
+    without that parameter, a value the task rejects, or --theta beside the grid exit 2 naming it."""
+    import numpy as np
+
+    from experiments import sweep
+
+    args = sweep.parse(["--env", "slope_hopper", "--grid", "theta=1,7.5,15", "--seeds", "2"])
+    assert (args.field, args.label, args.values) == ("task_param", "theta", [1.0, 7.5, 15.0])
+    hp, axes, keys = sweep._lanes(args)
+    np.testing.assert_array_equal(hp.task_param, [1, 1, 7.5, 7.5, 15, 15])
+    assert axes.task_param == 0 and axes.alpha is None
+    assert sweep.parse(["--env", "crippled_ant", "--grid", "k=0.25,1"]).field == "task_param"
+    for argv, message in [(["--env", "hopper", "--grid", "theta=3"], "hopper has no task parameter 'theta'"),
+                          (["--env", "slope_hopper", "--grid", "theta=30"], "--grid theta=30: theta must be in [1, 15]"),
+                          (["--env", "crippled_ant", "--grid", "k=0.3"], "--grid k=0.3: k must be one of"),
+                          (["--env", "slope_hopper", "--grid", "theta=3", "--theta", "4"], "exclude each other"),
+                          (["--env", "hopper", "--grid", "task_param=3"], "--grid: unknown field 'task_param'")]:
+        with pytest.raises(SystemExit) as e:
+            sweep.parse(argv)
+        assert e.value.code == 2 and message in capsys.readouterr().err, argv
+
+
 def test_env_param_and_ppo_flags_reach_the_config_or_exit_2_naming_the_item(capsys):
     """--env-param NAME=VALUE is typed like the task parameter's default and lands in the env params;
     the PPO / target flags land in the Config fields; bad items exit 2 naming what is wrong."""

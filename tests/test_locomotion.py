@@ -231,10 +231,12 @@ def test_mjx_matches_mujoco_c_with_a_converged_solver(compiled, name):
     u.mjx_model = mjx.put_model(u.mj_model)
     errors, touched = _max_qvel_error(env, jax.jit(env.reset), jax.jit(env.step), CONVERGED_STEPS[name])
     assert errors.max() < 1e-2 and touched
-    # ... and at the task's own setting they agree over the first 10 steps.
+    # ... and at the task's own setting they agree over the first 10 steps. crippled_ant, whose start
+    # pose lies (just) inside its joint limits, meets the floor at step 8-10, where one Newton
+    # iteration (fast preset) lets MJX and C part by 2.1e-2 (2026-12-17; 1e-4 with the converged solver).
     c = compiled(name)
     errors, _ = _max_qvel_error(c.env, c.reset, c.step, 10)
-    assert errors.max() < 1e-2
+    assert errors.max() < {"crippled_ant": 3e-2}.get(name, 1e-2)
 
 
 def test_slope_floor_orientation_and_passive_ball_rolls_downhill():
@@ -336,7 +338,12 @@ def test_crippled_ant_geometry_and_ranges(k):
     # The other two legs are untouched.
     np.testing.assert_allclose(model.geom_size[-4:], base.geom_size[-4:])
     env = loco.crippled_ant(k)
+    # every hinge has its (shrunk) range as bounds, and the start pose lies inside them
+    hinges = [model.jnt_qposadr[j] for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+    np.testing.assert_array_equal(np.stack([env._joint_lo, env._joint_hi])[:, hinges], model.jnt_range[1:].T)
     assert np.all(env.init_qpos >= env._joint_lo) and np.all(env.init_qpos <= env._joint_hi)
+    # ... which moved the ankles out of qpos0 = 0 (outside Ant's [30, 70] degree range) onto their bound
+    assert np.any(env.init_qpos != model.qpos0)
 
 
 def test_fused_ant_is_the_same_body():
@@ -410,3 +417,51 @@ def test_trainer_runs_one_iteration_on_hopper(tiny_config):
     for leaf in jax.tree_util.tree_leaves(state.params):
         assert np.all(np.isfinite(np.asarray(leaf)))
     assert state.envs.state.obs.shape == (4, 11)
+
+
+def _model_arrays(env):
+    u = env.unwrapped
+    m = u.mjx_model
+    return {"geom_quat": m.geom_quat, "jnt_range": m.jnt_range, "actuator_ctrlrange": m.actuator_ctrlrange,
+            "tan_slope": u._tan_slope, "joint_lo": u._joint_lo, "joint_hi": u._joint_hi, "init_qpos": u._init_qpos}
+
+
+@pytest.mark.parametrize("name, field, built, other", [("slope_hopper", "theta", 5.0, 12.0),
+                                                       ("slope_walker2d", "theta", 5.0, 1.0),
+                                                       ("crippled_ant", "k", 0.5, 0.25)])
+def test_a_task_parameter_as_data_is_the_env_built_with_it(name, field, built, other):
+    """with_task_param(v) replaces exactly the model arrays that building the task with v changes;
+    NaN keeps the env as built; both under jit, as a lane of a vmapped program would see them."""
+    env, target = envs_mjx.make(name, **{field: built}), envs_mjx.make(name, **{field: other})
+    assert env.task_param_name == field
+    varied = jax.jit(lambda v: _model_arrays(env.with_task_param(v)))
+    for k, v in varied(other).items():
+        np.testing.assert_allclose(np.asarray(v, np.float32), np.asarray(_model_arrays(target)[k], np.float32),
+                                   rtol=1e-6, atol=1e-6, err_msg=k)
+    for k, v in varied(np.nan).items():
+        np.testing.assert_array_equal(np.asarray(v, np.float32), np.asarray(_model_arrays(env)[k], np.float32),
+                                      err_msg=k)
+    plain = envs_mjx.make("hopper")
+    assert plain.with_task_param(3.0) is plain and plain.task_param_name is None
+
+
+def test_lanes_of_one_program_roll_out_in_their_own_tilted_env():
+    """rollout.unroll with a per-lane task parameter, vmapped over lanes [12, NaN], gives the 12 lane the
+    transitions of the env built with theta 12 (5 steps: vmapped numerics agree to 1e-5)."""
+    from cairl_jax import normalization, rollout
+    from cairl_jax.networks import tanh_gaussian_policy
+
+    env5, env12 = envs_mjx.make("slope_hopper", theta=5.0), envs_mjx.make("slope_hopper", theta=12.0)
+    policy = tanh_gaussian_policy(env5.action_size, (8,))
+    params, stats = policy.init(jax.random.PRNGKey(0), env5.observation_size), normalization.init(env5.observation_size)
+    key = jax.random.PRNGKey(1)
+
+    def roll(env, task_param):
+        carry = rollout.init_envs(env, key, 3, task_param)
+        return rollout.unroll(env, policy, params, stats, carry, key, 5, task_param)[1]
+
+    lanes = jax.jit(jax.vmap(lambda p: roll(env5, p)))(jnp.array([12.0, jnp.nan]))
+    alone = jax.jit(lambda: roll(env12, None))()  # (the NaN lane's env is env5 bitwise: the test above)
+    np.testing.assert_allclose(lanes.next_obs[0], alone.next_obs, atol=1e-5)
+    np.testing.assert_allclose(lanes.reward[0], alone.reward, atol=1e-5)
+    assert np.max(np.abs(lanes.next_obs[0] - lanes.next_obs[1])) > 1e-3  # the two lanes' floors differ

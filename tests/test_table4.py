@@ -49,7 +49,7 @@ def fake_run(monkeypatch):
         with open(os.path.join(run_dir, "metrics.jsonl"), "w") as f:
             for it in (1, 2):
                 for seed, r in enumerate(returns):
-                    f.write(json.dumps({"iteration": it, "seed": seed, "episode_return": r}) + "\n")
+                    f.write(json.dumps({"iteration": it, "seed": seed, "wall_s": 1.5 * it, "episode_return": r}) + "\n")
         for seed in range(len(returns)):  # each seed "learnt" the expert itself
             shutil.copy(common.expert_path(common.env_defaults(env)["source"]),
                         os.path.join(run_dir, common.artifact_name("policy", seed, len(returns))))
@@ -153,3 +153,16 @@ def test_the_oracle_row_is_ppo_on_the_true_reward_at_the_same_budget(fake_run, t
     assert strip(gail) == strip(oracle)  # the same budget, seeds and flags otherwise
     ref, _ = common.expert_reference_return("hopper")
     assert f"| oracle | 1.5 ± 0.5 ({1.5 / ref:.2f}) |" in (out / "table4.md").read_text()
+
+
+def test_a_cells_curve_is_against_env_steps_of_one_seed_and_wall_time(fake_run, tmp_path):
+    from experiments import grid
+
+    table4.main(["--envs", "hopper", "--algos", "gail", "--demos", "4", "--seeds", "2", "--iterations", "2",
+                 "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")])
+    (run_dir,) = [d for d in (tmp_path / "runs").iterdir()]
+    ev = json.loads((run_dir / "eval.json").read_text())  # 128 env steps over 2 iterations x 2 seeds
+    curve = grid.training_curve(str(run_dir / "metrics.jsonl"), ev)
+    assert curve["return"].tolist() == [[10.0, 10.0], [30.0, 30.0]]
+    assert curve["env_steps"].tolist() == [32.0, 64.0] and curve["wall_s"].tolist() == [1.5, 3.0]
+    assert (tmp_path / "out" / "table4_curves.png").stat().st_size > 1000

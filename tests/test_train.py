@@ -151,3 +151,29 @@ def test_timeouts_as_terminals_turn_time_limit_cuts_into_terminals(tiny_config, 
     assert float(jnp.sum(cut.traj.truncated)) == 0.0
     assert float(jnp.min(cut.expert_rows.terminated)) == 1.0 and float(jnp.min(plain.expert_rows.terminated)) == 0.0
     assert float(jnp.sum(cut.expert_rows.truncated)) == 0.0 and float(jnp.min(plain.expert_rows.truncated)) == 1.0
+
+
+def test_lanes_take_their_task_parameter_from_the_hparams():
+    """With config.vary_task_param, lane i of one vmapped init starts in the env built with
+    hparams.task_param[i] (NaN: the env of env_params) and keeps that value in its state."""
+    import dataclasses
+
+    from cairl_jax.types import Transition
+
+    config = Config(env="slope_hopper", algo="gail", num_envs=4, unroll_length=4, policy="gaussian",
+                    env_params=(("theta", 5.0),), vary_task_param=True)
+    env = envs_mjx.make("slope_hopper", theta=5.0)
+    expert = Transition(*(jnp.zeros((8,) + s) for s in [(env.observation_size,), (env.action_size,), (),
+                                                         (env.observation_size,), (), (), ()]), extras={})
+    hp = HParams().as_arrays()
+    lanes = hp._replace(task_param=jnp.array([12.0, jnp.nan]))
+    axes = HParams(*[0 if f == "task_param" else None for f in HParams._fields])
+    key = jax.random.PRNGKey(0)
+    states = jax.jit(jax.vmap(make_trainer(config, env, METHODS["gail"]).init, in_axes=(None, axes, None)))(
+        key, lanes, expert)
+    np.testing.assert_array_equal(states.task_param, [12.0, np.nan])
+    for lane, theta in enumerate((12.0, 5.0)):
+        built = dataclasses.replace(config, env_params=(("theta", theta),), vary_task_param=False)
+        alone = jax.jit(make_trainer(built, envs_mjx.make("slope_hopper", theta=theta), METHODS["gail"]).init)(
+            key, hp, expert)
+        np.testing.assert_allclose(states.envs.state.obs[lane], alone.envs.state.obs, atol=1e-6)
