@@ -8,6 +8,9 @@
 # step:         our defaults with h_bar(s') re-evaluated at every gradient step (App. D.2)
 # nowalls, limit100, radius2: the free level's accomplices, one at a time (softplus only)
 # timeouts:     time-limit cuts as true terminals (value 0, h_bar = 0), as OpenAI baselines' PPO2 treats them
+# timeouts10:   CAIRL (linear) with timeouts as terminals over 10 seeds (the paper's pooled reading needs them)
+# ppo2_timeouts: CAIRL (linear), PPO2's shape and timeouts as terminals together
+# symmetric:    Fig. 2 (left): the symmetric `multigoal` task, timeouts as terminals, CAIRL linear and softplus
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 PY=${PY:-.venv/bin/python}
@@ -19,7 +22,7 @@ run() {  # name, algos, flags...
   $PY -m experiments.sweep $COMMON --algo "$algos" "$@" --json "$OUT/asym_$name.json" 2>&1 | tr '\r' '\n' \
       | grep --line-buffered -v "it  "
 }
-names=${*:-default step nowalls limit100 radius2 timeouts ppo2 ppo2_step}
+names=${*:-default step nowalls limit100 radius2 timeouts ppo2 ppo2_step timeouts10 ppo2_timeouts symmetric}
 for n in $names; do
   case $n in
     ppo2) run ppo2 cairl_softplus,cairl --num-envs 1 --unroll-length 2048 --advantage-norm minibatch --value-clip ;;
@@ -31,6 +34,10 @@ for n in $names; do
     limit100) run limit100 cairl_softplus --env-param episode_length=100 ;;
     radius2) run radius2 cairl_softplus --env-param goal_radius=2 ;;
     timeouts) run timeouts cairl_softplus,cairl --timeouts-as-terminals ;;
+    timeouts10) run timeouts10 cairl --timeouts-as-terminals --seeds 10 ;;
+    ppo2_timeouts) run ppo2_timeouts cairl --num-envs 1 --unroll-length 2048 --advantage-norm minibatch --value-clip \
+                       --timeouts-as-terminals ;;
+    symmetric) run symmetric cairl,cairl_softplus --timeouts-as-terminals --env multigoal ;;  # the later --env wins
     *) echo "unknown $n"; exit 2 ;;
   esac
 done

@@ -22,6 +22,9 @@ SETTINGS = {  # name -> what differs from our defaults
     "nowalls": "no walls (an unbounded plane)",
     "limit100": "time limit 100 steps (ours: 400)",
     "radius2": "goal radius 2 (ours: 0.5)",
+    "timeouts10": "timeouts as terminals, 10 seeds (other keys than the 5-seed rows: split(PRNGKey(0), 10))",
+    "ppo2_timeouts": "PPO2's shape and timeouts as terminals together",
+    "symmetric": "the symmetric `multigoal` task (Fig. 2, left), timeouts as terminals",
 }
 LINE = re.compile(r"^(\S+)\s+-\s+len\s+([\d.]+) ±\s+([\d.]+)\s+right ([\d.]+) ± [\d.]+\s+success ([\d.]+)\s+goals "
                   r"([\d. ]+?)\s+by seed (.*)$")
@@ -44,9 +47,9 @@ def rows_from_log(path):
 
 
 def main() -> int:
-    lines = ["# Multi-modality leads on multigoal_asym (Table 2's task)", "",
+    lines = ["# Multi-modality leads on multigoal_asym (Table 2's task), and the symmetric multigoal", "",
              "Made by `bash docs/probes/multigoal_leads.sh`, tabulated by `python docs/probes/multigoal_leads_table.py`.",
-             "Each row: 5 seeds trained as one vmapped program, 300 iterations of 2048 env steps, 200 stochastic",
+             "Each row: 5 seeds (10 where it says so) trained as one vmapped program, 300 iterations of 2048 env steps, 200 stochastic",
              "evaluation episodes per seed. Expert (the scripted one, 500 demos): see each JSON's `expert`.", "",
              "| setting | method | ep. length | right-side | success | pooled E/W/N/S | by seed | wall s | date, machine |",
              "|---|---|---|---|---|---|---|---|---|"]
