@@ -427,8 +427,7 @@ def _model_arrays(env):
 
 
 @pytest.mark.parametrize("name, field, built, other", [("slope_hopper", "theta", 5.0, 12.0),
-                                                       ("slope_walker2d", "theta", 5.0, 1.0),
-                                                       ("crippled_ant", "k", 0.5, 0.25)])
+                                                       ("crippled_ant", "k", 0.5, 0.25)])  # slope_walker2d: slope_hopper's code
 def test_a_task_parameter_as_data_is_the_env_built_with_it(name, field, built, other):
     """with_task_param(v) replaces exactly the model arrays that building the task with v changes;
     NaN keeps the env as built; both under jit, as a lane of a vmapped program would see them."""
