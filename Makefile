@@ -25,7 +25,7 @@ install: $(PY)
 # Two test processes: while one compiles (single-threaded XLA), the other runs; worksteal hands the
 # tests of a worker still busy to an idle one (durations range from 0.01 s to minutes). tests/conftest.py
 # compiles at XLA's backend optimisation level 0 (compiling is most of the suite's time). On the
-# 2-core machine like CI's, with cold compile and demo caches: 297 tests in 870 s (2026-12-17;
+# 2-core machine like CI's, with cold compile and demo caches: 296 tests in 828 s (fresh clone, 2026-12-17;
 # 273 tests took 1675.5 s at the default level on 2026-12-16). The budget is 15 minutes: keep new
 # tests small (few compilations).
 TEST_WORKERS ?= 2
