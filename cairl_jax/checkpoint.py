@@ -188,8 +188,6 @@ def short_error(e: BaseException, limit: int = 160) -> str:
 
 # Metrics that are NaN by design when no episode ended in the rollout (see train.py).
 EPISODE_METRICS = ("episode_length", "episode_return")
-# State leaves where NaN is a value, not a fault: TrainState.task_param (NaN: the env as built).
-NAN_BY_DESIGN = ("task_param",)
 
 
 def find_nonfinite(metrics: dict, state=None, first_iteration: int = 0) -> str | None:
@@ -220,8 +218,7 @@ def find_nonfinite(metrics: dict, state=None, first_iteration: int = 0) -> str |
     if state is not None:
         last = first_iteration + (next(iter(metrics.values())).shape[-1] if metrics else 0)
         floats = [(path, x) for path, x in jax.tree_util.tree_leaves_with_path(state)
-                  if not _is_typed_key(x) and np.issubdtype(np.dtype(x.dtype), np.inexact)
-                  and not any(getattr(p, "name", None) in NAN_BY_DESIGN for p in path)]
+                  if not _is_typed_key(x) and np.issubdtype(np.dtype(x.dtype), np.inexact)]
         if floats:
             # Reduced where the state lives: one small bool vector comes back, not the whole state.
             finite = np.asarray(_leaves_finite([x for _, x in floats]))

@@ -32,7 +32,7 @@ class TrainState(NamedTuple):
     key: jax.Array
     iteration: jax.Array
     replay: Transition  # [disc_rollouts - 1, T*B] raw rows of the previous rollouts, newest first
-    task_param: jax.Array  # [] the env's task parameter (HParams.task_param at init; NaN: as built)
+    task_param: jax.Array  # [] the lane's task parameter: HParams.task_param, else the env's built one (0: none)
 
 
 class Trainer(NamedTuple):
@@ -113,7 +113,8 @@ def make_trainer(config: Config, env, method: Method) -> Trainer:
         opt_state = ppo.optimizer(hp.policy_lr, config.max_grad_norm).init(params)
         sample = expert._replace(extras={})
         est_state = estimator(hp).init(k_est, jax.tree_util.tree_map(lambda x: x[:2], sample)) if learns_reward else None
-        task_param = jnp.asarray(jnp.nan if hp.task_param is None else hp.task_param, jnp.float32)
+        built = jnp.float32(0.0 if env.task_param_value is None else env.task_param_value)
+        task_param = built if hp.task_param is None else jnp.where(jnp.isnan(hp.task_param), built, hp.task_param)
         return TrainState(params, opt_state, est_state, normalization.init(env.observation_size),
                           rollout.init_envs(env, k_env, config.num_envs, _env_param(config, task_param)), k_next,
                           jnp.zeros((), jnp.int32), replay.init(sample, config.disc_rollouts, n_rows), task_param)

@@ -87,8 +87,10 @@ class Env(abc.ABC):
     def unwrapped(self) -> "Env":
         return self
 
-    # The task parameter `with_task_param` sets ("theta" for slope_*, "k" for crippled_ant); None: none.
+    # The task parameter `with_task_param` sets ("theta" for slope_*, "k" for crippled_ant) and the
+    # value the env was built with; None, None: the task has none.
     task_param_name = None
+    task_param_value = None
 
     def with_task_param(self, value) -> "Env":
         """This env with its task parameter at `value`, a float32 scalar that may be traced (one per
@@ -122,6 +124,10 @@ class Wrapper(Env):
     @property
     def task_param_name(self):
         return self.env.task_param_name
+
+    @property
+    def task_param_value(self):
+        return self.env.task_param_value
 
     def with_task_param(self, value) -> "Env":
         inner = self.env.with_task_param(value)

@@ -216,7 +216,8 @@ class Locomotion(Env):
         if qpos.shape != (model.nq,):
             raise ValueError(f"init_qpos must have shape ({model.nq},), got {qpos.shape}")
         self._raw_init_qpos = qpos.copy()  # before clipping: another task parameter clips it anew
-        self.task_param_name, self._vary = None, None  # set by the tasks with a parameter (with_task_param)
+        # set by the tasks with a parameter (with_task_param): its name, its built value, the variant maker
+        self.task_param_name, self.task_param_value, self._vary = None, None, None
         self._joint_lo, self._joint_hi = self._limited_ranges(model)
         self.clip_init_qpos = bool(clip_init_qpos)
         if self.clip_init_qpos:
@@ -488,7 +489,7 @@ def slope_walker2d(theta: float = 5.0, physics: str = DEFAULT_PHYSICS) -> Locomo
 
 
 def _with_theta(env: Locomotion) -> Locomotion:
-    env.task_param_name, env._vary = "theta", _vary_theta
+    env.task_param_name, env.task_param_value, env._vary = "theta", math.degrees(env.slope), _vary_theta
     return env
 
 
@@ -585,7 +586,7 @@ def crippled_ant(k: float = 0.5, physics: str = DEFAULT_PHYSICS) -> Locomotion:
     """
     env = _ant(crippled_ant_spec(k, physics).compile(), physics, healthy_reward=0.0, ctrl_cost_weight=0.0,
                clip_init_qpos=True)
-    env.task_param_name, env._vary = "k", functools.partial(_vary_k, built_k=float(k))
+    env.task_param_name, env.task_param_value, env._vary = "k", float(k), functools.partial(_vary_k, built_k=float(k))
     return env
 
 

@@ -432,7 +432,7 @@ def test_a_task_parameter_as_data_is_the_env_built_with_it(name, field, built, o
     """with_task_param(v) replaces exactly the model arrays that building the task with v changes;
     NaN keeps the env as built; both under jit, as a lane of a vmapped program would see them."""
     env, target = envs_mjx.make(name, **{field: built}), envs_mjx.make(name, **{field: other})
-    assert env.task_param_name == field
+    assert env.task_param_name == field and env.task_param_value == pytest.approx(built)
     varied = jax.jit(lambda v: _model_arrays(env.with_task_param(v)))
     for k, v in varied(other).items():
         np.testing.assert_allclose(np.asarray(v, np.float32), np.asarray(_model_arrays(target)[k], np.float32),

@@ -156,7 +156,8 @@ def test_timeouts_as_terminals_turn_time_limit_cuts_into_terminals(tiny_config, 
 
 def test_lanes_take_their_task_parameter_from_the_hparams():
     """With config.vary_task_param, lane i of one vmapped init starts in the env built with
-    hparams.task_param[i] (NaN: the env of env_params) and keeps that value in its state."""
+    hparams.task_param[i] (NaN: the env of env_params) and keeps that value (NaN: the env's own) in
+    its state."""
     import dataclasses
 
     from cairl_jax.types import Transition
@@ -172,7 +173,7 @@ def test_lanes_take_their_task_parameter_from_the_hparams():
     key = jax.random.PRNGKey(0)
     states = jax.jit(jax.vmap(make_trainer(config, env, METHODS["gail"]).init, in_axes=(None, axes, None)))(
         key, lanes, expert)
-    np.testing.assert_array_equal(states.task_param, [12.0, np.nan])
+    np.testing.assert_allclose(states.task_param, [12.0, 5.0])  # the NaN lane: the env's own theta
     built = dataclasses.replace(config, env_params=(("theta", 12.0),), vary_task_param=False)
     alone = jax.jit(make_trainer(built, envs_mjx.make("slope_hopper", theta=12.0), METHODS["gail"]).init)(
         key, hp, expert)
