@@ -5,7 +5,9 @@ auto-reset) and keeps each episode's steps up to and including the one that ende
 in episode order. Each episode ends in one of `END_REASONS`: the time limit, a goal, or a fall (a
 true terminal state that is no goal: the body became unhealthy). With `keep_falls=False` the
 episodes that fell are dropped and more are rolled out until `num_episodes` did not fall. `collect_multigoal_demos` does so with the scripted multi-goal expert,
-`experiments.common.expert_demos` with a trained policy file (experts/<env>.npz).
+`experiments.common.expert_demos` with a trained policy file (experts/<env>.npz); `merge_demos`
+joins several sets into one (the multi-goal Ant's, from one expert per goal), and `check_goal_coverage`
+checks that a goal task's set reaches every goal.
 
 File format (`FORMAT_VERSION` 2), one .npz with exactly these fields:
     obs [N, obs_size], actions [N, action_size], next_obs [N, obs_size], rewards [N],
@@ -272,6 +274,59 @@ def episode_stats(episode_length, episode_goal, east_index: int = mg.EAST_GOAL_I
         "success": float(np.mean(goal >= 0)),
         "num_episodes": int(length.size),
     }
+
+
+def merge_demos(parts, env_name: str, env_params: dict) -> Demos:
+    """One demo set of the episodes of `parts` (Demos recorded in tasks with the same observation
+    and action sizes), in order, as a set of `env_name` with `env_params`.
+
+    The multi-goal Ant's demos (App. C.1: 2000 trajectories merged evenly from 8 uni-modal experts)
+    are made so. metadata["parts"] lists each part's source, env params and episode count;
+    "collected" is the parts' concatenated; demo_actions is the parts' common mode ("mixed" if they
+    differ). Raises ValueError if there are no parts or their sizes differ.
+    """
+    parts = list(parts)
+    if not parts:
+        raise ValueError("merge_demos needs at least one demo set")
+    sizes = {(int(p.metadata["observation_size"]), int(p.metadata["action_size"])) for p in parts}
+    if len(sizes) != 1:
+        raise ValueError(f"demo sets with different (observation, action) sizes cannot be merged: {sorted(sizes)}")
+    (obs_size, act_size), = sizes
+    cat = lambda xs: np.concatenate([np.asarray(x) for x in xs])
+    transitions = jax.tree_util.tree_map(lambda *xs: cat(xs), *[p.transitions for p in parts])
+    lengths = cat([p.episode_length for p in parts]).astype(np.int32)
+    returns = cat([p.episode_return for p in parts]).astype(np.float32)
+    collected = {k: sum((p.metadata.get("collected", {}).get(k, []) for p in parts), [])
+                 for k in ("return", "length", "end", "kept")}
+    modes = {p.metadata.get("demo_actions", "unrecorded") for p in parts}
+    metadata = {"env": env_name, "env_params": dict(env_params), "observation_size": obs_size, "action_size": act_size,
+                "num_transitions": int(lengths.sum()), "num_episodes": int(lengths.size),
+                "expert_return": float(returns.mean()), "source": "; ".join(p.metadata["source"] for p in parts),
+                "demo_actions": modes.pop() if len(modes) == 1 else "mixed",
+                "falls_kept": any(bool(p.metadata.get("falls_kept")) for p in parts), "collected": collected,
+                "parts": [{"source": p.metadata["source"], "env": p.env_name, "env_params": p.metadata["env_params"],
+                           "episodes": int(p.episode_length.size)} for p in parts]}
+    return Demos(transitions, np.repeat(np.arange(lengths.size, dtype=np.int32), lengths), lengths, returns,
+                 cat([p.episode_goal for p in parts]).astype(np.int32), env_name, metadata)
+
+
+def goal_counts(demos: Demos, num_goals: int) -> np.ndarray:
+    """[num_goals] int: how many of the demos' episodes ended at each goal."""
+    goal = np.asarray(demos.episode_goal)
+    return np.array([int(np.sum(goal == g)) for g in range(num_goals)], np.int64)
+
+
+def check_goal_coverage(demos: Demos, num_goals: int, min_share: float) -> np.ndarray:
+    """goal_counts(demos, num_goals), after checking that every goal ends at least `min_share` of the
+    episodes; ValueError naming each goal short of it (with its count) otherwise. A multi-modal
+    demo set that misses a goal cannot teach it (the multi-goal Ant's four)."""
+    counts = goal_counts(demos, num_goals)
+    total = int(np.asarray(demos.episode_length).size)
+    short = [g for g in range(num_goals) if counts[g] < min_share * total]
+    if short:
+        raise ValueError(f"goals {short} end too few of the {total} episodes (per goal: {counts.tolist()}; "
+                         f"each needs at least {min_share:.0%} of them): the demos do not cover every goal")
+    return counts
 
 
 def bound_actions(transitions: Transition, bound: float) -> Transition:

@@ -61,8 +61,8 @@ def _humanoid(physics: str = "fast") -> Env:
     return _locomotion("humanoid", physics=physics)
 
 
-def _multigoal_ant(physics: str = "fast") -> Env:
-    return _locomotion("multigoal_ant", physics=physics)
+def _multigoal_ant(goal: int = -1, physics: str = "fast") -> Env:
+    return _locomotion("multigoal_ant", goal=goal, physics=physics)
 
 
 # name -> (factory, default episode length, description); read-only.
@@ -105,7 +105,8 @@ _REGISTRY = types.MappingProxyType(
         "multigoal_ant": (
             _multigoal_ant,
             _MULTIGOAL_ANT_EPISODE_LENGTH,
-            "MJX Ant, 4 goals at (+-30, 0), (0, +-30), obs torso xy + joint angles (10), ends at a goal",
+            "MJX Ant, 4 goals at (+-30, 0), (0, +-30), obs torso xy + joint angles (10), ends at a goal; "
+            "reward: speed to the nearest goal, or to goal `goal` in 0..3 (a uni-modal expert's task)",
         ),
     }
 )

@@ -648,7 +648,7 @@ class MultiGoalAnt(GoalSet, Locomotion):
     orientation or velocities), the observation the CAIRL paper states for its multi-goal Ant.
     Reward per step: `(d - d') / dt`, d and d' the torso's xy distance to its nearest goal before
     and after the step (the speed towards the nearest goal, m/s; no healthy bonus, no control
-    cost). Termination (`done = 1`): the torso's xy is within `goal_radius` of a goal after the
+    cost), or with `rewarded_goal=g` to goal g (`progress`). Termination (`done = 1`): the torso's xy is within `goal_radius` of a goal after the
     step, or the body is unhealthy (`healthy_z_range`). `metrics["goal_index"]` is the (float)
     index of the goal reached on the last step, -1.0 if none, as `envs_mjx.multigoal`.
 
@@ -656,13 +656,20 @@ class MultiGoalAnt(GoalSet, Locomotion):
       model, **kwargs: as `Locomotion` (free root joint: `planar=False`).
       goals: sequence of (x, y) goal positions, G >= 1.
       goal_radius: the episode ends once the torso is within this xy distance of a goal.
+      rewarded_goal: -1 (reward progress towards the nearest goal), or the index of the one goal
+        whose progress is rewarded (termination still happens at every goal).
     """
 
-    def __init__(self, model: mujoco.MjModel, *, goals: Sequence[Sequence[float]], goal_radius: float, **kwargs):
+    def __init__(self, model: mujoco.MjModel, *, goals: Sequence[Sequence[float]], goal_radius: float,
+                 rewarded_goal: int = -1, **kwargs):
         super().__init__(model, **kwargs)
         if self.planar:
             raise ValueError("MultiGoalAnt needs a free root joint (planar=False)")
         self._init_goals(goals, goal_radius)
+        if not (isinstance(rewarded_goal, (int, np.integer)) and -1 <= rewarded_goal < len(goals)):
+            raise ValueError(f"goal must be -1 (the nearest goal) or a goal index in 0..{len(goals) - 1}, "
+                             f"got {rewarded_goal!r}")
+        self.rewarded_goal = int(rewarded_goal)
 
     @property
     def observation_size(self) -> int:
@@ -675,6 +682,15 @@ class MultiGoalAnt(GoalSet, Locomotion):
     def goal_distances(self, qpos: jax.Array) -> jax.Array:
         """qpos [nq] -> [G] the torso's xy distance to each goal."""
         return jnp.linalg.norm(qpos[:2].astype(jnp.float32) - self.goals, axis=-1)
+
+    def progress(self, qpos0: jax.Array, qpos1: jax.Array) -> jax.Array:
+        """qpos0, qpos1 [nq] before and after a step -> [] the reward `(d0 - d1) / dt`, d the torso's xy
+        distance to the nearest goal (rewarded_goal = -1) or to goal `rewarded_goal`."""
+        def distance(qpos):
+            d = self.goal_distances(qpos)
+            return jnp.min(d) if self.rewarded_goal < 0 else d[self.rewarded_goal]
+
+        return (distance(qpos0) - distance(qpos1)) / self.dt
 
     def _metrics(self, qpos: jax.Array, goal_index: jax.Array, progress: jax.Array) -> dict:
         f32 = jnp.float32
@@ -694,7 +710,7 @@ class MultiGoalAnt(GoalSet, Locomotion):
         data0 = state.pipeline_state
         data = self.physics_step(data0, ctrl)
         dist = self.goal_distances(data.qpos)  # [G]
-        progress = (jnp.min(self.goal_distances(data0.qpos)) - jnp.min(dist)) / self.dt
+        progress = self.progress(data0.qpos, data.qpos)
         reached, goal_index = goal_reached(dist, self.goal_radius)
         healthy = self.is_healthy(data.qpos, data.qvel)
         done = (reached | ~healthy).astype(jnp.float32)
@@ -703,15 +719,16 @@ class MultiGoalAnt(GoalSet, Locomotion):
                              metrics=dict(state.metrics, **self._metrics(data.qpos, goal_index, progress)))
 
 
-def multigoal_ant(physics: str = DEFAULT_PHYSICS) -> MultiGoalAnt:
+def multigoal_ant(goal: int = -1, physics: str = DEFAULT_PHYSICS) -> MultiGoalAnt:
     """Ant with four goals at (30, 0), (-30, 0), (0, 30), (0, -30) (`MultiGoalAnt`): obs [10]
     (torso xy + 8 joint angles), action [8], dt = 5 x 0.01 s.
 
-    Reward = speed towards the nearest goal; terminates within 1.0 of a goal (goal_index set) or
-    when the torso height leaves Ant's (0.2, 1.0). Start pose, noise and solver are `ant`'s.
+    Reward = speed towards the nearest goal, or with goal = g in 0..3 towards goal g only (the task of
+    one of the paper's uni-modal experts, App. C.1); terminates within 1.0 of any goal (goal_index
+    set) or when the torso height leaves Ant's (0.2, 1.0). Start pose, noise and solver are `ant`'s.
     """
     return _ant(_ant_spec(physics).compile(), physics, cls=MultiGoalAnt, goals=MULTIGOAL_ANT_GOALS,
-                goal_radius=MULTIGOAL_ANT_GOAL_RADIUS, healthy_reward=0.0, ctrl_cost_weight=0.0)
+                goal_radius=MULTIGOAL_ANT_GOAL_RADIUS, rewarded_goal=goal, healthy_reward=0.0, ctrl_cost_weight=0.0)
 
 
 FACTORIES: types.MappingProxyType[str, Callable[..., Locomotion]] = types.MappingProxyType(

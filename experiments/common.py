@@ -33,6 +33,8 @@ from cairl_jax.train import make_trainer
 # MuJoCo experts act at the tanh bounds, where the learner's log pi(a_E|s) swamps Eq. 7 (method_notes.md).
 # "activation_coef": HParams.activation_coef, the L2 on r_theta's pre-softplus output that keeps the softplus
 # unit alive on MuJoCo tasks (without it, half the slope_hopper seeds lost their reward: method_notes.md).
+# The repository: the shipped experts and the project's demo files live in it.
+REPO_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _GOAL = dict(policy="gmm", num_envs=64, unroll_length=32, demos=500, algo="cairl", demo_action_bound=1.0,
              activation_coef=0.0)
 _LOCO = dict(policy="gaussian", num_envs=512, unroll_length=32, iterations=300, demos=100, algo="cairl_softplus",
@@ -50,9 +52,13 @@ ENV_DEFAULTS = {
     # (docs/results/README.md, tenth session).
     "slope_walker2d": dict(_LOCO, alpha=1e-3, source="walker2d", demos=1000, iterations=900),
     "crippled_ant": dict(_LOCO, alpha=1e-2, source="ant", demos=1000),
+    # App. C.1: 2000 episodes merged evenly from 8 uni-modal experts (2 per goal), a 4-mode GMM policy,
+    # alpha 1e-2 (Table 3). "demos_file": made by experiments/gpu/multigoal_ant.sh (experiments.demos).
+    "multigoal_ant": dict(_LOCO, alpha=1e-2, source="multigoal_ant", demos=2000, policy="gmm",
+                          demos_file=os.path.join(REPO_DIR, "demos", "multigoal_ant-n2000.npz")),
 }
 GOAL_TASKS = ("multigoal", "multigoal_asym")
-EXPERTS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "experts")
+EXPERTS_DIR = os.path.join(REPO_DIR, "experts")
 
 
 def env_defaults(env: str) -> dict:
@@ -142,7 +148,9 @@ def parse_env_params(parser, env_name: str, items) -> dict:
                 value = finite_float(text)
         except (ValueError, argparse.ArgumentTypeError):
             parser.error(f"--env-param {name}: {text!r} is not a {type(default).__name__} (default {default!r})")
-        if not isinstance(value, bool) and not value > 0:
+        # sizes, radii and lengths (positive defaults) must stay positive; an index such as
+        # multigoal_ant's goal (default -1) is checked by the env itself (task_params builds it)
+        if not isinstance(value, bool) and default > 0 and not value > 0:
             parser.error(f"--env-param {name}: must be > 0, got {text}")
         out[name] = value
     return out
@@ -246,6 +254,7 @@ def make_expert(env_name: str, key, num_episodes: int, demos_file: str | None = 
     action_bound: the training Transition's actions are clipped to +-action_bound
     (`demos.bound_actions`; default: the env's "demo_action_bound"). Demos keeps the recorded actions.
     """
+    demos_file = demos_file or default_demos_file(env_name)
     if demos_file is not None:
         env = envs_mjx.make(env_name, **env_params(env_name, physics))
         demos = load_demos(demos_file, env.observation_size, env.action_size)
@@ -257,6 +266,17 @@ def make_expert(env_name: str, key, num_episodes: int, demos_file: str | None = 
                              keep_falls=keep_falls, physics=physics)
     bound = env_defaults(env_name)["demo_action_bound"] if action_bound is None else action_bound
     return bound_actions(jax.tree_util.tree_map(jnp.asarray, demos.transitions), bound), demos
+
+
+def default_demos_file(env_name: str) -> str | None:
+    """The demo file a task trains from when none is given (multigoal_ant's merged set), else None
+    (the scripted or shipped expert's episodes). ValueError naming the file and how to make it if absent."""
+    path = ENV_DEFAULTS.get(env_name, {}).get("demos_file")
+    if path is not None and not os.path.isfile(path):
+        raise ValueError(f"{path}: no such demo file; {env_name}'s demos are merged from one expert per goal: make "
+                         f"them with `bash experiments/gpu/multigoal_ant.sh` (GPU; the steps are in its header), "
+                         "or pass --demos-file")
+    return path
 
 
 def warn_physics_mismatch(path: str, metadata: dict, physics: str | None, env_name: str) -> bool:
@@ -344,7 +364,8 @@ def expert_demos(source: str, key, num_episodes: int, expert_file: str | None = 
               "(the first batch includes compilation)", file=sys.stderr, flush=True)
 
     demos = collect_demos(env, act, actor_params, key, num_episodes, source,
-                          {**metadata["env_params"], **env_params(source, physics or "fast")},
+                          # the env acted in, as built here (a goal expert's own goal was its training task's)
+                          {**envs_mjx.params(source), **env_params(source, physics or "fast")},
                           source=f"{os.path.basename(path)} (sha256 {digest})", on_batch=progress,
                           keep_falls=keep_falls, demo_actions=demo_actions)
     os.makedirs(os.path.dirname(cached), exist_ok=True)

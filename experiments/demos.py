@@ -2,12 +2,17 @@
 
     python -m experiments.demos --env hopper --n 1000            # from experts/hopper.npz
     python -m experiments.demos --env multigoal_asym --n 500     # the scripted multi-goal expert
+    python -m experiments.demos --env multigoal_ant --n 2000 --expert experts/multigoal_ant-goal0-seed0.npz \
+        --expert experts/multigoal_ant-goal0-seed1.npz ...   # merged evenly from uni-modal experts (App. C.1)
 
 MuJoCo tasks roll out the shipped expert policy (experts/<env>.npz, or --expert) acting with its
 deterministic mean action (--demo-actions mean, the default) or sampled actions (sample), under a
 physics preset (--physics); episodes that end in a fall are dropped and more are rolled out, unless
 --keep-falls. The file's metadata records the mode, the preset and every episode rolled out (its
-return, length and how it ended). Goal tasks use the scripted multi-modal expert. The file is
+return, length and how it ended). The point-mass goal tasks use the scripted multi-modal expert.
+multigoal_ant merges --n episodes evenly from its uni-modal experts (one --expert per file, each trained
+with `experiments.expert --env multigoal_ant --goal G`), every episode recorded in the multi-goal task
+itself, and refuses a set in which a goal ends fewer than --min-goal-share of the episodes. The file is
 written atomically, only after every episode has been collected; an existing file is replaced only
 with --overwrite.
 """
@@ -19,18 +24,24 @@ import sys
 
 import envs_mjx
 from experiments import common, flags
-from experiments.expert import EXPERT_ENVS
+from experiments.expert import EXPERT_ENVS, GOAL_EXPERT_ENVS
+
+CHOICES = EXPERT_ENVS + GOAL_EXPERT_ENVS + common.GOAL_TASKS
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m experiments.demos", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    choices = EXPERT_ENVS + common.GOAL_TASKS
-    p.add_argument("--env", required=True, help=f"task the expert acts in; one of {', '.join(choices)}")
+    p.add_argument("--env", required=True, help=f"task the expert acts in; one of {', '.join(CHOICES)}")
     p.add_argument("--n", type=int, default=1000, help="number of episodes (default 1000)")
     flags.add(p, "seed", 0, what="random seed of the episodes")
-    p.add_argument("--expert", default=None, metavar="PATH",
-                   help="expert policy file for MuJoCo tasks (default experts/<env>.npz)")
+    p.add_argument("--expert", action="append", default=None, metavar="PATH",
+                   help="expert policy file for MuJoCo tasks (default experts/<env>.npz); for "
+                        f"{', '.join(GOAL_EXPERT_ENVS)}, one per uni-modal expert, repeated (required; --n is split "
+                        "evenly over them)")
+    p.add_argument("--min-goal-share", type=common.finite_float, default=0.1, metavar="SHARE",
+                   help=f"{', '.join(GOAL_EXPERT_ENVS)}: each goal must end at least this share of the merged episodes "
+                        "(default 0.1)")
     p.add_argument("--demo-actions", default="mean", metavar="MODE",
                    help="MuJoCo experts: 'mean' (the deterministic mean action; default) or 'sample' (with its noise)")
     p.add_argument("--keep-falls", action="store_true",
@@ -44,12 +55,13 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.env not in EXPERT_ENVS + common.GOAL_TASKS:
-        parser.error(f"--env: no expert for {args.env!r}; valid choices: {', '.join(EXPERT_ENVS + common.GOAL_TASKS)}")
+    if args.env not in CHOICES:
+        parser.error(f"--env: no expert for {args.env!r}; valid choices: {', '.join(CHOICES)}")
     if args.n < 1:
         parser.error(f"--n must be >= 1, got {args.n}")
     if args.expert is not None and args.env in common.GOAL_TASKS:
         parser.error(f"--expert: {args.env} uses the scripted expert, not a policy file")
+    _check_experts(parser, args)
     from cairl_jax.demos import DEMO_ACTIONS
 
     if args.demo_actions not in DEMO_ACTIONS:
@@ -61,10 +73,11 @@ def main(argv=None) -> int:
     if os.path.exists(out) and not args.overwrite:
         parser.error(f"--out: {out} exists; pass --overwrite to replace it")
     if args.env not in common.GOAL_TASKS:
-        try:
-            common.load_expert_policy(args.env, args.expert)
-        except ValueError as e:
-            parser.error(f"--expert: {e}")
+        for path in args.expert or [None]:
+            try:
+                common.load_expert_policy(args.env, path)
+            except ValueError as e:
+                parser.error(f"--expert: {e}")
         try:
             envs_mjx.make(args.env, physics=args.physics)
         except ValueError as e:
@@ -78,15 +91,53 @@ def main(argv=None) -> int:
         demos = collect_multigoal_demos(args.env, key, args.n)
     else:
         try:
-            demos = common.expert_demos(args.env, key, args.n, args.expert, demo_actions=args.demo_actions,
-                                        keep_falls=args.keep_falls, physics=args.physics)
-        except ValueError as e:  # e.g. every episode fell: nothing is written
+            demos = _expert_episodes(args, key)
+        except ValueError as e:  # e.g. every episode fell, or a goal is missing: nothing is written
             print(f"error: {e}", file=sys.stderr)
             return 1
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
     save_demos(out, demos)
     print(f"wrote {out}: {demos.metadata['num_transitions']} transitions; {describe_demos(demo_summary(demos))}")
     return 0
+
+
+def _check_experts(parser, args) -> None:
+    """--expert: one file at most for a MuJoCo task; one or more for a goal expert task, over which --n splits evenly."""
+    if args.env in GOAL_EXPERT_ENVS:
+        if not args.expert:
+            parser.error(f"--expert: {args.env} needs its uni-modal experts, one --expert PATH each (trained with "
+                         f"`python -m experiments.expert --env {args.env} --goal G`)")
+        if args.n % len(args.expert):
+            parser.error(f"--n {args.n}: must split evenly over the {len(args.expert)} --expert files")
+        if not 0 <= args.min_goal_share <= 1:
+            parser.error(f"--min-goal-share must be in [0, 1], got {args.min_goal_share}")
+    elif args.expert is not None and len(args.expert) > 1:
+        parser.error(f"--expert: {args.env} takes one expert file, got {len(args.expert)}")
+
+
+def _expert_episodes(args, key):
+    """The demos of the policy file(s): one expert's, or the goal experts' merged and checked for every goal."""
+    import jax
+
+    import envs_mjx
+    from cairl_jax.demos import check_goal_coverage, demo_summary, describe_demos, goal_counts, merge_demos
+
+    def episodes(path, part_key, n):
+        return common.expert_demos(args.env, part_key, n, path, demo_actions=args.demo_actions,
+                                   keep_falls=args.keep_falls, physics=args.physics)
+
+    if args.env not in GOAL_EXPERT_ENVS:
+        return episodes(args.expert[0] if args.expert else None, key, args.n)
+    parts = [episodes(path, jax.random.fold_in(key, i), args.n // len(args.expert)) for i, path in enumerate(args.expert)]
+    num_goals = envs_mjx.make(args.env).unwrapped.num_goals
+    for path, part in zip(args.expert, parts):
+        print(f"  {path}: {describe_demos(demo_summary(part))}; episodes per goal "
+              f"{goal_counts(part, num_goals).tolist()}", file=sys.stderr)
+    demos = merge_demos(parts, args.env, {**envs_mjx.params(args.env), **common.env_params(args.env, args.physics)})
+    counts = check_goal_coverage(demos, num_goals, args.min_goal_share)
+    print(f"  merged: episodes per goal {counts.tolist()}, {int(demos.episode_length.size - counts.sum())} at no goal",
+          file=sys.stderr)
+    return demos
 
 
 if __name__ == "__main__":

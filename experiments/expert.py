@@ -4,11 +4,15 @@
     python -m experiments.expert --env hopper --num-envs 128 --iterations 20   # a CPU smoke run
     # an oracle: PPO on a transfer task's true reward, at the imitation runs' sizes
     python -m experiments.expert --env crippled_ant --num-envs 512 --ppo-epochs 3 --ppo-minibatches 5 --lr 1e-4 --out /tmp/oracle.npz
+    # one of the multi-goal Ant's uni-modal experts (App. C.1): rewarded for walking to goal 2 only
+    python -m experiments.expert --env multigoal_ant --goal 2 --seed 1   # -> experts/multigoal_ant-goal2-seed1.npz
 
 On a transfer task (slope_hopper, slope_walker2d, crippled_ant) it is the oracle of Fig. 5: PPO on
 the target env's own reward, which the imitation methods never see. There --out is required
 (experts/ holds only the source envs' experts) and --iterations defaults to the task's
-`experiments.run` budget.
+`experiments.run` budget. On multigoal_ant, --goal G trains in the task with the speed towards goal G
+as reward (its episodes still end at any goal); `experiments.demos` merges such experts' episodes,
+recorded in the multi-goal task itself, into the multi-modal demo set.
 
 The trainer is the same one-jit `train_step` the imitation methods use, with the reward
 estimator `env_reward()` (r = alpha * r_env, alpha = --reward-scale) and a tanh-Gaussian policy.
@@ -39,20 +43,28 @@ from experiments.rundir import RunDirectory
 EXPERT_ENVS = ("hopper", "walker2d", "halfcheetah", "ant", "humanoid")
 # Transfer tasks: PPO on the target env's true reward, a reference for the imitation runs (no expert).
 ORACLE_ENVS = ("slope_hopper", "slope_walker2d", "crippled_ant")
+# Goal tasks whose experts are uni-modal, one per goal (--goal); their demos are merged (experiments.demos).
+GOAL_EXPERT_ENVS = ("multigoal_ant",)
 EXPERT_DEFAULTS = {
     "hopper": dict(iterations=300),
     "walker2d": dict(iterations=400),
     "halfcheetah": dict(iterations=300),
     "ant": dict(iterations=400),
     "humanoid": dict(iterations=600),
+    "multigoal_ant": dict(iterations=300),
 }
+TRAINABLE_ENVS = EXPERT_ENVS + GOAL_EXPERT_ENVS + ORACLE_ENVS
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m experiments.expert", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--env", required=True, help=f"source task, one of {', '.join(EXPERT_ENVS)}; or a transfer "
-                                                f"task for the oracle, one of {', '.join(ORACLE_ENVS)} (needs --out)")
+    p.add_argument("--env", required=True, help=f"source task, one of {', '.join(EXPERT_ENVS)}; a goal task's "
+                                                f"uni-modal expert, {', '.join(GOAL_EXPERT_ENVS)} (needs --goal); or a "
+                                                f"transfer task for the oracle, one of {', '.join(ORACLE_ENVS)} (needs --out)")
+    p.add_argument("--goal", type=int, default=None, metavar="G",
+                   help=f"{', '.join(GOAL_EXPERT_ENVS)} only (required there): the goal index whose speed is the "
+                        "reward (default out: experts/<env>-goal<G>-seed<SEED>.npz)")
     flags.add(p, "iterations", None, "per env: " + ", ".join(f"{k} {v['iterations']}" for k, v in EXPERT_DEFAULTS.items())
               + "; a transfer task: its experiments.run budget", what="PPO iterations")
     flags.add(p, "num_envs", 2048)
@@ -80,11 +92,19 @@ def build_parser() -> argparse.ArgumentParser:
 def parse(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.env not in EXPERT_ENVS + ORACLE_ENVS:
-        parser.error(f"--env: {args.env!r} has no expert recipe; valid choices: {', '.join(EXPERT_ENVS + ORACLE_ENVS)}")
+    if args.env not in TRAINABLE_ENVS:
+        parser.error(f"--env: {args.env!r} has no expert recipe; valid choices: {', '.join(TRAINABLE_ENVS)}")
     if args.env in ORACLE_ENVS and args.out is None:
         parser.error(f"--out: required for the transfer task {args.env} (experts/ holds the source envs' experts only)")
+    if (args.goal is None) == (args.env in GOAL_EXPERT_ENVS):
+        parser.error(f"--goal: required for {args.env}, one expert per goal" if args.goal is None else
+                     f"--goal: only {', '.join(GOAL_EXPERT_ENVS)} take a goal, not {args.env}")
     common.check_physics_flag(parser, args.physics)
+    if args.goal is not None:
+        try:
+            envs_mjx.make(args.env, goal=args.goal)
+        except ValueError as e:
+            parser.error(f"--goal: {e}")
     try:
         envs_mjx.make(args.env, physics=args.physics)
     except ValueError as e:
@@ -101,7 +121,8 @@ def parse(argv=None):
     for flag in ("lr", "reward_scale"):
         if not getattr(args, flag) > 0:
             parser.error(f"--{flag.replace('_', '-')} must be > 0, got {getattr(args, flag)}")
-    args.out = args.out or os.path.join("experts", f"{args.env}.npz")
+    args.out = args.out or os.path.join("experts", f"{args.env}.npz" if args.goal is None else
+                                        f"{args.env}-goal{args.goal}-seed{args.seed}.npz")
     if os.path.exists(args.out) and not args.overwrite:
         parser.error(f"--out: {args.out} exists; pass --overwrite to replace it")
     return args
@@ -112,8 +133,13 @@ def expert_config(args):
 
     config = Config(env=args.env, algo="env_reward", num_envs=args.num_envs, unroll_length=args.unroll_length,
                     num_iterations=args.iterations, ppo_epochs=args.ppo_epochs, ppo_minibatches=args.ppo_minibatches,
-                    policy="gaussian", env_params=(("physics", args.physics),))
+                    policy="gaussian", env_params=_env_params(args))
     return config, HParams(alpha=args.reward_scale, policy_lr=args.lr)
+
+
+def _env_params(args) -> tuple:
+    """The trained-in env's params: the physics preset, and a goal expert's goal."""
+    return (("physics", args.physics),) + ((("goal", args.goal),) if args.goal is not None else ())
 
 
 def main(argv=None) -> int:
@@ -189,7 +215,9 @@ def _train_and_ship(args, argv, config, hparams, env, rd) -> int:
     print(f"expert {args.env} ({args.physics} physics): return {result['return_mean']:.1f} ± {result['return_std']:.1f} "
           f"sampled ({result['falls']} falls), {result['mean_action_return_mean']:.1f} with mean actions "
           f"({result['mean_action_falls']} falls) over {result['episodes']} episodes (length {result['length_mean']:.0f}), "
-          f"{result['env_steps']} env steps in {wall:.1f}s; wrote {args.out} and {rd.final_dir}")
+          f"{result['env_steps']} env steps in {wall:.1f}s; wrote {args.out} and {rd.final_dir}"
+          + (f"; goal {args.goal} reached in {result['mean_action_goal_reached']:.0%} (mean actions), "
+             f"{result['goal_reached']:.0%} (sampled)" if args.goal is not None else ""))
     return 0
 
 
@@ -226,12 +254,24 @@ def _choose_and_evaluate(args, env, trainer, states, best, done):
             states, ev_mean, ev, chosen, chosen_at = best_states, best_mean, best_sampled, "best training return", \
                 best.iteration
     ret = ev["return"]
-    return states, {"return_mean": float(np.mean(ret)), "return_std": float(np.std(ret)),
-                    "length_mean": float(np.mean(ev["length"])), "falls": int(np.sum(ev["terminated"] > 0)),
-                    "mean_action_return_mean": float(np.mean(ev_mean["return"])),
-                    "mean_action_return_std": float(np.std(ev_mean["return"])),
-                    "mean_action_falls": int(np.sum(ev_mean["terminated"] > 0)),
-                    "episodes": int(ret.size), "policy_chosen": chosen, "policy_iteration": chosen_at}
+    result = {"return_mean": float(np.mean(ret)), "return_std": float(np.std(ret)),
+              "length_mean": float(np.mean(ev["length"])), "falls": _falls(ev),
+              "mean_action_return_mean": float(np.mean(ev_mean["return"])),
+              "mean_action_return_std": float(np.std(ev_mean["return"])),
+              "mean_action_falls": _falls(ev_mean),
+              "episodes": int(ret.size), "policy_chosen": chosen, "policy_iteration": chosen_at}
+    if args.goal is not None:  # how often each way of acting reached the expert's own goal
+        result["goal_reached"] = float(np.mean(ev["goal_index"] == args.goal))
+        result["mean_action_goal_reached"] = float(np.mean(ev_mean["goal_index"] == args.goal))
+    return states, result
+
+
+def _falls(ev) -> int:
+    """Episodes that ended on a true terminal state that is no goal."""
+    import numpy as np
+
+    terminal = np.asarray(ev["terminated"]) > 0
+    return int(np.sum(terminal & (np.asarray(ev["goal_index"]) < 0) if "goal_index" in ev else terminal))
 
 
 def _save_expert(args, argv, config, env, states, result, done) -> None:
@@ -242,12 +282,13 @@ def _save_expert(args, argv, config, env, states, result, done) -> None:
 
     final = jax.tree_util.tree_map(lambda x: x[0], states)
     metadata = {
-        "env": args.env, "env_params": {**envs_mjx.params(args.env), "physics": args.physics}, "policy": config.policy,
+        "env": args.env, "env_params": {**envs_mjx.params(args.env), **dict(config.env_params)}, "policy": config.policy,
         "hidden": list(config.hidden), "observation_size": env.observation_size, "action_size": env.action_size,
         "eval_return_mean": result["return_mean"], "eval_return_std": result["return_std"],
         "eval_length_mean": result["length_mean"], "eval_episodes": result["episodes"],
         "eval_falls": result["falls"], "eval_mean_action_return_mean": result["mean_action_return_mean"],
         "eval_mean_action_falls": result["mean_action_falls"],
+        **{f"eval_{k}": result[k] for k in ("goal_reached", "mean_action_goal_reached") if k in result},
         "env_steps": result["env_steps"], "iterations": done, "train_seconds": round(result["train_seconds"], 1),
         "policy_chosen": result["policy_chosen"], "policy_iteration": result["policy_iteration"],
         "command": "python -m experiments.expert " + " ".join(sys.argv[1:] if argv is None else argv),

@@ -1,4 +1,4 @@
-"""Figures: multi-goal trajectories (paper Fig. 2), the learned reward (Fig. 10/11), learning curves."""
+"""Figures: multi-goal trajectories (paper Fig. 2, Fig. 3), the learned reward (Fig. 10/11), learning curves."""
 from __future__ import annotations
 
 import os
@@ -17,29 +17,41 @@ from cairl_jax.types import Transition  # noqa: E402
 from envs_mjx.multigoal import energy  # noqa: E402
 
 
-def _arena(env, ax, grid=120):
-    goals = np.asarray(env.unwrapped.goals)
-    lo, hi = env.unwrapped._low, env.unwrapped._high
+def _arena(env, ax, grid=120) -> str:
+    """The goals over the point-mass tasks' energy landscape (their box), or, for a robot's goals
+    (multigoal_ant), as circles of the radius that ends an episode; returns the legend's title."""
+    u = env.unwrapped
+    goals = np.asarray(u.goals)
+    ax.scatter(goals[:, 0], goals[:, 1], marker="*", s=200, c="gold", edgecolors="k", zorder=5, label="goals")
+    ax.set_aspect("equal")
+    if not hasattr(u, "_low"):
+        for g in goals:
+            ax.add_patch(plt.Circle(tuple(g), u.goal_radius, fill=False, ls="--", color="k"))
+        lim = 1.35 * float(np.abs(goals).max()) + u.goal_radius  # room for the legend above the goals
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
+        return "dashed: where an episode ends at a goal"
+    lo, hi = u._low, u._high
     xs, ys = np.linspace(lo[0], hi[0], grid), np.linspace(lo[1], hi[1], grid)
     xx, yy = np.meshgrid(xs, ys)
     e = np.asarray(energy(env, jnp.stack([xx, yy], -1)))
     ax.contourf(xx, yy, e, levels=20, cmap="Greys", alpha=0.5)
-    ax.scatter(goals[:, 0], goals[:, 1], marker="*", s=200, c="gold", edgecolors="k", zorder=5, label="goals")
-    ax.set_aspect("equal")
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
+    return "grey: the task's energy landscape"
 
 
 def trajectories(env, positions: np.ndarray, lengths: np.ndarray, path: str, title: str, max_episodes: int = 60):
-    """positions [L+1, E, 2], lengths [E] -> PNG of up to `max_episodes` paths over the reward energy."""
+    """positions [L+1, E, 2] (x, y), lengths [E] -> PNG of up to `max_episodes` paths among the
+    goals (Fig. 2 over the point-mass tasks' energy; Fig. 3 for multigoal_ant)."""
     fig, ax = plt.subplots(figsize=(5, 5))
-    _arena(env, ax)
+    legend_title = _arena(env, ax)
     shown = min(max_episodes, positions.shape[1])
     for e in range(shown):
         n = int(lengths[e]) + 1
         ax.plot(positions[:n, e, 0], positions[:n, e, 1], lw=0.8, alpha=0.7,
                 label=f"evaluation episodes ({shown} of {positions.shape[1]})" if e == 0 else None)
-    ax.legend(loc="upper left", fontsize=7, title="grey: the task's energy landscape", title_fontsize=7)
+    ax.legend(loc="upper left", fontsize=7, title=legend_title, title_fontsize=7)
     ax.set_title(title)
     _save(fig, path)
 

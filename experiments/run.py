@@ -229,6 +229,13 @@ def parse(argv=None):
     goal_task = args.env in common.GOAL_TASKS
     if args.resume is None and args.demos_file is not None and args.demos is not None:
         parser.error("--demos and --demos-file exclude each other (the file's episodes are all used)")
+    if args.resume is None and args.demos_file is None and "demos_file" in defaults:
+        try:  # a task whose demos come from a file only (multigoal_ant's merged set)
+            args.demos_file = common.default_demos_file(args.env)
+        except ValueError as e:
+            parser.error(f"--env {args.env}: {e}")
+        if args.demos is not None:
+            parser.error(f"--demos: {args.env} trains from every episode of {args.demos_file}")
     for flag in ("iterations", "alpha", "demos", "num_envs", "unroll_length", "demo_action_bound", "activation_coef"):
         if getattr(args, flag) is None:
             setattr(args, flag, defaults[flag])
@@ -466,11 +473,13 @@ def _write_plots(args, config, hparams, trainer, states, ev, history, work_dir) 
                           env_steps_per_iteration=config.batch_size)
     first = jax.tree_util.tree_map(lambda x: x[0], states)
     title = f"{args.algo} on {args.env} (seed 0)"
+    env = common.make_env(config)
+    if "goal_index" in ev:  # every goal task: where the episodes went (obs[:2] is the x, y position)
+        plots.trajectories(env, ev["positions"][0][..., :2], ev["length"][0], os.path.join(work_dir, "trajectories.png"),
+                           title)
     if args.env not in common.GOAL_TASKS:
         _render_policy(args, config, trainer, first, work_dir)
         return
-    env = common.make_env(config)
-    plots.trajectories(env, ev["positions"][0], ev["length"][0], os.path.join(work_dir, "trajectories.png"), title)
     if first.estimator_state is not None:
         est = resolve_algo(args.algo).estimator(config, hparams.as_arrays())
         plots.reward_field(env, est, first.estimator_state, trainer.policy, first.params["policy"],
@@ -490,9 +499,12 @@ def _print_summary(args, result, wall) -> None:
               f"{s['return_std']:.1f}, distance {s['distance_mean']:.2f} (the {e['env']} expert unadapted: return "
               f"{u['return_mean']:.1f}, distance {u['distance_mean']:.2f}), episode length {s['length_mean']:.0f}")
     else:
+        goals = "" if "goals" not in s else (
+            f"; goal shares E W N S {' '.join(f'{g:.2f}' for g in s['goals']['goal_shares'])} (expert "
+            f"{' '.join(f'{g:.2f}' for g in e['goals']['goal_shares'])})")
         print(f"{args.env}/{args.algo}, {args.seeds} seed(s), {wall:.1f}s: return {s['return_mean']:.1f} ± "
               f"{s['return_std']:.1f} (expert {e['reference_return']:.1f}: {e['reference']}), normalised "
-              f"{s['normalized_return']:.3f}, episode length {s['length_mean']:.0f}")
+              f"{s['normalized_return']:.3f}, episode length {s['length_mean']:.0f}{goals}")
 
 
 def _make_expert(args):
@@ -573,6 +585,9 @@ def _mujoco_results(ev, demos, wall, seeds, args) -> dict:
     summary = common.mujoco_summary(ret, length, expert["reference_return"], ev.get("x_position"))
     per_seed = [{"return_mean": float(r.mean()), "return_std": float(r.std()), "length_mean": float(l.mean())}
                 for r, l in zip(ret, length)]
+    if "goal_index" in ev:  # multigoal_ant: which goals the policy reaches, pooled and by seed (Fig. 3)
+        summary["goals"] = common.multigoal_summary(length, np.asarray(ev["goal_index"]).astype(np.int64))
+        expert["goals"] = common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None])
     return {"summary": summary, "expert": expert, "train_seconds": wall, "per_seed": per_seed}
 
 

@@ -4,7 +4,7 @@ import os
 
 import pytest
 
-from experiments import run
+from experiments import common, run
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -124,12 +124,15 @@ def test_tiny_run_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
     assert "--overwrite" in capsys.readouterr().err
 
 
-def test_registered_task_without_demos_is_refused_by_name(tmp_path, capsys):
+def test_multigoal_ant_without_its_merged_demos_says_how_to_make_them(tmp_path, capsys, monkeypatch):
+    missing = str(tmp_path / "demos" / "multigoal_ant-n2000.npz")
+    monkeypatch.setitem(common.ENV_DEFAULTS, "multigoal_ant", {**common.ENV_DEFAULTS["multigoal_ant"], "demos_file": missing})
     with pytest.raises(SystemExit) as exc:
-        run.main(["--env", "multigoal_ant", "--out", str(tmp_path)])
+        run.main(["--env", "multigoal_ant", "--out", str(tmp_path / "runs")])
     assert exc.value.code == 2
-    assert "'multigoal_ant' has no expert demonstrations yet" in capsys.readouterr().err
-    assert os.listdir(tmp_path) == []
+    err = capsys.readouterr().err
+    assert f"--env multigoal_ant: {missing}: no such demo file" in err and "experiments/gpu/multigoal_ant.sh" in err
+    assert not os.path.exists(tmp_path / "runs")
 
 
 def test_missing_shipped_expert_says_how_to_train_one(tmp_path, capsys, monkeypatch):
@@ -410,3 +413,32 @@ def test_imitation_runs_are_normalised_by_the_experts_own_return_not_the_demos()
     assert result["summary"]["normalized_return"] == pytest.approx(1000.0 / ref)
     transfer = run._mujoco_results(ev, demos, 1.0, 2, argparse.Namespace(env="slope_hopper", physics="fast"))
     assert transfer["expert"]["reference"] == "the demos' mean return"
+
+
+def test_multigoal_ant_results_and_plot_say_which_goals_were_reached(tmp_path):
+    """eval.json's goal shares (pooled and by seed) and trajectories.png for the robot's goals, from
+    evaluation arrays of known outcome (no training: the Ant's train step is a GPU-sized compile)."""
+    import argparse
+
+    import numpy as np
+
+    import envs_mjx
+    from experiments import plots
+    from tests.test_experts import _goal_demos
+
+    goal_index = np.array([[0, 0, 1, -1], [2, 3, 3, 3]], np.float32)  # [S, E]: seed 1 mostly south
+    ev = {"return": np.full((2, 4), 500.0), "length": np.full((2, 4), 150.0), "goal_index": goal_index,
+          "x_position": np.zeros((2, 4))}
+    demos = _goal_demos([0, 1, 2, 3], "experts")
+    args = argparse.Namespace(env="multigoal_ant", physics="fast")
+    result = run._mujoco_results(ev, demos, 1.0, 2, args)
+    goals = result["summary"]["goals"]
+    assert goals["goal_shares"] == [0.25, 0.125, 0.125, 0.375] and goals["success"] == 0.875
+    assert goals["seed_goal_shares"] == [[0.5, 0.25, 0.0, 0.0], [0.0, 0.0, 0.25, 0.75]]
+    assert result["expert"]["goals"]["goal_shares"] == [0.25] * 4
+    env = envs_mjx.make("multigoal_ant")
+    t = np.linspace(0.0, 1.0, 31)[:, None]
+    paths = np.stack([t * np.array([30.0, 0.0]), t * np.array([0.0, -30.0])], axis=1)  # [L+1, E, 2]
+    out = tmp_path / "trajectories.png"
+    plots.trajectories(env, paths, np.array([30, 20]), str(out), "two paths")
+    assert out.stat().st_size > 10_000

@@ -1,5 +1,6 @@
 """Demo files (format 2): round trip, and every bad input named by file and field before anything runs."""
 import json
+import re
 
 import jax
 import numpy as np
@@ -209,3 +210,34 @@ def test_a_demo_file_of_another_preset_warns_naming_both(capsys):
     assert not common.warn_physics_mismatch("d.npz", {"env_params": {}}, "fast", "hopper")  # files before presets
     assert not common.warn_physics_mismatch("d.npz", {"env_params": {}}, None, "multigoal")  # no presets there
     assert capsys.readouterr().err == ""
+
+
+def test_merged_demos_keep_every_part_in_order_and_check_goal_coverage(demo_file, tmp_path):
+    from cairl_jax.demos import check_goal_coverage, goal_counts, merge_demos
+
+    a = load_demos(demo_file)
+    b = collect_multigoal_demos("multigoal", jax.random.PRNGKey(5), 12)
+    merged = merge_demos([a, b], "multigoal", {"goal_radius": 1.0})
+    save_demos(tmp_path / "merged.npz", merged)
+    m = load_demos(tmp_path / "merged.npz", 2, 2)
+    for field in ("obs", "action", "next_obs", "reward", "terminated", "truncated"):
+        np.testing.assert_array_equal(getattr(m.transitions, field),
+                                      np.concatenate([getattr(a.transitions, field), getattr(b.transitions, field)]))
+    np.testing.assert_array_equal(m.episode_length, np.r_[a.episode_length, b.episode_length])
+    np.testing.assert_array_equal(m.episode_goal, np.r_[a.episode_goal, b.episode_goal])
+    assert m.metadata["num_episodes"] == 24 and m.metadata["env_params"] == {"goal_radius": 1.0}
+    assert [p["episodes"] for p in m.metadata["parts"]] == [12, 12] and m.metadata["demo_actions"] == "scripted"
+    assert len(m.metadata["collected"]["end"]) == 24
+    counts = goal_counts(m, 4)
+    np.testing.assert_array_equal(counts, goal_counts(a, 4) + goal_counts(b, 4))
+    assert counts.sum() == np.sum(m.episode_goal >= 0)
+    np.testing.assert_array_equal(check_goal_coverage(m, 4, 0.0), counts)
+    # A share above the rarest goal's names it; a fifth goal nobody reached is named too.
+    rarest = [g for g in range(4) if counts[g] == counts.min()]
+    with pytest.raises(ValueError, match=re.escape(f"goals {rarest} end too few of the 24 episodes (per goal: "
+                                                   f"{counts.tolist()}")):
+        check_goal_coverage(m, 4, (counts.min() + 0.5) / 24)
+    with pytest.raises(ValueError, match=r"goals \[4\]"):
+        check_goal_coverage(m, 5, 1 / 24)
+    with pytest.raises(ValueError, match="different"):
+        merge_demos([a, a._replace(metadata={**a.metadata, "observation_size": 3})], "multigoal", {})

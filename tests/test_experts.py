@@ -100,12 +100,23 @@ def test_expert_cli_writes_a_loadable_policy_and_refuses_to_overwrite(tmp_path, 
     (["--env", "hopper", "--lr", "0"], "--lr must be > 0"),
     (["--env", "hopper", "--time-budget", "-1"], "--time-budget must be > 0"),
     (["--env", "hopper", "--physics", "exact"], "--physics: unknown preset 'exact'"),
+    (["--env", "multigoal_ant"], "--goal: required for multigoal_ant"),
+    (["--env", "hopper", "--goal", "1"], "--goal: only multigoal_ant take a goal"),
+    (["--env", "multigoal_ant", "--goal", "4"], "--goal: goal must be -1 (the nearest goal) or a goal index in 0..3"),
 ])
 def test_expert_cli_bad_flags(argv, message, tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         expert_cli.main(argv + ["--out", str(tmp_path / "x.npz"), "--runs", str(tmp_path / "runs")])
     assert exc.value.code == 2 and message in capsys.readouterr().err
     assert os.listdir(tmp_path) == []
+
+
+def test_a_goal_expert_trains_for_its_goal_and_is_named_after_it():
+    args = expert_cli.parse(["--env", "multigoal_ant", "--goal", "2", "--seed", "1"])
+    assert args.out == os.path.join("experts", "multigoal_ant-goal2-seed1.npz")
+    config, _ = expert_cli.expert_config(args)
+    env = common.make_env(config)
+    assert dict(config.env_params) == {"physics": "fast", "goal": 2} and env.unwrapped.rewarded_goal == 2
 
 
 def test_demos_cli_writes_a_valid_file_and_checks_its_flags(tmp_path, capsys):
@@ -125,6 +136,67 @@ def test_demos_cli_writes_a_valid_file_and_checks_its_flags(tmp_path, capsys):
             demos_cli.main(argv)
         assert exc.value.code == 2 and message in capsys.readouterr().err
     assert os.listdir(tmp_path) == ["mg.npz"]
+
+
+def _goal_demos(goals, source, episode_length=3):
+    """Demos of multigoal_ant's sizes, one episode per entry of `goals` (-1: cut by the time limit)."""
+    from cairl_jax.demos import Demos
+    from cairl_jax.types import Transition
+
+    goals = np.asarray(goals, np.int32)
+    e, n = goals.size, goals.size * episode_length
+    ends = np.arange(1, e + 1) * episode_length - 1
+    terminated, truncated = np.zeros(n, np.float32), np.zeros(n, np.float32)
+    terminated[ends], truncated[ends] = goals >= 0, goals < 0
+    rng = np.random.default_rng(len(source))
+    tr = Transition(obs=rng.normal(size=(n, 10)).astype(np.float32), action=np.zeros((n, 8), np.float32),
+                    reward=np.ones(n, np.float32), next_obs=rng.normal(size=(n, 10)).astype(np.float32),
+                    terminated=terminated, truncated=truncated, log_prob=np.zeros(n, np.float32), extras={})
+    meta = {"env": "multigoal_ant", "env_params": {"goal": -1, "physics": "fast"}, "observation_size": 10,
+            "action_size": 8, "num_transitions": n, "num_episodes": e, "expert_return": 3.0, "source": source,
+            "demo_actions": "mean", "falls_kept": False}
+    return Demos(tr, np.repeat(np.arange(e, dtype=np.int32), episode_length), np.full(e, episode_length, np.int32),
+                 np.full(e, 3.0, np.float32), goals, "multigoal_ant", meta)
+
+
+def test_demos_cli_merges_goal_experts_evenly_and_refuses_a_missing_goal(tmp_path, capsys, monkeypatch):
+    from cairl_jax.demos import goal_counts, load_demos
+
+    calls = []
+
+    def fake_expert_demos(source, key, n, path, **kwargs):  # an expert of goal G reaches G, once in a while none
+        calls.append((source, path, n, tuple(np.asarray(key).tolist()), kwargs["physics"]))
+        goal = int(os.path.basename(path)[len("goal")])
+        return _goal_demos([goal] * (n - 1) + [-1], path)
+
+    monkeypatch.setattr(common, "load_expert_policy", lambda *a, **k: None)
+    monkeypatch.setattr(common, "expert_demos", fake_expert_demos)
+    experts = [str(tmp_path / f"goal{g}-seed{s}.npz") for g in range(4) for s in range(2)]
+    out = tmp_path / "ant.npz"
+    argv = ["--env", "multigoal_ant", "--n", "24", "--out", str(out)]
+    assert demos_cli.main(argv + sum([["--expert", e] for e in experts], [])) == 0
+    d = load_demos(out, 10, 8)
+    assert [c[1:3] for c in calls] == [(e, 3) for e in experts] and len({c[3] for c in calls}) == 8
+    assert {c[0] for c in calls} == {"multigoal_ant"} and {c[4] for c in calls} == {"fast"}
+    assert d.metadata["num_episodes"] == 24 and d.metadata["env_params"]["goal"] == -1
+    assert [p["source"] for p in d.metadata["parts"]] == experts
+    np.testing.assert_array_equal(goal_counts(d, 4), [4, 4, 4, 4])
+    assert "merged: episodes per goal [4, 4, 4, 4], 8 at no goal" in capsys.readouterr().err
+    # No expert of goal 3: refused with the counts, nothing written.
+    out2 = tmp_path / "missing.npz"
+    argv2 = ["--env", "multigoal_ant", "--n", "12", "--out", str(out2)]
+    assert demos_cli.main(argv2 + sum([["--expert", e] for e in experts[:6]], [])) == 1
+    assert "goals [3] end too few of the 12 episodes (per goal: [2, 2, 2, 0]" in capsys.readouterr().err
+    assert not out2.exists()
+    for bad, message in [(["--expert", experts[0], "--expert", experts[2], "--n", "3"], "--n 3: must split evenly"),
+                         ([], "--expert: multigoal_ant needs its uni-modal experts"),
+                         (["--expert", experts[0], "--min-goal-share", "2"], "--min-goal-share must be in [0, 1]")]:
+        with pytest.raises(SystemExit) as exc:
+            demos_cli.main(["--env", "multigoal_ant", "--out", str(out2)] + bad)
+        assert exc.value.code == 2 and message in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        demos_cli.main(["--env", "hopper", "--expert", experts[0], "--expert", experts[1], "--out", str(out2)])
+    assert exc.value.code == 2 and "hopper takes one expert file, got 2" in capsys.readouterr().err
 
 
 def test_expert_cli_on_a_transfer_task_is_the_oracle_and_needs_out(tmp_path, capsys):

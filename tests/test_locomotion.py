@@ -164,6 +164,24 @@ def test_multigoal_ant_terminates_at_goals_with_their_index(compiled):
     assert (float(fallen.done), float(fallen.metrics["goal_index"])) == (1.0, -1.0)
 
 
+def test_multigoal_ant_rewards_one_goal_when_asked():
+    """goal=g (a uni-modal expert's task) pays the speed towards goal g; goal=-1 towards the nearest."""
+    nearest, north = (envs_mjx.make("multigoal_ant", goal=g).unwrapped for g in (-1, 2))
+    assert north.rewarded_goal == 2 and nearest.rewarded_goal == -1
+    qpos0 = np.asarray(north.init_qpos, np.float32).copy()
+    qpos0[:2] = 0.0
+    east, up = qpos0.copy(), qpos0.copy()
+    east[0], up[1] = 1.0, 1.0
+    dt = north.dt
+    # 1 m east: 1 m nearer the east goal, and sqrt(30^2 + 1) - 30 m further from the north one
+    assert float(nearest.progress(qpos0, east)) == pytest.approx(1.0 / dt, rel=1e-5)
+    assert float(north.progress(qpos0, east)) == pytest.approx((30.0 - np.hypot(30.0, 1.0)) / dt, rel=1e-4)
+    assert float(north.progress(qpos0, up)) == pytest.approx(1.0 / dt, rel=1e-5)
+    for bad in (4, -2):
+        with pytest.raises(ValueError, match=r"goal index in 0\.\.3"):
+            envs_mjx.make("multigoal_ant", goal=bad)
+
+
 @pytest.mark.parametrize("name", ["hopper", "slope_hopper"])
 def test_mjx_matches_mujoco_c(compiled, name):
     """60 env steps (240 substeps) of MJX's step and MuJoCo C's mj_step from the same state."""

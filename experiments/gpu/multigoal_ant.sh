@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# The multi-goal Ant (Fig. 3 / Fig. 7, App. C.1; the issue on multi-modality), one device call per PART:
+#   PART=experts_a  the uni-modal experts of goals 0..3 (E, W, N, S), seed 0: four `experiments.expert
+#                   --env multigoal_ant --goal G` runs side by side on the one GPU (each a quarter of it,
+#                   --time-budget BUDGET, default 400 s), written to gpu_runs/multigoal_ant/
+#   PART=experts_b  the same for seed 1 (the paper's 8 experts: 2 per goal)
+#   PART=demos      2000 episodes merged evenly from every expert in gpu_runs/multigoal_ant/ (mean actions,
+#                   refused unless each goal ends >= 10% of them) -> gpu_runs/multigoal_ant/multigoal_ant-n2000.npz
+#   PART=train      CAIRL (softplus) and AIRL from those demos, SEEDS seeds (default 3) each, --time-budget 240
+# Usage on the device (after `source experiments/gpu/device_setup.sh`), carrying `gpu_runs` when it exists:
+#   PART=experts_a OUT_DIR=/tmp/o bash experiments/gpu/multigoal_ant.sh
+# Back here: copy o/gpu_runs/multigoal_ant into ./gpu_runs/multigoal_ant; after PART=demos also the demo
+# file into demos/ (then `python -m experiments.run --env multigoal_ant` finds it; small enough to commit).
+set -uo pipefail
+O=${OUT_DIR:-/tmp/o}
+D=gpu_runs/multigoal_ant
+mkdir -p "$O" "$D"
+experts() {  # seed: four experts at once, each with a fifth of the GPU's memory
+  local pids=()
+  for g in 0 1 2 3; do
+    XLA_PYTHON_CLIENT_MEM_FRACTION=0.2 timeout 560 python3 -m experiments.expert --env multigoal_ant --goal $g \
+        --seed "$1" --time-budget "${BUDGET:-400}" --eval-episodes 64 --runs /tmp/runs --no-plots --overwrite \
+        --out "$D/multigoal_ant-goal$g-seed$1.npz" > "$O/expert_goal$g-seed$1.log" 2>&1 &
+    pids+=($!)
+  done
+  wait "${pids[@]}"
+  for g in 0 1 2 3; do tr '\r' '\n' < "$O/expert_goal$g-seed$1.log" | grep -v "^$" | tail -3; done
+}
+case "${PART:?set PART}" in
+  experts_a) experts 0 ;;
+  experts_b) experts 1 ;;
+  demos)
+    args=()
+    for f in "$D"/multigoal_ant-goal*-seed*.npz; do args+=(--expert "$f"); done
+    e=$(( ${#args[@]} / 2 ))  # experts found (two words each)
+    n=$(( 2000 / e * e ))     # split evenly over them
+    timeout 560 python3 -m experiments.demos --env multigoal_ant --n "$n" "${args[@]}" --overwrite \
+        --out "$D/multigoal_ant-n2000.npz" 2>&1 | tail -20
+    ;;
+  train)
+    for algo in cairl_softplus airl; do
+      timeout 280 python3 -m experiments.run --env multigoal_ant --algo $algo --seeds "${SEEDS:-3}" \
+          --demos-file "$D/multigoal_ant-n2000.npz" --time-budget 240 --out "$D/runs" --name "$algo" --overwrite \
+          2>&1 | tr '\r' '\n' | grep -v "^$" | tail -6
+    done
+    find "$D/runs" -name checkpoints -type d -prune -exec rm -rf {} +
+    ;;
+  *) echo "unknown PART=$PART"; exit 2 ;;
+esac
+cp -r gpu_runs "$O/"
+ls -la "$O" "$D"
