@@ -486,7 +486,8 @@ def multigoal_summary(lengths: np.ndarray, goals: np.ndarray, num_goals: int = m
     """lengths, goals: [S, E] (goal index per episode, -1 for none). Pooled episode-length mean/std,
     right-side ratio and its spread over seeds, success, and the share of episodes ending at each of
     the `num_goals` goals, in the tasks' goal order E, W, N, S, pooled and by seed (a seed that
-    commits to one goal shows as a one-hot row, which the pooled shares cannot tell apart)."""
+    commits to one goal shows as a one-hot row, which the pooled shares cannot tell apart), and each
+    seed's mean episode length (for readings that pool a few seeds)."""
     if np.max(goals, initial=-1) >= num_goals:
         raise ValueError(f"goal index {int(np.max(goals))} out of range for {num_goals} goals")
     pooled = episode_stats(lengths.reshape(-1), goals.reshape(-1).astype(np.int64))
@@ -499,6 +500,7 @@ def multigoal_summary(lengths: np.ndarray, goals: np.ndarray, num_goals: int = m
         "success": float(pooled["success"]),
         "goal_shares": [float(np.mean(goals == g)) for g in range(num_goals)],
         "seed_goal_shares": [[float(np.mean(seed == g)) for g in range(num_goals)] for seed in goals],
+        "seed_episode_length_mean": [float(np.mean(seed)) for seed in lengths],
         "episodes": int(lengths.size),
     }
 

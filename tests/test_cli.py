@@ -286,6 +286,7 @@ def test_multigoal_summary_closed_form():
     s = common.multigoal_summary(lengths, goals)
     assert s["goal_shares"] == [0.25, 0.125, 0.0, 0.0]
     assert s["seed_goal_shares"] == [[0.5, 0.25, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]]
+    assert s["seed_episode_length_mean"] == [7.0, 2.0]
     assert (s["success"], s["right_ratio"], s["episodes"]) == (0.375, 0.25, 8)
     assert s["right_ratio_seed_std"] == 0.25  # per-seed right-side ratios 0.5 and 0
     assert s["episode_length_mean"] == 4.5 and s["episode_length_std"] == pytest.approx(np.std(lengths))

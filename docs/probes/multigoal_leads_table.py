@@ -3,10 +3,13 @@ pooled and per-seed goal shares, from docs/results/multimodal/asym_<name>.json.
 
     python docs/probes/multigoal_leads_table.py   # writes docs/results/multimodal/leads.md
 """
+import itertools
 import json
 import os
 import re
 import sys
+
+import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", ".."))
 from experiments.table2 import seed_label  # noqa: E402  (the goal a seed commits to, as table2.md names it)
@@ -46,6 +49,22 @@ def rows_from_log(path):
     return {a: (r, walls.get(a, float("nan"))) for a, r in rows.items()}
 
 
+def subset_reading(seed_shares, seed_lengths=None, k=4):
+    """The paper's numbers may pool a few seeds, each on its own goal (the issue on multi-modality): over
+    every k-seed subset of a run's seeds, the share of subsets whose pooled right-side share lies in
+    Table 2's 0.25 +- 0.05, whose success is >= 0.95, whose episode length is <= 60 (where the run
+    recorded per-seed lengths), and all of them. Seeds have equal episode counts, so pooling is a mean."""
+    shares = np.asarray(seed_shares, np.float64)  # [S, G]
+    subsets = [list(c) for c in itertools.combinations(range(shares.shape[0]), k)]
+    right = np.array([shares[c, 0].mean() for c in subsets])
+    success = np.array([shares[c].sum(1).mean() for c in subsets])
+    ok = {"right 0.20-0.30": (right >= 0.2) & (right <= 0.3), "success >= 0.95": success >= 0.95}
+    if seed_lengths is not None:
+        ok["length <= 60"] = np.array([np.mean(np.asarray(seed_lengths)[c]) for c in subsets]) <= 60
+    ok["all"] = np.logical_and.reduce(list(ok.values()))
+    return len(subsets), {name: float(v.mean()) for name, v in ok.items()}, float(np.median(right)), float(np.median(success))
+
+
 def main() -> int:
     lines = ["# Multi-modality leads on multigoal_asym (Table 2's task), and the symmetric multigoal", "",
              "Made by `bash docs/probes/multigoal_leads.sh`, tabulated by `python docs/probes/multigoal_leads_table.py`.",
@@ -53,7 +72,7 @@ def main() -> int:
              "evaluation episodes per seed. Expert (the scripted one, 500 demos): see each JSON's `expert`.", "",
              "| setting | method | ep. length | right-side | success | pooled E/W/N/S | by seed | wall s | date, machine |",
              "|---|---|---|---|---|---|---|---|---|"]
-    found = 0
+    found, readings = 0, []
     for name, what in SETTINGS.items():
         # asym_<name>.json, or the parts of a setting run one method at a time: asym_<name>_<part>.json,
         # and asym_<name>_<part>.log (a sweep's printed lines, where it stopped before writing its JSON)
@@ -73,6 +92,8 @@ def main() -> int:
             done.update({algo: (res["rows"][0], res["wall_s_incl_compile"], when) for algo, res in d["results"].items()})
         found += 1
         for algo, (r, wall, when) in done.items():
+            if len(r["seed_goal_shares"]) >= 8:
+                readings.append((name, algo, r))
             lines.append(
                 f"| {name}: {what} | {algo} | {r['episode_length_mean']:.1f} ± {r['episode_length_std']:.1f} | "
                 f"{r['right_ratio']:.3f} | {r['success']:.3f} | {'/'.join(f'{g:.2f}' for g in r['goal_shares'])} | "
@@ -80,6 +101,18 @@ def main() -> int:
     lines += ["", "Right-side: share of episodes ending at the east goal (60, 0); the expert's is 0.25. By seed: the",
               "goal a seed sends >= 95% of its episodes to, else its four shares. Episodes cut by the time limit",
               "count at the limit's length and reach no goal.", ""]
+    if readings:
+        lines += ["## The pooled reading: four seeds at a time", "",
+                  "Table 2's figures fit a few seeds pooled, each on its own goal. Over every 4-seed subset of a run "
+                  "with >= 8 seeds (`subset_reading`), the share of subsets inside each of Table 2's targets:", "",
+                  "| setting | method | subsets | right 0.20-0.30 | success >= 0.95 | length <= 60 | all | median right | "
+                  "median success |", "|---|---|---|---|---|---|---|---|---|"]
+        for name, algo, r in readings:
+            n, ok, right, success = subset_reading(r["seed_goal_shares"], r.get("seed_episode_length_mean"))
+            length = f"{ok['length <= 60']:.3f}" if "length <= 60" in ok else "not recorded"
+            lines.append(f"| {name} | {algo} | {n} | {ok['right 0.20-0.30']:.3f} | {ok['success >= 0.95']:.3f} | "
+                         f"{length} | {ok['all']:.3f} | {right:.3f} | {success:.3f} |")
+        lines.append("")
     with open(os.path.join(DIR, "leads.md"), "w") as f:
         f.write("\n".join(lines))
     print("\n".join(lines))
