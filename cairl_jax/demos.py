@@ -109,9 +109,10 @@ def _rollout(episode_keys, actor_params, env, act: Actor) -> dict:
 def collect_demos(env, act: Actor, actor_params, key: jax.Array, num_episodes: int, env_name: str,
                   env_params: dict | None = None, source: str = "", max_batch: int = 250,
                   on_batch: Callable[[int, int], None] | None = None, keep_falls: bool = True,
-                  demo_actions: str = "sample") -> Demos:
+                  demo_actions: str = "sample", goal: int | None = None) -> Demos:
     """Roll out episodes of `env` (a TimeLimit-wrapped task) under `act(actor_params, ...)` until
-    `num_episodes` are kept: every one (`keep_falls`), or only those that did not end in a fall.
+    `num_episodes` are kept: every one (`keep_falls`), or only those that did not end in a fall;
+    with `goal`, only those that ended at that goal (a uni-modal expert's episodes).
 
     Episode i runs with key fold_in(key, i), so the set is deterministic in `key` and not in
     `max_batch`. Episodes run `max_batch` at a time: memory, and on a 2-core CPU 1000 walker2d
@@ -119,15 +120,16 @@ def collect_demos(env, act: Actor, actor_params, key: jax.Array, num_episodes: i
     truncations = 1 at the last step of each time-limited episode. demo_actions is recorded in the
     metadata (how `act` chooses its actions). on_batch(kept, wanted), if given, is called after
     each batch (progress). Raises ValueError if every episode fell, or if fewer than num_episodes
-    did not fall within MAX_ATTEMPTS_PER_EPISODE * num_episodes episodes.
+    count within MAX_ATTEMPTS_PER_EPISODE * num_episodes episodes.
     """
     if num_episodes < 1:
         raise ValueError(f"num_episodes must be >= 1, got {num_episodes}")
-    outs, reason, kept = _roll_until_kept(env, act, actor_params, key, num_episodes, max_batch, on_batch, keep_falls)
+    outs, reason, counts = _roll_until_kept(env, act, actor_params, key, num_episodes, max_batch, on_batch,
+                                            keep_falls, goal)
     valid_all = outs["valid"] > 0
     ep_len_all = valid_all.sum(axis=1).astype(np.int32)
     ep_ret_all = np.where(valid_all, outs["reward"], 0.0).sum(axis=1).astype(np.float32)
-    keep = _kept_episodes(reason, kept, num_episodes, keep_falls, env_name, source)
+    keep = _kept_episodes(reason, counts, num_episodes, keep_falls, goal, env_name, source)
     outs = {k: v[keep] for k, v in outs.items()}
     valid = outs["valid"] > 0  # [E, T], a prefix of each row
     ep_len = valid.sum(axis=1).astype(np.int32)  # [E], >= 1
@@ -148,33 +150,45 @@ def collect_demos(env, act: Actor, actor_params, key: jax.Array, num_episodes: i
                  env_name, metadata)
 
 
-def _roll_until_kept(env, act, actor_params, key, num_episodes, max_batch, on_batch, keep_falls):
-    """(episodes' step outputs [attempts, T], end reasons [attempts], episodes that count): batches
-    of episodes until `num_episodes` count (all of them, or those without a fall), at most
-    MAX_ATTEMPTS_PER_EPISODE * num_episodes episodes."""
-    limit = num_episodes if keep_falls else MAX_ATTEMPTS_PER_EPISODE * num_episodes
-    parts, reasons, kept, attempts = [], [], 0, 0
+def _roll_until_kept(env, act, actor_params, key, num_episodes, max_batch, on_batch, keep_falls, goal=None):
+    """(episodes' step outputs [attempts, T], end reasons [attempts], [attempts] whether each counts):
+    batches of episodes until `num_episodes` count (all of them, those without a fall, or those that
+    ended at `goal`), at most MAX_ATTEMPTS_PER_EPISODE * num_episodes episodes."""
+    limit = num_episodes if keep_falls and goal is None else MAX_ATTEMPTS_PER_EPISODE * num_episodes
+    parts, reasons, counts, kept, attempts = [], [], [], 0, 0
     while kept < num_episodes and attempts < limit:
         size = min(max_batch, num_episodes, limit - attempts)  # one shape for every batch but a last one: one compile
         ids = jnp.arange(attempts, attempts + size)
         keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(ids)
         part = jax.device_get(_rollout(keys, actor_params, env, act))
         part_reasons = _end_reasons(part)
+        part_counts = np.ones(size, bool) if keep_falls else part_reasons != END_REASONS.index("fall")
+        if goal is not None:
+            last = (part["valid"] > 0).sum(axis=1) - 1
+            part_counts &= (part_reasons == END_REASONS.index("goal")) & (
+                np.asarray(part["goal_index"])[np.arange(size), last] == goal)
         parts.append(part)
         reasons.append(part_reasons)
+        counts.append(part_counts)
         attempts += size
-        kept += int(np.sum(part_reasons != END_REASONS.index("fall"))) if not keep_falls else size
+        kept += int(part_counts.sum())
         if on_batch is not None:
             on_batch(min(kept, num_episodes), num_episodes)
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}, np.concatenate(reasons), kept
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}, np.concatenate(reasons), np.concatenate(counts)
 
 
-def _kept_episodes(reason, kept, num_episodes, keep_falls, env_name, source) -> np.ndarray:
+def _kept_episodes(reason, counts, num_episodes, keep_falls, goal, env_name, source) -> np.ndarray:
     """[attempts] bool: the first `num_episodes` episodes that count; ValueError if too few do."""
     fell = reason == END_REASONS.index("fall")
+    if goal is not None:
+        kept = int(counts.sum())
+        if kept < num_episodes:
+            raise ValueError(f"only {kept} of {reason.size} episodes of {env_name} ended at goal {goal} ({source}); "
+                             f"{num_episodes} were asked for: ask for fewer, or use an expert that reaches it")
+        return counts & (np.cumsum(counts) <= num_episodes)
     if keep_falls:
         return np.ones_like(fell)
-    attempts = reason.size
+    attempts, kept = reason.size, int(counts.sum())
     if not np.any(~fell):
         raise ValueError(f"every one of the {attempts} episodes of {env_name} ended in a fall ({source}); "
                          "a demo set made only of falls teaches falling: use a stronger expert, or keep them "
@@ -308,6 +322,23 @@ def merge_demos(parts, env_name: str, env_params: dict) -> Demos:
                            "episodes": int(p.episode_length.size)} for p in parts]}
     return Demos(transitions, np.repeat(np.arange(lengths.size, dtype=np.int32), lengths), lengths, returns,
                  cat([p.episode_goal for p in parts]).astype(np.int32), env_name, metadata)
+
+
+def map_demos(demos: Demos, obs_fn=None, action_fn=None, goal_fn=None, source: str | None = None) -> Demos:
+    """The same episodes with obs and next_obs [N, obs_size] mapped by obs_fn (to [N, obs_size']),
+    actions [N, action_size] by action_fn and episode goals [E] by goal_fn (each None: unchanged);
+    rewards, terminations and lengths stay. For a symmetry of the task (multigoal_ant's quarter turn
+    maps an episode to one goal onto an episode to the next) or a projection of the observation.
+    source: the new metadata["source"] (default: the old one)."""
+    same = lambda x: x
+    obs_fn, action_fn, goal_fn = obs_fn or same, action_fn or same, goal_fn or same
+    tr = demos.transitions
+    tr = tr._replace(obs=np.asarray(obs_fn(tr.obs), np.float32), next_obs=np.asarray(obs_fn(tr.next_obs), np.float32),
+                     action=np.asarray(action_fn(tr.action), np.float32))
+    metadata = {**demos.metadata, "observation_size": int(tr.obs.shape[-1]), "action_size": int(tr.action.shape[-1]),
+                "source": demos.metadata["source"] if source is None else source}
+    return demos._replace(transitions=tr, episode_goal=np.asarray(goal_fn(demos.episode_goal), np.int32),
+                          metadata=metadata)
 
 
 def goal_counts(demos: Demos, num_goals: int) -> np.ndarray:

@@ -61,8 +61,8 @@ def _humanoid(physics: str = "fast") -> Env:
     return _locomotion("humanoid", physics=physics)
 
 
-def _multigoal_ant(goal: int = -1, physics: str = "fast") -> Env:
-    return _locomotion("multigoal_ant", goal=goal, physics=physics)
+def _multigoal_ant(goal: int = -1, observation: str = "paper", physics: str = "fast") -> Env:
+    return _locomotion("multigoal_ant", goal=goal, observation=observation, physics=physics)
 
 
 # name -> (factory, default episode length, description); read-only.

@@ -33,7 +33,7 @@ import importlib.resources
 import math
 import types
 import warnings
-from typing import Callable, Optional, Sequence
+from typing import Callable, NamedTuple, Optional, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -51,6 +51,8 @@ MULTIGOAL_ANT_EPISODE_LENGTH = 500
 # multigoal_ant's goals, in multigoal's order (east first), and the radius that ends an episode.
 MULTIGOAL_ANT_GOALS = ((30.0, 0.0), (-30.0, 0.0), (0.0, 30.0), (0.0, -30.0))
 MULTIGOAL_ANT_GOAL_RADIUS = 1.0
+# What the multigoal_ant policy sees: the paper's [torso xy, joint angles], or those and the rest of the state.
+MULTIGOAL_ANT_OBSERVATIONS = ("paper", "full")
 
 # Valid parameter values.
 SLOPE_DEGREES_RANGE = (1.0, 15.0)
@@ -641,6 +643,69 @@ def humanoid(physics: str = DEFAULT_PHYSICS) -> Locomotion:
                       qvel_noise="uniform", action_to_ctrlrange=True, forward_com=True)
 
 
+class QuarterTurn(NamedTuple):
+    """Ant's four-fold symmetry: a quarter turn (+90 degrees about z) maps leg i onto leg i+1.
+
+    Each array says where a turned vector's entries come from: turned[i] = sign[i] * v[source[i]].
+    qpos_source / qpos_sign [nq] (the free joint's entries map to themselves: `turn_qpos` turns them),
+    qvel_source / qvel_sign [nv], action_source / action_sign [nu]; goal_source [G]: the goal whose
+    turned position is goal i.
+    """
+
+    qpos_source: np.ndarray
+    qpos_sign: np.ndarray
+    qvel_source: np.ndarray
+    qvel_sign: np.ndarray
+    action_source: np.ndarray
+    action_sign: np.ndarray
+    goal_source: np.ndarray
+
+
+def quarter_turn_maps(model: mujoco.MjModel, goals: np.ndarray, atol: float = 1e-6) -> QuarterTurn:
+    """The index maps of a quarter turn about z for a body on a free joint whose hinges come in
+    four turned copies (Ant), read from the model at qpos0: a hinge maps onto the one whose anchor
+    and axis are its own turned (sign -1 where the axis is reversed), an actuator onto the one
+    driving that hinge with the same gear and control range. ValueError if the model or the goals
+    have no such symmetry."""
+    d = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, d)
+    turn = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    hinge = int(mujoco.mjtJoint.mjJNT_HINGE)  # mjtJoint members never equal numpy ints: compare ints
+    hinges = [j for j in range(model.njnt) if int(model.jnt_type[j]) == hinge]
+    qpos_source, qpos_sign = np.arange(model.nq), np.ones(model.nq)
+    qvel_source, qvel_sign = np.arange(model.nv), np.ones(model.nv)
+    joint_to = {}
+    for j in hinges:
+        anchor, axis = turn @ d.xanchor[j], turn @ d.xaxis[j]
+        match = [i for i in hinges if np.allclose(d.xanchor[i], anchor, atol=atol)
+                 and abs(abs(float(d.xaxis[i] @ axis)) - 1.0) < atol]
+        if len(match) != 1:
+            raise ValueError(f"no four-fold symmetry: joint {j}'s turned anchor and axis match joints {match}")
+        i, sign = match[0], float(np.sign(d.xaxis[match[0]] @ axis))
+        if not np.allclose(np.sort(sign * model.jnt_range[j]), model.jnt_range[i], atol=atol):
+            raise ValueError(f"no four-fold symmetry: joint {j}'s range turned is not joint {i}'s")
+        joint_to[j] = (i, sign)
+        qpos_source[model.jnt_qposadr[i]], qpos_sign[model.jnt_qposadr[i]] = model.jnt_qposadr[j], sign
+        qvel_source[model.jnt_dofadr[i]], qvel_sign[model.jnt_dofadr[i]] = model.jnt_dofadr[j], sign
+    action_source, action_sign = np.arange(model.nu), np.ones(model.nu)
+    by_joint = {int(model.actuator_trnid[a, 0]): a for a in range(model.nu)}
+    for a in range(model.nu):
+        i, sign = joint_to[int(model.actuator_trnid[a, 0])]
+        b = by_joint[i]
+        if not (np.allclose(model.actuator_gear[a], model.actuator_gear[b])
+                and np.allclose(model.actuator_ctrlrange[a], model.actuator_ctrlrange[b])):
+            raise ValueError(f"no four-fold symmetry: actuators {a} and {b} differ in gear or control range")
+        action_source[b], action_sign[b] = a, sign
+    goals = np.asarray(goals, np.float64)
+    goal_source = np.full(len(goals), -1)
+    for g, xy in enumerate(goals):
+        hit = np.flatnonzero(np.all(np.abs(goals - turn[:2, :2] @ xy) < atol, axis=1))
+        if hit.size != 1:
+            raise ValueError(f"no four-fold symmetry: goal {g} turned is no goal")
+        goal_source[hit[0]] = g
+    return QuarterTurn(qpos_source, qpos_sign, qvel_source, qvel_sign, action_source, action_sign, goal_source)
+
+
 class MultiGoalAnt(GoalSet, Locomotion):
     """An Ant (free root joint) that walks to one of several absorbing goals on the floor.
 
@@ -658,26 +723,102 @@ class MultiGoalAnt(GoalSet, Locomotion):
       goal_radius: the episode ends once the torso is within this xy distance of a goal.
       rewarded_goal: -1 (reward progress towards the nearest goal), or the index of the one goal
         whose progress is rewarded (termination still happens at every goal).
+      observation: "paper" (the 10 entries above) or "full": those 10 first, then the rest of Ant's
+        state, qpos[2:7] and qvel (29), for an expert that acts on the whole state; a demo recorded
+        so is the paper's after keeping its first 10 columns.
+
+    A quarter turn about z maps the task onto itself (`turn_qpos`, `turn_qvel`, `turn_obs`,
+    `turn_action`, `turn_goal`; `quarter_turn_maps`): an episode to one goal, turned, is an episode
+    to the next.
     """
 
     def __init__(self, model: mujoco.MjModel, *, goals: Sequence[Sequence[float]], goal_radius: float,
-                 rewarded_goal: int = -1, **kwargs):
+                 rewarded_goal: int = -1, observation: str = "paper", **kwargs):
         super().__init__(model, **kwargs)
         if self.planar:
             raise ValueError("MultiGoalAnt needs a free root joint (planar=False)")
+        if observation not in MULTIGOAL_ANT_OBSERVATIONS:
+            raise ValueError(f"observation must be one of {', '.join(MULTIGOAL_ANT_OBSERVATIONS)}, got {observation!r}")
+        self.observation = observation
         self._init_goals(goals, goal_radius)
+        self.quarter_turn = quarter_turn_maps(model, self._goals)
         if not (isinstance(rewarded_goal, (int, np.integer)) and -1 <= rewarded_goal < len(goals)):
             raise ValueError(f"goal must be -1 (the nearest goal) or a goal index in 0..{len(goals) - 1}, "
                              f"got {rewarded_goal!r}")
         self.rewarded_goal = int(rewarded_goal)
 
     @property
-    def observation_size(self) -> int:
+    def paper_observation_size(self) -> int:
+        """Width of the paper's observation, [torso xy, qpos[7:]]: the first columns of either kind."""
         return 2 + self.mj_model.nq - 7
 
+    @property
+    def observation_size(self) -> int:
+        extra = 5 + self.mj_model.nv if self.observation == "full" else 0
+        return self.paper_observation_size + extra
+
     def observe(self, qpos: jax.Array, qvel: jax.Array) -> jax.Array:
-        """qpos [nq], qvel [nv] (unused) -> obs [observation_size] = [qpos[0:2], qpos[7:]] float32."""
-        return jnp.concatenate([qpos[:2], qpos[7:]]).astype(jnp.float32)
+        """qpos [nq], qvel [nv] -> obs [observation_size] float32: [qpos[0:2], qpos[7:]], and with
+        observation "full" then qpos[2:7] (height, orientation) and qvel."""
+        paper = [qpos[:2], qpos[7:]]
+        return jnp.concatenate(paper + ([qpos[2:7], qvel] if self.observation == "full" else [])).astype(jnp.float32)
+
+    def ant_observation(self, obs: jax.Array, toward=None) -> jax.Array:
+        """A "full" obs [29] -> [27] `ant`'s observation (qpos[2:], qvel) of the same state, so that the
+        shipped ant expert (which walks along +x) can act in this task.
+
+        toward: None, or an (x, y) point: the observation is then expressed in the world frame turned
+        by phi = atan2(y - y_torso, x - x_torso), in which that point lies along +x: the orientation
+        quaternion premultiplied by the rotation of -phi about z, the linear velocity rotated by -phi
+        (the angular one is in the body's frame). The world has no preferred direction, so the expert
+        then walks towards the point; near phi = 0 (a goal ahead) this only corrects its drift.
+        """
+        if self.observation != "full":
+            raise ValueError("ant_observation needs observation='full' (the paper's lacks height, orientation, qvel)")
+        p = self.paper_observation_size
+        height, quat, joints, qvel = obs[p], obs[p + 1:p + 5], obs[2:p], obs[p + 5:]
+        if toward is not None:
+            phi = jnp.arctan2(toward[1] - obs[1], toward[0] - obs[0])
+            c, s = jnp.cos(-phi / 2), jnp.sin(-phi / 2)  # q_rot = (c, 0, 0, s), then q_rot * q
+            w, x, y, z = quat
+            quat = jnp.stack([c * w - s * z, c * x - s * y, c * y + s * x, c * z + s * w])
+            cp, sp = jnp.cos(phi), jnp.sin(phi)
+            qvel = qvel.at[0:2].set(jnp.stack([cp * qvel[0] + sp * qvel[1], -sp * qvel[0] + cp * qvel[1]]))
+        return jnp.concatenate([height[None], quat, joints, qvel])
+
+    def turn_qpos(self, qpos: jax.Array) -> jax.Array:
+        """qpos [nq] -> [nq] the state turned +90 degrees about z, legs relabelled: the world turned
+        (which carries leg i to leg i+1's place), then each leg given the angles of the one now in its
+        place, so the torso keeps its heading. xy turned; the orientation q conjugated by the turn,
+        (w, v) -> (w, R v); each hinge's angle moved to its turned leg."""
+        t = self.quarter_turn
+        out = qpos[t.qpos_source] * jnp.asarray(t.qpos_sign, qpos.dtype)
+        return out.at[0:2].set(jnp.stack([-qpos[1], qpos[0]])).at[4:6].set(jnp.stack([-qpos[5], qpos[4]]))
+
+    def turn_qvel(self, qvel: jax.Array) -> jax.Array:
+        """qvel [nv] -> [nv] of the turned state: the linear velocity (world frame) turned, the angular one
+        (the body's frame, itself conjugated by the turn) turned too; hinge rates move as their angles."""
+        t = self.quarter_turn
+        out = qvel[t.qvel_source] * jnp.asarray(t.qvel_sign, qvel.dtype)
+        return out.at[0:2].set(jnp.stack([-qvel[1], qvel[0]])).at[3:5].set(jnp.stack([-qvel[4], qvel[3]]))
+
+    def turn_obs(self, obs: jax.Array) -> jax.Array:
+        """The paper's obs [..., 10] -> [..., 10] of the turned state."""
+        t = self.quarter_turn
+        joints = np.asarray(t.qpos_source[7:]) - 7
+        turned = obs[..., 2:][..., joints] * jnp.asarray(t.qpos_sign[7:], obs.dtype)
+        return jnp.concatenate([jnp.stack([-obs[..., 1], obs[..., 0]], axis=-1), turned], axis=-1)
+
+    def turn_action(self, action: jax.Array) -> jax.Array:
+        """action [..., nu] -> [..., nu] that drives the turned body as `action` drives this one."""
+        t = self.quarter_turn
+        return action[..., t.action_source] * jnp.asarray(t.action_sign, action.dtype)
+
+    def turn_goal(self, goal_index):
+        """Goal indices [...] (int; -1 = none) -> the turned goals' indices (-1 stays)."""
+        source_of = np.argsort(self.quarter_turn.goal_source)  # goal g turns into goal source_of[g]
+        goal_index = np.asarray(goal_index)
+        return np.where(goal_index >= 0, source_of[np.maximum(goal_index, 0)], -1)
 
     def goal_distances(self, qpos: jax.Array) -> jax.Array:
         """qpos [nq] -> [G] the torso's xy distance to each goal."""
@@ -719,7 +860,7 @@ class MultiGoalAnt(GoalSet, Locomotion):
                              metrics=dict(state.metrics, **self._metrics(data.qpos, goal_index, progress)))
 
 
-def multigoal_ant(goal: int = -1, physics: str = DEFAULT_PHYSICS) -> MultiGoalAnt:
+def multigoal_ant(goal: int = -1, observation: str = "paper", physics: str = DEFAULT_PHYSICS) -> MultiGoalAnt:
     """Ant with four goals at (30, 0), (-30, 0), (0, 30), (0, -30) (`MultiGoalAnt`): obs [10]
     (torso xy + 8 joint angles), action [8], dt = 5 x 0.01 s.
 
@@ -728,7 +869,8 @@ def multigoal_ant(goal: int = -1, physics: str = DEFAULT_PHYSICS) -> MultiGoalAn
     set) or when the torso height leaves Ant's (0.2, 1.0). Start pose, noise and solver are `ant`'s.
     """
     return _ant(_ant_spec(physics).compile(), physics, cls=MultiGoalAnt, goals=MULTIGOAL_ANT_GOALS,
-                goal_radius=MULTIGOAL_ANT_GOAL_RADIUS, rewarded_goal=goal, healthy_reward=0.0, ctrl_cost_weight=0.0)
+                goal_radius=MULTIGOAL_ANT_GOAL_RADIUS, rewarded_goal=goal, observation=observation, healthy_reward=0.0,
+                ctrl_cost_weight=0.0)
 
 
 FACTORIES: types.MappingProxyType[str, Callable[..., Locomotion]] = types.MappingProxyType(

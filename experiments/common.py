@@ -33,8 +33,6 @@ from cairl_jax.train import make_trainer
 # MuJoCo experts act at the tanh bounds, where the learner's log pi(a_E|s) swamps Eq. 7 (method_notes.md).
 # "activation_coef": HParams.activation_coef, the L2 on r_theta's pre-softplus output that keeps the softplus
 # unit alive on MuJoCo tasks (without it, half the slope_hopper seeds lost their reward: method_notes.md).
-# The repository: the shipped experts and the project's demo files live in it.
-REPO_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _GOAL = dict(policy="gmm", num_envs=64, unroll_length=32, demos=500, algo="cairl", demo_action_bound=1.0,
              activation_coef=0.0)
 _LOCO = dict(policy="gaussian", num_envs=512, unroll_length=32, iterations=300, demos=100, algo="cairl_softplus",
@@ -52,13 +50,14 @@ ENV_DEFAULTS = {
     # (docs/results/README.md, tenth session).
     "slope_walker2d": dict(_LOCO, alpha=1e-3, source="walker2d", demos=1000, iterations=900),
     "crippled_ant": dict(_LOCO, alpha=1e-2, source="ant", demos=1000),
-    # App. C.1: 2000 episodes merged evenly from 8 uni-modal experts (2 per goal), a 4-mode GMM policy,
-    # alpha 1e-2 (Table 3). "demos_file": made by experiments/gpu/multigoal_ant.sh (experiments.demos).
-    "multigoal_ant": dict(_LOCO, alpha=1e-2, source="multigoal_ant", demos=2000, policy="gmm",
-                          demos_file=os.path.join(REPO_DIR, "demos", "multigoal_ant-n2000.npz")),
+    # App. C.1: 2000 episodes, a 4-mode GMM policy, alpha 1e-2 (Table 3). The paper merges 8 uni-modal
+    # experts; by default ours come from one, "expert": the shipped ant expert steered to the east goal,
+    # its episodes turned onto the other three by Ant's symmetry (`turned_ant_demos`). Goal experts'
+    # merged demos (experiments.demos --expert ...) go in with --demos-file.
+    "multigoal_ant": dict(_LOCO, alpha=1e-2, source="multigoal_ant", expert="ant", demos=2000, policy="gmm"),
 }
 GOAL_TASKS = ("multigoal", "multigoal_asym")
-EXPERTS_DIR = os.path.join(REPO_DIR, "experts")
+EXPERTS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "experts")
 
 
 def env_defaults(env: str) -> dict:
@@ -254,29 +253,19 @@ def make_expert(env_name: str, key, num_episodes: int, demos_file: str | None = 
     action_bound: the training Transition's actions are clipped to +-action_bound
     (`demos.bound_actions`; default: the env's "demo_action_bound"). Demos keeps the recorded actions.
     """
-    demos_file = demos_file or default_demos_file(env_name)
     if demos_file is not None:
         env = envs_mjx.make(env_name, **env_params(env_name, physics))
         demos = load_demos(demos_file, env.observation_size, env.action_size)
         warn_physics_mismatch(demos_file, demos.metadata, physics, env_name)
     elif env_name in GOAL_TASKS:
         demos = collect_multigoal_demos(env_name, key, num_episodes, **(task_params or {}))
+    elif env_name == "multigoal_ant":
+        demos = turned_ant_demos(key, num_episodes, physics)
     else:
         demos = expert_demos(env_defaults(env_name)["source"], key, num_episodes, demo_actions=demo_actions,
                              keep_falls=keep_falls, physics=physics)
     bound = env_defaults(env_name)["demo_action_bound"] if action_bound is None else action_bound
     return bound_actions(jax.tree_util.tree_map(jnp.asarray, demos.transitions), bound), demos
-
-
-def default_demos_file(env_name: str) -> str | None:
-    """The demo file a task trains from when none is given (multigoal_ant's merged set), else None
-    (the scripted or shipped expert's episodes). ValueError naming the file and how to make it if absent."""
-    path = ENV_DEFAULTS.get(env_name, {}).get("demos_file")
-    if path is not None and not os.path.isfile(path):
-        raise ValueError(f"{path}: no such demo file; {env_name}'s demos are merged from one expert per goal: make "
-                         f"them with `bash experiments/gpu/multigoal_ant.sh` (GPU; the steps are in its header), "
-                         "or pass --demos-file")
-    return path
 
 
 def warn_physics_mismatch(path: str, metadata: dict, physics: str | None, env_name: str) -> bool:
@@ -368,6 +357,70 @@ def expert_demos(source: str, key, num_episodes: int, expert_file: str | None = 
                           {**envs_mjx.params(source), **env_params(source, physics or "fast")},
                           source=f"{os.path.basename(path)} (sha256 {digest})", on_batch=progress,
                           keep_falls=keep_falls, demo_actions=demo_actions)
+    os.makedirs(os.path.dirname(cached), exist_ok=True)
+    save_demos(cached, demos)
+    print("  " + describe_demos(demo_summary(demos)), file=sys.stderr, flush=True)
+    return demos
+
+
+@functools.lru_cache(maxsize=None)  # stable static arguments for collect_demos' jit
+def _steered_ant_actor(physics: str, policy_kind: str, hidden: tuple):
+    """(multigoal_ant with the full observation, an actor: the ant expert's mean action on its
+    observation in the frame facing the east goal, `MultiGoalAnt.ant_observation`)."""
+    from cairl_jax import normalization
+    from cairl_jax.networks import act as policy_act
+    from cairl_jax.train import make_policy
+
+    env = envs_mjx.make("multigoal_ant", observation="full", **env_params("multigoal_ant", physics))
+    u = env.unwrapped
+    policy = make_policy(Config(env="ant", policy=policy_kind, hidden=hidden), env.action_size)
+    east = tuple(float(v) for v in np.asarray(u.goals)[0])
+
+    def act(params, ep_key, step_key, obs):
+        policy_params, stats = params
+        ant_obs = u.ant_observation(obs, toward=east)
+        return policy_act(policy, policy_params, normalization.normalize(stats, ant_obs[None]), step_key, "mean")[0]
+
+    return env, act
+
+
+def turned_ant_demos(key, num_episodes: int, physics: str | None = None, expert_file: str | None = None) -> Demos:
+    """multigoal_ant's demos from the shipped ant expert, four goals from one policy: a quarter of
+    `num_episodes` (divisible by 4) are the expert, steered to the east goal (its observation in the
+    frame facing it; it walks +x but drifts), in episodes that end at that goal, falls and misses
+    dropped; the other three quarters are those episodes turned by 90, 180 and 270 degrees, Ant's
+    four-fold symmetry (`MultiGoalAnt.turn_obs`), which makes them episodes to N, W and S. Recorded
+    in the paper's observation. The paper merges 8 trained uni-modal experts instead (App. C.1).
+    Cached on disk like `expert_demos`."""
+    from cairl_jax.demos import demo_summary, describe_demos, map_demos, merge_demos
+
+    if num_episodes < 4 or num_episodes % 4:
+        raise ValueError(f"multigoal_ant's turned demos need a multiple of 4 episodes (one per goal), got {num_episodes}")
+    physics = physics or "fast"
+    path = expert_file or expert_path("ant")
+    _, _, params, stats, metadata = load_expert_policy("ant", path, "mean", physics)
+    with open(path, "rb") as f:
+        digest = hashlib.sha256(f.read()).hexdigest()[:12]
+    key_tag = hashlib.sha256(np.asarray(key).tobytes()).hexdigest()[:8]
+    paper_params = {**envs_mjx.params("multigoal_ant"), **env_params("multigoal_ant", physics)}
+    cached = os.path.join(cache_dir(), "demos", f"multigoal_ant-turned-{physics}-{digest}-n{num_episodes}-k{key_tag}.npz")
+    if os.path.isfile(cached):
+        return load_demos(cached, 2 + 8, 8)
+    env, act = _steered_ant_actor(physics, metadata["policy"], tuple(metadata["hidden"]))
+    u = env.unwrapped
+    print(f"generating {num_episodes // 4} episodes of the ant expert {path} steered to multigoal_ant's east goal, "
+          f"then turned onto the other three (cached in {cached})", file=sys.stderr, flush=True)
+    source = f"{os.path.basename(path)} (sha256 {digest}) steered east"
+    east = collect_demos(env, act, jax.tree_util.tree_map(jnp.asarray, (params, stats)), key, num_episodes // 4,
+                         "multigoal_ant", paper_params, source=source, keep_falls=False, demo_actions="mean", goal=0)
+    parts = [map_demos(east, obs_fn=lambda o: o[:, :u.paper_observation_size])]
+    turn_obs, turn_action = jax.jit(u.turn_obs), jax.jit(u.turn_action)
+    for quarter in (1, 2, 3):
+        turned = map_demos(parts[-1], obs_fn=turn_obs, action_fn=turn_action, goal_fn=u.turn_goal,
+                           source=f"{source}, turned {90 * quarter} degrees")
+        # nothing more was rolled out: the record of what was stays with the east part alone
+        parts.append(turned._replace(metadata={k: v for k, v in turned.metadata.items() if k != "collected"}))
+    demos = merge_demos(parts, "multigoal_ant", paper_params)
     os.makedirs(os.path.dirname(cached), exist_ok=True)
     save_demos(cached, demos)
     print("  " + describe_demos(demo_summary(demos)), file=sys.stderr, flush=True)

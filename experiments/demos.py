@@ -2,6 +2,7 @@
 
     python -m experiments.demos --env hopper --n 1000            # from experts/hopper.npz
     python -m experiments.demos --env multigoal_asym --n 500     # the scripted multi-goal expert
+    python -m experiments.demos --env multigoal_ant --n 2000     # the ant expert, steered east and turned
     python -m experiments.demos --env multigoal_ant --n 2000 --expert experts/multigoal_ant-goal0-seed0.npz \
         --expert experts/multigoal_ant-goal0-seed1.npz ...   # merged evenly from uni-modal experts (App. C.1)
 
@@ -10,9 +11,11 @@ deterministic mean action (--demo-actions mean, the default) or sampled actions 
 physics preset (--physics); episodes that end in a fall are dropped and more are rolled out, unless
 --keep-falls. The file's metadata records the mode, the preset and every episode rolled out (its
 return, length and how it ended). The point-mass goal tasks use the scripted multi-modal expert.
-multigoal_ant merges --n episodes evenly from its uni-modal experts (one --expert per file, each trained
-with `experiments.expert --env multigoal_ant --goal G`), every episode recorded in the multi-goal task
-itself, and refuses a set in which a goal ends fewer than --min-goal-share of the episodes. The file is
+multigoal_ant by default takes a quarter of --n from the shipped ant expert steered to the east goal and
+turns those episodes onto the other three goals (Ant's four-fold symmetry; `common.turned_ant_demos`);
+with --expert files it merges --n episodes evenly from uni-modal experts instead (one --expert each,
+trained with `experiments.expert --env multigoal_ant --goal G`). Either set is recorded in the
+multi-goal task itself and refused if a goal ends fewer than --min-goal-share of the episodes. The file is
 written atomically, only after every episode has been collected; an existing file is replaced only
 with --overwrite.
 """
@@ -37,8 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
     flags.add(p, "seed", 0, what="random seed of the episodes")
     p.add_argument("--expert", action="append", default=None, metavar="PATH",
                    help="expert policy file for MuJoCo tasks (default experts/<env>.npz); for "
-                        f"{', '.join(GOAL_EXPERT_ENVS)}, one per uni-modal expert, repeated (required; --n is split "
-                        "evenly over them)")
+                        f"{', '.join(GOAL_EXPERT_ENVS)}, one per uni-modal expert, repeated (--n is split evenly over "
+                        "them; default: the ant expert steered east, its episodes turned onto every goal)")
     p.add_argument("--min-goal-share", type=common.finite_float, default=0.1, metavar="SHARE",
                    help=f"{', '.join(GOAL_EXPERT_ENVS)}: each goal must end at least this share of the merged episodes "
                         "(default 0.1)")
@@ -73,9 +76,13 @@ def main(argv=None) -> int:
     if os.path.exists(out) and not args.overwrite:
         parser.error(f"--out: {out} exists; pass --overwrite to replace it")
     if args.env not in common.GOAL_TASKS:
+        turned = args.env in GOAL_EXPERT_ENVS and not args.expert  # the ant expert's, steered and turned
+        if turned and (args.demo_actions != "mean" or args.keep_falls):
+            parser.error(f"--demo-actions/--keep-falls: {args.env}'s turned demos take the ant expert's mean actions "
+                         "in episodes that reach the goal (pass --expert files for other choices)")
         for path in args.expert or [None]:
             try:
-                common.load_expert_policy(args.env, path)
+                common.load_expert_policy("ant" if turned else args.env, path)
             except ValueError as e:
                 parser.error(f"--expert: {e}")
         try:
@@ -104,10 +111,9 @@ def main(argv=None) -> int:
 def _check_experts(parser, args) -> None:
     """--expert: one file at most for a MuJoCo task; one or more for a goal expert task, over which --n splits evenly."""
     if args.env in GOAL_EXPERT_ENVS:
-        if not args.expert:
-            parser.error(f"--expert: {args.env} needs its uni-modal experts, one --expert PATH each (trained with "
-                         f"`python -m experiments.expert --env {args.env} --goal G`)")
-        if args.n % len(args.expert):
+        if not args.expert and args.n % 4:
+            parser.error(f"--n {args.n}: the turned ant expert's demos need a multiple of 4 (a quarter per goal)")
+        if args.expert and args.n % len(args.expert):
             parser.error(f"--n {args.n}: must split evenly over the {len(args.expert)} --expert files")
         if not 0 <= args.min_goal_share <= 1:
             parser.error(f"--min-goal-share must be in [0, 1], got {args.min_goal_share}")
@@ -128,8 +134,12 @@ def _expert_episodes(args, key):
 
     if args.env not in GOAL_EXPERT_ENVS:
         return episodes(args.expert[0] if args.expert else None, key, args.n)
-    parts = [episodes(path, jax.random.fold_in(key, i), args.n // len(args.expert)) for i, path in enumerate(args.expert)]
     num_goals = envs_mjx.make(args.env).unwrapped.num_goals
+    if not args.expert:
+        demos = common.turned_ant_demos(key, args.n, args.physics)
+        print(f"  episodes per goal: {check_goal_coverage(demos, num_goals, args.min_goal_share).tolist()}", file=sys.stderr)
+        return demos
+    parts = [episodes(path, jax.random.fold_in(key, i), args.n // len(args.expert)) for i, path in enumerate(args.expert)]
     for path, part in zip(args.expert, parts):
         print(f"  {path}: {describe_demos(demo_summary(part))}; episodes per goal "
               f"{goal_counts(part, num_goals).tolist()}", file=sys.stderr)

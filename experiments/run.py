@@ -229,13 +229,6 @@ def parse(argv=None):
     goal_task = args.env in common.GOAL_TASKS
     if args.resume is None and args.demos_file is not None and args.demos is not None:
         parser.error("--demos and --demos-file exclude each other (the file's episodes are all used)")
-    if args.resume is None and args.demos_file is None and "demos_file" in defaults:
-        try:  # a task whose demos come from a file only (multigoal_ant's merged set)
-            args.demos_file = common.default_demos_file(args.env)
-        except ValueError as e:
-            parser.error(f"--env {args.env}: {e}")
-        if args.demos is not None:
-            parser.error(f"--demos: {args.env} trains from every episode of {args.demos_file}")
     for flag in ("iterations", "alpha", "demos", "num_envs", "unroll_length", "demo_action_bound", "activation_coef"):
         if getattr(args, flag) is None:
             setattr(args, flag, defaults[flag])
@@ -339,7 +332,8 @@ def _check_demos(parser, args, goal_task):
             parser.error(f"--demos-file: {e}")
         args.demos = int(demos.metadata["num_episodes"])
     elif not goal_task:
-        source = common.env_defaults(args.env)["source"]
+        defaults = common.env_defaults(args.env)
+        source = defaults.get("expert", defaults["source"])  # multigoal_ant's demos come from the ant expert
         path = common.expert_path(source)
         try:
             common.load_expert_policy(source, path)

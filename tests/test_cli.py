@@ -4,7 +4,7 @@ import os
 
 import pytest
 
-from experiments import common, run
+from experiments import run
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -122,17 +122,6 @@ def test_tiny_run_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
         run.main(argv)
     assert exc.value.code == 2
     assert "--overwrite" in capsys.readouterr().err
-
-
-def test_multigoal_ant_without_its_merged_demos_says_how_to_make_them(tmp_path, capsys, monkeypatch):
-    missing = str(tmp_path / "demos" / "multigoal_ant-n2000.npz")
-    monkeypatch.setitem(common.ENV_DEFAULTS, "multigoal_ant", {**common.ENV_DEFAULTS["multigoal_ant"], "demos_file": missing})
-    with pytest.raises(SystemExit) as exc:
-        run.main(["--env", "multigoal_ant", "--out", str(tmp_path / "runs")])
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
-    assert f"--env multigoal_ant: {missing}: no such demo file" in err and "experiments/gpu/multigoal_ant.sh" in err
-    assert not os.path.exists(tmp_path / "runs")
 
 
 def test_missing_shipped_expert_says_how_to_train_one(tmp_path, capsys, monkeypatch):

@@ -241,3 +241,21 @@ def test_merged_demos_keep_every_part_in_order_and_check_goal_coverage(demo_file
         check_goal_coverage(m, 5, 1 / 24)
     with pytest.raises(ValueError, match="different"):
         merge_demos([a, a._replace(metadata={**a.metadata, "observation_size": 3})], "multigoal", {})
+
+
+def test_goal_filter_keeps_only_episodes_that_end_at_that_goal_and_map_demos_maps_them():
+    from cairl_jax.demos import _cached_env, _multigoal_actor, collect_demos, map_demos
+
+    env = _cached_env("multigoal", 100)
+    d = collect_demos(env, _multigoal_actor(env, 4), (), jax.random.PRNGKey(3), 6, "multigoal", goal=2)
+    assert d.episode_goal.tolist() == [2] * 6 and d.metadata["num_episodes"] == 6
+    c = d.metadata["collected"]
+    assert sum(c["kept"]) == 6 and len(c["end"]) > 6  # the scripted expert picks goals at random: others dropped
+    m = map_demos(d, obs_fn=lambda o: -o, action_fn=lambda a: 2 * a, goal_fn=lambda g: g + 1, source="mapped")
+    np.testing.assert_array_equal(m.transitions.obs, -d.transitions.obs)
+    np.testing.assert_array_equal(m.transitions.next_obs, -d.transitions.next_obs)
+    np.testing.assert_array_equal(m.transitions.action, 2 * d.transitions.action)
+    np.testing.assert_array_equal(m.transitions.reward, d.transitions.reward)
+    assert m.episode_goal.tolist() == [3] * 6 and m.metadata["source"] == "mapped"
+    with pytest.raises(ValueError, match="ended at goal 7"):
+        collect_demos(env, _multigoal_actor(env, 4), (), jax.random.PRNGKey(3), 1, "multigoal", goal=7, max_batch=5)

@@ -189,7 +189,8 @@ def test_demos_cli_merges_goal_experts_evenly_and_refuses_a_missing_goal(tmp_pat
     assert "goals [3] end too few of the 12 episodes (per goal: [2, 2, 2, 0]" in capsys.readouterr().err
     assert not out2.exists()
     for bad, message in [(["--expert", experts[0], "--expert", experts[2], "--n", "3"], "--n 3: must split evenly"),
-                         ([], "--expert: multigoal_ant needs its uni-modal experts"),
+                         (["--n", "6"], "--n 6: the turned ant expert's demos need a multiple of 4"),
+                         (["--demo-actions", "sample"], "turned demos take the ant expert's mean actions"),
                          (["--expert", experts[0], "--min-goal-share", "2"], "--min-goal-share must be in [0, 1]")]:
         with pytest.raises(SystemExit) as exc:
             demos_cli.main(["--env", "multigoal_ant", "--out", str(out2)] + bad)
@@ -197,6 +198,10 @@ def test_demos_cli_merges_goal_experts_evenly_and_refuses_a_missing_goal(tmp_pat
     with pytest.raises(SystemExit) as exc:
         demos_cli.main(["--env", "hopper", "--expert", experts[0], "--expert", experts[1], "--out", str(out2)])
     assert exc.value.code == 2 and "hopper takes one expert file, got 2" in capsys.readouterr().err
+    # Without --expert: the ant expert steered east and turned (common.turned_ant_demos), checked the same way.
+    monkeypatch.setattr(common, "turned_ant_demos", lambda key, n, physics: _goal_demos([0, 1, 2, 3] * (n // 4), "turned"))
+    assert demos_cli.main(["--env", "multigoal_ant", "--n", "8", "--out", str(out2)]) == 0
+    np.testing.assert_array_equal(goal_counts(load_demos(out2, 10, 8), 4), [2, 2, 2, 2])
 
 
 def test_expert_cli_on_a_transfer_task_is_the_oracle_and_needs_out(tmp_path, capsys):

@@ -164,6 +164,60 @@ def test_multigoal_ant_terminates_at_goals_with_their_index(compiled):
     assert (float(fallen.done), float(fallen.metrics["goal_index"])) == (1.0, -1.0)
 
 
+def test_a_quarter_turn_maps_multigoal_ant_onto_itself(compiled):
+    """Ant's four-fold symmetry, which turns an episode to one goal into one to the next: stepping
+    the turned state with the turned action gives the turned next state (the physics has no
+    preferred direction), and four turns are none."""
+    c = compiled("multigoal_ant")
+    env = c.env.unwrapped
+    rng = np.random.default_rng(0)
+    state = c.reset(jax.random.PRNGKey(5))
+    for _ in range(3):  # a state in motion, with contacts
+        state = c.step(state, jnp.asarray(rng.uniform(-1, 1, 8), jnp.float32))
+    action = jnp.asarray(rng.uniform(-1, 1, 8), jnp.float32)
+    data = state.pipeline_state
+    turned = state.replace(pipeline_state=data.replace(qpos=env.turn_qpos(data.qpos), qvel=env.turn_qvel(data.qvel),
+                                                       qacc_warmstart=env.turn_qvel(data.qacc_warmstart)))
+    np.testing.assert_allclose(env.turn_obs(state.obs), env.observe(turned.pipeline_state.qpos, None), atol=1e-6)
+    nxt, nxt_turned = c.step(state, action), c.step(turned, env.turn_action(action))
+    np.testing.assert_allclose(env.turn_qpos(nxt.pipeline_state.qpos), nxt_turned.pipeline_state.qpos, atol=1e-4)
+    np.testing.assert_allclose(env.turn_qvel(nxt.pipeline_state.qvel), nxt_turned.pipeline_state.qvel, atol=1e-3)
+    np.testing.assert_allclose(env.turn_obs(nxt.obs), nxt_turned.obs, atol=1e-4)
+    assert float(nxt.reward) == pytest.approx(float(nxt_turned.reward), abs=1e-3) and float(nxt.done) == float(nxt_turned.done)
+    # Four turns are the identity; goals go E -> N -> W -> S -> E (indices 0 E, 1 W, 2 N, 3 S).
+    q, a = data.qpos, action
+    for _ in range(4):
+        q, a = env.turn_qpos(q), env.turn_action(a)
+    np.testing.assert_allclose(q, data.qpos, atol=1e-6)
+    np.testing.assert_array_equal(a, action)
+    np.testing.assert_array_equal(env.turn_goal(np.array([0, 1, 2, 3, -1])), [2, 3, 1, 0, -1])
+    # The hips keep their angle on the next leg; ankles 1 -> 2 and 3 -> 4 reverse (their axes do).
+    assert env.quarter_turn.qpos_source[7:].tolist() == [13, 14, 7, 8, 9, 10, 11, 12]
+    assert env.quarter_turn.qpos_sign[7:].tolist() == [1, 1, 1, -1, 1, 1, 1, -1]
+
+
+def test_the_full_observation_steers_the_ant_expert_by_turning_its_frame():
+    """observation="full" holds ant's own observation of the same state; `toward` a point expresses it
+    in the frame turned to face that point (closed form: a point due north turns the frame by 90
+    degrees, so the torso's heading reads -90 and an eastward velocity reads as -y)."""
+    full, ant = envs_mjx.make("multigoal_ant", observation="full").unwrapped, envs_mjx.make("ant").unwrapped
+    assert full.observation_size == 29 and full.paper_observation_size == 10
+    rng = np.random.default_rng(1)
+    qpos = jnp.asarray(rng.normal(size=15), jnp.float32).at[3:7].set(jnp.array([1.0, 0.0, 0.0, 0.0]))
+    qvel = jnp.asarray(rng.normal(size=14), jnp.float32).at[0:2].set(jnp.array([1.0, 0.0]))
+    obs = full.observe(qpos, qvel)
+    np.testing.assert_array_equal(obs[:10], envs_mjx.make("multigoal_ant").unwrapped.observe(qpos, qvel))
+    np.testing.assert_allclose(full.ant_observation(obs), ant.observe(qpos, qvel), atol=1e-6)
+    ahead = qpos[:2] + jnp.array([10.0, 0.0])
+    np.testing.assert_allclose(full.ant_observation(obs, toward=ahead), ant.observe(qpos, qvel), atol=1e-6)
+    north = full.ant_observation(obs, toward=qpos[:2] + jnp.array([0.0, 10.0]))
+    np.testing.assert_allclose(north[1:5], [math.sqrt(0.5), 0.0, 0.0, -math.sqrt(0.5)], atol=1e-6)
+    np.testing.assert_allclose(north[13:15], [0.0, -1.0], atol=1e-6)
+    np.testing.assert_allclose(north[15:], ant.observe(qpos, qvel)[15:], atol=1e-6)  # angular and joint rates
+    with pytest.raises(ValueError, match="observation='full'"):
+        envs_mjx.make("multigoal_ant").unwrapped.ant_observation(obs[:10])
+
+
 def test_multigoal_ant_rewards_one_goal_when_asked():
     """goal=g (a uni-modal expert's task) pays the speed towards goal g; goal=-1 towards the nearest."""
     nearest, north = (envs_mjx.make("multigoal_ant", goal=g).unwrapped for g in (-1, 2))

@@ -1,12 +1,16 @@
 #!/usr/bin/env bash
-# The multi-goal Ant (Fig. 3 / Fig. 7, App. C.1; the issue on multi-modality), one device call per PART:
+# The multi-goal Ant (Fig. 3 / Fig. 7, App. C.1; the issue on multi-modality), one device call per PART.
+# PART=train alone needs no expert of ours: without gpu_runs/multigoal_ant/multigoal_ant-n2000.npz it trains
+# from the default demos, the shipped ant expert steered east and turned onto the four goals.
 #   PART=experts_a  the uni-modal experts of goals 0..3 (E, W, N, S), seed 0: four `experiments.expert
 #                   --env multigoal_ant --goal G` runs side by side on the one GPU (each a quarter of it,
 #                   --time-budget BUDGET, default 400 s), written to gpu_runs/multigoal_ant/
 #   PART=experts_b  the same for seed 1 (the paper's 8 experts: 2 per goal)
 #   PART=demos      2000 episodes merged evenly from every expert in gpu_runs/multigoal_ant/ (mean actions,
 #                   refused unless each goal ends >= 10% of them) -> gpu_runs/multigoal_ant/multigoal_ant-n2000.npz
-#   PART=train      CAIRL (softplus) and AIRL from those demos, SEEDS seeds (default 3) each, --time-budget 240
+#   PART=train      CAIRL (softplus) and AIRL, SEEDS seeds (default 3) x NUM_ENVS envs (2048) each, ITERS iterations
+#                   (1500: the Ant learns to walk from scratch) cut by --time-budget BUDGET (default 220),
+#                   from the merged goal experts' demos where PART=demos made them, else the default demos
 # Usage on the device (after `source experiments/gpu/device_setup.sh`), carrying `gpu_runs` when it exists:
 #   PART=experts_a OUT_DIR=/tmp/o bash experiments/gpu/multigoal_ant.sh
 # Back here: copy o/gpu_runs/multigoal_ant into ./gpu_runs/multigoal_ant; after PART=demos also the demo
@@ -38,9 +42,12 @@ case "${PART:?set PART}" in
         --out "$D/multigoal_ant-n2000.npz" 2>&1 | tail -20
     ;;
   train)
+    demos=()
+    [ -f "$D/multigoal_ant-n2000.npz" ] && demos=(--demos-file "$D/multigoal_ant-n2000.npz")
     for algo in cairl_softplus airl; do
-      timeout 280 python3 -m experiments.run --env multigoal_ant --algo $algo --seeds "${SEEDS:-3}" \
-          --demos-file "$D/multigoal_ant-n2000.npz" --time-budget 240 --out "$D/runs" --name "$algo" --overwrite \
+      timeout 275 python3 -m experiments.run --env multigoal_ant --algo $algo --seeds "${SEEDS:-3}" "${demos[@]}" \
+          --num-envs "${NUM_ENVS:-2048}" --iterations "${ITERS:-1500}" --eval-episodes 100 \
+          --time-budget "${BUDGET:-220}" --out "$D/runs" --name "$algo" --overwrite \
           2>&1 | tr '\r' '\n' | grep -v "^$" | tail -6
     done
     find "$D/runs" -name checkpoints -type d -prune -exec rm -rf {} +
