@@ -663,6 +663,17 @@ def _transfer_table(args, result) -> list:
             "is in docs/results/transfer*.md where it was run."]
 
 
+def _goal_lines(s, e) -> list:
+    """report.md's goal table for a MuJoCo goal task (multigoal_ant): shares pooled and by seed."""
+    if "goals" not in s:
+        return []
+    shares = lambda g: " / ".join(f"{x:.2f}" for x in g)
+    return ["| goals reached (E / W / N / S) | pooled | by seed |", "|---|---|---|",
+            f"| demos | {shares(e['goals']['goal_shares'])} | |",
+            f"| learner | {shares(s['goals']['goal_shares'])} | "
+            f"{'; '.join(shares(seed) for seed in s['goals']['seed_goal_shares'])} |", ""]
+
+
 def _write_report(path, args, result):
     s, e = result["summary"], result["expert"]
     head = [f"# {args.algo} on {args.env}", "",
@@ -697,7 +708,9 @@ def _write_report(path, args, result):
                 f"{e['return_mean'] / e['reference_return']:.3f} | {e['length_mean']:.0f} |",
                 f"| {args.algo} ({args.env}) | {s['return_mean']:.1f} ± {s['return_std']:.1f} (± {s['return_seed_std']:.1f} "
                 f"over seeds) | {s['normalized_return']:.3f} | {s['length_mean']:.0f} |"]), "",
-            "Figures: " + ", ".join(["learning_curves.png"] + [
+            *_goal_lines(s, e),
+            "Figures: " + ", ".join(["learning_curves.png"] + (["trajectories.png (evaluation paths, seed 0)"]
+                                                                if "goals" in s else []) + [
                 label for name, label in (("policy.png", "policy.png (frames of one episode of the final policy)"),
                                           ("policy.gif", "policy.gif"))
                 if os.path.exists(os.path.join(os.path.dirname(path), name))]) + ".",

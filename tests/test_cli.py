@@ -426,6 +426,9 @@ def test_multigoal_ant_results_and_plot_say_which_goals_were_reached(tmp_path):
     assert goals["goal_shares"] == [0.25, 0.125, 0.125, 0.375] and goals["success"] == 0.875
     assert goals["seed_goal_shares"] == [[0.5, 0.25, 0.0, 0.0], [0.0, 0.0, 0.25, 0.75]]
     assert result["expert"]["goals"]["goal_shares"] == [0.25] * 4
+    table = "\n".join(run._goal_lines(result["summary"], result["expert"]))
+    assert "| learner | 0.25 / 0.12 / 0.12 / 0.38 | 0.50 / 0.25 / 0.00 / 0.00; 0.00 / 0.00 / 0.25 / 0.75 |" in table
+    assert run._goal_lines({}, {}) == []
     env = envs_mjx.make("multigoal_ant")
     t = np.linspace(0.0, 1.0, 31)[:, None]
     paths = np.stack([t * np.array([30.0, 0.0]), t * np.array([0.0, -30.0])], axis=1)  # [L+1, E, 2]
