@@ -10,6 +10,7 @@
 # timeouts:     time-limit cuts as true terminals (value 0, h_bar = 0), as OpenAI baselines' PPO2 treats them
 # timeouts10:   CAIRL (linear) with timeouts as terminals over 10 seeds (the paper's pooled reading needs them)
 # ppo2_timeouts: CAIRL (linear), PPO2's shape and timeouts as terminals together
+# ppo2_timeouts10: the same over 10 seeds (the pooled four-seed reading needs them)
 # symmetric:    Fig. 2 (left): the symmetric `multigoal` task, timeouts as terminals, CAIRL linear and softplus
 set -uo pipefail
 cd "$(dirname "$0")/../.."
@@ -22,7 +23,7 @@ run() {  # name, algos, flags...
   $PY -m experiments.sweep $COMMON --algo "$algos" "$@" --json "$OUT/asym_$name.json" 2>&1 | tr '\r' '\n' \
       | grep --line-buffered -v "it  "
 }
-names=${*:-default step nowalls limit100 radius2 timeouts ppo2 ppo2_step timeouts10 ppo2_timeouts symmetric}
+names=${*:-default step nowalls limit100 radius2 timeouts ppo2 ppo2_step timeouts10 ppo2_timeouts symmetric}  # ppo2_timeouts10 on request
 for n in $names; do
   case $n in
     ppo2) run ppo2 cairl_softplus,cairl --num-envs 1 --unroll-length 2048 --advantage-norm minibatch --value-clip ;;
@@ -37,6 +38,8 @@ for n in $names; do
     timeouts10) run timeouts10 cairl --timeouts-as-terminals --seeds 10 ;;
     ppo2_timeouts) run ppo2_timeouts cairl --num-envs 1 --unroll-length 2048 --advantage-norm minibatch --value-clip \
                        --timeouts-as-terminals ;;
+    ppo2_timeouts10) run ppo2_timeouts10 cairl --num-envs 1 --unroll-length 2048 --advantage-norm minibatch \
+                         --value-clip --timeouts-as-terminals --seeds 10 ;;
     symmetric) run symmetric cairl,cairl_softplus --timeouts-as-terminals --env multigoal ;;  # the later --env wins
     *) echo "unknown $n"; exit 2 ;;
   esac

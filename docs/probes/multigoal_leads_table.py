@@ -27,6 +27,7 @@ SETTINGS = {  # name -> what differs from our defaults
     "radius2": "goal radius 2 (ours: 0.5)",
     "timeouts10": "timeouts as terminals, 10 seeds (other keys than the 5-seed rows: split(PRNGKey(0), 10))",
     "ppo2_timeouts": "PPO2's shape and timeouts as terminals together",
+    "ppo2_timeouts10": "PPO2's shape and timeouts as terminals, 10 seeds (keys split(PRNGKey(0), 10))",
     "symmetric": "the symmetric `multigoal` task (Fig. 2, left), timeouts as terminals",
 }
 LINE = re.compile(r"^(\S+)\s+-\s+len\s+([\d.]+) ±\s+([\d.]+)\s+right ([\d.]+) ± [\d.]+\s+success ([\d.]+)\s+goals "
@@ -76,8 +77,11 @@ def main() -> int:
     for name, what in SETTINGS.items():
         # asym_<name>.json, or the parts of a setting run one method at a time: asym_<name>_<part>.json,
         # and asym_<name>_<part>.log (a sweep's printed lines, where it stopped before writing its JSON)
+        # (a longer setting's files, asym_ppo2_timeouts.json for ppo2, are that setting's, not parts)
+        longer = [other for other in SETTINGS if other != name and other.startswith(f"{name}_")]
         parts = sorted(f for f in os.listdir(DIR) if f == f"asym_{name}.json" or (
-            f.startswith(f"asym_{name}_") and f.endswith((".json", ".log"))))
+            f.startswith(f"asym_{name}_") and f.endswith((".json", ".log"))
+            and not any(f.startswith(f"asym_{other}") for other in longer)))
         if not parts:
             lines.append(f"| {name}: {what} | - | not run | | | | | | |")
             continue
