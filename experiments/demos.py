@@ -125,7 +125,6 @@ def _expert_episodes(args, key):
     """The demos of the policy file(s): one expert's, or the goal experts' merged and checked for every goal."""
     import jax
 
-    import envs_mjx
     from cairl_jax.demos import check_goal_coverage, demo_summary, describe_demos, goal_counts, merge_demos
 
     def episodes(path, part_key, n):

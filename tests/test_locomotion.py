@@ -134,7 +134,7 @@ def _placed(state, xy):
     return state.replace(pipeline_state=data.replace(qpos=data.qpos.at[:2].set(jnp.asarray(xy, data.qpos.dtype))))
 
 
-def test_multigoal_ant_terminates_at_goals_with_their_index(compiled):
+def test_multigoal_ant_terminates_at_goals_with_their_index_and_is_four_fold_symmetric(compiled):
     c = compiled("multigoal_ant")
     env = c.env.unwrapped
     goals = np.asarray(env.goals)
@@ -162,13 +162,13 @@ def test_multigoal_ant_terminates_at_goals_with_their_index(compiled):
     data = state.pipeline_state
     fallen = c.step(state.replace(pipeline_state=data.replace(qpos=data.qpos.at[2].set(1.5))), zero)
     assert (float(fallen.done), float(fallen.metrics["goal_index"])) == (1.0, -1.0)
+    _check_quarter_turn(c)  # here, not in a test of its own: one compilation of the Ant's step
 
 
-def test_a_quarter_turn_maps_multigoal_ant_onto_itself(compiled):
+def _check_quarter_turn(c):
     """Ant's four-fold symmetry, which turns an episode to one goal into one to the next: stepping
     the turned state with the turned action gives the turned next state (the physics has no
     preferred direction), and four turns are none."""
-    c = compiled("multigoal_ant")
     env = c.env.unwrapped
     rng = np.random.default_rng(0)
     state = c.reset(jax.random.PRNGKey(5))

@@ -45,7 +45,7 @@ case "${PART:?set PART}" in
     demos=()
     [ -f "$D/multigoal_ant-n2000.npz" ] && demos=(--demos-file "$D/multigoal_ant-n2000.npz")
     for algo in cairl_softplus airl; do
-      timeout 275 python3 -m experiments.run --env multigoal_ant --algo $algo --seeds "${SEEDS:-3}" "${demos[@]}" \
+      timeout "${RUN_TIMEOUT:-275}" python3 -m experiments.run --env multigoal_ant --algo $algo --seeds "${SEEDS:-3}" "${demos[@]}" \
           --num-envs "${NUM_ENVS:-2048}" --iterations "${ITERS:-1500}" --eval-episodes 100 \
           --time-budget "${BUDGET:-220}" --out "$D/runs" --name "$algo" --overwrite \
           2>&1 | tr '\r' '\n' | grep -v "^$" | tail -6
