@@ -145,7 +145,7 @@ def collect_demos(env, act: Actor, actor_params, key: jax.Array, num_episodes: i
                 "observation_size": int(env.observation_size), "action_size": int(env.action_size),
                 "num_transitions": int(ep_len.sum()), "num_episodes": int(num_episodes),
                 "expert_return": float(ep_ret.mean()), "source": source,
-                "demo_actions": demo_actions, "falls_kept": bool(keep_falls), "collected": collected}
+                "demo_actions": demo_actions, "falls_kept": bool(keep_falls) and goal is None, "collected": collected}
     return Demos(transitions, np.repeat(np.arange(num_episodes, dtype=np.int32), ep_len), ep_len, ep_ret, ep_goal,
                  env_name, metadata)
 

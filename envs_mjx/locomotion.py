@@ -741,11 +741,16 @@ class MultiGoalAnt(GoalSet, Locomotion):
             raise ValueError(f"observation must be one of {', '.join(MULTIGOAL_ANT_OBSERVATIONS)}, got {observation!r}")
         self.observation = observation
         self._init_goals(goals, goal_radius)
-        self.quarter_turn = quarter_turn_maps(model, self._goals)
         if not (isinstance(rewarded_goal, (int, np.integer)) and -1 <= rewarded_goal < len(goals)):
             raise ValueError(f"goal must be -1 (the nearest goal) or a goal index in 0..{len(goals) - 1}, "
                              f"got {rewarded_goal!r}")
         self.rewarded_goal = int(rewarded_goal)
+
+    @functools.cached_property
+    def quarter_turn(self) -> QuarterTurn:
+        """The quarter turn's index maps (`quarter_turn_maps`), found on first use: a set of goals
+        without the four-fold symmetry is a valid task, only not a turnable one."""
+        return quarter_turn_maps(self.mj_model, self._goals)
 
     @property
     def paper_observation_size(self) -> int:

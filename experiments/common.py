@@ -143,13 +143,15 @@ def parse_env_params(parser, env_name: str, items) -> dict:
                 value = text.lower() in ("true", "1")
             elif isinstance(default, int):
                 value = int(text)
+            elif isinstance(default, str):
+                value = text
             else:
                 value = finite_float(text)
         except (ValueError, argparse.ArgumentTypeError):
             parser.error(f"--env-param {name}: {text!r} is not a {type(default).__name__} (default {default!r})")
         # sizes, radii and lengths (positive defaults) must stay positive; an index such as
         # multigoal_ant's goal (default -1) is checked by the env itself (task_params builds it)
-        if not isinstance(value, bool) and default > 0 and not value > 0:
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and default > 0 and not value > 0:
             parser.error(f"--env-param {name}: must be > 0, got {text}")
         out[name] = value
     return out

@@ -153,6 +153,8 @@ def _task_params(parser, args, trained: dict) -> dict:
             parser.error(f"--{name}: {args.env} has no parameter {name!r}; its parameters: {', '.join(task_params)}")
         if name in task_params:
             out[name] = value if value is not None else trained.get(name, task_params[name])
+    if "goal" in task_params:  # a uni-modal goal expert is scored on its own goal's reward
+        out["goal"] = int(trained.get("goal", task_params["goal"]))
     return out
 
 

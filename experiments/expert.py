@@ -101,6 +101,8 @@ def parse(argv=None):
                      f"--goal: only {', '.join(GOAL_EXPERT_ENVS)} take a goal, not {args.env}")
     common.check_physics_flag(parser, args.physics)
     if args.goal is not None:
+        if args.goal < 0:
+            parser.error(f"--goal: a uni-modal expert's goal index is >= 0, got {args.goal}")
         try:
             envs_mjx.make(args.env, goal=args.goal)
         except ValueError as e:

@@ -53,7 +53,8 @@ def env_table() -> str:
         ps = ", ".join(f"{k}={v}" for k, v in envs_mjx.params(name).items())
         mark = "" if name in CHOICE_ENVS else "  [no expert demos yet: not trainable by this command]"
         if name in CHOICE_ENVS and name not in common.GOAL_TASKS:
-            mark = f"  [demos from {common.env_defaults(name)['source']}]"
+            d = common.env_defaults(name)
+            mark = f"  [demos from {d.get('expert', d['source'])}]"
         lines.append(f"  {name:16s} {envs_mjx.describe(name)} ({ps}){mark}")
     return "\n".join(lines)
 
@@ -320,6 +321,18 @@ def _check_memory(parser, args, config):
                          f"need up to {common.gib(demo_bytes)}, more than {what} ({common.gib(have)})")
 
 
+def _check_turned_demos(parser, args) -> None:
+    """multigoal_ant's default demos (`common.turned_ant_demos`): a quarter per goal, the ant expert's
+    mean actions in episodes that reach the goal, recorded in the paper's observation."""
+    if args.demos % 4:
+        parser.error(f"--demos {args.demos}: {args.env}'s demos are turned onto its 4 goals: need a multiple of 4")
+    if args.demo_actions != "mean" or args.keep_falls:
+        parser.error(f"--demo-actions/--keep-falls: {args.env}'s demos take the ant expert's mean actions in episodes "
+                     "that reach the goal; for others, make a file (python -m experiments.demos) and pass --demos-file")
+    if args.task_params.get("observation", "paper") != "paper":
+        parser.error("--env-param observation: the demos hold the paper's observation; train with it")
+
+
 def _check_demos(parser, args, goal_task):
     """Validates --demos-file, or that the shipped expert exists, before anything is compiled."""
     from cairl_jax.demos import load_demos
@@ -334,6 +347,8 @@ def _check_demos(parser, args, goal_task):
     elif not goal_task:
         defaults = common.env_defaults(args.env)
         source = defaults.get("expert", defaults["source"])  # multigoal_ant's demos come from the ant expert
+        if "expert" in defaults:
+            _check_turned_demos(parser, args)
         path = common.expert_path(source)
         try:
             common.load_expert_policy(source, path)

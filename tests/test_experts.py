@@ -102,6 +102,7 @@ def test_expert_cli_writes_a_loadable_policy_and_refuses_to_overwrite(tmp_path, 
     (["--env", "hopper", "--physics", "exact"], "--physics: unknown preset 'exact'"),
     (["--env", "multigoal_ant"], "--goal: required for multigoal_ant"),
     (["--env", "hopper", "--goal", "1"], "--goal: only multigoal_ant take a goal"),
+    (["--env", "multigoal_ant", "--goal", "-1"], "--goal: a uni-modal expert's goal index is >= 0, got -1"),
     (["--env", "multigoal_ant", "--goal", "4"], "--goal: goal must be -1 (the nearest goal) or a goal index in 0..3"),
 ])
 def test_expert_cli_bad_flags(argv, message, tmp_path, capsys):

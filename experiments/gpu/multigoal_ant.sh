@@ -13,8 +13,8 @@
 #                   from the merged goal experts' demos where PART=demos made them, else the default demos
 # Usage on the device (after `source experiments/gpu/device_setup.sh`), carrying `gpu_runs` when it exists:
 #   PART=experts_a OUT_DIR=/tmp/o bash experiments/gpu/multigoal_ant.sh
-# Back here: copy o/gpu_runs/multigoal_ant into ./gpu_runs/multigoal_ant; after PART=demos also the demo
-# file into demos/ (then `python -m experiments.run --env multigoal_ant` finds it; small enough to commit).
+# Back here: copy o/gpu_runs/multigoal_ant into ./gpu_runs/multigoal_ant (the next call carries it; PART=train
+# then uses its demo file, as `python -m experiments.run --env multigoal_ant --demos-file FILE` does).
 set -uo pipefail
 O=${OUT_DIR:-/tmp/o}
 D=gpu_runs/multigoal_ant
