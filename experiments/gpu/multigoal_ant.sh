@@ -13,7 +13,7 @@
 #                   from the merged goal experts' demos where PART=demos made them, else the default demos
 # Usage on the device (after `source experiments/gpu/device_setup.sh`), carrying `gpu_runs` when it exists:
 #   PART=experts_a OUT_DIR=/tmp/o bash experiments/gpu/multigoal_ant.sh
-# Back here: copy o/gpu_runs/multigoal_ant into ./gpu_runs/multigoal_ant (the next call carries it; PART=train
+# Back here: `tar xzf o/gpu_runs_multigoal_ant.tgz` in the repo root (the next call carries gpu_runs; PART=train
 # then uses its demo file, as `python -m experiments.run --env multigoal_ant --demos-file FILE` does).
 set -uo pipefail
 O=${OUT_DIR:-/tmp/o}
@@ -54,5 +54,6 @@ case "${PART:?set PART}" in
     ;;
   *) echo "unknown PART=$PART"; exit 2 ;;
 esac
-cp -r gpu_runs "$O/"
+# one archive: a copy of the run directories is too deep to come back from the device
+tar czf "$O/gpu_runs_multigoal_ant.tgz" "$D"
 ls -la "$O" "$D"
