@@ -3,8 +3,8 @@
     python -m experiments.demos --env hopper --n 1000            # from experts/hopper.npz
     python -m experiments.demos --env multigoal_asym --n 500     # the scripted multi-goal expert
     python -m experiments.demos --env multigoal_ant --n 2000     # the ant expert, steered east and turned
-    python -m experiments.demos --env multigoal_ant --n 2000 --expert experts/multigoal_ant-goal0-seed0.npz \
-        --expert experts/multigoal_ant-goal0-seed1.npz ...   # merged evenly from uni-modal experts (App. C.1)
+    # merged evenly from uni-modal experts (App. C.1), one --expert per file:
+    python -m experiments.demos --env multigoal_ant --n 2000 --expert experts/multigoal_ant-goal0-seed0.npz ...
 
 MuJoCo tasks roll out the shipped expert policy (experts/<env>.npz, or --expert) acting with its
 deterministic mean action (--demo-actions mean, the default) or sampled actions (sample), under a
