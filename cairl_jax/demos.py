@@ -180,16 +180,11 @@ def _roll_until_kept(env, act, actor_params, key, num_episodes, max_batch, on_ba
 def _kept_episodes(reason, counts, num_episodes, keep_falls, goal, env_name, source) -> np.ndarray:
     """[attempts] bool: the first `num_episodes` episodes that count; ValueError if too few do."""
     fell = reason == END_REASONS.index("fall")
-    if goal is not None:
-        kept = int(counts.sum())
-        if kept < num_episodes:
-            raise ValueError(f"only {kept} of {reason.size} episodes of {env_name} ended at goal {goal} ({source}); "
-                             f"{num_episodes} were asked for: ask for fewer, or use an expert that reaches it")
-        return counts & (np.cumsum(counts) <= num_episodes)
-    if keep_falls:
-        return np.ones_like(fell)
     attempts, kept = reason.size, int(counts.sum())
-    if not np.any(~fell):
+    if goal is not None and kept < num_episodes:
+        raise ValueError(f"only {kept} of {attempts} episodes of {env_name} ended at goal {goal} ({source}); "
+                         f"{num_episodes} were asked for: ask for fewer, or use an expert that reaches it")
+    if goal is None and not keep_falls and not np.any(~fell):
         raise ValueError(f"every one of the {attempts} episodes of {env_name} ended in a fall ({source}); "
                          "a demo set made only of falls teaches falling: use a stronger expert, or keep them "
                          "on purpose (keep_falls / --keep-falls)")
@@ -197,7 +192,7 @@ def _kept_episodes(reason, counts, num_episodes, keep_falls, goal, env_name, sou
         raise ValueError(f"only {kept} of {attempts} episodes of {env_name} ended without a fall "
                          f"({100 * np.mean(fell):.0f}% fell; {source}); {num_episodes} were asked for: ask for "
                          "fewer, use a stronger expert, or keep the falls (keep_falls / --keep-falls)")
-    return ~fell & (np.cumsum(~fell) <= num_episodes)  # the first num_episodes that did not fall
+    return counts & (np.cumsum(counts) <= num_episodes)  # the first num_episodes that count
 
 
 def _end_reasons(outs: dict) -> np.ndarray:

@@ -809,6 +809,9 @@ class MultiGoalAnt(GoalSet, Locomotion):
 
     def turn_obs(self, obs: jax.Array) -> jax.Array:
         """The paper's obs [..., 10] -> [..., 10] of the turned state."""
+        if obs.shape[-1] != self.paper_observation_size:
+            raise ValueError(f"turn_obs takes the paper's observation ({self.paper_observation_size} wide), "
+                             f"got width {obs.shape[-1]}")
         t = self.quarter_turn
         joints = np.asarray(t.qpos_source[7:]) - 7
         turned = obs[..., 2:][..., joints] * jnp.asarray(t.qpos_sign[7:], obs.dtype)

@@ -261,7 +261,7 @@ def make_expert(env_name: str, key, num_episodes: int, demos_file: str | None = 
         warn_physics_mismatch(demos_file, demos.metadata, physics, env_name)
     elif env_name in GOAL_TASKS:
         demos = collect_multigoal_demos(env_name, key, num_episodes, **(task_params or {}))
-    elif env_name == "multigoal_ant":
+    elif "expert" in env_defaults(env_name):  # multigoal_ant: another task's expert, steered and turned
         demos = turned_ant_demos(key, num_episodes, physics)
     else:
         demos = expert_demos(env_defaults(env_name)["source"], key, num_episodes, demo_actions=demo_actions,
@@ -318,6 +318,16 @@ def load_expert_policy(source: str, path: str | None = None, actions: str = "sam
     return env, policy, params, stats, metadata
 
 
+def _demo_cache(prefix: str, expert_file: str, key, num_episodes: int, suffix: str = "") -> tuple:
+    """(the expert file's short sha256, the cache path of its demos): keyed by the file's content,
+    the count, the PRNG key (a raw uint32 key's bytes) and what `prefix` / `suffix` name."""
+    with open(expert_file, "rb") as f:
+        digest = hashlib.sha256(f.read()).hexdigest()[:12]
+    key_tag = hashlib.sha256(np.asarray(key).tobytes()).hexdigest()[:8]
+    name = f"{prefix}-{digest}-n{num_episodes}-k{key_tag}" + (f"-{suffix}" if suffix else "")
+    return digest, os.path.join(cache_dir(), "demos", name + ".npz")
+
+
 def expert_demos(source: str, key, num_episodes: int, expert_file: str | None = None, demo_actions: str = "mean",
                  keep_falls: bool = False, physics: str | None = None) -> Demos:
     """`num_episodes` episodes of the shipped expert of task `source`, acting with its mean action
@@ -334,13 +344,9 @@ def expert_demos(source: str, key, num_episodes: int, expert_file: str | None = 
         raise ValueError(f"unknown demo actions {demo_actions!r}; valid: {', '.join(DEMO_ACTIONS)}")
     path = expert_file or expert_path(source)
     env, _, params, stats, metadata = load_expert_policy(source, path, demo_actions, physics)
-    with open(path, "rb") as f:
-        digest = hashlib.sha256(f.read()).hexdigest()[:12]
-    key_tag = hashlib.sha256(np.asarray(key).tobytes()).hexdigest()[:8]  # a raw uint32 PRNGKey
     # "-f": episode i drawn with fold_in(key, i) (collect_demos since the demo modes); older files differ.
     falls = "falls" if keep_falls else "nofalls"
-    cached = os.path.join(cache_dir(), "demos", f"{source}-{physics or 'fast'}-{digest}-n{num_episodes}-k{key_tag}-"
-                                                f"{demo_actions}-{falls}-f.npz")
+    digest, cached = _demo_cache(f"{source}-{physics or 'fast'}", path, key, num_episodes, f"{demo_actions}-{falls}-f")
     if os.path.isfile(cached):
         return load_demos(cached, env.observation_size, env.action_size)
     print(f"generating {num_episodes} expert episodes of {source} from {path} ({demo_actions} actions, "
@@ -401,11 +407,8 @@ def turned_ant_demos(key, num_episodes: int, physics: str | None = None, expert_
     physics = physics or "fast"
     path = expert_file or expert_path("ant")
     _, _, params, stats, metadata = load_expert_policy("ant", path, "mean", physics)
-    with open(path, "rb") as f:
-        digest = hashlib.sha256(f.read()).hexdigest()[:12]
-    key_tag = hashlib.sha256(np.asarray(key).tobytes()).hexdigest()[:8]
     paper_params = {**envs_mjx.params("multigoal_ant"), **env_params("multigoal_ant", physics)}
-    cached = os.path.join(cache_dir(), "demos", f"multigoal_ant-turned-{physics}-{digest}-n{num_episodes}-k{key_tag}.npz")
+    digest, cached = _demo_cache(f"multigoal_ant-turned-{physics}", path, key, num_episodes)
     if os.path.isfile(cached):
         return load_demos(cached, 2 + 8, 8)
     env, act = _steered_ant_actor(physics, metadata["policy"], tuple(metadata["hidden"]))

@@ -82,7 +82,7 @@ def main(argv=None) -> int:
                          "in episodes that reach the goal (pass --expert files for other choices)")
         for path in args.expert or [None]:
             try:
-                common.load_expert_policy("ant" if turned else args.env, path)
+                common.load_expert_policy(common.env_defaults(args.env)["expert"] if turned else args.env, path)
             except ValueError as e:
                 parser.error(f"--expert: {e}")
         try:
