@@ -9,7 +9,9 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 os.environ.setdefault("CAIRL_JAX_CACHE", os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), ".jax_cache", "cairl_jax"))
 
 # The tests compile many small programs and run each briefly; on CPU most of their compile time is
-# LLVM's optimisation passes, which level 0 skips (a hopper trainer test: 38 s -> 28 s cold).
+# LLVM's optimisation passes, which level 0 skips (a hopper trainer test: 38 s -> 28 s cold). The
+# programs that step whole episodes (evaluation, demos, rendering) go through envs_mjx.jit_stepping,
+# which compiles them at level 1: at level 0 an MJX hopper step runs 60x slower.
 if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
 

@@ -8,12 +8,14 @@ from experiments import bench
 
 
 def test_bench_train_quick_writes_json_and_markdown(tmp_path, capsys):
+    """--quick's shape (N=8, cairl, unroll 4, 1 iteration) on the point task: the same machinery as on
+    hopper (its default) for a fraction of the compile time (seven programs are compiled)."""
     out = tmp_path / "bench"
-    assert bench.main(["train", "--quick", "--stages", "--value-gp-coef", "0", "--trace", str(tmp_path / "trace"),
+    assert bench.main(["train", "--quick", "--envs", "multigoal", "--stages", "--value-gp-coef", "0", "--trace", str(tmp_path / "trace"),
                        "--out", str(out) + ".json"]) == 0
     data = json.loads((tmp_path / "bench.json").read_text())
     (row,) = data["rows"]
-    assert (row["env"], row["num_envs"], row["algo"], row["unroll_length"], row["iterations"]) == ("hopper", 8, "cairl", 4, 1)
+    assert (row["env"], row["num_envs"], row["algo"], row["unroll_length"], row["iterations"]) == ("multigoal", 8, "cairl", 4, 1)
     for key in ["train_env_steps_per_s", "raw_env_steps_per_s", "ratio_to_raw", "compile_s", "wall_s", "first_call_s",
                 "peak_bytes_in_use", "program_memory", "shard", "throughput_ratio_to_first_seeds"]:
         assert key in row, key
@@ -23,8 +25,8 @@ def test_bench_train_quick_writes_json_and_markdown(tmp_path, capsys):
     assert row["program_memory"]["total_bytes"] > 0  # XLA's account; the allocator's peak is None on CPU
     assert data["raw"][0]["env_steps_per_s"] == row["raw_env_steps_per_s"]
     # --trace: one more call under the profiler, in a directory per row.
-    assert row["trace_dir"] == str(tmp_path / "trace" / "hopper_8_cairl_s1")
-    assert list((tmp_path / "trace" / "hopper_8_cairl_s1").rglob("*.xplane.pb"))
+    assert row["trace_dir"] == str(tmp_path / "trace" / "multigoal_8_cairl_s1")
+    assert list((tmp_path / "trace" / "multigoal_8_cairl_s1").rglob("*.xplane.pb"))
     from experiments import traces
 
     (proc,) = traces.summarise(row["trace_dir"])["processes"].values()  # the CPU host
@@ -33,11 +35,11 @@ def test_bench_train_quick_writes_json_and_markdown(tmp_path, capsys):
     assert proc["stages_ms"].get("other", 0) < 0.5 * proc["total_ms"]  # most op time is traced to a stage
     # --stages: the acting stage alone, same env, N and number of steps as the raw figure.
     (acting,) = data["rollout"]
-    assert (acting["env"], acting["num_envs"], acting["steps"]) == ("hopper", 8, data["raw_steps"])
+    assert (acting["env"], acting["num_envs"], acting["steps"]) == ("multigoal", 8, data["raw_steps"])
     assert acting["env_steps_per_s"] > 0
     # ... and each stage of the train step as its own program, for the one seed.
     (stages,) = data["stages"]
-    assert (stages["env"], stages["num_envs"], stages["algo"]) == ("hopper", 8, "cairl")
+    assert (stages["env"], stages["num_envs"], stages["algo"]) == ("multigoal", 8, "cairl")
     assert min(stages["act_ms"], stages["update_reward_ms"], stages["update_policy_ms"]) > 0
     assert stages["sum_ms"] == pytest.approx(stages["act_ms"] + stages["update_reward_ms"] + stages["update_policy_ms"])
     meta = data["meta"]
@@ -46,17 +48,17 @@ def test_bench_train_quick_writes_json_and_markdown(tmp_path, capsys):
         assert meta[key], key
     assert "--quick" in meta["command"]
     md = (tmp_path / "bench.md").read_text()
-    assert "| hopper | 8 | cairl |" in md and meta["device"] in md
-    assert "Acting stage alone" in md and f"| hopper | 8 | {acting['env_steps_per_s']:,.0f} |" in md
-    assert f"| hopper | 8 | cairl | {stages['act_ms']:.1f} | {stages['update_reward_ms']:.1f} |" in md
-    assert "| hopper | 8 | cairl |" in capsys.readouterr().out
+    assert "| multigoal | 8 | cairl |" in md and meta["device"] in md
+    assert "Acting stage alone" in md and f"| multigoal | 8 | {acting['env_steps_per_s']:,.0f} |" in md
+    assert f"| multigoal | 8 | cairl | {stages['act_ms']:.1f} | {stages['update_reward_ms']:.1f} |" in md
+    assert "| multigoal | 8 | cairl |" in capsys.readouterr().out
 
     # Records of separate commands (e.g. one per env) join into one table.
     assert bench.main(["merge", str(tmp_path / "bench.json"), str(tmp_path / "bench.json"), "--out", str(tmp_path / "all")]) == 0
     merged = json.loads((tmp_path / "all.json").read_text())
     assert len(merged["rows"]) == 2 and len(merged["meta"]["commands"]) == 2 and len(merged["rollout"]) == 2
     assert len(merged["stages"]) == 2
-    assert (tmp_path / "all.md").read_text().count("| hopper | 8 | cairl | 1 |") == 2  # seeds column: the main table
+    assert (tmp_path / "all.md").read_text().count("| multigoal | 8 | cairl | 1 |") == 2  # seeds column: the main table
 
 
 def test_device_put_replicated_shim_stacks_one_copy_per_device():
