@@ -23,14 +23,12 @@ install: $(PY)
 	$(PY) -m pip install -q -e ".[dev,mjx,gym,eval]"
 
 # Two test processes: while one compiles (single-threaded XLA), the other runs; worksteal hands the
-# tests of a worker still busy to an idle one (durations range from 0.01 s to minutes). tests/conftest.py
-# compiles at XLA's backend optimisation level 0 (compiling is most of the suite's time). On the
-# 2-core machine like CI's, with cold compile and demo caches: 296 tests in 828 s (fresh clone, 2026-12-17;
-# 273 tests took 1675.5 s at the default level on 2026-12-16). Later that day: 305 tests in 1302.6 s,
-# over the budget. The slowest test, the tiny slope_hopper run, took 406 s alone, cold, both at the
-# commit of the 828 s figure and after the multi-goal Ant changes (measured side by side). So those
-# changes did not slow it; why the whole suite took longer was not found. The budget is 15 minutes:
-# keep new tests small (few compilations).
+# tests of a worker still busy to an idle one (durations range from 0.01 s to minutes). Compiling is
+# most of the suite's time; tests/conftest.py sets XLA's CPU flags for compiling fast (FAST_COMPILE_FLAGS,
+# with why). On the 2-core machine like CI's, cold compile and demo caches (2026-12-17): 305 tests in
+# 1302 s at backend level 0 alone, where an MJX step ran 60x slower than at the default; 310 tests in
+# 734 s with the three flags (1418 s of test time over the two workers).
+# The budget is 15 minutes: keep new tests small (few compilations).
 TEST_WORKERS ?= 2
 test:
 	$(PY) -m pytest -n $(TEST_WORKERS) --dist worksteal

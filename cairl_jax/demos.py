@@ -81,7 +81,7 @@ class Demos(NamedTuple):
 Actor = Callable[[object, jax.Array, jax.Array, jax.Array], jax.Array]
 
 
-@functools.partial(envs_mjx.jit_stepping, static_argnames=("env", "act"))
+@functools.partial(jax.jit, static_argnames=("env", "act"))
 def _rollout(episode_keys, actor_params, env, act: Actor) -> dict:
     """One episode of `env` under `act` per key of episode_keys [E, 2]; outputs [E, T, ...], T = episode_length."""
 

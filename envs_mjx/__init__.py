@@ -11,7 +11,7 @@ from __future__ import annotations
 import inspect
 import types
 
-from envs_mjx.base import Env, State, TimeLimit, Wrapper, jit_stepping
+from envs_mjx.base import Env, State, TimeLimit, Wrapper
 from envs_mjx import multigoal as _multigoal
 
 # Default time limit of the MuJoCo tasks (Gym v3); equals envs_mjx.locomotion.EPISODE_LENGTH.
@@ -163,4 +163,4 @@ def make(name: str, **params) -> Env:
     return TimeLimit(factory(**params), length)
 
 
-__all__ = ["ENV_NAMES", "PHYSICS_PRESETS", "Env", "State", "TimeLimit", "Wrapper", "describe", "episode_length", "has_physics", "jit_stepping", "make", "params"]
+__all__ = ["ENV_NAMES", "PHYSICS_PRESETS", "Env", "State", "TimeLimit", "Wrapper", "describe", "episode_length", "has_physics", "make", "params"]

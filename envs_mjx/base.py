@@ -8,30 +8,12 @@ learners can bootstrap through truncations and not through terminations.
 from __future__ import annotations
 
 import abc
-import os
-import re
 from typing import Any
 
 import flax.struct
 import jax
 import jax.numpy as jnp
 import numpy as np
-
-
-def jit_stepping(fn, **jit_kwargs):
-    """`jax.jit` for programs that step environments through whole episodes (evaluation, demo
-    collection, rendering); usable as `jit_stepping(fn, ...)` or `@functools.partial(jit_stepping, ...)`.
-
-    The same as `jax.jit` unless the process compiles at XLA's backend optimisation level 0, as the
-    test suite does to compile faster: such programs are then compiled at level 1. At level 0 an
-    MJX hopper step runs about 60x slower on CPU (60 ms against 1 ms for 2 envs) while compiling
-    only some 20% faster, so a 1000-step episode costs a minute instead of a second.
-    """
-    level = re.findall(r"--xla_backend_optimization_level=(\d+)", os.environ.get("XLA_FLAGS", ""))
-    if level and int(level[-1]) == 0:
-        jit_kwargs = {**jit_kwargs, "compiler_options": {**jit_kwargs.get("compiler_options", {}),
-                                                         "xla_backend_optimization_level": 1}}
-    return jax.jit(fn, **jit_kwargs)
 
 
 @flax.struct.dataclass

@@ -13,8 +13,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from envs_mjx.base import jit_stepping
-
 
 def rollout_qpos(env, key, steps: int, action_fn=None) -> np.ndarray:
     """qpos [steps + 1, nq] of one episode of `env` (a MuJoCo task), actions from
@@ -33,7 +31,7 @@ def rollout_qpos(env, key, steps: int, action_fn=None) -> np.ndarray:
 
     k_reset, k_run = jax.random.split(key)
     state = env.reset(k_reset)
-    _, qpos = jit_stepping(lambda s, ks: jax.lax.scan(body, (s, jnp.ones(())), ks))(state, jax.random.split(k_run, steps))
+    _, qpos = jax.jit(lambda s, ks: jax.lax.scan(body, (s, jnp.ones(())), ks))(state, jax.random.split(k_run, steps))
     return np.concatenate([np.asarray(state.pipeline_state.qpos)[None], np.asarray(qpos)], axis=0)
 
 

@@ -536,7 +536,7 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
 
 def evaluate_seeds(trainer, states, key, episodes: int):
     """Evaluation episodes for each seed: dict of numpy arrays with a leading [S] axis."""
-    ev = envs_mjx.jit_stepping(jax.vmap(trainer.evaluate, in_axes=(0, None, None)), static_argnums=2)(states, key, episodes)
+    ev = jax.jit(jax.vmap(trainer.evaluate, in_axes=(0, None, None)), static_argnums=2)(states, key, episodes)
     return jax.device_get(ev)
 
 

@@ -186,7 +186,7 @@ def evaluate_mjx(args, physics, modes: list) -> list:
     policies = [_loaded(path) for path in args.policies]
     e = args.episodes
     use_mean = np.repeat([m == "mean" for m in modes], e)
-    run = envs_mjx.jit_stepping(lambda p, s, k: rollout.evaluate(env, policies[0].policy, p, s, k, e * len(modes),
+    run = jax.jit(lambda p, s, k: rollout.evaluate(env, policies[0].policy, p, s, k, e * len(modes),
                                                    env.episode_length, use_mean))
     out = []
     for loaded in policies:

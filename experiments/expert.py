@@ -235,7 +235,7 @@ def _choose_and_evaluate(args, env, trainer, states, best, done):
     e = args.eval_episodes
     use_mean = np.arange(2 * e) < e  # mean-action and sampled episodes in one compiled program
 
-    @envs_mjx.jit_stepping
+    @jax.jit
     def evaluate(st):
         return rollout.evaluate(env, trainer.policy, st.params["policy"], st.obs_stats, eval_key, 2 * e,
                                 env.episode_length, use_mean)

@@ -192,7 +192,7 @@ def programs(args, rewards) -> Programs:
 
     oracle = make_trainer(config, env, ENV_REWARD)
     eval_key = jax.random.PRNGKey(20_000 + args.seed)
-    evaluate = envs_mjx.jit_stepping(lambda p, s: rollout.evaluate(env, oracle.policy, p, s, eval_key, args.eval_episodes,
+    evaluate = jax.jit(lambda p, s: rollout.evaluate(env, oracle.policy, p, s, eval_key, args.eval_episodes,
                                                      env.episode_length, "sample"))
 
     def score(policy_params, obs_stats) -> dict:

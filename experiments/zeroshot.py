@@ -78,7 +78,7 @@ def expert_in(target: str, episodes: int, seed: int, actions: str = "mean", phys
     for role, name in [(r, n) for r, n in (("source", source), ("target", target)) if r in roles]:
         env = envs_mjx.make(name, physics=physics)
         # One program per env: resets and the scan compile together instead of running op by op.
-        evaluate = envs_mjx.jit_stepping(lambda p, s, k, env=env: rollout.evaluate(env, policy, p, s, k, episodes,
+        evaluate = jax.jit(lambda p, s, k, env=env: rollout.evaluate(env, policy, p, s, k, episodes,
                                                                      env.episode_length, actions))
         ev = jax.device_get(evaluate(params, stats, jax.random.PRNGKey(seed)))
         ret, length, x = (np.asarray(ev[k], np.float64) for k in ("return", "length", "x_position"))

@@ -77,25 +77,3 @@ def test_episode_metrics_and_replay_closed_form():
     np.testing.assert_array_equal(buf.obs[:, 0], [2, 1])  # newest first
     np.testing.assert_array_equal(replay.past_rollouts(buf, rows(5.0), 1).obs, [2, 2, 5, 5])  # one slot filled
     np.testing.assert_array_equal(replay.past_rollouts(buf, rows(5.0), 2).obs, [2, 2, 1, 1])
-
-
-def test_jit_stepping_compiles_at_level_one_only_where_the_process_asks_for_zero(monkeypatch):
-    """envs_mjx.jit_stepping: jax.jit, raised from XLA's backend optimisation level 0 (the suite's) to 1."""
-    import envs_mjx
-    from envs_mjx import base
-
-    def loop(x, n):
-        return jax.lax.fori_loop(0, n, lambda i, y: y * 0.5 + 1.0, x)
-
-    seen = []
-    real_jit = jax.jit
-    monkeypatch.setattr(base.jax, "jit", lambda fn, **kw: seen.append(kw) or real_jit(fn, **kw))
-    for flags, options in [("--xla_backend_optimization_level=0", {"xla_backend_optimization_level": 1}),
-                           ("--foo=1 --xla_backend_optimization_level=3", None), ("", None),
-                           ("--xla_backend_optimization_level=2 --xla_backend_optimization_level=0",
-                            {"xla_backend_optimization_level": 1})]:
-        monkeypatch.setenv("XLA_FLAGS", flags)
-        fn = envs_mjx.jit_stepping(loop, static_argnums=1)
-        assert seen[-1].get("static_argnums") == 1 and seen[-1].get("compiler_options") == options, flags
-    # the raised level is a valid XLA option here and gives jax.jit's result (y -> 2 - (2 - y) / 2^n)
-    np.testing.assert_allclose(fn(jnp.float32(0.0), 3), 2.0 - 2.0 / 8, rtol=1e-6)

@@ -8,7 +8,7 @@
 #   PART=experts_b  the same for seed 1 (the paper's 8 experts: 2 per goal)
 #   PART=demos      2000 episodes merged evenly from every expert in gpu_runs/multigoal_ant/ (mean actions,
 #                   refused unless each goal ends >= 10% of them) -> gpu_runs/multigoal_ant/multigoal_ant-n2000.npz
-#   PART=train      CAIRL (softplus) and AIRL, SEEDS seeds (default 3) x NUM_ENVS envs (2048) each, ITERS iterations
+#   PART=train      CAIRL (softplus) and AIRL (ALGOS, default "cairl_softplus airl"), SEEDS seeds (default 3) x NUM_ENVS envs (2048) each, ITERS iterations
 #                   (1500: the Ant learns to walk from scratch) cut by --time-budget BUDGET (default 220),
 #                   from the merged goal experts' demos where PART=demos made them, else the default demos
 # Usage on the device (after `source experiments/gpu/device_setup.sh`), carrying `gpu_runs` when it exists:
@@ -44,7 +44,7 @@ case "${PART:?set PART}" in
   train)
     demos=()
     [ -f "$D/multigoal_ant-n2000.npz" ] && demos=(--demos-file "$D/multigoal_ant-n2000.npz")
-    for algo in cairl_softplus airl; do
+    for algo in ${ALGOS:-cairl_softplus airl}; do
       timeout "${RUN_TIMEOUT:-275}" python3 -m experiments.run --env multigoal_ant --algo $algo --seeds "${SEEDS:-3}" "${demos[@]}" \
           --num-envs "${NUM_ENVS:-2048}" --iterations "${ITERS:-1500}" --eval-episodes 100 \
           --time-budget "${BUDGET:-220}" --out "$D/runs" --name "$algo" --overwrite \
