@@ -32,9 +32,9 @@ def _batch(seed, n, obs_mean, term_p=0.3):
 
 
 def _compile(fn, *args):
-    """jit-compile fn for these argument shapes at XLA's lowest backend optimisation level: these
-    programs are tiny and run in milliseconds, so compile time is what the test pays for."""
-    return jax.jit(fn).lower(*args).compile(compiler_options={"xla_backend_optimization_level": 0})
+    """jit-compile fn for these argument shapes (under conftest's FAST_COMPILE_FLAGS: these programs
+    are tiny and run in milliseconds, so compile time is what the test pays for)."""
+    return jax.jit(fn).lower(*args).compile()
 
 
 def _finite(tree):
