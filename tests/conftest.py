@@ -12,7 +12,7 @@ os.environ.setdefault("CAIRL_JAX_CACHE", os.path.join(os.path.dirname(os.path.di
 # time. XLA's CPU flags for compiling fast (measured on 2 cores, jax 0.10.2; CI installs the same):
 # backend level 0 skips LLVM's optimisation passes, and without its expensive passes too a hopper
 # trainer test takes 30 s -> 22 s cold. Level 0 alone makes the fusion emitters' code slow: an MJX
-# hopper step ran 58 ms against 0.6 ms at the default, so a 1000-step episode took a minute. With the
+# hopper step ran 58 ms against 0.7 ms at the default, so a 1000-step episode took a minute. With the
 # fusion emitters off it runs in 1 ms and compiles faster still (a 200-step hopper scan: 12.8 s -> 6.6 s).
 # pyproject bounds jax below 0.12, where these flags exist; an unknown flag would stop XLA at start-up.
 FAST_COMPILE_FLAGS = ("--xla_backend_optimization_level=0", "--xla_llvm_disable_expensive_passes=true",
