@@ -9,8 +9,8 @@
 #   PART=demos      2000 episodes merged evenly from every expert in gpu_runs/multigoal_ant/ (mean actions,
 #                   refused unless each goal ends >= 10% of them) -> gpu_runs/multigoal_ant/multigoal_ant-n2000.npz
 #   PART=train      CAIRL (softplus) and AIRL (ALGOS, default "cairl_softplus airl"), SEEDS seeds (default 3) x
-#                   NUM_ENVS envs (2048) each, ITERS iterations (1500: the Ant learns to walk from scratch) cut by --time-budget BUDGET (default 220),
-#                   from the merged goal experts' demos where PART=demos made them, else the default demos
+#                   NUM_ENVS envs (2048) each, ITERS iterations (1500: the Ant learns to walk from scratch) cut
+#                   by --time-budget BUDGET (default 220), from the merged goal experts' demos where PART=demos made them, else the default demos
 # Usage on the device (after `source experiments/gpu/device_setup.sh`), carrying `gpu_runs` when it exists:
 #   PART=experts_a OUT_DIR=/tmp/o bash experiments/gpu/multigoal_ant.sh
 # Back here: `tar xzf o/gpu_runs_multigoal_ant.tgz` in the repo root (the next call carries gpu_runs; PART=train
