@@ -13,6 +13,7 @@ import jax.numpy as jnp
 
 ADVANTAGE_NORMS = ("batch", "minibatch", "none")
 TARGET_POTENTIALS = ("update", "step")
+OBS_NORMS = ("policy", "pooled")
 
 
 class HParams(NamedTuple):
@@ -81,6 +82,11 @@ class Config:
     num_modes: int = 4
     hidden: tuple = (256, 256)
     obs_norm_decay: float = 0.99
+    # What the one observation normaliser (every network's inputs) averages: the policy's rollouts
+    # ("policy", default), or those and the expert rows in equal parts ("pooled": the discriminators'
+    # training distribution; App. D.2 does not say which). With "policy", expert states of a goal the
+    # policy has left lie many stds out and are clipped at 10.
+    obs_norm: str = "policy"
 
     @property
     def batch_size(self) -> int:
@@ -102,7 +108,8 @@ class Config:
             raise ValueError(f"config field 'value_gp_coef' must be >= 0, got {self.value_gp_coef}")
         if not 0.0 < self.clip_eps < 1.0:
             raise ValueError(f"config field 'clip_eps' must be in (0, 1), got {self.clip_eps}")
-        for name, valid in (("advantage_norm", ADVANTAGE_NORMS), ("target_potential", TARGET_POTENTIALS)):
+        for name, valid in (("advantage_norm", ADVANTAGE_NORMS), ("target_potential", TARGET_POTENTIALS),
+                            ("obs_norm", OBS_NORMS)):
             if getattr(self, name) not in valid:
                 raise ValueError(f"config field {name!r} must be one of {', '.join(valid)}; got {getattr(self, name)!r}")
         if self.policy not in ("gmm", "gaussian"):

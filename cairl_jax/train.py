@@ -159,14 +159,19 @@ def _normalise(stats, batch: Transition) -> Transition:
 
 def make_act(config: Config, env, policy: Policy, n_expert_rows: int) -> Callable:
     """Algorithm 1's acting stage: act(state, expert, k_roll, k_exp) -> Acted. Unrolls the policy
-    [T = unroll_length, B = num_envs] steps, updates the observation normaliser, draws
-    `n_expert_rows` expert rows and, with disc_rollouts > 1, the replay's past policy rows."""
+    [T = unroll_length, B = num_envs] steps, draws `n_expert_rows` expert rows, updates the observation
+    normaliser (with the rollout, or with it and those rows: config.obs_norm) and, with
+    disc_rollouts > 1, draws the replay's past policy rows."""
 
     def act(state: TrainState, expert: Transition, k_roll, k_exp) -> Acted:
         envs, traj, ends = rollout.unroll(env, policy, state.params["policy"], state.obs_stats, state.envs, k_roll,
                                           config.unroll_length, _env_param(config, state.task_param))
         traj = as_terminal(config, traj)
-        obs_stats = normalization.update(state.obs_stats, traj.obs, config.obs_norm_decay)
+        expert_raw = as_terminal(config, sample_rows(k_exp, expert._replace(extras={}), n_expert_rows))
+        if config.obs_norm == "pooled":
+            obs_stats = normalization.update_mixture(state.obs_stats, traj.obs, expert_raw.obs, config.obs_norm_decay)
+        else:
+            obs_stats = normalization.update(state.obs_stats, traj.obs, config.obs_norm_decay)
 
         def scored(raw_rows):  # log pi_old under the *new* normaliser, so PPO's first ratio is exactly 1
             rows = _normalise(obs_stats, raw_rows)
@@ -174,7 +179,7 @@ def make_act(config: Config, env, policy: Policy, n_expert_rows: int) -> Callabl
 
         raw = _flatten(traj)
         pol = scored(raw)
-        exp = scored(as_terminal(config, sample_rows(k_exp, expert._replace(extras={}), n_expert_rows)))
+        exp = scored(expert_raw)
         disc, new_replay = pol, state.replay
         if config.disc_rollouts > 1:
             past = scored(replay.past_rollouts(state.replay, raw, state.iteration))

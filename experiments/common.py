@@ -181,8 +181,8 @@ def task_params(parser, args) -> dict:
 def add_training_flags(parser, transfer_params: bool = True) -> None:
     """The task parameters and the PPO / CAIRL-target choices of `Config` shared by run, sweep and
     table2: --theta and --k (unless not `transfer_params`), --env-param, --advantage-norm,
-    --value-clip, --target-potential, --timeouts-as-terminals."""
-    from cairl_jax.config import ADVANTAGE_NORMS, TARGET_POTENTIALS
+    --value-clip, --target-potential, --timeouts-as-terminals, --obs-norm."""
+    from cairl_jax.config import ADVANTAGE_NORMS, OBS_NORMS, TARGET_POTENTIALS
 
     if transfer_params:
         parser.add_argument("--theta", type=finite_float, default=None, metavar="DEG",
@@ -202,6 +202,9 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
     parser.add_argument("--timeouts-as-terminals", action="store_true",
                         help="end an episode cut by the time limit as a true terminal (value 0, CAIRL's h_bar = 0), "
                              "as OpenAI baselines' PPO2 does (default: a cut bootstraps)")
+    parser.add_argument("--obs-norm", default="policy", choices=OBS_NORMS,
+                        help="what the observation normaliser of every network averages: the policy's rollouts "
+                             "('policy', default) or those and the expert rows in equal parts ('pooled')")
     parser.add_argument("--env-param", action="append", default=None, metavar="NAME=VALUE",
                         help="a task parameter of envs_mjx.make, repeatable, e.g. episode_length=100, "
                              "goal_radius=2, walls=false (the multi-goal tasks); the demos use it too")
@@ -210,7 +213,8 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
 def ppo_config_fields(args) -> dict:
     """The `Config` fields that `add_training_flags`' PPO / CAIRL flags set."""
     return {"advantage_norm": args.advantage_norm, "value_clip": bool(args.value_clip),
-            "target_potential": args.target_potential, "timeouts_as_terminals": bool(args.timeouts_as_terminals)}
+            "target_potential": args.target_potential, "timeouts_as_terminals": bool(args.timeouts_as_terminals),
+            "obs_norm": args.obs_norm}
 
 
 # Where each shipped expert's evaluation lives: `python -m experiments.evaluate experts/<task>.npz --physics

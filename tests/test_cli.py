@@ -338,6 +338,8 @@ def test_env_param_and_ppo_flags_reach_the_config_or_exit_2_naming_the_item(caps
     assert (args.advantage_norm, args.value_clip, args.target_potential) == ("minibatch", True, "step")
     _, config, _, _ = run.parse(["--env", "multigoal", "--env-param", "goal_radius=1.5", "--value-clip"])
     assert dict(config.env_params) == {"goal_radius": 1.5} and config.value_clip and config.advantage_norm == "batch"
+    assert config.obs_norm == "policy"
+    assert run.parse(["--env", "multigoal", "--obs-norm", "pooled"])[1].obs_norm == "pooled"
     assert table2.parse(["--env-param", "walls=0"]).task_params == {"walls": False}
     for item, needle in [("walls=maybe", "walls"), ("radius=2", "goal_radius"), ("episode_length=0", "> 0"),
                          ("goal_radius=inf", "goal_radius"), ("goal_radius", "NAME=VALUE")]:

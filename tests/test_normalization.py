@@ -79,3 +79,20 @@ def test_normalize_constant_feature_is_finite():
     assert bool(jnp.all(jnp.isfinite(out)))
     np.testing.assert_allclose(out[0], [0.0, 0.0], atol=1e-5)
     np.testing.assert_allclose(out[1, 1], 10.0)
+
+
+def test_update_mixture_weighs_both_batches_equally_whatever_their_sizes():
+    """A batch of 100 rows at 0 and one of 4 rows at 4 (zero variance each): the equal-parts mixture has
+    mean 2 and var 0 + (4/2)^2 = 4 (pooling the rows would give mean 0.15); later updates EMA it."""
+    a, b = jnp.zeros((100, 1)), jnp.full((2, 2, 1), 4.0)
+    s = nz.update_mixture(nz.init(1), a, b)
+    np.testing.assert_allclose(s.mean, [2.0], rtol=1e-6)
+    np.testing.assert_allclose(s.var, [4.0], rtol=1e-6)
+    assert int(s.count) == 1
+    rng = np.random.default_rng(2)
+    x, y = rng.normal(1.0, 2.0, (64, 3)).astype(np.float32), rng.normal(-3.0, 0.5, (16, 3)).astype(np.float32)
+    mixed = nz.update_mixture(s, jnp.asarray(x), jnp.asarray(y), decay=0.9)
+    mean, var = (x.mean(0) + y.mean(0)) / 2, (x.var(0) + y.var(0)) / 2 + ((x.mean(0) - y.mean(0)) / 2) ** 2
+    ref = nz.update_moments(s, jnp.asarray(mean), jnp.asarray(var), decay=0.9)
+    np.testing.assert_allclose(mixed.mean, ref.mean, rtol=1e-5)
+    np.testing.assert_allclose(mixed.var, ref.var, rtol=1e-5)

@@ -105,6 +105,38 @@ def test_discriminator_replay_holds_the_previous_rollouts(tiny_config, expert):
     np.testing.assert_array_equal(acted1.replay.action[0], acted1.traj.action.reshape(n, -1))  # newest first
 
 
+def test_pooled_obs_norm_averages_the_rollout_and_the_expert_rows(tiny_config, expert):
+    """obs_norm="pooled": the first update's stats are the equal-parts mixture of the rollout's
+    observations and the iteration's expert rows; "policy" (default) the rollout's alone. The
+    normalised rows that the discriminators and PPO see use the new stats."""
+    import dataclasses
+
+    hp = HParams().as_arrays()
+    keys = jax.random.split(jax.random.PRNGKey(5), 2)
+    acted = {}
+    for mode in ("policy", "pooled"):
+        trainer = make_trainer(dataclasses.replace(tiny_config, obs_norm=mode), envs_mjx.make("multigoal"), CAIRL)
+        state = trainer.init(jax.random.PRNGKey(4), hp, expert)
+        acted[mode] = jax.jit(trainer.stages.act)(state, expert, *keys)
+    pol, pooled = acted["policy"], acted["pooled"]
+    np.testing.assert_array_equal(pol.traj.obs, pooled.traj.obs)  # same rollout: the stats are updated after it
+    obs = np.asarray(pol.traj.obs, np.float64).reshape(-1, 2)
+    np.testing.assert_allclose(pol.obs_stats.mean, obs.mean(0), rtol=1e-4, atol=1e-6)
+    # the expert rows the stage drew, recovered from their normalised form under the pooled stats
+    stats = pooled.obs_stats
+    exp_obs = np.asarray(pooled.expert_rows.obs) * np.sqrt(np.asarray(stats.var) + 1e-8) + np.asarray(stats.mean)
+    assert np.all(np.abs(np.asarray(pooled.expert_rows.obs)) < 10.0)  # none clipped, so the inversion holds
+    mean = (obs.mean(0) + exp_obs.mean(0)) / 2
+    var = (obs.var(0) + exp_obs.var(0)) / 2 + ((obs.mean(0) - exp_obs.mean(0)) / 2) ** 2
+    np.testing.assert_allclose(stats.mean, mean, rtol=1e-3, atol=1e-4)
+    np.testing.assert_allclose(stats.var, var, rtol=1e-3)
+    assert np.all(np.asarray(stats.var) > np.asarray(pol.obs_stats.var))  # the expert's states lie further out
+    np.testing.assert_allclose(pooled.policy_rows.obs,
+                               (obs - np.asarray(stats.mean)) / np.sqrt(np.asarray(stats.var) + 1e-8), rtol=1e-4, atol=1e-5)
+    with pytest.raises(ValueError, match="obs_norm"):
+        make_trainer(Config(obs_norm="expert"), envs_mjx.make("multigoal"), CAIRL)
+
+
 def test_per_minibatch_advantages_and_value_clip_change_only_what_they_should(tiny_config, expert):
     """advantage_norm="minibatch" standardises each PPO minibatch's advantages: with one minibatch per
     epoch that is the whole batch, so it equals "batch"; with two it does not. value_clip at one epoch
