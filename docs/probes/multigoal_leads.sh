@@ -12,6 +12,7 @@
 # ppo2_timeouts: CAIRL (linear), PPO2's shape and timeouts as terminals together
 # ppo2_timeouts10: the same over 10 seeds (the pooled four-seed reading needs them)
 # ppo2_timeouts_step: ppo2_timeouts with h_bar(s') re-evaluated at every gradient step (App. D.2): all three together
+# ppo2_timeouts_pooled: ppo2_timeouts with the observation normaliser over the rollout and the expert rows (--obs-norm pooled)
 # symmetric:    Fig. 2 (left): the symmetric `multigoal` task, timeouts as terminals, CAIRL linear and softplus
 set -uo pipefail
 cd "$(dirname "$0")/../.."
@@ -24,7 +25,7 @@ run() {  # name, algos, flags...
   $PY -m experiments.sweep $COMMON --algo "$algos" "$@" --json "$OUT/asym_$name.json" 2>&1 | tr '\r' '\n' \
       | grep --line-buffered -v "it  "
 }
-names=${*:-default step nowalls limit100 radius2 timeouts ppo2 ppo2_step timeouts10 ppo2_timeouts symmetric}  # ppo2_timeouts10, ppo2_timeouts_step on request
+names=${*:-default step nowalls limit100 radius2 timeouts ppo2 ppo2_step timeouts10 ppo2_timeouts symmetric}  # ppo2_timeouts10, ppo2_timeouts_step, ppo2_timeouts_pooled on request
 for n in $names; do
   case $n in
     ppo2) run ppo2 cairl_softplus,cairl --num-envs 1 --unroll-length 2048 --advantage-norm minibatch --value-clip ;;
@@ -43,6 +44,8 @@ for n in $names; do
                          --value-clip --timeouts-as-terminals --seeds 10 ;;
     ppo2_timeouts_step) run ppo2_timeouts_step cairl --num-envs 1 --unroll-length 2048 --advantage-norm minibatch \
                             --value-clip --timeouts-as-terminals --target-potential step ;;
+    ppo2_timeouts_pooled) run ppo2_timeouts_pooled cairl --num-envs 1 --unroll-length 2048 --advantage-norm minibatch \
+                              --value-clip --timeouts-as-terminals --obs-norm pooled ;;
     symmetric) run symmetric cairl,cairl_softplus --timeouts-as-terminals --env multigoal ;;  # the later --env wins
     *) echo "unknown $n"; exit 2 ;;
   esac

@@ -29,6 +29,7 @@ SETTINGS = {  # name -> what differs from our defaults
     "ppo2_timeouts": "PPO2's shape and timeouts as terminals together",
     "ppo2_timeouts10": "PPO2's shape and timeouts as terminals, 10 seeds (keys split(PRNGKey(0), 10))",
     "ppo2_timeouts_step": "ppo2_timeouts + h_bar(s') from the current parameters at every gradient step (App. D.2)",
+    "ppo2_timeouts_pooled": "ppo2_timeouts + the observation normaliser over the rollout and the expert rows (--obs-norm pooled)",
     "symmetric": "the symmetric `multigoal` task (Fig. 2, left), timeouts as terminals",
 }
 LINE = re.compile(r"^(\S+)\s+-\s+len\s+([\d.]+) ±\s+([\d.]+)\s+right ([\d.]+) ± [\d.]+\s+success ([\d.]+)\s+goals "
