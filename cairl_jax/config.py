@@ -87,6 +87,10 @@ class Config:
     # training distribution; App. D.2 does not say which). With "policy", expert states of a goal the
     # policy has left lie many stds out and are clipped at 10.
     obs_norm: str = "policy"
+    # Iterations of behavioural cloning on the demos that `Trainer.init` runs before the adversarial loop
+    # (0: none, the paper's way). Not in the paper: from a BC start CAIRL's policy kept all four goals of
+    # `multigoal`, where from a random start every seed commits to one (docs/method_notes.md).
+    bc_warm_start: int = 0
 
     @property
     def batch_size(self) -> int:
@@ -99,6 +103,8 @@ class Config:
         for name in positive:
             if getattr(self, name) < 1:
                 raise ValueError(f"config field {name!r} must be >= 1, got {getattr(self, name)}")
+        if self.bc_warm_start < 0:
+            raise ValueError(f"config field 'bc_warm_start' must be >= 0, got {self.bc_warm_start}")
         if self.batch_size < self.ppo_minibatches:
             raise ValueError(f"num_envs*unroll_length ({self.batch_size}) must be >= ppo_minibatches ({self.ppo_minibatches})")
         for name in ["gamma", "gae_lambda"]:

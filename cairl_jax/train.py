@@ -36,7 +36,7 @@ class TrainState(NamedTuple):
 
 
 class Trainer(NamedTuple):
-    """init(key, hparams, expert) -> TrainState
+    """init(key, hparams, expert) -> TrainState (after config.bc_warm_start iterations of BC, if any)
     step(state, hparams, expert) -> (state, metrics)
     run(state, hparams, expert, num_iterations) -> (state, metrics with a leading [num_iterations])
     evaluate(state, key, num_episodes) -> dict of [E] arrays
@@ -106,6 +106,8 @@ def make_trainer(config: Config, env, method: Method) -> Trainer:
     def estimator(hp):
         return method.estimator(config, hp)
 
+    warm_start = make_bc_warm_start(config, env, policy)
+
     def init(key, hp: HParams, expert: Transition) -> TrainState:
         k_pi, k_v, k_env, k_est, k_next = jax.random.split(key, 5)
         params = {"policy": policy.init(k_pi, env.observation_size),
@@ -115,9 +117,10 @@ def make_trainer(config: Config, env, method: Method) -> Trainer:
         est_state = estimator(hp).init(k_est, jax.tree_util.tree_map(lambda x: x[:2], sample)) if learns_reward else None
         built = jnp.float32(0.0 if env.task_param_value is None else env.task_param_value)
         task_param = built if hp.task_param is None else jnp.where(jnp.isnan(hp.task_param), built, hp.task_param)
-        return TrainState(params, opt_state, est_state, normalization.init(env.observation_size),
-                          rollout.init_envs(env, k_env, config.num_envs, _env_param(config, task_param)), k_next,
-                          jnp.zeros((), jnp.int32), replay.init(sample, config.disc_rollouts, n_rows), task_param)
+        state = TrainState(params, opt_state, est_state, normalization.init(env.observation_size),
+                           rollout.init_envs(env, k_env, config.num_envs, _env_param(config, task_param)), k_next,
+                           jnp.zeros((), jnp.int32), replay.init(sample, config.disc_rollouts, n_rows), task_param)
+        return warm_start(state, hp, expert) if config.bc_warm_start else state
 
     act = make_act(config, env, policy, n_expert_rows)
     if learns_reward:
@@ -255,6 +258,29 @@ def make_bc_update(config: Config, policy: Policy) -> Callable:
         return params, opt_state, {f"ppo/{k}": v for k, v in upd_metrics.items()}
 
     return bc_update
+
+
+def make_bc_warm_start(config: Config, env, policy: Policy) -> Callable:
+    """warm_start(state, hp, expert) -> state after `config.bc_warm_start` iterations of behavioural
+    cloning: each the BC method's step (rollout, normaliser update, max likelihood of a full batch of
+    expert rows, the same keys), acting on the policy, the normaliser, the envs and the key only. The
+    value network, the estimator, the replay and the iteration count are left as they were, and the
+    optimiser's moments start fresh for PPO."""
+    act = make_act(config, env, policy, config.batch_size)
+    bc_update = make_bc_update(config, policy)
+
+    def bc_iteration(state: TrainState, hp: HParams, expert: Transition) -> TrainState:
+        key, k_roll, k_exp, _, k_upd = jax.random.split(state.key, 5)  # as `make_step` splits them
+        acted = act(state, expert, k_roll, k_exp)
+        params, opt_state, _ = bc_update(state, hp, acted, None, k_upd)
+        return state._replace(params=params, opt_state=opt_state, obs_stats=acted.obs_stats, envs=acted.envs, key=key)
+
+    def warm_start(state: TrainState, hp: HParams, expert: Transition) -> TrainState:
+        warm, _ = jax.lax.scan(lambda s, _: (bc_iteration(s, hp, expert), None), state, None,
+                               length=config.bc_warm_start)
+        return warm._replace(opt_state=ppo.optimizer(hp.policy_lr, config.max_grad_norm).init(warm.params))
+
+    return warm_start
 
 
 def make_step(stages: TrainStages) -> Callable:

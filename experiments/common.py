@@ -181,7 +181,7 @@ def task_params(parser, args) -> dict:
 def add_training_flags(parser, transfer_params: bool = True) -> None:
     """The task parameters and the PPO / CAIRL-target choices of `Config` shared by run, sweep and
     table2: --theta and --k (unless not `transfer_params`), --env-param, --advantage-norm,
-    --value-clip, --target-potential, --timeouts-as-terminals, --obs-norm."""
+    --value-clip, --target-potential, --timeouts-as-terminals, --obs-norm, --bc-warm-start."""
     from cairl_jax.config import ADVANTAGE_NORMS, OBS_NORMS, TARGET_POTENTIALS
 
     if transfer_params:
@@ -205,6 +205,11 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
     parser.add_argument("--obs-norm", default="policy", choices=OBS_NORMS,
                         help="what the observation normaliser of every network averages: the policy's rollouts "
                              "('policy', default) or those and the expert rows in equal parts ('pooled')")
+    parser.add_argument("--bc-warm-start", type=nonnegative_int, default=0, metavar="N",
+                        help="N iterations of behavioural cloning on the demos before the first adversarial "
+                             "iteration (not in the paper; default 0: none). The policy, its observation "
+                             "normaliser and the envs carry on from them; they run inside the state's init, "
+                             "before the progress bar starts")
     parser.add_argument("--env-param", action="append", default=None, metavar="NAME=VALUE",
                         help="a task parameter of envs_mjx.make, repeatable, e.g. episode_length=100, "
                              "goal_radius=2, walls=false (the multi-goal tasks); the demos use it too")
@@ -214,7 +219,7 @@ def ppo_config_fields(args) -> dict:
     """The `Config` fields that `add_training_flags`' PPO / CAIRL flags set."""
     return {"advantage_norm": args.advantage_norm, "value_clip": bool(args.value_clip),
             "target_potential": args.target_potential, "timeouts_as_terminals": bool(args.timeouts_as_terminals),
-            "obs_norm": args.obs_norm}
+            "obs_norm": args.obs_norm, "bc_warm_start": args.bc_warm_start}
 
 
 # Where each shipped expert's evaluation lives: `python -m experiments.evaluate experts/<task>.npz --physics
@@ -618,6 +623,17 @@ def finite_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def nonnegative_int(text: str) -> int:
+    """argparse `type=` for count flags that may be 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
     return value
 
 

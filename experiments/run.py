@@ -128,8 +128,8 @@ def _add_demo_flags(p) -> None:
 RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_length", "alpha", "policy_lr",
             "disc_lr", "gp_coef", "shaping_coef", "activation_coef", "disc_rollouts", "demos", "demos_file",
             "demo_actions", "keep_falls", "physics", "demo_action_bound",
-            "advantage_norm", "value_clip", "target_potential", "timeouts_as_terminals", "obs_norm", "env_param", "theta",
-            "k", "eval_episodes", "chunk", "checkpoint_every",
+            "advantage_norm", "value_clip", "target_potential", "timeouts_as_terminals", "obs_norm", "bc_warm_start", "env_param",
+            "theta", "k", "eval_episodes", "chunk", "checkpoint_every",
             "no_plots", "video", "time_budget")
 # ... of which these may differ under --force: they change neither the state nor the iterations done so far.
 SAFE_OVERRIDES = ("iterations", "eval_episodes", "checkpoint_every", "no_plots", "video", "time_budget")
@@ -191,7 +191,8 @@ STATE_ARGS = ("env", "algo", "seeds", "seed", "num_envs", "unroll_length", "demo
 # What a flag added after a run was made meant for that run (not today's default).
 LEGACY_ARGS = {"demo_action_bound": 1.0, "activation_coef": 0.0, "demo_actions": "sample", "keep_falls": True,
                "physics": None, "advantage_norm": "batch", "value_clip": False, "target_potential": "update",
-               "timeouts_as_terminals": False, "obs_norm": "policy", "env_param": None, "theta": None, "k": None}
+               "timeouts_as_terminals": False, "obs_norm": "policy", "bc_warm_start": 0,
+               "env_param": None, "theta": None, "k": None}
 
 
 def _check_checkpoint_belongs(parser, ckpt_dir, saved):

@@ -93,7 +93,7 @@ def _table_lines(args, meta, rows, stem) -> list:
         f"{args.eval_episodes} stochastic evaluation episodes per seed.  ",
         f"Options: advantage norm {args.advantage_norm}, value clip {'on' if args.value_clip else 'off'}, "
         f"target potential {args.target_potential}, timeouts {'as terminals' if args.timeouts_as_terminals else 'bootstrap'}, "
-        f"obs norm {args.obs_norm}, env params {args.task_params or 'the defaults'}.", "",
+        f"obs norm {args.obs_norm}, BC warm start {args.bc_warm_start or 'none'}, env params {args.task_params or 'the defaults'}.", "",
         "| method | ep. timesteps (ours) | right-side (ours) | success (ours) | ep. timesteps (paper) | right-side (paper) |",
         "|---|---|---|---|---|---|",
     ]

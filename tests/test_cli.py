@@ -340,6 +340,7 @@ def test_env_param_and_ppo_flags_reach_the_config_or_exit_2_naming_the_item(caps
     assert dict(config.env_params) == {"goal_radius": 1.5} and config.value_clip and config.advantage_norm == "batch"
     assert config.obs_norm == "policy"
     assert run.parse(["--env", "multigoal", "--obs-norm", "pooled"])[1].obs_norm == "pooled"
+    assert config.bc_warm_start == 0 and run.parse(["--env", "multigoal", "--bc-warm-start", "50"])[1].bc_warm_start == 50
     assert table2.parse(["--env-param", "walls=0"]).task_params == {"walls": False}
     for item, needle in [("walls=maybe", "walls"), ("radius=2", "goal_radius"), ("episode_length=0", "> 0"),
                          ("goal_radius=inf", "goal_radius"), ("goal_radius", "NAME=VALUE")]:
@@ -352,6 +353,9 @@ def test_env_param_and_ppo_flags_reach_the_config_or_exit_2_naming_the_item(caps
     with pytest.raises(SystemExit) as e:
         table2.parse(["--advantage-norm", "epoch"])
     assert e.value.code == 2 and "--advantage-norm" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        sweep.parse(["--env", "multigoal", "--bc-warm-start", "-5"])
+    assert e.value.code == 2 and "--bc-warm-start: must be >= 0" in capsys.readouterr().err
     # the transfer tasks' parameters have flags of their own, checked against the task's ranges
     assert run.parse(["--env", "slope_hopper", "--theta", "10"])[1].env_params == (("physics", "fast"), ("theta", 10.0))
     for argv, needle in [(["--env", "slope_hopper", "--theta", "20"], "--theta: theta must be in [1, 15]"),

@@ -137,6 +137,27 @@ def test_pooled_obs_norm_averages_the_rollout_and_the_expert_rows(tiny_config, e
         make_trainer(Config(obs_norm="expert"), envs_mjx.make("multigoal"), CAIRL)
 
 
+def test_bc_warm_start_is_the_bc_methods_iterations_on_the_policy_only(tiny_config, expert):
+    """bc_warm_start=2: init's policy, normaliser, envs and key are those of two iterations of the BC
+    method from the same init; value, estimator, replay and iteration stay at a plain init, and PPO's
+    optimiser starts fresh."""
+    import dataclasses
+
+    env, hp, key = envs_mjx.make("multigoal"), HParams().as_arrays(), jax.random.PRNGKey(3)
+    warm = jax.jit(make_trainer(dataclasses.replace(tiny_config, bc_warm_start=2), env, CAIRL).init)(key, hp, expert)
+    plain = jax.jit(make_trainer(tiny_config, env, CAIRL).init)(key, hp, expert)
+    bc = make_trainer(dataclasses.replace(tiny_config, algo="bc"), env, METHODS["bc"])
+    ref = jax.jit(bc.run, static_argnums=3)(jax.jit(bc.init)(key, hp, expert), hp, expert, 2)[0]
+    _leaves_close(warm.params["policy"], ref.params["policy"])
+    _leaves_close((warm.obs_stats, warm.envs, warm.key), (ref.obs_stats, ref.envs, ref.key))
+    assert not np.allclose(warm.params["policy"]["mean"]["params"]["Dense_0"]["kernel"],
+                           plain.params["policy"]["mean"]["params"]["Dense_0"]["kernel"])  # it did train
+    _leaves_close((warm.params["value"], warm.estimator_state, warm.replay, warm.opt_state, warm.iteration),
+                  (plain.params["value"], plain.estimator_state, plain.replay, plain.opt_state, plain.iteration))
+    with pytest.raises(ValueError, match="bc_warm_start"):
+        make_trainer(Config(bc_warm_start=-1), env, CAIRL)
+
+
 def test_per_minibatch_advantages_and_value_clip_change_only_what_they_should(tiny_config, expert):
     """advantage_norm="minibatch" standardises each PPO minibatch's advantages: with one minibatch per
     epoch that is the whole batch, so it equals "batch"; with two it does not. value_clip at one epoch
