@@ -15,10 +15,19 @@ method notes ran 300).
 INIT_STD=S (environment): every mixture component starts at std S instead of 1 (the std network's last
 bias set so; the expert's pre-tanh width is 0.5), to see whether a policy that starts as narrow as the
 expert, and so pays less KL per step, commits less.
+INIT=bc (environment): PPO starts from the expert itself, a mixture policy fitted by behavioural cloning
+to all the demos (BC_ITERATIONS of `--algo bc`, default 200; its observation normaliser comes with it, the
+value network and the optimiser start fresh). Is pi_E, the optimum, a point PPO stays at, or does it
+collapse from there too?
+NUM_ENVS=N (environment): N envs per rollout instead of 64 (the batch N x 32 steps, the number of updates
+unchanged), to see whether a drift away from a multi-modal start follows the gradient's sampling noise.
+REWARD=cairl (environment): the same run with CAIRL's learned reward (`METHODS["cairl"]`, linear r_theta)
+in place of r*, to try a start that keeps the modes under r* with the reward CAIRL learns.
 Used for docs/method_notes.md ("Open problem: multi-modality"); not part of the library.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import sys
@@ -34,7 +43,7 @@ from cairl_jax import networks
 from cairl_jax.config import Config
 from cairl_jax.demos import collect_multigoal_demos
 from cairl_jax.estimators.env_reward import env_reward
-from cairl_jax.methods import Method, kl_to_uniform
+from cairl_jax.methods import METHODS, Method, kl_to_uniform
 from cairl_jax.networks import MLP
 from cairl_jax.reward_io import with_learned_reward
 from cairl_jax.train import make_trainer
@@ -45,6 +54,10 @@ ITERATIONS = int(sys.argv[2]) if len(sys.argv) > 2 else 150
 TASK = sys.argv[3] if len(sys.argv) > 3 else "multigoal"
 BW = 0.5  # kernel bandwidth of the goal posterior (the expert's step noise is ~0.5 per coordinate)
 INIT_STD = float(os.environ.get("INIT_STD", "1"))
+INIT = os.environ.get("INIT", "")
+BC_ITERATIONS = int(os.environ.get("BC_ITERATIONS", "200"))
+REWARD = os.environ.get("REWARD", "oracle")
+NUM_ENVS = int(os.environ.get("NUM_ENVS", "64"))
 MAX_STATES = 4000  # demo states the posterior sums over, drawn evenly (multigoal_asym's 500 demos hold ~22k)
 
 
@@ -83,10 +96,15 @@ def main():
     probes = jnp.tanh(1.5 * jnp.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0], [0.7071, -0.7071]]))
     print("r* at the origin for the expert's mean actions E W N S and for SE:",
           " ".join(f"{v:+.2f}" for v in np.asarray(reward(origin, probes))))
-    config = Config(env=TASK, algo="oracle", num_envs=64, unroll_length=32, num_iterations=ITERATIONS,
+    config = Config(env=TASK, algo="oracle", num_envs=NUM_ENVS, unroll_length=32, num_iterations=ITERATIONS,
                     policy="gmm")
     oracle = Method(lambda c, hp: env_reward(), kl_to_uniform, "PPO on r* = log pi_E/u with the KL to uniform")
-    trainer = make_trainer(config, with_learned_reward(env, reward), oracle)
+    if REWARD == "cairl":
+        trainer = make_trainer(dataclasses.replace(config, algo="cairl"), env, METHODS["cairl"])
+    elif REWARD == "oracle":
+        trainer = make_trainer(config, with_learned_reward(env, reward), oracle)
+    else:
+        sys.exit(f"REWARD must be 'oracle' or 'cairl', got {REWARD!r}")
     hp = common.default_hparams(TASK).as_arrays()
     expert = jax.tree_util.tree_map(jnp.asarray, demos.transitions)
     states = jax.jit(jax.vmap(trainer.init, in_axes=(0, None, None)))(jax.random.split(jax.random.PRNGKey(0), SEEDS),
@@ -103,12 +121,22 @@ def main():
         lane0 = jax.tree_util.tree_map(lambda a: a[0], states.params["policy"]["std"])
         stds = jnp.exp(networks._log_std(std_net.apply(lane0, jnp.zeros((1, 2)))))
         print(f"initial component stds at the origin, seed 0: {float(jnp.min(stds)):.3f} to {float(jnp.max(stds)):.3f}")
+    if INIT == "bc":
+        bc = make_trainer(dataclasses.replace(config, algo="bc"), env, METHODS["bc"])
+        bc_states = jax.jit(jax.vmap(bc.init, in_axes=(0, None, None)))(jax.random.split(jax.random.PRNGKey(7), SEEDS),
+                                                                         hp, expert)
+        bc_states = jax.jit(jax.vmap(bc.run, in_axes=(0, None, None, None)), static_argnums=3)(
+            bc_states, hp, expert, BC_ITERATIONS)[0]
+        states = states._replace(params={**states.params, "policy": bc_states.params["policy"]},
+                                 obs_stats=bc_states.obs_stats)
+    elif INIT:
+        sys.exit(f"INIT must be 'bc' or unset, got {INIT!r}")
     run = jax.jit(jax.vmap(trainer.run, in_axes=(0, None, None, None)), static_argnums=3)
     done = 0
-    for chunk in (15, 45, ITERATIONS - 60):
-        if chunk <= 0:
-            continue
-        states = run(states, hp, expert, chunk)[0]
+    # evaluated after each chunk; a BC start also before PPO's first iteration
+    for chunk in ([0] if INIT else []) + [c for c in (15, 45, ITERATIONS - 60) if c > 0]:
+        if chunk:
+            states = run(states, hp, expert, chunk)[0]
         done += chunk
         ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000), 200)
         s = common.multigoal_summary(np.asarray(ev["length"]), np.asarray(ev["goal_index"]))
