@@ -215,6 +215,21 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
                              "goal_radius=2, walls=false (the multi-goal tasks); the demos use it too")
 
 
+def changed_training_flags(args) -> list:
+    """`add_training_flags`' PPO / CAIRL flags whose value in `args` is not the default, as they are
+    typed ("--bc-warm-start 200", "--value-clip"), for a run's report."""
+    defaults = argparse.ArgumentParser(add_help=False)
+    add_training_flags(defaults, transfer_params=False)
+    changed = []
+    for action in defaults._actions:
+        name = action.dest
+        if name in ("env_param", "help") or getattr(args, name, action.default) == action.default:
+            continue
+        flag = action.option_strings[0]
+        changed.append(flag if action.nargs == 0 else f"{flag} {getattr(args, name)}")
+    return changed
+
+
 def ppo_config_fields(args) -> dict:
     """The `Config` fields that `add_training_flags`' PPO / CAIRL flags set."""
     return {"advantage_norm": args.advantage_norm, "value_clip": bool(args.value_clip),

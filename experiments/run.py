@@ -696,6 +696,9 @@ def _write_report(path, args, result):
             f"{args.seeds} seed(s), {result['iterations_done']} iterations of {args.num_envs} envs x {args.unroll_length} steps, "
             f"{result['train_seconds']:.1f} s of training (compile included), {args.eval_episodes} evaluation "
             f"episodes per seed.", ""]
+    changed = common.changed_training_flags(args)
+    if changed:
+        head += [f"Options: {', '.join(changed)}.", ""]
     if args.env in common.GOAL_TASKS:
         body = [
             "| | episode length | right-side ratio | success | goal shares |", "|---|---|---|---|---|",
@@ -704,6 +707,8 @@ def _write_report(path, args, result):
             f"| {args.algo} | {s['episode_length_mean']:.2f} ± {s['episode_length_std']:.2f} | {s['right_ratio']:.3f} "
             f"(± {s['right_ratio_seed_std']:.3f} over seeds) | {s['success']:.3f} | "
             f"{', '.join(f'{g:.2f}' for g in s['goal_shares'])} |", "",
+            "Goal shares (E / W / N / S) by seed: "
+            + "; ".join(" / ".join(f"{g:.2f}" for g in seed) for seed in s["seed_goal_shares"]) + ".", "",
             "Figures: trajectories.png (evaluation paths), reward.png (learned reward, averaged over actions),",
             "learning_curves.png. Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json.", ""]
     else:

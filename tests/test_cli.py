@@ -110,7 +110,7 @@ def test_help_documents_every_flag(capsys):
 
 def test_tiny_run_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
     argv = ["--env", "multigoal", "--algo", "cairl", "--seeds", "2", "--iterations", "2", "--num-envs", "8",
-            "--unroll-length", "8", "--demos", "20", "--eval-episodes", "10", "--chunk", "1",
+            "--unroll-length", "8", "--demos", "20", "--eval-episodes", "10", "--chunk", "1", "--bc-warm-start", "1",
             "--out", str(tmp_path), "--name", "tiny"]
     assert run.main(argv) == 0
     out = tmp_path / "tiny"
@@ -122,6 +122,10 @@ def test_tiny_run_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
     assert len(rows) == 2 * 2 and {r["seed"] for r in rows} == {0, 1}
     ev = json.loads((out / "eval.json").read_text())
     assert ev["summary"]["episodes"] == 20 and len(ev["per_seed"]) == 2
+    report = (out / "report.md").read_text()
+    assert "Options: --bc-warm-start 1." in report  # the flags that differ from the defaults, as typed
+    shares = ev["summary"]["seed_goal_shares"]
+    assert "by seed: " + "; ".join(" / ".join(f"{g:.2f}" for g in seed) for seed in shares) + "." in report
     with pytest.raises(SystemExit) as exc:
         run.main(argv)
     assert exc.value.code == 2
@@ -341,6 +345,9 @@ def test_env_param_and_ppo_flags_reach_the_config_or_exit_2_naming_the_item(caps
     assert config.obs_norm == "policy"
     assert run.parse(["--env", "multigoal", "--obs-norm", "pooled"])[1].obs_norm == "pooled"
     assert config.bc_warm_start == 0 and run.parse(["--env", "multigoal", "--bc-warm-start", "50"])[1].bc_warm_start == 50
+    from experiments import common
+    changed = run.parse(["--env", "multigoal", "--obs-norm", "pooled", "--value-clip", "--advantage-norm", "batch"])[0]
+    assert common.changed_training_flags(changed) == ["--value-clip", "--obs-norm pooled"]  # in --help's order
     assert table2.parse(["--env-param", "walls=0"]).task_params == {"walls": False}
     for item, needle in [("walls=maybe", "walls"), ("radius=2", "goal_radius"), ("episode_length=0", "> 0"),
                          ("goal_radius=inf", "goal_radius"), ("goal_radius", "NAME=VALUE")]:
