@@ -110,7 +110,7 @@ def test_help_documents_every_flag(capsys):
 
 def test_tiny_run_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
     argv = ["--env", "multigoal", "--algo", "cairl", "--seeds", "2", "--iterations", "2", "--num-envs", "8",
-            "--unroll-length", "8", "--demos", "20", "--eval-episodes", "10", "--chunk", "1", "--bc-warm-start", "1",
+            "--unroll-length", "8", "--demos", "20", "--eval-episodes", "10", "--chunk", "1", "--value-clip",
             "--out", str(tmp_path), "--name", "tiny"]
     assert run.main(argv) == 0
     out = tmp_path / "tiny"
@@ -123,7 +123,7 @@ def test_tiny_run_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
     ev = json.loads((out / "eval.json").read_text())
     assert ev["summary"]["episodes"] == 20 and len(ev["per_seed"]) == 2
     report = (out / "report.md").read_text()
-    assert "Options: --bc-warm-start 1." in report  # the flags that differ from the defaults, as typed
+    assert "Options: --value-clip." in report  # the flags that differ from the defaults, as typed
     shares = ev["summary"]["seed_goal_shares"]
     assert "by seed: " + "; ".join(" / ".join(f"{g:.2f}" for g in seed) for seed in shares) + "." in report
     with pytest.raises(SystemExit) as exc:
