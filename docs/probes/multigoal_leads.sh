@@ -13,9 +13,8 @@
 # ppo2_timeouts10: the same over 10 seeds (the pooled four-seed reading needs them)
 # ppo2_timeouts_step: ppo2_timeouts with h_bar(s') re-evaluated at every gradient step (App. D.2): all three together
 # ppo2_timeouts_pooled: ppo2_timeouts with the observation normaliser over the rollout and the expert rows (--obs-norm pooled)
-# bc200:        our defaults after 200 iterations of behavioural cloning (--bc-warm-start 200; not in the paper)
-# bc200_symmetric: the same on the symmetric `multigoal` task, CAIRL (linear)
-# ppo2_timeouts_bc500: ppo2_timeouts after 500 iterations of behavioural cloning (BC is weak on this task at 200)
+# ppo2_timeouts_bc500: ppo2_timeouts after 500 iterations of behavioural cloning (not in the paper; BC start of
+#               200 on multigoal and multigoal_asym: docs/results/multimodal/bc_warm_start/, docs/method_notes.md)
 # symmetric:    Fig. 2 (left): the symmetric `multigoal` task, timeouts as terminals, CAIRL linear and softplus
 set -uo pipefail
 cd "$(dirname "$0")/../.."
@@ -28,7 +27,7 @@ run() {  # name, algos, flags...
   $PY -m experiments.sweep $COMMON --algo "$algos" "$@" --json "$OUT/asym_$name.json" 2>&1 | tr '\r' '\n' \
       | grep --line-buffered -v "it  "
 }
-names=${*:-default step nowalls limit100 radius2 timeouts ppo2 ppo2_step timeouts10 ppo2_timeouts symmetric}  # ppo2_timeouts10, ppo2_timeouts_step, ppo2_timeouts_pooled, bc200, bc200_symmetric, ppo2_timeouts_bc500 on request
+names=${*:-default step nowalls limit100 radius2 timeouts ppo2 ppo2_step timeouts10 ppo2_timeouts symmetric}  # ppo2_timeouts10, ppo2_timeouts_step, ppo2_timeouts_pooled, ppo2_timeouts_bc500 on request
 for n in $names; do
   case $n in
     ppo2) run ppo2 cairl_softplus,cairl --num-envs 1 --unroll-length 2048 --advantage-norm minibatch --value-clip ;;
@@ -49,10 +48,8 @@ for n in $names; do
                             --value-clip --timeouts-as-terminals --target-potential step ;;
     ppo2_timeouts_pooled) run ppo2_timeouts_pooled cairl --num-envs 1 --unroll-length 2048 --advantage-norm minibatch \
                               --value-clip --timeouts-as-terminals --obs-norm pooled ;;
-    bc200) run bc200 cairl,cairl_softplus --bc-warm-start 200 ;;
     ppo2_timeouts_bc500) run ppo2_timeouts_bc500 cairl --num-envs 1 --unroll-length 2048 --advantage-norm minibatch \
                               --value-clip --timeouts-as-terminals --bc-warm-start 500 ;;
-    bc200_symmetric) run bc200_symmetric cairl --bc-warm-start 200 --env multigoal ;;  # the later --env wins
     symmetric) run symmetric cairl,cairl_softplus --timeouts-as-terminals --env multigoal ;;  # the later --env wins
     *) echo "unknown $n"; exit 2 ;;
   esac
