@@ -28,7 +28,7 @@ install: $(PY)
 # with why). On the 2-core machine like CI's, cold compile and demo caches (2026-12-17): 305 tests in
 # 1302 s at backend level 0 alone, where an MJX step ran 60x slower than at the default; 310 tests in
 # 734 s with the three flags (1418 s of test time over the two workers); `bash .ci/run` on a fresh clone:
-# 310 tests in 721 s, 13 min 47 s with the install; on 2026-12-20, 312 tests in 735 s, 14 min 12 s with
+# 310 tests in 721 s, 13 min 47 s with the install; on 2026-12-21, 313 tests in 659 s, 12 min 37 s with
 # the install. The budget is 15 minutes: keep new tests small (few compilations).
 TEST_WORKERS ?= 2
 test:
