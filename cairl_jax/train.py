@@ -261,24 +261,19 @@ def make_bc_update(config: Config, policy: Policy) -> Callable:
 
 
 def make_bc_warm_start(config: Config, env, policy: Policy) -> Callable:
-    """warm_start(state, hp, expert) -> state after `config.bc_warm_start` iterations of behavioural
-    cloning: each the BC method's step (rollout, normaliser update, max likelihood of a full batch of
-    expert rows, the same keys), acting on the policy, the normaliser, the envs and the key only. The
-    value network, the estimator, the replay and the iteration count are left as they were, and the
-    optimiser's moments start fresh for PPO."""
-    act = make_act(config, env, policy, config.batch_size)
-    bc_update = make_bc_update(config, policy)
-
-    def bc_iteration(state: TrainState, hp: HParams, expert: Transition) -> TrainState:
-        key, k_roll, k_exp, _, k_upd = jax.random.split(state.key, 5)  # as `make_step` splits them
-        acted = act(state, expert, k_roll, k_exp)
-        params, opt_state, _ = bc_update(state, hp, acted, None, k_upd)
-        return state._replace(params=params, opt_state=opt_state, obs_stats=acted.obs_stats, envs=acted.envs, key=key)
+    """warm_start(state, hp, expert) -> state after `config.bc_warm_start` iterations of the BC
+    method's own step (rollout, normaliser update, max likelihood of a full batch of expert rows),
+    of which only the policy, the normaliser, the envs and the key are kept: the value network, the
+    estimator, the replay and the iteration count stay as they were, and PPO's optimiser starts fresh."""
+    bc_step = make_step(TrainStages(make_act(config, env, policy, config.batch_size), no_reward_update,
+                                    make_bc_update(config, policy)))
 
     def warm_start(state: TrainState, hp: HParams, expert: Transition) -> TrainState:
-        warm, _ = jax.lax.scan(lambda s, _: (bc_iteration(s, hp, expert), None), state, None,
+        warm, _ = jax.lax.scan(lambda s, _: (bc_step(s, hp, expert)[0], None), state, None,
                                length=config.bc_warm_start)
-        return warm._replace(opt_state=ppo.optimizer(hp.policy_lr, config.max_grad_norm).init(warm.params))
+        params = {**state.params, "policy": warm.params["policy"]}
+        return state._replace(params=params, opt_state=ppo.optimizer(hp.policy_lr, config.max_grad_norm).init(params),
+                              obs_stats=warm.obs_stats, envs=warm.envs, key=warm.key)
 
     return warm_start
 
