@@ -10,7 +10,8 @@
 #                   refused unless each goal ends >= 10% of them) -> gpu_runs/multigoal_ant/multigoal_ant-n2000.npz
 #   PART=train      CAIRL (softplus) and AIRL (ALGOS, default "cairl_softplus airl"), SEEDS seeds (default 3) x
 #                   NUM_ENVS envs (2048) each, ITERS iterations (1500: the Ant learns to walk from scratch) cut
-#                   by --time-budget BUDGET (default 220), from the merged goal experts' demos where PART=demos made them, else the default demos
+#                   by --time-budget BUDGET (default 220), from the merged goal experts' demos where PART=demos made them, else the default demos;
+#                   EXTRA adds flags to every run (e.g. EXTRA="--bc-warm-start 200"), TAG a suffix to its name
 # Usage on the device (after `source experiments/gpu/device_setup.sh`), carrying `gpu_runs` when it exists:
 #   PART=experts_a OUT_DIR=/tmp/o bash experiments/gpu/multigoal_ant.sh
 # Back here: `tar xzf o/gpu_runs_multigoal_ant.tgz` in the repo root (the next call carries gpu_runs; PART=train
@@ -47,7 +48,7 @@ case "${PART:?set PART}" in
     for algo in ${ALGOS:-cairl_softplus airl}; do
       timeout "${RUN_TIMEOUT:-275}" python3 -m experiments.run --env multigoal_ant --algo $algo --seeds "${SEEDS:-3}" "${demos[@]}" \
           --num-envs "${NUM_ENVS:-2048}" --iterations "${ITERS:-1500}" --eval-episodes 100 \
-          --time-budget "${BUDGET:-220}" --out "$D/runs" --name "$algo" --overwrite \
+          --time-budget "${BUDGET:-220}" --out "$D/runs" --name "$algo${TAG:-}" --overwrite ${EXTRA:-} \
           2>&1 | tr '\r' '\n' | grep -v "^$" | tail -6
     done
     find "$D/runs" -name checkpoints -type d -prune -exec rm -rf {} +
