@@ -7,10 +7,10 @@
 For each seed of each run it takes the policy's goal shares (the run's eval.json) and scores the expert's own
 episodes of each goal g (500 fresh scripted demos) under that seed's learned reward: the discounted sum from
 the start state of the per-step PPO reward, split into
-    reward part  J_g = E[sum_t gamma^t q_t],  q = r_theta(s, a) + log u   (CAIRL: Eq. 16's alpha (r - log pi/u),
-                                             alpha = 1 on multigoal)
-                                             q = g(s, a) + gamma (1 - term) h(s') - h(s)  (AIRL's f)
-    policy part  L_g = E[sum_t gamma^t (-log pi(a_t | s_t))]   (the same for both methods)
+    reward part  J_g = E[sum_t gamma^t alpha q_t],  q = r_theta(s, a) + log u   (CAIRL: Eq. 16's alpha (r - log pi/u))
+                                                   q = g(s, a) + gamma (1 - term) h(s') - h(s)  (AIRL's f)
+    policy part  L_g = E[sum_t gamma^t alpha (-log pi(a_t | s_t))]   (the same for both methods)
+with gamma and alpha the run's own (its reward file's metadata; alpha = 1 on multigoal).
 PPO's value of heading for g, were the policy to follow the expert there, is J_g + L_g. A restoring force is a
 J_g that falls as the policy's share of g rises; the slope printed is d J_g / d share_g, fitted over every
 (seed, goal) pair after each seed's mean over its four goals is taken out. AIRL's logit estimates
@@ -59,7 +59,7 @@ def score_run(run_dir, demos):
         pol = load_policy(os.path.join(run_dir, f"policy_seed{seed}.npz"))
         rew = load_reward(os.path.join(run_dir, f"reward_seed{seed}.npz"))
         meta = rew.metadata
-        gamma = float(meta["gamma"])
+        gamma, alpha = float(meta["gamma"]), float(meta["alpha"])
         if meta["kind"] == "cairl":
             q = rew.reward(obs, action) + dist.log_uniform_density(action.shape[-1])
         elif meta["kind"] == "airl":
@@ -67,8 +67,8 @@ def score_run(run_dir, demos):
         else:
             sys.exit(f"{run_dir}: reward kind {meta['kind']!r}; this probe reads cairl and airl runs")
         neg_log_pi = -pol.log_prob(obs, action)
-        rows.append((shares[seed], discounted_by_goal(np.asarray(q, np.float64), demos, gamma),
-                     discounted_by_goal(np.asarray(neg_log_pi, np.float64), demos, gamma)))
+        rows.append((shares[seed], discounted_by_goal(alpha * np.asarray(q, np.float64), demos, gamma),
+                     discounted_by_goal(alpha * np.asarray(neg_log_pi, np.float64), demos, gamma)))
     return rows
 
 
@@ -84,8 +84,8 @@ def main():
         sys.exit("usage: python docs/probes/restoring_force.py RUN_DIR [RUN_DIR ...] (experiments.run dirs on multigoal)")
     demos = collect_multigoal_demos("multigoal", jax.random.PRNGKey(1), 500)
     for run_dir in sys.argv[1:]:
-        if not glob.glob(os.path.join(run_dir, "reward_seed*.npz")):
-            sys.exit(f"{run_dir}: no reward_seed<N>.npz in it")
+        if not glob.glob(os.path.join(run_dir, "reward_seed*.npz")) or not os.path.isfile(os.path.join(run_dir, "eval.json")):
+            sys.exit(f"{run_dir}: needs eval.json and reward_seed<N>.npz / policy_seed<N>.npz (a finished experiments.run directory)")
         rows = score_run(run_dir, demos)
         print(f"{run_dir}: per seed, by goal {'/'.join(NAMES)}: share | J (reward part) | L (policy part)")
         for seed, (share, j, l) in enumerate(rows):
