@@ -3,6 +3,7 @@
 Usage (repo root, venv active, JAX_PLATFORMS=cpu):
     python docs/probes/multigoal_commit_probe.py freeze K [nocontrol]
     python docs/probes/multigoal_commit_probe.py warmup W [SEEDS]
+    ALGO=NAME PYTHONPATH=. python docs/probes/... (any `experiments.run --algo` name; default cairl)
 Both train as experiments.run does (150 iterations at the task's defaults, 4 seeds unless SEEDS) and
 print each seed's goal shares (E/W/N/S, 200 evaluation episodes).
 freeze: K iterations, then 150 - K more twice from that state: with the reward discriminators frozen
@@ -14,6 +15,7 @@ warmup: W iterations with policy_lr = 0 first (a traced hyperparameter, so the s
 Used for docs/method_notes.md ("Open problem: multi-modality", 2026-12-16); not part of the library.
 """
 import functools
+import os
 import sys
 import time
 
@@ -24,7 +26,7 @@ import numpy as np
 import envs_mjx
 from cairl_jax.config import Config
 from cairl_jax.estimators import RewardEstimator
-from cairl_jax.methods import METHODS, Method
+from cairl_jax.methods import Method, resolve
 from cairl_jax.train import make_trainer
 from experiments import common
 
@@ -34,7 +36,7 @@ config = Config(env="multigoal", algo="cairl", num_envs=64, unroll_length=32, nu
 env = envs_mjx.make("multigoal")
 expert, _ = common.make_expert("multigoal", jax.random.PRNGKey(1), 500)
 hp = common.default_hparams("multigoal").as_arrays()
-algo = METHODS["cairl"]
+algo = resolve(os.environ.get("ALGO", "cairl"))
 trainer = make_trainer(config, env, algo)
 
 
