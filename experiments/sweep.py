@@ -19,7 +19,7 @@ import datetime
 import sys
 
 from cairl_jax.config import Config, HParams
-from cairl_jax.methods import METHODS
+from cairl_jax.methods import METHODS, resolve
 from experiments import common, flags
 
 
@@ -32,7 +32,8 @@ def parse(argv=None):
     p = argparse.ArgumentParser(prog="python -m experiments.sweep", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default="multigoal", help=f"task; one of {', '.join(common.ENV_DEFAULTS)}")
-    p.add_argument("--algo", default="cairl", help=f"comma-separated methods from: {', '.join(METHODS)}")
+    p.add_argument("--algo", default="cairl", help=f"comma-separated methods from: {', '.join(a for a in METHODS if a != 'bc')}, "
+                   "or package.module:name of a cairl_jax.methods.Method (as experiments.run takes)")
     flags.add(p, "seeds", 4, what="seeds per grid value, all lanes one vmapped program")
     p.add_argument("--grid", default=None,
                    help="one float hyperparameter and its values, e.g. alpha=0.1,1,10, or a task parameter (theta on "
@@ -54,9 +55,19 @@ def parse(argv=None):
     if args.env not in common.ENV_DEFAULTS:
         p.error(f"--env: unknown {args.env!r}; valid: {', '.join(common.ENV_DEFAULTS)}")
     args.algo = [a.strip() for a in args.algo.split(",") if a.strip()]
-    bad = [a for a in args.algo if a not in METHODS or a == "bc"]
+    bad = [a for a in args.algo if a not in METHODS and ":" not in a]
     if bad:
-        p.error(f"--algo: unknown or unsweepable {bad}; valid: {', '.join(a for a in METHODS if a != 'bc')}")
+        p.error(f"--algo: unknown {bad}; valid: {', '.join(a for a in METHODS if a != 'bc')}, "
+                "or package.module:name of a cairl_jax.methods.Method")
+    args.methods = {}
+    for a in args.algo:
+        try:
+            args.methods[a] = resolve(a)
+        except ValueError as e:
+            p.error(f"--algo: {e}")
+        if args.methods[a].estimator is None:  # behavioural cloning: no PPO loop to sweep
+            p.error(f"--algo: {a!r} learns no reward (behavioural cloning), so it has no sweep; "
+                    f"valid: {', '.join(m for m in METHODS if m != 'bc')}")
     common.check_physics_flag(p, args.physics, args.env)
     args.task_params = common.task_params(p, args)
     if args.json is not None:  # before training, not after it
@@ -186,7 +197,7 @@ def main(argv=None) -> int:
                         vary_task_param=args.field == "task_param")
         # the training loop of experiments.run: jitted chunks of --chunk iterations with a progress line
         # (the trainer's state carries its keys, so the result is that of one call)
-        functions = common.make_seed_functions(config, lanes, shard=shard, method=METHODS[algo], keys=keys,
+        functions = common.make_seed_functions(config, lanes, shard=shard, method=args.methods[algo], keys=keys,
                                                hp_axes=axes)
         trainer = functions[0]
         _, states, wall = common.train_seeds(config, hp, expert, lanes, chunk=args.chunk,

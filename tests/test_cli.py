@@ -307,6 +307,24 @@ def test_sweep_lanes_train_at_the_tasks_run_defaults_and_bad_sizes_exit_2(capsys
         assert e.value.code == 2 and flag in capsys.readouterr().err
 
 
+def test_sweep_takes_a_users_method_as_run_does_and_refuses_bc_and_bad_names(capsys):
+    """--algo package.module:name resolves to that Method for the sweep's lanes; bc (no reward, no PPO
+    loop) and names that do not resolve exit 2 naming --algo."""
+    from examples.lsgail import LS_GAIL
+    from cairl_jax.methods import METHODS
+    from experiments import sweep
+
+    args = sweep.parse(["--env", "multigoal", "--algo", "gail, examples.lsgail:LS_GAIL"])
+    assert args.algo == ["gail", "examples.lsgail:LS_GAIL"]
+    assert args.methods["gail"] is METHODS["gail"] and args.methods["examples.lsgail:LS_GAIL"] is LS_GAIL
+    for algo, says in (("bc", "learns no reward"), ("nosuch", "unknown"), ("examples.lsgail:NOPE", "has no 'NOPE'"),
+                       ("no_such_module:X", "cannot import")):
+        with pytest.raises(SystemExit) as e:
+            sweep.parse(["--env", "multigoal", "--algo", algo])
+        err = capsys.readouterr().err
+        assert e.value.code == 2 and "--algo" in err and says in err, (algo, err)
+
+
 def test_sweep_grid_over_theta_or_k_is_validated_and_becomes_task_param_lanes(capsys):
     """--grid theta=... (slope tasks) / k=... (crippled_ant) vary HParams.task_param per lane; a task
     without that parameter, a value the task rejects, or --theta beside the grid exit 2 naming it."""
