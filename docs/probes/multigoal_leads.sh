@@ -15,6 +15,7 @@
 # ppo2_timeouts_pooled: ppo2_timeouts with the observation normaliser over the rollout and the expert rows (--obs-norm pooled)
 # ppo2_timeouts_bc500: ppo2_timeouts after 500 iterations of behavioural cloning (not in the paper; BC start of
 #               200 on multigoal and multigoal_asym: docs/results/multimodal/bc_warm_start/, docs/method_notes.md)
+# state_bonus:  CAIRL (linear) with d_phi(s) added to PPO's reward (docs/probes/cairl_state_bonus.py; not in the paper)
 # symmetric:    Fig. 2 (left): the symmetric `multigoal` task, timeouts as terminals, CAIRL linear and softplus
 set -uo pipefail
 cd "$(dirname "$0")/../.."
@@ -27,7 +28,7 @@ run() {  # name, algos, flags...
   $PY -m experiments.sweep $COMMON --algo "$algos" "$@" --json "$OUT/asym_$name.json" 2>&1 | tr '\r' '\n' \
       | grep --line-buffered -v "it  "
 }
-names=${*:-default step nowalls limit100 radius2 timeouts ppo2 ppo2_step timeouts10 ppo2_timeouts symmetric}  # ppo2_timeouts10, ppo2_timeouts_step, ppo2_timeouts_pooled, ppo2_timeouts_bc500 on request
+names=${*:-default step nowalls limit100 radius2 timeouts ppo2 ppo2_step timeouts10 ppo2_timeouts symmetric}  # ppo2_timeouts10, ppo2_timeouts_step, ppo2_timeouts_pooled, ppo2_timeouts_bc500, state_bonus on request
 for n in $names; do
   case $n in
     ppo2) run ppo2 cairl_softplus,cairl --num-envs 1 --unroll-length 2048 --advantage-norm minibatch --value-clip ;;
@@ -50,6 +51,7 @@ for n in $names; do
                               --value-clip --timeouts-as-terminals --obs-norm pooled ;;
     ppo2_timeouts_bc500) run ppo2_timeouts_bc500 cairl --num-envs 1 --unroll-length 2048 --advantage-norm minibatch \
                               --value-clip --timeouts-as-terminals --bc-warm-start 500 ;;
+    state_bonus) PYTHONPATH=. run state_bonus docs.probes.cairl_state_bonus:CAIRL_STATE_BONUS ;;
     symmetric) run symmetric cairl,cairl_softplus --timeouts-as-terminals --env multigoal ;;  # the later --env wins
     *) echo "unknown $n"; exit 2 ;;
   esac

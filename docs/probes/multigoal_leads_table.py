@@ -31,6 +31,7 @@ SETTINGS = {  # name -> what differs from our defaults
     "ppo2_timeouts_step": "ppo2_timeouts + h_bar(s') from the current parameters at every gradient step (App. D.2)",
     "ppo2_timeouts_pooled": "ppo2_timeouts + the observation normaliser over the rollout and the expert rows (--obs-norm pooled)",
     "symmetric": "the symmetric `multigoal` task (Fig. 2, left), timeouts as terminals",
+    "state_bonus": "our defaults, CAIRL (linear) with d_phi(s) added to PPO's reward (docs/probes/cairl_state_bonus.py; not in the paper)",
     "ppo2_timeouts_bc500": "ppo2_timeouts after 500 iterations of behavioural cloning (--bc-warm-start 500; not in the paper)",
 }
 LINE = re.compile(r"^(\S+)\s+-\s+len\s+([\d.]+) ±\s+([\d.]+)\s+right ([\d.]+) ± [\d.]+\s+success ([\d.]+)\s+goals "
