@@ -9,7 +9,7 @@ A `Method` is `(estimator, regulariser, description)`:
 
 `make_trainer(config, env, method)` trains any of them. The registry `METHODS` holds the paper's;
 each is a few lines of public parts, and a user's own is one `Method(...)` (see examples/), which
-`experiments.run --algo package.module:name` runs like a shipped one (`resolve`).
+`experiments.run --algo package.module:name` (and `experiments.sweep`) runs like a shipped one (`resolve`).
 """
 from __future__ import annotations
 
