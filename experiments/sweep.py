@@ -28,6 +28,24 @@ TASK_FIELDS = ("theta", "k")
 SWEEPABLE = tuple(f for f in HParams._fields if f != "task_param") + TASK_FIELDS
 
 
+def _resolve_methods(p, names) -> dict:
+    """{name: Method} for --algo's names, shipped or package.module:name; exits 2 naming --algo otherwise."""
+    bad = [a for a in names if a not in METHODS and ":" not in a]
+    if bad:
+        p.error(f"--algo: unknown {bad}; valid: {', '.join(a for a in METHODS if a != 'bc')}, "
+                "or package.module:name of a cairl_jax.methods.Method")
+    methods = {}
+    for a in names:
+        try:
+            methods[a] = resolve(a)
+        except ValueError as e:
+            p.error(f"--algo: {e}")
+        if methods[a].estimator is None:  # behavioural cloning: no PPO loop to sweep
+            p.error(f"--algo: {a!r} learns no reward (behavioural cloning), so it has no sweep; "
+                    f"valid: {', '.join(m for m in METHODS if m != 'bc')}")
+    return methods
+
+
 def parse(argv=None):
     p = argparse.ArgumentParser(prog="python -m experiments.sweep", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -55,19 +73,7 @@ def parse(argv=None):
     if args.env not in common.ENV_DEFAULTS:
         p.error(f"--env: unknown {args.env!r}; valid: {', '.join(common.ENV_DEFAULTS)}")
     args.algo = [a.strip() for a in args.algo.split(",") if a.strip()]
-    bad = [a for a in args.algo if a not in METHODS and ":" not in a]
-    if bad:
-        p.error(f"--algo: unknown {bad}; valid: {', '.join(a for a in METHODS if a != 'bc')}, "
-                "or package.module:name of a cairl_jax.methods.Method")
-    args.methods = {}
-    for a in args.algo:
-        try:
-            args.methods[a] = resolve(a)
-        except ValueError as e:
-            p.error(f"--algo: {e}")
-        if args.methods[a].estimator is None:  # behavioural cloning: no PPO loop to sweep
-            p.error(f"--algo: {a!r} learns no reward (behavioural cloning), so it has no sweep; "
-                    f"valid: {', '.join(m for m in METHODS if m != 'bc')}")
+    args.methods = _resolve_methods(p, args.algo)
     common.check_physics_flag(p, args.physics, args.env)
     args.task_params = common.task_params(p, args)
     if args.json is not None:  # before training, not after it
