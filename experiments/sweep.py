@@ -30,10 +30,6 @@ SWEEPABLE = tuple(f for f in HParams._fields if f != "task_param") + TASK_FIELDS
 
 def _resolve_methods(p, names) -> dict:
     """{name: Method} for --algo's names, shipped or package.module:name; exits 2 naming --algo otherwise."""
-    bad = [a for a in names if a not in METHODS and ":" not in a]
-    if bad:
-        p.error(f"--algo: unknown {bad}; valid: {', '.join(a for a in METHODS if a != 'bc')}, "
-                "or package.module:name of a cairl_jax.methods.Method")
     methods = {}
     for a in names:
         try:

@@ -3,7 +3,8 @@
 Usage (repo root, venv active, JAX_PLATFORMS=cpu):
     python docs/probes/multigoal_commit_probe.py freeze K [nocontrol]
     python docs/probes/multigoal_commit_probe.py warmup W [SEEDS]
-    ALGO=NAME PYTHONPATH=. python docs/probes/... (any `experiments.run --algo` name; default cairl)
+    ALGO=NAME PYTHONPATH=. python docs/probes/multigoal_commit_probe.py ...  (NAME: any `experiments.run --algo`
+        name, default cairl; PYTHONPATH=. lets a package.module:name under the repo root import)
 Both train as experiments.run does (150 iterations at the task's defaults, 4 seeds unless SEEDS) and
 print each seed's goal shares (E/W/N/S, 200 evaluation episodes).
 freeze: K iterations, then 150 - K more twice from that state: with the reward discriminators frozen

@@ -51,7 +51,7 @@ for n in $names; do
                               --value-clip --timeouts-as-terminals --obs-norm pooled ;;
     ppo2_timeouts_bc500) run ppo2_timeouts_bc500 cairl --num-envs 1 --unroll-length 2048 --advantage-norm minibatch \
                               --value-clip --timeouts-as-terminals --bc-warm-start 500 ;;
-    state_bonus) PYTHONPATH=. run state_bonus docs.probes.cairl_state_bonus:CAIRL_STATE_BONUS ;;
+    state_bonus) run state_bonus docs.probes.cairl_state_bonus:CAIRL_STATE_BONUS ;;
     symmetric) run symmetric cairl,cairl_softplus --timeouts-as-terminals --env multigoal ;;  # the later --env wins
     *) echo "unknown $n"; exit 2 ;;
   esac
