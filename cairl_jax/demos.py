@@ -336,6 +336,26 @@ def map_demos(demos: Demos, obs_fn=None, action_fn=None, goal_fn=None, source: s
                           metadata=metadata)
 
 
+def select_episodes(demos: Demos, keep) -> Demos:
+    """The episodes whose entry of `keep` ([E] bool) is set, in order, renumbered 0..E'-1 (e.g.
+    `demos.episode_goal == g`: the episodes that end at goal g). metadata's counts follow;
+    ValueError if `keep` is not [E] or keeps no episode."""
+    keep = np.asarray(keep)
+    if keep.shape != demos.episode_length.shape or keep.dtype != bool:
+        raise ValueError(f"keep must be a [{demos.episode_length.size}] bool mask of episodes, got "
+                         f"{keep.dtype} {list(keep.shape)}")
+    if not keep.any():
+        raise ValueError("keep selects no episode")
+    rows = keep[np.asarray(demos.episode_id)]
+    lengths, returns = demos.episode_length[keep], demos.episode_return[keep]
+    metadata = {**demos.metadata, "num_transitions": int(lengths.sum()), "num_episodes": int(lengths.size),
+                "expert_return": float(np.mean(returns))}
+    return demos._replace(transitions=jax.tree_util.tree_map(lambda x: np.asarray(x)[rows], demos.transitions),
+                          episode_id=np.repeat(np.arange(lengths.size, dtype=np.int32), lengths),
+                          episode_length=lengths, episode_return=returns, episode_goal=demos.episode_goal[keep],
+                          metadata=metadata)
+
+
 def goal_counts(demos: Demos, num_goals: int) -> np.ndarray:
     """[num_goals] int: how many of the demos' episodes ended at each goal."""
     goal = np.asarray(demos.episode_goal)

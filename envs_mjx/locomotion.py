@@ -706,6 +706,11 @@ def quarter_turn_maps(model: mujoco.MjModel, goals: np.ndarray, atol: float = 1e
     return QuarterTurn(qpos_source, qpos_sign, qvel_source, qvel_sign, action_source, action_sign, goal_source)
 
 
+def _quarter_turn_xy(xy: jax.Array) -> jax.Array:
+    """[..., 2] vectors turned +90 degrees about z: (x, y) -> (-y, x)."""
+    return jnp.stack([-xy[..., 1], xy[..., 0]], axis=-1)
+
+
 class MultiGoalAnt(GoalSet, Locomotion):
     """An Ant (free root joint) that walks to one of several absorbing goals on the floor.
 
@@ -763,10 +768,11 @@ class MultiGoalAnt(GoalSet, Locomotion):
         return self.paper_observation_size + extra
 
     def observe(self, qpos: jax.Array, qvel: jax.Array) -> jax.Array:
-        """qpos [nq], qvel [nv] -> obs [observation_size] float32: [qpos[0:2], qpos[7:]], and with
-        observation "full" then qpos[2:7] (height, orientation) and qvel."""
-        paper = [qpos[:2], qpos[7:]]
-        return jnp.concatenate(paper + ([qpos[2:7], qvel] if self.observation == "full" else [])).astype(jnp.float32)
+        """qpos [..., nq], qvel [..., nv] -> obs [..., observation_size] float32: [qpos[0:2], qpos[7:]],
+        and with observation "full" then qpos[2:7] (height, orientation) and qvel."""
+        paper = [qpos[..., :2], qpos[..., 7:]]
+        rest = [qpos[..., 2:7], qvel] if self.observation == "full" else []
+        return jnp.concatenate(paper + rest, axis=-1).astype(jnp.float32)
 
     def ant_observation(self, obs: jax.Array, toward=None) -> jax.Array:
         """A "full" obs [29] -> [27] `ant`'s observation (qpos[2:], qvel) of the same state, so that the
@@ -792,30 +798,37 @@ class MultiGoalAnt(GoalSet, Locomotion):
         return jnp.concatenate([height[None], quat, joints, qvel])
 
     def turn_qpos(self, qpos: jax.Array) -> jax.Array:
-        """qpos [nq] -> [nq] the state turned +90 degrees about z, legs relabelled: the world turned
-        (which carries leg i to leg i+1's place), then each leg given the angles of the one now in its
-        place, so the torso keeps its heading. xy turned; the orientation q conjugated by the turn,
+        """qpos [..., nq] -> [..., nq] the state turned +90 degrees about z, legs relabelled: the world
+        turned (which carries leg i to leg i+1's place), then each leg given the angles of the one now in
+        its place, so the torso keeps its heading. xy turned; the orientation q conjugated by the turn,
         (w, v) -> (w, R v); each hinge's angle moved to its turned leg."""
         t = self.quarter_turn
-        out = qpos[t.qpos_source] * jnp.asarray(t.qpos_sign, qpos.dtype)
-        return out.at[0:2].set(jnp.stack([-qpos[1], qpos[0]])).at[4:6].set(jnp.stack([-qpos[5], qpos[4]]))
+        out = qpos[..., t.qpos_source] * jnp.asarray(t.qpos_sign, qpos.dtype)
+        return out.at[..., 0:2].set(_quarter_turn_xy(qpos[..., 0:2])).at[..., 4:6].set(_quarter_turn_xy(qpos[..., 4:6]))
 
     def turn_qvel(self, qvel: jax.Array) -> jax.Array:
-        """qvel [nv] -> [nv] of the turned state: the linear velocity (world frame) turned, the angular one
-        (the body's frame, itself conjugated by the turn) turned too; hinge rates move as their angles."""
+        """qvel [..., nv] -> [..., nv] of the turned state: the linear velocity (world frame) turned, the
+        angular one (the body's frame, itself conjugated by the turn) turned too; hinge rates move as
+        their angles."""
         t = self.quarter_turn
-        out = qvel[t.qvel_source] * jnp.asarray(t.qvel_sign, qvel.dtype)
-        return out.at[0:2].set(jnp.stack([-qvel[1], qvel[0]])).at[3:5].set(jnp.stack([-qvel[4], qvel[3]]))
+        out = qvel[..., t.qvel_source] * jnp.asarray(t.qvel_sign, qvel.dtype)
+        return out.at[..., 0:2].set(_quarter_turn_xy(qvel[..., 0:2])).at[..., 3:5].set(_quarter_turn_xy(qvel[..., 3:5]))
 
     def turn_obs(self, obs: jax.Array) -> jax.Array:
-        """The paper's obs [..., 10] -> [..., 10] of the turned state."""
-        if obs.shape[-1] != self.paper_observation_size:
-            raise ValueError(f"turn_obs takes the paper's observation ({self.paper_observation_size} wide), "
+        """obs [..., 10] (the paper's) or [..., 29] (the full one, whatever this env observes) -> the
+        same kind of obs of the turned state (`turn_qpos`, `turn_qvel`)."""
+        p, full = self.paper_observation_size, self.paper_observation_size + 5 + self.mj_model.nv
+        if obs.shape[-1] not in (p, full):
+            raise ValueError(f"turn_obs takes the paper's observation ({p} wide) or the full one ({full} wide), "
                              f"got width {obs.shape[-1]}")
+        if obs.shape[-1] == full:  # rebuild the state, turn it, observe it again
+            qpos = jnp.concatenate([obs[..., :2], obs[..., p:p + 5], obs[..., 2:p]], axis=-1)
+            qpos, qvel = self.turn_qpos(qpos), self.turn_qvel(obs[..., p + 5:])
+            return jnp.concatenate([qpos[..., :2], qpos[..., 7:], qpos[..., 2:7], qvel], axis=-1)
         t = self.quarter_turn
         joints = np.asarray(t.qpos_source[7:]) - 7
         turned = obs[..., 2:][..., joints] * jnp.asarray(t.qpos_sign[7:], obs.dtype)
-        return jnp.concatenate([jnp.stack([-obs[..., 1], obs[..., 0]], axis=-1), turned], axis=-1)
+        return jnp.concatenate([_quarter_turn_xy(obs[..., :2]), turned], axis=-1)
 
     def turn_action(self, action: jax.Array) -> jax.Array:
         """action [..., nu] -> [..., nu] that drives the turned body as `action` drives this one."""

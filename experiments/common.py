@@ -280,13 +280,13 @@ def make_expert(env_name: str, key, num_episodes: int, demos_file: str | None = 
     (`demos.bound_actions`; default: the env's "demo_action_bound"). Demos keeps the recorded actions.
     """
     if demos_file is not None:
-        env = envs_mjx.make(env_name, **env_params(env_name, physics))
+        env = envs_mjx.make(env_name, **env_params(env_name, physics), **task_params or {})
         demos = load_demos(demos_file, env.observation_size, env.action_size)
         warn_physics_mismatch(demos_file, demos.metadata, physics, env_name)
     elif env_name in GOAL_TASKS:
         demos = collect_multigoal_demos(env_name, key, num_episodes, **(task_params or {}))
     elif "expert" in env_defaults(env_name):  # multigoal_ant: another task's expert, steered and turned
-        demos = turned_ant_demos(key, num_episodes, physics)
+        demos = turned_ant_demos(key, num_episodes, physics, observation=(task_params or {}).get("observation", "paper"))
     else:
         demos = expert_demos(env_defaults(env_name)["source"], key, num_episodes, demo_actions=demo_actions,
                              keep_falls=keep_falls, physics=physics)
@@ -416,13 +416,15 @@ def _steered_ant_actor(physics: str, policy_kind: str, hidden: tuple):
     return env, act
 
 
-def turned_ant_demos(key, num_episodes: int, physics: str | None = None, expert_file: str | None = None) -> Demos:
+def turned_ant_demos(key, num_episodes: int, physics: str | None = None, expert_file: str | None = None,
+                     observation: str = "paper") -> Demos:
     """multigoal_ant's demos from the shipped ant expert, four goals from one policy: a quarter of
     `num_episodes` (divisible by 4) are the expert, steered to the east goal (its observation in the
     frame facing it; it walks +x but drifts), in episodes that end at that goal, falls and misses
     dropped; the other three quarters are those episodes turned by 90, 180 and 270 degrees, Ant's
     four-fold symmetry (`MultiGoalAnt.turn_obs`), which makes them episodes to N, W and S. Recorded
-    in the paper's observation. The paper merges 8 trained uni-modal experts instead (App. C.1).
+    in multigoal_ant's `observation`: "paper" ([torso xy, joint angles], 10) or "full" (29, what the
+    expert acts on). The paper merges 8 trained uni-modal experts instead (App. C.1).
     Cached on disk like `expert_demos`."""
     from cairl_jax.demos import demo_summary, describe_demos, map_demos, merge_demos
 
@@ -431,25 +433,27 @@ def turned_ant_demos(key, num_episodes: int, physics: str | None = None, expert_
     physics = physics or "fast"
     path = expert_file or expert_path("ant")
     _, _, params, stats, metadata = load_expert_policy("ant", path, "mean", physics)
-    paper_params = {**envs_mjx.params("multigoal_ant"), **env_params("multigoal_ant", physics)}
-    digest, cached = _demo_cache(f"multigoal_ant-turned-{physics}", path, key, num_episodes)
-    if os.path.isfile(cached):
-        return load_demos(cached, 2 + 8, 8)
+    task = {**envs_mjx.params("multigoal_ant"), **env_params("multigoal_ant", physics), "observation": observation}
     env, act = _steered_ant_actor(physics, metadata["policy"], tuple(metadata["hidden"]))
     u = env.unwrapped
+    width = u.observation_size if observation == "full" else u.paper_observation_size  # the actor's env is "full"
+    kind = "" if observation == "paper" else f"{observation}-"  # the paper's keeps its cache name
+    digest, cached = _demo_cache(f"multigoal_ant-turned-{kind}{physics}", path, key, num_episodes)
+    if os.path.isfile(cached):
+        return load_demos(cached, width, u.action_size)
     print(f"generating {num_episodes // 4} episodes of the ant expert {path} steered to multigoal_ant's east goal, "
           f"then turned onto the other three (cached in {cached})", file=sys.stderr, flush=True)
     source = f"{os.path.basename(path)} (sha256 {digest}) steered east"
     east = collect_demos(env, act, jax.tree_util.tree_map(jnp.asarray, (params, stats)), key, num_episodes // 4,
-                         "multigoal_ant", paper_params, source=source, keep_falls=False, demo_actions="mean", goal=0)
-    parts = [map_demos(east, obs_fn=lambda o: o[:, :u.paper_observation_size])]
+                         "multigoal_ant", task, source=source, keep_falls=False, demo_actions="mean", goal=0)
+    parts = [map_demos(east, obs_fn=lambda o: o[:, :width])]
     turn_obs, turn_action = jax.jit(u.turn_obs), jax.jit(u.turn_action)
     for quarter in (1, 2, 3):
         turned = map_demos(parts[-1], obs_fn=turn_obs, action_fn=turn_action, goal_fn=u.turn_goal,
                            source=f"{source}, turned {90 * quarter} degrees")
         # nothing more was rolled out: the record of what was stays with the east part alone
         parts.append(turned._replace(metadata={k: v for k, v in turned.metadata.items() if k != "collected"}))
-    demos = merge_demos(parts, "multigoal_ant", paper_params)
+    demos = merge_demos(parts, "multigoal_ant", task)
     os.makedirs(os.path.dirname(cached), exist_ok=True)
     save_demos(cached, demos)
     print("  " + describe_demos(demo_summary(demos)), file=sys.stderr, flush=True)

@@ -324,14 +324,12 @@ def _check_memory(parser, args, config):
 
 def _check_turned_demos(parser, args) -> None:
     """multigoal_ant's default demos (`common.turned_ant_demos`): a quarter per goal, the ant expert's
-    mean actions in episodes that reach the goal, recorded in the paper's observation."""
+    mean actions in episodes that reach the goal, recorded in the run's observation (--env-param)."""
     if args.demos % 4:
         parser.error(f"--demos {args.demos}: {args.env}'s demos are turned onto its 4 goals: need a multiple of 4")
     if args.demo_actions != "mean" or args.keep_falls:
         parser.error(f"--demo-actions/--keep-falls: {args.env}'s demos take the ant expert's mean actions in episodes "
                      "that reach the goal; for others, make a file (python -m experiments.demos) and pass --demos-file")
-    if args.task_params.get("observation", "paper") != "paper":
-        parser.error("--env-param observation: the demos hold the paper's observation; train with it")
 
 
 def _check_demos(parser, args, goal_task):
@@ -340,7 +338,7 @@ def _check_demos(parser, args, goal_task):
 
     if args.demos_file is not None:
         try:
-            env = envs_mjx.make(args.env, **common.env_params(args.env, args.physics))
+            env = envs_mjx.make(args.env, **common.env_params(args.env, args.physics), **args.task_params)
             demos = load_demos(args.demos_file, env.observation_size, env.action_size)
         except ValueError as e:
             parser.error(f"--demos-file: {e}")

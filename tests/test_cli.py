@@ -16,7 +16,6 @@ from experiments import run
     (["--demo-action-bound", "0"], "--demo-action-bound must be in (0, 1]"),
     (["--env", "multigoal_ant", "--demos", "6"], "--demos 6: multigoal_ant's demos are turned onto its 4 goals"),
     (["--env", "multigoal_ant", "--demo-actions", "sample"], "demos take the ant expert's mean actions"),
-    (["--env", "multigoal_ant", "--env-param", "observation=full"], "the demos hold the paper's observation"),
     (["--env", "multigoal_ant", "--env-param", "observation=joints"], "observation must be one of paper, full"),
     (["--demo-action-bound", "1.5"], "--demo-action-bound must be in (0, 1]"),
     (["--activation-coef", "-1"], "--activation-coef must be >= 0"),

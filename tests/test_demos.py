@@ -213,7 +213,7 @@ def test_a_demo_file_of_another_preset_warns_naming_both(capsys):
 
 
 def test_merged_demos_keep_every_part_in_order_and_check_goal_coverage(demo_file, tmp_path):
-    from cairl_jax.demos import check_goal_coverage, goal_counts, merge_demos
+    from cairl_jax.demos import check_goal_coverage, goal_counts, merge_demos, select_episodes
 
     a = load_demos(demo_file)
     b = collect_multigoal_demos("multigoal", jax.random.PRNGKey(5), 12)
@@ -241,6 +241,19 @@ def test_merged_demos_keep_every_part_in_order_and_check_goal_coverage(demo_file
         check_goal_coverage(m, 5, 1 / 24)
     with pytest.raises(ValueError, match="different"):
         merge_demos([a, a._replace(metadata={**a.metadata, "observation_size": 3})], "multigoal", {})
+    # One goal's episodes out of the merged set: the same rows, episode by episode, and a file that loads.
+    g = int(m.episode_goal[0])
+    one = select_episodes(m, m.episode_goal == g)
+    rows = [np.flatnonzero(m.episode_id == e) for e in np.flatnonzero(m.episode_goal == g)]
+    np.testing.assert_array_equal(one.transitions.obs, m.transitions.obs[np.concatenate(rows)])
+    np.testing.assert_array_equal(one.episode_length, [len(r) for r in rows])
+    assert set(one.episode_goal.tolist()) == {g} and one.metadata["num_episodes"] == len(rows)
+    save_demos(tmp_path / "one.npz", one)
+    np.testing.assert_array_equal(load_demos(tmp_path / "one.npz", 2, 2).episode_id, one.episode_id)
+    with pytest.raises(ValueError, match=r"keep must be a \[24\] bool mask"):
+        select_episodes(m, np.ones(3, bool))
+    with pytest.raises(ValueError, match="selects no episode"):
+        select_episodes(m, np.zeros(24, bool))
 
 
 def test_goal_filter_keeps_only_episodes_that_end_at_that_goal_and_map_demos_maps_them():

@@ -250,3 +250,31 @@ def test_evaluate_cli_scores_a_policy_in_gymnasium_and_refuses_bad_flags(tmp_pat
         evaluate.main([str(tmp_path / "missing.npz")])
     assert "no such policy file" in capsys.readouterr().err
     assert sorted(os.listdir(tmp_path)) == ["hc.json", "hc.md"]
+
+
+def test_turned_ant_demos_hold_either_observation_and_each_quarter_reaches_its_goal():
+    """The ant expert steered east and turned (`common.turned_ant_demos`), recorded in the full
+    observation (29: what the expert acts on) or the paper's (10): the same episodes, the paper's being
+    the full one's first 10 columns; each turned quarter ends at its own goal, its height and unit
+    orientation as the east episodes' (a quarter turn about z keeps both)."""
+    import envs_mjx
+    from cairl_jax.demos import goal_counts
+
+    key = jax.random.PRNGKey(3)
+    full, paper = (common.turned_ant_demos(key, 8, observation=o) for o in ("full", "paper"))
+    assert (full.transitions.obs.shape[1], paper.transitions.obs.shape[1]) == (29, 10)
+    assert full.metadata["env_params"]["observation"] == "full"
+    for field in ("obs", "next_obs"):
+        np.testing.assert_array_equal(getattr(full.transitions, field)[:, :10], getattr(paper.transitions, field))
+    np.testing.assert_array_equal(full.episode_goal, paper.episode_goal)
+    np.testing.assert_array_equal(goal_counts(full, 4), [2, 2, 2, 2])
+    goals = np.asarray(envs_mjx.make("multigoal_ant").unwrapped.goals)
+    obs, next_obs = np.asarray(full.transitions.obs), np.asarray(full.transitions.next_obs)
+    last = np.cumsum(full.episode_length) - 1
+    np.testing.assert_array_less(np.linalg.norm(next_obs[last, :2] - goals[full.episode_goal], axis=1), 1.0 + 1e-4)
+    # unit after a step (the reset's noise leaves the first one a little off, as in Gym's Ant)
+    np.testing.assert_allclose(np.linalg.norm(next_obs[:, 11:15], axis=1), 1.0, atol=1e-4)
+    east = full.episode_id < 2  # the first quarter, rolled out; the others are its turns
+    heights = obs[:, 10].reshape(4, -1)
+    np.testing.assert_allclose(heights, np.broadcast_to(heights[0], heights.shape), atol=1e-6)
+    assert east.sum() * 4 == len(obs)

@@ -183,6 +183,16 @@ def _check_quarter_turn(c):
     np.testing.assert_allclose(env.turn_qpos(nxt.pipeline_state.qpos), nxt_turned.pipeline_state.qpos, atol=1e-4)
     np.testing.assert_allclose(env.turn_qvel(nxt.pipeline_state.qvel), nxt_turned.pipeline_state.qvel, atol=1e-3)
     np.testing.assert_allclose(env.turn_obs(nxt.obs), nxt_turned.obs, atol=1e-4)
+    # The full observation turns with the state too, one row or a batch, its first 10 columns as the paper's.
+    full = envs_mjx.make("multigoal_ant", observation="full").unwrapped
+    obs_full = full.observe(nxt.pipeline_state.qpos, nxt.pipeline_state.qvel)
+    turned_full = full.turn_obs(jnp.stack([obs_full, obs_full]))
+    for row in turned_full:
+        np.testing.assert_allclose(row, full.observe(nxt_turned.pipeline_state.qpos, nxt_turned.pipeline_state.qvel),
+                                   atol=1e-3)
+    np.testing.assert_allclose(turned_full[0, :10], env.turn_obs(nxt.obs), atol=1e-6)
+    with pytest.raises(ValueError, match="10 wide.*29 wide.*width 27"):
+        full.turn_obs(obs_full[:27])
     assert float(nxt.reward) == pytest.approx(float(nxt_turned.reward), abs=1e-3) and float(nxt.done) == float(nxt_turned.done)
     # Four turns are the identity; goals go E -> N -> W -> S -> E (indices 0 E, 1 W, 2 N, 3 S).
     q, a = data.qpos, action
