@@ -145,7 +145,8 @@ def parse(argv=None):
 
 
 def _task_params(parser, args, trained: dict) -> dict:
-    """theta / k for args.env: the flag's value, else the policy's own (`trained`), else the task's."""
+    """theta / k for args.env: the flag's value, else the policy's own (`trained`), else the task's;
+    multigoal_ant's goal and observation: the policy's own."""
     task_params, out = envs_mjx.params(args.env), {}
     for name in TASK_PARAMS:
         value = getattr(args, name)
@@ -155,6 +156,8 @@ def _task_params(parser, args, trained: dict) -> dict:
             out[name] = value if value is not None else trained.get(name, task_params[name])
     if "goal" in task_params:  # a uni-modal goal expert is scored on its own goal's reward
         out["goal"] = int(trained.get("goal", task_params["goal"]))
+    if trained.get("observation", task_params.get("observation")) != task_params.get("observation"):
+        out["observation"] = trained["observation"]  # multigoal_ant's full observation: the policy's input
     return out
 
 
@@ -169,7 +172,7 @@ def _loaded(path):
 
 
 def _where(args, physics) -> str:
-    params = "".join(f", {k}={v:g}" for k, v in args.task_params.items())
+    params = "".join(f", {k}={v}" if isinstance(v, str) else f", {k}={v:g}" for k, v in args.task_params.items())
     return f"mjx{params}" if physics is None else f"mjx, {physics} physics{params}"
 
 

@@ -252,6 +252,30 @@ def test_evaluate_cli_scores_a_policy_in_gymnasium_and_refuses_bad_flags(tmp_pat
     assert sorted(os.listdir(tmp_path)) == ["hc.json", "hc.md"]
 
 
+def test_evaluate_builds_multigoal_ant_in_the_observation_its_policy_was_trained_on(tmp_path, capsys):
+    """A policy trained with --env-param observation=full (29 inputs) is scored in that observation,
+    and the row names it; the paper's observation (the default) is not named."""
+    from experiments import evaluate
+
+    def policy_file(name, obs_size, env_params):
+        policy = make_policy(Config(policy="gaussian", hidden=(8,)), 8)
+        path = tmp_path / name
+        save_policy(path, policy.init(jax.random.PRNGKey(0), obs_size), normalization.init(obs_size),
+                    {"env": "multigoal_ant", "env_params": env_params, "policy": "gaussian", "hidden": [8],
+                     "observation_size": obs_size, "action_size": 8})
+        return str(path)
+
+    full = policy_file("full.npz", 29, {"goal": -1, "observation": "full", "physics": "fast"})
+    args, _ = evaluate.parse([full, "--episodes", "1"])
+    assert args.task_params == {"goal": -1, "observation": "full"}
+    assert evaluate._where(args, "fast") == "mjx, fast physics, goal=-1, observation=full"
+    args, _ = evaluate.parse([policy_file("paper.npz", 10, {"goal": 2, "physics": "fast"}), "--episodes", "1"])
+    assert args.task_params == {"goal": 2}
+    with pytest.raises(SystemExit) as exc:  # the full policy in the paper's observation is refused by its sizes
+        evaluate.parse([policy_file("odd.npz", 29, {"goal": -1}), "--episodes", "1"])
+    assert exc.value.code == 2 and "observation/action sizes 10/8, the policy 29/8" in capsys.readouterr().err
+
+
 def test_turned_ant_demos_hold_either_observation_and_each_quarter_reaches_its_goal():
     """The ant expert steered east and turned (`common.turned_ant_demos`), recorded in the full
     observation (29: what the expert acts on) or the paper's (10): the same episodes, the paper's being
