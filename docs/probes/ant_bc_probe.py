@@ -1,0 +1,51 @@
+"""Does behavioural cloning walk the multi-goal Ant? BC on the turned demos (`common.turned_ant_demos`)
+in the paper's observation ([torso xy, joint angles], 10) or the full one (29), from all four goals'
+episodes or from the east goal's alone (`cairl_jax.demos.select_episodes`).
+
+Usage: python -m docs.probes.ant_bc_probe OUT_DIR [ITERATIONS=400] [DEMOS=400] [NUM_ENVS=16]
+Four `experiments.run --algo bc` runs of 1 seed in OUT_DIR/<obs>_<goals>/ (a run whose eval.json is
+there already is kept), then OUT_DIR/table.md. The demos are those `experiments.run` makes for seed 0.
+"""
+import csv
+import json
+import os
+import sys
+
+import jax
+
+from cairl_jax.demos import save_demos, select_episodes
+from experiments import common, run
+
+out = sys.argv[1]
+given = sys.argv[2:5]
+iterations, num_demos, num_envs = map(int, given + ["400", "400", "16"][len(given):])
+os.makedirs(out, exist_ok=True)
+rows = []
+for obs in ("paper", "full"):
+    for goals in ("four", "east"):
+        name = f"{obs}_{goals}"
+        flags = ["--env", "multigoal_ant", "--env-param", f"observation={obs}", "--algo", "bc", "--seeds", "1",
+                 "--num-envs", str(num_envs), "--iterations", str(iterations), "--eval-episodes", "16",
+                 "--out", out, "--name", name, "--overwrite", "--no-plots"]
+        if goals == "east":
+            demos = common.turned_ant_demos(jax.random.PRNGKey(10_000), num_demos, observation=obs)
+            path = os.path.join(out, f"east_{obs}.npz")
+            save_demos(path, select_episodes(demos, demos.episode_goal == 0))
+            flags += ["--demos-file", path]
+        else:
+            flags += ["--demos", str(num_demos)]
+        if not os.path.isfile(os.path.join(out, name, "eval.json")):
+            assert run.main(flags) == 0, name
+        summary = json.load(open(os.path.join(out, name, "eval.json")))["summary"]
+        with open(os.path.join(out, name, "metrics.csv")) as f:
+            last = list(csv.DictReader(f))[-1]
+        g = summary["goals"]
+        rows.append(f"| {obs} | {goals} | {summary['return_mean']:.1f} ± {summary['return_std']:.1f} | "
+                    f"{summary['distance_mean']:.1f} ± {summary['distance_std']:.1f} | {summary['length_mean']:.0f} | "
+                    f"{float(last['expert_log_prob']):.2f} | {' '.join(f'{s:.2f}' for s in g['goal_shares'])} |")
+table = "\n".join([f"BC, 1 seed, {iterations} iterations, {num_envs} envs, 16 evaluation episodes, demos of "
+                   f"{num_demos} turned episodes (east: their east quarter).", "",
+                   "| observation | demos | return | final x (m) | length | log pi(a_E\\|s_E) at the end | "
+                   "goal shares E W N S |", "|---|---|---|---|---|---|---|"] + rows)
+open(os.path.join(out, "table.md"), "w").write(table + "\n")
+print(table)
