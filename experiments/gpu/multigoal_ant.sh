@@ -11,7 +11,10 @@
 #   PART=train      CAIRL (softplus) and AIRL (ALGOS, default "cairl_softplus airl"), SEEDS seeds (default 3) x
 #                   NUM_ENVS envs (2048) each, ITERS iterations (1500: the Ant learns to walk from scratch) cut
 #                   by --time-budget BUDGET (default 220), from the merged goal experts' demos where PART=demos made them, else the default demos;
-#                   EXTRA adds flags to every run (e.g. EXTRA="--bc-warm-start 200"), TAG a suffix to its name
+#                   EXTRA adds flags to every run (e.g. EXTRA="--bc-warm-start 200", or
+#                   EXTRA="--env-param observation=full": policy and reward see the whole state), TAG a suffix to its name
+#   PART=bc         behavioural cloning alone, SEEDS seeds, up to 5000 iterations cut by BUDGET (default 220), EXTRA and
+#                   TAG as for train: the reference that tells whether the demos can be cloned into walking at all
 # Usage on the device (after `source experiments/gpu/device_setup.sh`), carrying `gpu_runs` when it exists:
 #   PART=experts_a OUT_DIR=/tmp/o bash experiments/gpu/multigoal_ant.sh
 # Back here: `tar xzf o/gpu_runs_multigoal_ant.tgz` in the repo root (the next call carries gpu_runs; PART=train
@@ -51,6 +54,12 @@ case "${PART:?set PART}" in
           --time-budget "${BUDGET:-220}" --out "$D/runs" --name "$algo${TAG:-}" --overwrite ${EXTRA:-} \
           2>&1 | tr '\r' '\n' | grep -v "^$" | tail -6
     done
+    find "$D/runs" -name checkpoints -type d -prune -exec rm -rf {} +
+    ;;
+  bc)
+    timeout "${RUN_TIMEOUT:-275}" python3 -m experiments.run --env multigoal_ant --algo bc --seeds "${SEEDS:-3}" \
+        --num-envs "${NUM_ENVS:-2048}" --iterations 5000 --eval-episodes 100 --time-budget "${BUDGET:-220}" \
+        --out "$D/runs" --name "bc${TAG:-}" --overwrite ${EXTRA:-} 2>&1 | tr '\r' '\n' | grep -v "^$" | tail -4
     find "$D/runs" -name checkpoints -type d -prune -exec rm -rf {} +
     ;;
   *) echo "unknown PART=$PART"; exit 2 ;;
