@@ -3,6 +3,7 @@
     python -m experiments.demos --env hopper --n 1000            # from experts/hopper.npz
     python -m experiments.demos --env multigoal_asym --n 500     # the scripted multi-goal expert
     python -m experiments.demos --env multigoal_ant --n 2000     # the ant expert, steered east and turned
+    python -m experiments.demos --env multigoal_ant --n 2000 --observation full   # the same in the full observation
     # merged evenly from uni-modal experts (App. C.1), one --expert per file:
     python -m experiments.demos --env multigoal_ant --n 2000 --expert experts/multigoal_ant-goal0-seed0.npz ...
 
@@ -50,6 +51,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--keep-falls", action="store_true",
                    help="keep episodes that ended in a fall (default: drop them and roll out more, up to 20 per one asked for)")
     flags.add(p, "physics", "fast")
+    p.add_argument("--observation", default="paper", choices=("paper", "full"),
+                   help=f"{', '.join(GOAL_EXPERT_ENVS)}'s turned demos (no --expert): record the paper's observation "
+                        "([torso xy, joint angles], the default) or the full one (and height, orientation, velocities; "
+                        "for training with --env-param observation=full)")
     p.add_argument("--out", default=None, help="output .npz (default demos/<env>-n<N>.npz)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     return p
@@ -65,6 +70,8 @@ def main(argv=None) -> int:
     if args.expert is not None and args.env in common.GOAL_TASKS:
         parser.error(f"--expert: {args.env} uses the scripted expert, not a policy file")
     _check_experts(parser, args)
+    if args.observation != "paper" and (args.env not in GOAL_EXPERT_ENVS or args.expert):
+        parser.error(f"--observation: only {', '.join(GOAL_EXPERT_ENVS)}'s turned demos (without --expert) take it")
     from cairl_jax.demos import DEMO_ACTIONS
 
     if args.demo_actions not in DEMO_ACTIONS:
@@ -135,7 +142,7 @@ def _expert_episodes(args, key):
         return episodes(args.expert[0] if args.expert else None, key, args.n)
     num_goals = envs_mjx.make(args.env).unwrapped.num_goals
     if not args.expert:
-        demos = common.turned_ant_demos(key, args.n, args.physics)
+        demos = common.turned_ant_demos(key, args.n, args.physics, observation=args.observation)
         print(f"  episodes per goal: {check_goal_coverage(demos, num_goals, args.min_goal_share).tolist()}", file=sys.stderr)
         return demos
     parts = [episodes(path, jax.random.fold_in(key, i), args.n // len(args.expert)) for i, path in enumerate(args.expert)]

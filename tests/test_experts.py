@@ -200,9 +200,17 @@ def test_demos_cli_merges_goal_experts_evenly_and_refuses_a_missing_goal(tmp_pat
         demos_cli.main(["--env", "hopper", "--expert", experts[0], "--expert", experts[1], "--out", str(out2)])
     assert exc.value.code == 2 and "hopper takes one expert file, got 2" in capsys.readouterr().err
     # Without --expert: the ant expert steered east and turned (common.turned_ant_demos), checked the same way.
-    monkeypatch.setattr(common, "turned_ant_demos", lambda key, n, physics: _goal_demos([0, 1, 2, 3] * (n // 4), "turned"))
+    asked = []
+    monkeypatch.setattr(common, "turned_ant_demos", lambda key, n, physics, observation: asked.append(observation)
+                        or _goal_demos([0, 1, 2, 3] * (n // 4), "turned"))
     assert demos_cli.main(["--env", "multigoal_ant", "--n", "8", "--out", str(out2)]) == 0
     np.testing.assert_array_equal(goal_counts(load_demos(out2, 10, 8), 4), [2, 2, 2, 2])
+    assert demos_cli.main(["--env", "multigoal_ant", "--n", "8", "--observation", "full", "--out", str(out2),
+                           "--overwrite"]) == 0 and asked == ["paper", "full"]
+    for bad in (["--env", "multigoal_ant", "--expert", experts[0]], ["--env", "hopper"]):
+        with pytest.raises(SystemExit) as exc:
+            demos_cli.main(bad + ["--observation", "full", "--out", str(tmp_path / "o.npz")])
+        assert exc.value.code == 2 and "--observation: only multigoal_ant's turned demos" in capsys.readouterr().err
 
 
 def test_expert_cli_on_a_transfer_task_is_the_oracle_and_needs_out(tmp_path, capsys):
