@@ -14,7 +14,8 @@ import numpy as np
 import optax
 import pytest
 
-from cairl_jax.estimators import airl, cairl, discriminator, fairl, gail, reward_discriminator, with_absorbing_state
+from cairl_jax.estimators import (airl, cairl, discriminator, fairl, gail, reward_discriminator, with_absorbing_state,
+                                  with_observation_columns)
 from cairl_jax.estimators.airl import ShapedRewardNet
 from cairl_jax.estimators.rewards import fairl_reward
 from cairl_jax.networks import scalar_mlp
@@ -259,6 +260,40 @@ def test_cairl_chain_annotates_state_logit_and_feeds_updated_d_phi():
                                rtol=1e-5, atol=1e-6)
     for a, c in zip(jax.tree_util.tree_leaves(states[1].params), jax.tree_util.tree_leaves(new[1].params)):
         np.testing.assert_array_equal(np.broadcast_to(a, c.shape), c)
+
+
+def test_with_observation_columns_is_the_inner_estimator_on_those_columns():
+    """CAIRL shown columns (4, 1) of a 5-wide observation whose columns 4 and 1 hold a 2-wide batch's obs
+    equals CAIRL on that batch: the same params, update (state and metrics), reward and extras;
+    annotate hands back all 5 columns; a column past the observation is refused at init."""
+    inner = cairl(optax.adam(5e-2), optax.adam(5e-2), gamma=GAMMA, num_steps=2, minibatch_size=2, gp_coef=1e-3,
+                  shaping_coef=1e-3, softplus=False, hidden=H)
+    est = with_observation_columns(inner, [4, 1])
+    rng = np.random.default_rng(7)
+
+    def wide(b):  # [..., 2] -> [..., 5]: obs column 0 at 4, column 1 at 1, noise elsewhere
+        def spread(o):
+            w = jnp.asarray(rng.normal(size=o.shape[:-1] + (5,)), jnp.float32)
+            return w.at[..., 4].set(o[..., 0]).at[..., 1].set(o[..., 1])
+        return b._replace(obs=spread(b.obs), next_obs=spread(b.next_obs))
+
+    sample, expert, policy = _batch(0, (4,)), _batch(1, (4,), obs_mean=1.0), _batch(2, (4,), obs_mean=-1.0)
+    key = jax.random.PRNGKey(3)
+    states, ref_states = est.init(key, wide(sample)), inner.init(key, sample)
+    assert_close = lambda a, b: jax.tree_util.tree_map(lambda x, y: np.testing.assert_allclose(x, y, rtol=1e-6), a, b)
+    assert_close(states, ref_states)
+    (new, m), (ref_new, ref_m) = est.update(states, wide(expert), wide(policy), key), inner.update(
+        ref_states, expert, policy, key)
+    assert_close((new, m), (ref_new, ref_m))
+    np.testing.assert_allclose(est.reward(new, wide(policy)), inner.reward(ref_new, policy), rtol=1e-6)
+    annotated = est.annotate(new, wide(policy))
+    assert annotated.obs.shape == (4, 5)
+    np.testing.assert_allclose(annotated.extras["state_logit"], inner.annotate(ref_new, policy).extras["state_logit"],
+                               rtol=1e-6)
+    with pytest.raises(ValueError, match="column 4 asked for, but the observation has 2"):
+        est.init(key, sample)
+    with pytest.raises(ValueError, match="columns must be"):
+        with_observation_columns(inner, 0)
 
 
 # ----------------------------------------------------------------------------- GAIL / FAIRL rewards
