@@ -430,6 +430,8 @@ def turned_ant_demos(key, num_episodes: int, physics: str | None = None, expert_
 
     if num_episodes < 4 or num_episodes % 4:
         raise ValueError(f"multigoal_ant's turned demos need a multiple of 4 episodes (one per goal), got {num_episodes}")
+    if observation not in ("paper", "full"):
+        raise ValueError(f"observation must be 'paper' or 'full', got {observation!r}")
     physics = physics or "fast"
     path = expert_file or expert_path("ant")
     _, _, params, stats, metadata = load_expert_policy("ant", path, "mean", physics)

@@ -310,3 +310,5 @@ def test_turned_ant_demos_hold_either_observation_and_each_quarter_reaches_its_g
     heights = obs[:, 10].reshape(4, -1)
     np.testing.assert_allclose(heights, np.broadcast_to(heights[0], heights.shape), atol=1e-6)
     assert east.sum() * 4 == len(obs)
+    with pytest.raises(ValueError, match="observation must be 'paper' or 'full', got 'joints'"):
+        common.turned_ant_demos(key, 8, observation="joints")
