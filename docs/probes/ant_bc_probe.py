@@ -2,9 +2,10 @@
 in the paper's observation ([torso xy, joint angles], 10) or the full one (29), from all four goals'
 episodes or from the east goal's alone (`cairl_jax.demos.select_episodes`).
 
-Usage: python -m docs.probes.ant_bc_probe OUT_DIR [ITERATIONS=400] [DEMOS=400] [NUM_ENVS=16]
-Four `experiments.run --algo bc` runs of 1 seed in OUT_DIR/<obs>_<goals>/ (a run whose eval.json is
-there already is kept), then OUT_DIR/table.md. The demos are those `experiments.run` makes for seed 0.
+Usage: python -m docs.probes.ant_bc_probe OUT_DIR [ITERATIONS=400] [DEMOS=400] [NUM_ENVS=16] [SEED=0]
+Four `experiments.run --algo bc --seed SEED` runs of 1 seed in OUT_DIR/<obs>_<goals>[_s<SEED>]/ (a run whose
+eval.json is there already is kept), then OUT_DIR/table[_s<SEED>].md. The demos are those `experiments.run`
+makes for that seed.
 """
 import csv
 import json
@@ -17,19 +18,20 @@ from cairl_jax.demos import save_demos, select_episodes
 from experiments import common, run
 
 out = sys.argv[1]
-given = sys.argv[2:5]
-iterations, num_demos, num_envs = map(int, given + ["400", "400", "16"][len(given):])
+given = sys.argv[2:6]
+iterations, num_demos, num_envs, seed = map(int, given + ["400", "400", "16", "0"][len(given):])
+suffix = f"_s{seed}" if seed else ""
 os.makedirs(out, exist_ok=True)
 rows = []
 for obs in ("paper", "full"):
     for goals in ("four", "east"):
-        name = f"{obs}_{goals}"
+        name = f"{obs}_{goals}{suffix}"
         flags = ["--env", "multigoal_ant", "--env-param", f"observation={obs}", "--algo", "bc", "--seeds", "1",
-                 "--num-envs", str(num_envs), "--iterations", str(iterations), "--eval-episodes", "16",
+                 "--seed", str(seed), "--num-envs", str(num_envs), "--iterations", str(iterations), "--eval-episodes", "16",
                  "--out", out, "--name", name, "--overwrite", "--no-plots"]
         if goals == "east":
-            demos = common.turned_ant_demos(jax.random.PRNGKey(10_000), num_demos, observation=obs)
-            path = os.path.join(out, f"east_{obs}.npz")
+            demos = common.turned_ant_demos(jax.random.PRNGKey(10_000 + seed), num_demos, observation=obs)
+            path = os.path.join(out, f"east_{obs}{suffix}.npz")
             save_demos(path, select_episodes(demos, demos.episode_goal == 0))
             flags += ["--demos-file", path]
         else:
@@ -43,9 +45,9 @@ for obs in ("paper", "full"):
         rows.append(f"| {obs} | {goals} | {summary['return_mean']:.1f} ± {summary['return_std']:.1f} | "
                     f"{summary['distance_mean']:.1f} ± {summary['distance_std']:.1f} | {summary['length_mean']:.0f} | "
                     f"{float(last['expert_log_prob']):.2f} | {' '.join(f'{s:.2f}' for s in g['goal_shares'])} |")
-table = "\n".join([f"BC, 1 seed, {iterations} iterations, {num_envs} envs, 16 evaluation episodes, demos of "
+table = "\n".join([f"BC, seed {seed}, {iterations} iterations, {num_envs} envs, 16 evaluation episodes, demos of "
                    f"{num_demos} turned episodes (east: their east quarter).", "",
                    "| observation | demos | return | final x (m) | length | log pi(a_E\\|s_E) at the end | "
                    "goal shares E W N S |", "|---|---|---|---|---|---|---|"] + rows)
-open(os.path.join(out, "table.md"), "w").write(table + "\n")
+open(os.path.join(out, f"table{suffix}.md"), "w").write(table + "\n")
 print(table)
