@@ -3,7 +3,7 @@ in the paper's observation ([torso xy, joint angles], 10) or the full one (29), 
 episodes or from the east goal's alone (`cairl_jax.demos.select_episodes`).
 
 Usage: python -m docs.probes.ant_bc_probe OUT_DIR [ITERATIONS=400] [DEMOS=400] [NUM_ENVS=16] [SEED=0]
-Four `experiments.run --algo bc --seed SEED` runs of 1 seed in OUT_DIR/<obs>_<goals>[_s<SEED>]/ (a run whose
+Four `experiments.run --algo bc --seed SEED` runs, each scored again with its mean action, of 1 seed in OUT_DIR/<obs>_<goals>[_s<SEED>]/ (a run whose
 eval.json is there already is kept), then OUT_DIR/table[_s<SEED>].md. The demos are those `experiments.run`
 makes for that seed.
 """
@@ -15,7 +15,7 @@ import sys
 import jax
 
 from cairl_jax.demos import save_demos, select_episodes
-from experiments import common, run
+from experiments import common, evaluate, run
 
 out = sys.argv[1]
 given = sys.argv[2:6]
@@ -38,16 +38,25 @@ for obs in ("paper", "full"):
             flags += ["--demos", str(num_demos)]
         if not os.path.isfile(os.path.join(out, name, "eval.json")):
             assert run.main(flags) == 0, name
+        mean_path = os.path.join(out, f"{name}_mean_actions.json")  # the policy's deterministic action (its
+        if not os.path.isfile(mean_path):                              # heaviest component's mean), 16 episodes
+            assert evaluate.main([os.path.join(out, name), "--episodes", "16", "--actions", "mean",
+                                  "--out", mean_path]) == 0, name
+        mean = json.load(open(mean_path))["rows"][0]["summary"]
         summary = json.load(open(os.path.join(out, name, "eval.json")))["summary"]
         with open(os.path.join(out, name, "metrics.csv")) as f:
             last = list(csv.DictReader(f))[-1]
         g = summary["goals"]
         rows.append(f"| {obs} | {goals} | {summary['return_mean']:.1f} ± {summary['return_std']:.1f} | "
                     f"{summary['distance_mean']:.1f} ± {summary['distance_std']:.1f} | {summary['length_mean']:.0f} | "
-                    f"{float(last['expert_log_prob']):.2f} | {' '.join(f'{s:.2f}' for s in g['goal_shares'])} |")
+                    f"{float(last['expert_log_prob']):.2f} | {' '.join(f'{s:.2f}' for s in g['goal_shares'])} | "
+                    f"{mean['return_mean']:.1f} ± {mean['return_std']:.1f} | {mean['distance_mean']:.1f} | "
+                    f"{mean['length_mean']:.0f} | {mean['falls']}/{mean['episodes']} | {mean['success']:.2f} |")
 table = "\n".join([f"BC, seed {seed}, {iterations} iterations, {num_envs} envs, 16 evaluation episodes, demos of "
                    f"{num_demos} turned episodes (east: their east quarter).", "",
-                   "| observation | demos | return | final x (m) | length | log pi(a_E\\|s_E) at the end | "
-                   "goal shares E W N S |", "|---|---|---|---|---|---|---|"] + rows)
+                   "Sampled actions (the run's evaluation), then the mean action (`experiments.evaluate --actions mean`).",
+                   "", "| observation | demos | return | final x (m) | length | log pi(a_E\\|s_E) at the end | "
+                   "goal shares E W N S | mean action: return | final x (m) | length | falls | success |",
+                   "|---|---|---|---|---|---|---|---|---|---|---|---|"] + rows)
 open(os.path.join(out, f"table{suffix}.md"), "w").write(table + "\n")
 print(table)
