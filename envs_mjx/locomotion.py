@@ -706,6 +706,12 @@ def quarter_turn_maps(model: mujoco.MjModel, goals: np.ndarray, atol: float = 1e
     return QuarterTurn(qpos_source, qpos_sign, qvel_source, qvel_sign, action_source, action_sign, goal_source)
 
 
+def _multigoal_ant_obs(qpos: jax.Array, qvel: jax.Array, full: bool) -> jax.Array:
+    """[..., nq], [..., nv] -> [..., obs] float32: [qpos[0:2], qpos[7:]], and if full then qpos[2:7] and qvel."""
+    paper = [qpos[..., :2], qpos[..., 7:]]
+    return jnp.concatenate(paper + ([qpos[..., 2:7], qvel] if full else []), axis=-1).astype(jnp.float32)
+
+
 def _quarter_turn_xy(xy: jax.Array) -> jax.Array:
     """[..., 2] vectors turned +90 degrees about z: (x, y) -> (-y, x)."""
     return jnp.stack([-xy[..., 1], xy[..., 0]], axis=-1)
@@ -770,9 +776,7 @@ class MultiGoalAnt(GoalSet, Locomotion):
     def observe(self, qpos: jax.Array, qvel: jax.Array) -> jax.Array:
         """qpos [..., nq], qvel [..., nv] -> obs [..., observation_size] float32: [qpos[0:2], qpos[7:]],
         and with observation "full" then qpos[2:7] (height, orientation) and qvel."""
-        paper = [qpos[..., :2], qpos[..., 7:]]
-        rest = [qpos[..., 2:7], qvel] if self.observation == "full" else []
-        return jnp.concatenate(paper + rest, axis=-1).astype(jnp.float32)
+        return _multigoal_ant_obs(qpos, qvel, self.observation == "full")
 
     def ant_observation(self, obs: jax.Array, toward=None) -> jax.Array:
         """A "full" obs [29] -> [27] `ant`'s observation (qpos[2:], qvel) of the same state, so that the
@@ -823,8 +827,7 @@ class MultiGoalAnt(GoalSet, Locomotion):
                              f"got width {obs.shape[-1]}")
         if obs.shape[-1] == full:  # rebuild the state, turn it, observe it again
             qpos = jnp.concatenate([obs[..., :2], obs[..., p:p + 5], obs[..., 2:p]], axis=-1)
-            qpos, qvel = self.turn_qpos(qpos), self.turn_qvel(obs[..., p + 5:])
-            return jnp.concatenate([qpos[..., :2], qpos[..., 7:], qpos[..., 2:7], qvel], axis=-1)
+            return _multigoal_ant_obs(self.turn_qpos(qpos), self.turn_qvel(obs[..., p + 5:]), full=True)
         t = self.quarter_turn
         joints = np.asarray(t.qpos_source[7:]) - 7
         turned = obs[..., 2:][..., joints] * jnp.asarray(t.qpos_sign[7:], obs.dtype)
