@@ -212,7 +212,9 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
                              "before the progress bar starts")
     parser.add_argument("--env-param", action="append", default=None, metavar="NAME=VALUE",
                         help="a task parameter of envs_mjx.make, repeatable, e.g. episode_length=100, "
-                             "goal_radius=2, walls=false (the multi-goal tasks); the demos use it too")
+                             "goal_radius=2, walls=false (the multi-goal tasks), observation=full "
+                             "(multigoal_ant: the whole state, not the paper's [torso xy, joint angles]); "
+                             "the demos use it too")
 
 
 def changed_training_flags(args) -> list:

@@ -156,7 +156,7 @@ def _task_params(parser, args, trained: dict) -> dict:
             out[name] = value if value is not None else trained.get(name, task_params[name])
     if "goal" in task_params:  # a uni-modal goal expert is scored on its own goal's reward
         out["goal"] = int(trained.get("goal", task_params["goal"]))
-    if trained.get("observation", task_params.get("observation")) != task_params.get("observation"):
+    if trained.get("observation") not in (None, task_params.get("observation")):
         out["observation"] = trained["observation"]  # multigoal_ant's full observation: the policy's input
     return out
 
