@@ -1,5 +1,5 @@
 """Evaluate saved policies (a run directory, a shipped expert, or any policy file): return, length,
-distance, falls, and for goal tasks the success rate.
+distance, falls, and for goal tasks the success rate and how near each path came to each goal.
 
     python -m experiments.evaluate runs/cairl_softplus-hopper-s0                # every seed of a run, in its env
     python -m experiments.evaluate experts/hopper.npz                          # our env, mean and sampled actions
@@ -12,8 +12,11 @@ seeds' policy files (policy.npz, or policy_seed<i>.npz) are all evaluated. Each 
 per policy: our MJX env under a physics preset (`--physics`; default: the policy's own), or
 Gymnasium's `<Task>-v4` (MuJoCo C, `--gymnasium`) through our observation mapping, acting with the
 deterministic mean action or sampled actions (`--actions`). A fall is an episode that ended on a true
-terminal state before the time limit and not at a goal. Prints a table; `--out F.json` also writes
-the numbers (per episode) and `F.md`, the table with the command and the date.
+terminal state before the time limit and not at a goal. In a goal task, success is ending within the
+env's goal radius; "near" is the share of episodes whose path passed within `--near` of each goal
+(the nearest one it came to), a reading that does not hang on that radius. Prints a table;
+`--out F.json` also writes the numbers (per episode, with each path's closest approach to each goal)
+and `F.md`, the table with the command and the date.
 """
 from __future__ import annotations
 
@@ -50,6 +53,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--actions", default="mean,sample",
                    help="comma-separated: 'mean' (the deterministic mean action) and/or 'sample' (default mean,sample)")
     p.add_argument("--episodes", type=int, default=20, help="episodes per setting and policy (default 20)")
+    p.add_argument("--near", type=common.finite_float, default=None, metavar="M",
+                   help="goal tasks: also count the episodes whose path passed within M (xy distance) of each goal "
+                        "(default: 5 goal radii, e.g. 5 m on multigoal_ant)")
     flags.add(p, "seed", 0, what="random seed of the episodes")
     p.add_argument("--video", default=None, metavar="F.gif",
                    help="also render one episode of the first policy (first MJX setting, first --actions mode) to "
@@ -94,6 +100,8 @@ def parse(argv=None):
     args.actions = _split(parser, "actions", args.actions, ACTIONS)
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
+    if args.near is not None and not args.near > 0:
+        parser.error(f"--near must be > 0, got {args.near}")
     try:
         args.policies = policy_files(args.policy)
         metas = [read_policy(p)[2] for p in args.policies]
@@ -176,6 +184,24 @@ def _where(args, physics) -> str:
     return f"mjx{params}" if physics is None else f"mjx, {physics} physics{params}"
 
 
+def closest_goal_distance(xy, goals):
+    """xy [L+1, E, 2] positions along each episode (frozen after its end), goals [G, 2] -> [E, G]:
+    min_t ||xy[t, e] - goals[g]||, the closest each path came to each goal."""
+    import numpy as np
+
+    xy, goals = np.asarray(xy, np.float64), np.asarray(goals, np.float64)
+    return np.sqrt(((xy[:, :, None, :] - goals[None, None]) ** 2).sum(-1)).min(axis=0)
+
+
+def near_goal(distance, radius: float):
+    """distance [E, G] (`closest_goal_distance`) -> [E] int: the goal the path came nearest to, where it
+    came within `radius` of it, else -1."""
+    import numpy as np
+
+    nearest = np.argmin(distance, axis=1)
+    return np.where(distance[np.arange(len(distance)), nearest] <= radius, nearest, -1)
+
+
 def evaluate_mjx(args, physics, modes: list) -> list:
     """[{mode: {name: [E] numpy array}}] per policy file: args.episodes episodes per action mode in our
     env under `physics`, all modes in one compiled program (a [modes x E] batch; see `networks.act`),
@@ -194,13 +220,19 @@ def evaluate_mjx(args, physics, modes: list) -> list:
     out = []
     for loaded in policies:
         ev = jax.device_get(run(loaded.params, loaded.obs_stats, jax.random.PRNGKey(args.seed)))
-        ev = {k: np.asarray(v) for k, v in ev.items() if k != "positions"}
+        positions = ev.pop("positions")
+        ev = {k: np.asarray(v) for k, v in ev.items()}
         if "goal_index" in ev:  # a goal task: ending at a goal is a success, not a fall
             ev["fell"] = ev["terminated"] * (ev["goal_index"] < 0)
             ev["success"] = (ev["goal_index"] >= 0).astype(np.float32)
+            ev["goal_distance"] = closest_goal_distance(positions[..., :2], env.goals)  # obs[:2]: the xy
+            near = args.near if args.near is not None else 5.0 * env.goal_radius
+            ev["near_goal"] = near_goal(ev["goal_distance"], near)
+            ev["near_radius"] = np.full(len(ev["success"]), near)
         else:
             ev["fell"] = ev["terminated"]
-        keep = [k for k in ("return", "length", "fell", "x_position", "success", "goal_index") if k in ev]
+        keep = [k for k in ("return", "length", "fell", "x_position", "success", "goal_index", "goal_distance",
+                            "near_goal", "near_radius") if k in ev]
         out.append({m: {k: ev[k][i * e:(i + 1) * e] for k in keep} for i, m in enumerate(modes)})
     return out
 
@@ -244,18 +276,27 @@ def summarize(ev: dict) -> dict:
         out["distance_mean"] = float(np.mean(ev["x_position"]))
     if "success" in ev:
         out["success"] = float(np.mean(ev["success"]))
+    if "near_goal" in ev:
+        goals = np.shape(ev["goal_distance"])[1]
+        out["near_radius"] = float(ev["near_radius"][0])
+        out["near_shares"] = [float(np.mean(ev["near_goal"] == g)) for g in range(goals)]
     return out
 
 
 def table(rows: list) -> list:
     goal = any("success" in r["summary"] for r in rows)
     several = len({r["policy"] for r in rows}) > 1
+    near = [r["summary"]["near_radius"] for r in rows if "near_radius" in r["summary"]]
     last = "success" if goal else "distance"
+    if near:
+        last += f" | near each goal (within {near[0]:g})"
     lines = [f"| {'policy | ' if several else ''}where | actions | return | length | falls | {last} |",
-             f"|{'---|' * (6 + several)}"]
+             f"|{'---|' * (6 + several + bool(near))}"]
     for r in rows:
         s = r["summary"]
         tail = f"{s['success']:.3f}" if goal else f"{s.get('distance_mean', float('nan')):.1f}"
+        if near:
+            tail += " | " + " / ".join(f"{x:.2f}" for x in s.get("near_shares", []))
         lines.append(f"| {os.path.basename(r['policy']) + ' | ' if several else ''}{r['where']} | {r['actions']} | "
                      f"{s['return_mean']:.1f} ± {s['return_std']:.1f} | {s['length_mean']:.0f} | "
                      f"{s['falls']}/{s['episodes']} | {tail} |")

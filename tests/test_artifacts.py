@@ -134,6 +134,16 @@ def test_run_writes_loadable_policy_and_reward_and_evaluate_scores_the_run(tiny_
     (row,) = json.loads(out.read_text())["rows"]
     assert row["where"] == "mjx" and row["summary"]["episodes"] == 4 and 0.0 <= row["summary"]["success"] <= 1.0
     assert "| mjx | mean |" in (tmp_path / "ev.md").read_text()
+    # near: each path's closest approach to each goal; an episode ending at goal g came within the
+    # goal radius (0.5) of it, so it counts as near g within the default 5 radii
+    ep, s = row["per_episode"], row["summary"]
+    distance = np.asarray(ep["goal_distance"])
+    assert distance.shape == (4, 4) and s["near_radius"] == 2.5 and "near each goal (within 2.5)" in (tmp_path / "ev.md").read_text()
+    for d, g, near in zip(distance, ep["goal_index"], ep["near_goal"]):
+        assert near == (int(np.argmin(d)) if d.min() <= 2.5 else -1)
+        if g >= 0:
+            assert d[int(g)] <= 0.5 + 1e-6 and near == g
+    assert s["near_shares"] == [float(np.mean(np.asarray(ep["near_goal"]) == g)) for g in range(4)]
     for bad, message in [(["--physics", "fast"], "point-mass task"), (["--gymnasium"], "not a MuJoCo task"),
                          (["--env", "hopper"], "observation/action sizes")]:
         with pytest.raises(SystemExit) as exc:

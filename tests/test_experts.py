@@ -244,6 +244,7 @@ def test_evaluate_cli_scores_a_policy_in_gymnasium_and_refuses_bad_flags(tmp_pat
     for bad, message in [(["--physics", "exact"], "--physics: exact not valid"),
                          (["--actions", "greedy"], "--actions: greedy not valid"),
                          (["--episodes", "0"], "--episodes must be >= 1"),
+                         (["--near", "0"], "--near must be > 0"),
                          (["--env", "nowhere"], "--env: unknown task 'nowhere'"),
                          (["--theta", "3"], "--theta: halfcheetah has no parameter 'theta'"),
                          (["--video", str(tmp_path / "v.mp4")], "must end in .gif"),
@@ -258,6 +259,18 @@ def test_evaluate_cli_scores_a_policy_in_gymnasium_and_refuses_bad_flags(tmp_pat
         evaluate.main([str(tmp_path / "missing.npz")])
     assert "no such policy file" in capsys.readouterr().err
     assert sorted(os.listdir(tmp_path)) == ["hc.json", "hc.md"]
+
+
+def test_closest_goal_distance_and_near_goal_in_closed_form():
+    """Two paths of 3 steps against goals (1, 0) and (0, 2): the closest approach to each goal, and
+    the goal each path came nearest to where within the radius."""
+    from experiments import evaluate
+
+    xy = np.array([[[0.0, 0.0], [0.0, 0.0]], [[0.5, 0.0], [0.0, 1.5]], [[0.9, 0.0], [0.0, 1.5]]])  # [L+1, E, 2]
+    distance = evaluate.closest_goal_distance(xy, np.array([[1.0, 0.0], [0.0, 2.0]]))
+    np.testing.assert_allclose(distance, [[0.1, 2.0], [1.0, 0.5]], atol=1e-12)
+    np.testing.assert_array_equal(evaluate.near_goal(distance, 0.6), [0, 1])
+    np.testing.assert_array_equal(evaluate.near_goal(distance, 0.2), [0, -1])
 
 
 def test_evaluate_builds_multigoal_ant_in_the_observation_its_policy_was_trained_on(tmp_path, capsys):
