@@ -64,6 +64,7 @@ case "${PART:?set PART}" in
     ;;
   *) echo "unknown PART=$PART"; exit 2 ;;
 esac
-# one archive: a copy of the run directories is too deep to come back from the device
-tar czf "$O/gpu_runs_multigoal_ant.tgz" "$D"
+# one archive: a copy of the run directories is too deep to come back from the device. metrics.jsonl is left
+# out (metrics.csv holds the same numbers): with it, four Ant runs are too big to come back in one call
+tar czf "$O/gpu_runs_multigoal_ant.tgz" --exclude=metrics.jsonl "$D"
 ls -la "$O" "$D"
