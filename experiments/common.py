@@ -572,6 +572,32 @@ def evaluate_seeds(trainer, states, key, episodes: int):
     return jax.device_get(ev)
 
 
+NEAR_GOAL_RADII = 5.0  # "near a goal": within this many goal radii (5 m on multigoal_ant)
+
+
+def closest_goal_distance(xy, goals) -> np.ndarray:
+    """xy [L+1, E, 2] positions along each episode (frozen after its end), goals [G, 2] -> [E, G]:
+    min_t ||xy[t, e] - goals[g]||, the closest each path came to each goal."""
+    xy, goals = np.asarray(xy, np.float64), np.asarray(goals, np.float64)
+    return np.sqrt(((xy[:, :, None, :] - goals[None, None]) ** 2).sum(-1)).min(axis=0)
+
+
+def near_goal(distance, radius: float) -> np.ndarray:
+    """distance [E, G] (`closest_goal_distance`) -> [E] int: the goal the path came nearest to, where it
+    came within `radius` of it, else -1. Unlike ending at a goal, this does not hang on the env's
+    goal radius: a path heading for a goal that misses its disc by a little still counts."""
+    nearest = np.argmin(distance, axis=1)
+    return np.where(distance[np.arange(len(distance)), nearest] <= radius, nearest, -1)
+
+
+def near_summary(positions, goals, radius: float) -> dict:
+    """positions [S, L+1, E, >=2] (each seed's evaluation paths, x, y first), goals [G, 2] -> the share
+    of episodes passing within `radius` of each goal (`near_goal`), pooled and by seed."""
+    near = np.stack([near_goal(closest_goal_distance(p[..., :2], goals), radius) for p in np.asarray(positions)])
+    shares = lambda n: [float(np.mean(n == g)) for g in range(len(goals))]
+    return {"near_radius": float(radius), "near_shares": shares(near), "seed_near_shares": [shares(n) for n in near]}
+
+
 def multigoal_summary(lengths: np.ndarray, goals: np.ndarray, num_goals: int = mg.NUM_GOALS) -> dict:
     """lengths, goals: [S, E] (goal index per episode, -1 for none). Pooled episode-length mean/std,
     right-side ratio and its spread over seeds, success, and the share of episodes ending at each of

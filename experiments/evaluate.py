@@ -184,24 +184,6 @@ def _where(args, physics) -> str:
     return f"mjx{params}" if physics is None else f"mjx, {physics} physics{params}"
 
 
-def closest_goal_distance(xy, goals):
-    """xy [L+1, E, 2] positions along each episode (frozen after its end), goals [G, 2] -> [E, G]:
-    min_t ||xy[t, e] - goals[g]||, the closest each path came to each goal."""
-    import numpy as np
-
-    xy, goals = np.asarray(xy, np.float64), np.asarray(goals, np.float64)
-    return np.sqrt(((xy[:, :, None, :] - goals[None, None]) ** 2).sum(-1)).min(axis=0)
-
-
-def near_goal(distance, radius: float):
-    """distance [E, G] (`closest_goal_distance`) -> [E] int: the goal the path came nearest to, where it
-    came within `radius` of it, else -1."""
-    import numpy as np
-
-    nearest = np.argmin(distance, axis=1)
-    return np.where(distance[np.arange(len(distance)), nearest] <= radius, nearest, -1)
-
-
 def evaluate_mjx(args, physics, modes: list) -> list:
     """[{mode: {name: [E] numpy array}}] per policy file: args.episodes episodes per action mode in our
     env under `physics`, all modes in one compiled program (a [modes x E] batch; see `networks.act`),
@@ -225,9 +207,9 @@ def evaluate_mjx(args, physics, modes: list) -> list:
         if "goal_index" in ev:  # a goal task: ending at a goal is a success, not a fall
             ev["fell"] = ev["terminated"] * (ev["goal_index"] < 0)
             ev["success"] = (ev["goal_index"] >= 0).astype(np.float32)
-            ev["goal_distance"] = closest_goal_distance(positions[..., :2], env.goals)  # obs[:2]: the xy
-            near = args.near if args.near is not None else 5.0 * env.goal_radius
-            ev["near_goal"] = near_goal(ev["goal_distance"], near)
+            ev["goal_distance"] = common.closest_goal_distance(positions[..., :2], env.goals)  # obs[:2]: the xy
+            near = args.near if args.near is not None else common.NEAR_GOAL_RADII * env.goal_radius
+            ev["near_goal"] = common.near_goal(ev["goal_distance"], near)
             ev["near_radius"] = np.full(len(ev["success"]), near)
         else:
             ev["fell"] = ev["terminated"]

@@ -422,10 +422,11 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     history = _read_history(rd.path("metrics.jsonl"))
     _write_csv(rd.path("metrics.csv"), history)
     ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000 + args.seed), args.eval_episodes)
+    near = _near_goals(ev, config)
     if args.env in common.GOAL_TASKS:
-        result = _goal_results(ev, demos, wall, args.seeds)
+        result = _goal_results(ev, demos, wall, args.seeds, near)
     else:
-        result = _mujoco_results(ev, demos, wall, args.seeds, args)
+        result = _mujoco_results(ev, demos, wall, args.seeds, args, near)
     result["iterations_done"] = rd.done
     result["env_params"] = dict(config.env_params)  # the physics preset, where the task has one
     result["env_steps"] = rd.done * config.batch_size * args.seeds
@@ -569,15 +570,24 @@ def _write_csv(path, history):
     os.replace(tmp, path)
 
 
-def _goal_results(ev, demos, wall, seeds) -> dict:
-    summary = common.multigoal_summary(ev["length"], ev["goal_index"])
+def _near_goals(ev, config) -> dict:
+    """Goal tasks: the share of evaluation episodes whose path passed near each goal, pooled and by seed
+    (`common.near_summary`, within NEAR_GOAL_RADII goal radii); {} for the other tasks."""
+    if "goal_index" not in ev:
+        return {}
+    env = common.make_env(config)
+    return common.near_summary(ev["positions"], env.goals, common.NEAR_GOAL_RADII * env.goal_radius)
+
+
+def _goal_results(ev, demos, wall, seeds, near) -> dict:
+    summary = {**common.multigoal_summary(ev["length"], ev["goal_index"]), **near}
     expert = common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None])
     return {"summary": summary, "expert": expert, "train_seconds": wall,
             "per_seed": [common.multigoal_summary(ev["length"][s:s + 1], ev["goal_index"][s:s + 1])
                          for s in range(seeds)]}
 
 
-def _mujoco_results(ev, demos, wall, seeds, args) -> dict:
+def _mujoco_results(ev, demos, wall, seeds, args, near) -> dict:
     """eval.json's numbers. Normalised returns are over the expert's own mean-action return in this
     env (`common.expert_reference_return`), the demos' return only where the expert was not evaluated."""
     import numpy as np
@@ -594,7 +604,7 @@ def _mujoco_results(ev, demos, wall, seeds, args) -> dict:
     per_seed = [{"return_mean": float(r.mean()), "return_std": float(r.std()), "length_mean": float(l.mean())}
                 for r, l in zip(ret, length)]
     if "goal_index" in ev:  # multigoal_ant: which goals the policy reaches, pooled and by seed (Fig. 3)
-        summary["goals"] = common.multigoal_summary(length, np.asarray(ev["goal_index"]).astype(np.int64))
+        summary["goals"] = {**common.multigoal_summary(length, np.asarray(ev["goal_index"]).astype(np.int64)), **near}
         expert["goals"] = common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None])
     return {"summary": summary, "expert": expert, "train_seconds": wall, "per_seed": per_seed}
 
@@ -685,7 +695,16 @@ def _goal_lines(s, e) -> list:
     return ["| goals reached (E / W / N / S) | pooled | by seed |", "|---|---|---|",
             f"| demos | {shares(e['goals']['goal_shares'])} | |",
             f"| learner | {shares(s['goals']['goal_shares'])} | "
-            f"{'; '.join(shares(seed) for seed in s['goals']['seed_goal_shares'])} |", ""]
+            f"{'; '.join(shares(seed) for seed in s['goals']['seed_goal_shares'])} |"] + _near_row(s["goals"]) + [""]
+
+
+def _near_row(goals: dict) -> list:
+    """The goal table's row of paths passing near each goal (`_near_goals`), where it was measured."""
+    if "near_shares" not in goals:
+        return []
+    shares = lambda g: " / ".join(f"{x:.2f}" for x in g)
+    return [f"| learner, paths within {goals['near_radius']:g} of a goal | {shares(goals['near_shares'])} | "
+            f"{'; '.join(shares(seed) for seed in goals['seed_near_shares'])} |"]
 
 
 def _write_report(path, args, result):
@@ -707,6 +726,10 @@ def _write_report(path, args, result):
             f"{', '.join(f'{g:.2f}' for g in s['goal_shares'])} |", "",
             "Goal shares (E / W / N / S) by seed: "
             + "; ".join(" / ".join(f"{g:.2f}" for g in seed) for seed in s["seed_goal_shares"]) + ".", "",
+            *([f"Episodes whose path passed within {s['near_radius']:g} of each goal (E / W / N / S), pooled: "
+               + " / ".join(f"{g:.2f}" for g in s["near_shares"]) + "; by seed: "
+               + "; ".join(" / ".join(f"{g:.2f}" for g in seed) for seed in s["seed_near_shares"]) + ".", ""]
+              if "near_shares" in s else []),
             "Figures: trajectories.png (evaluation paths), reward.png (learned reward, averaged over actions),",
             "learning_curves.png. Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json.", ""]
     else:

@@ -144,6 +144,14 @@ def test_run_writes_loadable_policy_and_reward_and_evaluate_scores_the_run(tiny_
         if g >= 0:
             assert d[int(g)] <= 0.5 + 1e-6 and near == g
     assert s["near_shares"] == [float(np.mean(np.asarray(ep["near_goal"]) == g)) for g in range(4)]
+    # the run's own evaluation counts the same: an episode ending at goal g passed near g, so near
+    # shares bound goal shares, pooled and by seed
+    run_summary = json.loads((tiny_run / "eval.json").read_text())["summary"]
+    assert run_summary["near_radius"] == 2.5 and sum(run_summary["near_shares"]) <= 1.0
+    for near, ended in [(run_summary["near_shares"], run_summary["goal_shares"]),
+                        *zip(run_summary["seed_near_shares"], run_summary["seed_goal_shares"])]:
+        assert all(n >= e for n, e in zip(near, ended)), (near, ended)
+    assert "Episodes whose path passed within 2.5 of each goal" in (tiny_run / "report.md").read_text()
     for bad, message in [(["--physics", "fast"], "point-mass task"), (["--gymnasium"], "not a MuJoCo task"),
                          (["--env", "hopper"], "observation/action sizes")]:
         with pytest.raises(SystemExit) as exc:

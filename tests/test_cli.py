@@ -447,6 +447,7 @@ def test_multigoal_ant_results_and_plot_say_which_goals_were_reached(tmp_path):
     import numpy as np
 
     import envs_mjx
+    from cairl_jax.config import Config
     from experiments import plots
     from tests.test_experts import _goal_demos
 
@@ -455,13 +456,22 @@ def test_multigoal_ant_results_and_plot_say_which_goals_were_reached(tmp_path):
           "x_position": np.zeros((2, 4))}
     demos = _goal_demos([0, 1, 2, 3], "experts")
     args = argparse.Namespace(env="multigoal_ant", physics="fast")
-    result = run._mujoco_results(ev, demos, 1.0, 2, args)
+    # straight paths from the start to these ends, [S, E] x (x, y): within 5 m of E, E, W, none; N, S, S, none
+    ends = np.array([[[30, 0], [27, 0], [-30, 0], [0, 0]], [[0, 30], [0, -30], [0, -30], [0, -20]]], np.float32)
+    ev["positions"] = np.linspace(0.0, 1.0, 31)[None, :, None, None] * ends[:, None]  # [S, L+1, E, 2]
+    near = run._near_goals(ev, Config(env="multigoal_ant"))
+    assert near == {"near_radius": 5.0, "near_shares": [0.25, 0.125, 0.125, 0.25],
+                    "seed_near_shares": [[0.5, 0.25, 0.0, 0.0], [0.0, 0.0, 0.25, 0.5]]}
+    assert run._near_goals({"return": ev["return"]}, Config(env="multigoal_ant")) == {}
+    result = run._mujoco_results(ev, demos, 1.0, 2, args, near)
     goals = result["summary"]["goals"]
     assert goals["goal_shares"] == [0.25, 0.125, 0.125, 0.375] and goals["success"] == 0.875
     assert goals["seed_goal_shares"] == [[0.5, 0.25, 0.0, 0.0], [0.0, 0.0, 0.25, 0.75]]
     assert result["expert"]["goals"]["goal_shares"] == [0.25] * 4
     table = "\n".join(run._goal_lines(result["summary"], result["expert"]))
     assert "| learner | 0.25 / 0.12 / 0.12 / 0.38 | 0.50 / 0.25 / 0.00 / 0.00; 0.00 / 0.00 / 0.25 / 0.75 |" in table
+    assert ("| learner, paths within 5 of a goal | 0.25 / 0.12 / 0.12 / 0.25 | 0.50 / 0.25 / 0.00 / 0.00; "
+            "0.00 / 0.00 / 0.25 / 0.50 |") in table
     assert run._goal_lines({}, {}) == []
     env = envs_mjx.make("multigoal_ant")
     t = np.linspace(0.0, 1.0, 31)[:, None]

@@ -264,13 +264,17 @@ def test_evaluate_cli_scores_a_policy_in_gymnasium_and_refuses_bad_flags(tmp_pat
 def test_closest_goal_distance_and_near_goal_in_closed_form():
     """Two paths of 3 steps against goals (1, 0) and (0, 2): the closest approach to each goal, and
     the goal each path came nearest to where within the radius."""
-    from experiments import evaluate
-
     xy = np.array([[[0.0, 0.0], [0.0, 0.0]], [[0.5, 0.0], [0.0, 1.5]], [[0.9, 0.0], [0.0, 1.5]]])  # [L+1, E, 2]
-    distance = evaluate.closest_goal_distance(xy, np.array([[1.0, 0.0], [0.0, 2.0]]))
+    goals = np.array([[1.0, 0.0], [0.0, 2.0]])
+    distance = common.closest_goal_distance(xy, goals)
     np.testing.assert_allclose(distance, [[0.1, 2.0], [1.0, 0.5]], atol=1e-12)
-    np.testing.assert_array_equal(evaluate.near_goal(distance, 0.6), [0, 1])
-    np.testing.assert_array_equal(evaluate.near_goal(distance, 0.2), [0, -1])
+    np.testing.assert_array_equal(common.near_goal(distance, 0.6), [0, 1])
+    np.testing.assert_array_equal(common.near_goal(distance, 0.2), [0, -1])
+    # two seeds of these paths, the second's episodes swapped; a third column (not x, y) is ignored
+    positions = np.stack([xy, xy[:, ::-1]])
+    positions = np.concatenate([positions, np.full(positions.shape[:-1] + (1,), 9.0)], axis=-1)
+    assert common.near_summary(positions, goals, 0.2) == {
+        "near_radius": 0.2, "near_shares": [0.5, 0.0], "seed_near_shares": [[0.5, 0.0], [0.5, 0.0]]}
 
 
 def test_evaluate_builds_multigoal_ant_in_the_observation_its_policy_was_trained_on(tmp_path, capsys):
