@@ -4,7 +4,7 @@ with uniform random actions a in the same states, and the share of steps where t
 earns more than the random one. A reward that pays one goal's walking only shows one high column.
 
 Usage: python -m docs.probes.ant_reward_by_goal OUT.md LABEL=REWARD.npz ... [--episodes N]
-(default 200 held-out episodes, 50 per goal; demo key 7, not a training run's)
+(default 200 held-out episodes, 50 per goal, from demo key 7; experiments.run draws its demos with key 10000 + seed)
 """
 import argparse
 import datetime
