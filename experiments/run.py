@@ -587,7 +587,7 @@ def _goal_results(ev, demos, wall, seeds, near) -> dict:
                          for s in range(seeds)]}
 
 
-def _mujoco_results(ev, demos, wall, seeds, args, near) -> dict:
+def _mujoco_results(ev, demos, wall, seeds, args, near=None) -> dict:
     """eval.json's numbers. Normalised returns are over the expert's own mean-action return in this
     env (`common.expert_reference_return`), the demos' return only where the expert was not evaluated."""
     import numpy as np
@@ -604,7 +604,8 @@ def _mujoco_results(ev, demos, wall, seeds, args, near) -> dict:
     per_seed = [{"return_mean": float(r.mean()), "return_std": float(r.std()), "length_mean": float(l.mean())}
                 for r, l in zip(ret, length)]
     if "goal_index" in ev:  # multigoal_ant: which goals the policy reaches, pooled and by seed (Fig. 3)
-        summary["goals"] = {**common.multigoal_summary(length, np.asarray(ev["goal_index"]).astype(np.int64)), **near}
+        summary["goals"] = {**common.multigoal_summary(length, np.asarray(ev["goal_index"]).astype(np.int64)),
+                            **(near or {})}
         expert["goals"] = common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None])
     return {"summary": summary, "expert": expert, "train_seconds": wall, "per_seed": per_seed}
 
