@@ -145,6 +145,8 @@ def parse(argv=None):
             if (env.observation_size, env.action_size) != (meta["observation_size"], meta["action_size"]):
                 parser.error(f"--env: {args.env} has observation/action sizes {env.observation_size}/{env.action_size}, "
                              f"the policy {meta['observation_size']}/{meta['action_size']} ({path})")
+    if args.near is None and hasattr(env, "goal_radius"):  # a goal task: "near" defaults to its radius's scale
+        args.near = common.NEAR_GOAL_RADII * env.goal_radius
     if args.out is not None:
         _writable_file(parser, "out", args.out, ".json")
     if args.video is not None:
@@ -208,13 +210,11 @@ def evaluate_mjx(args, physics, modes: list) -> list:
             ev["fell"] = ev["terminated"] * (ev["goal_index"] < 0)
             ev["success"] = (ev["goal_index"] >= 0).astype(np.float32)
             ev["goal_distance"] = common.closest_goal_distance(positions[..., :2], env.goals)  # obs[:2]: the xy
-            near = args.near if args.near is not None else common.NEAR_GOAL_RADII * env.goal_radius
-            ev["near_goal"] = common.near_goal(ev["goal_distance"], near)
-            ev["near_radius"] = np.full(len(ev["success"]), near)
+            ev["near_goal"] = common.near_goal(ev["goal_distance"], args.near)
         else:
             ev["fell"] = ev["terminated"]
         keep = [k for k in ("return", "length", "fell", "x_position", "success", "goal_index", "goal_distance",
-                            "near_goal", "near_radius") if k in ev]
+                            "near_goal") if k in ev]
         out.append({m: {k: ev[k][i * e:(i + 1) * e] for k in keep} for i, m in enumerate(modes)})
     return out
 
@@ -248,7 +248,7 @@ def evaluate_gymnasium(args, path, actions: str) -> dict:
     return gymnasium_v4.run_episodes(args.env, env.unwrapped, step, args.episodes, args.seed, progress)
 
 
-def summarize(ev: dict) -> dict:
+def summarize(ev: dict, near_radius: float | None = None) -> dict:
     import numpy as np
 
     out = {"return_mean": float(np.mean(ev["return"])), "return_std": float(np.std(ev["return"])),
@@ -260,7 +260,7 @@ def summarize(ev: dict) -> dict:
         out["success"] = float(np.mean(ev["success"]))
     if "near_goal" in ev:
         goals = np.shape(ev["goal_distance"])[1]
-        out["near_radius"] = float(ev["near_radius"][0])
+        out["near_radius"] = float(near_radius)
         out["near_shares"] = [float(np.mean(ev["near_goal"] == g)) for g in range(goals)]
     return out
 
@@ -303,7 +303,7 @@ def main(argv=None) -> int:
     rows = []
 
     def add(path, where, actions, ev):
-        rows.append({"policy": path, "where": where, "actions": actions, "summary": summarize(ev),
+        rows.append({"policy": path, "where": where, "actions": actions, "summary": summarize(ev, args.near),
                      "per_episode": {k: np.asarray(v).tolist() for k, v in ev.items()}})
         print(table(rows)[-1], file=sys.stderr, flush=True)
 

@@ -8,6 +8,7 @@ Usage: python -m docs.probes.ant_reward_by_goal OUT.md LABEL=REWARD.npz ... [--e
 """
 import argparse
 import datetime
+import sys
 
 import jax
 import numpy as np
@@ -40,7 +41,7 @@ def main():
         cells = by_goal(cairl_jax.load_reward(path), demos, jax.random.PRNGKey(1))
         lines.append(f"| {label} | " + " | ".join(f"{e:.2f}, {r:.2f}, {w:.2f}" for e, r, w in cells) + " |")
         print(lines[-1], flush=True)
-    head = [f"`python -m docs.probes.ant_reward_by_goal {' '.join(__import__('sys').argv[1:])}` "
+    head = [f"`python -m docs.probes.ant_reward_by_goal {' '.join(sys.argv[1:])}` "
             f"({jax.devices()[0].device_kind}, jax {jax.__version__}, {datetime.date.today().isoformat()}); "
             f"{args.episodes} held-out turned demo episodes, {len(demos.episode_id)} steps.", ""]
     open(args.out, "w").write("\n".join(head + lines) + "\n")
