@@ -136,6 +136,18 @@ def parse(argv=None):
             gymnasium_v4.make(args.env).close()
         except ValueError as e:
             parser.error(f"--gymnasium: {e}")
+    env = _check_sizes(parser, args, metas)
+    if args.near is None and hasattr(env, "goal_radius"):  # a goal task: "near" defaults to its radius's scale
+        args.near = common.NEAR_GOAL_RADII * env.goal_radius
+    if args.out is not None:
+        _writable_file(parser, "out", args.out, ".json")
+    if args.video is not None:
+        _writable_file(parser, "video", args.video, ".gif")
+    return args, metadata
+
+
+def _check_sizes(parser, args, metas):
+    """Builds the env of every setting and refuses a policy whose observation/action sizes differ; the last env."""
     for physics in [p for p in args.physics if p is not None] + (["standard"] if args.gymnasium else []) or [None]:
         try:
             env = make_env(args, physics)
@@ -145,13 +157,7 @@ def parse(argv=None):
             if (env.observation_size, env.action_size) != (meta["observation_size"], meta["action_size"]):
                 parser.error(f"--env: {args.env} has observation/action sizes {env.observation_size}/{env.action_size}, "
                              f"the policy {meta['observation_size']}/{meta['action_size']} ({path})")
-    if args.near is None and hasattr(env, "goal_radius"):  # a goal task: "near" defaults to its radius's scale
-        args.near = common.NEAR_GOAL_RADII * env.goal_radius
-    if args.out is not None:
-        _writable_file(parser, "out", args.out, ".json")
-    if args.video is not None:
-        _writable_file(parser, "video", args.video, ".gif")
-    return args, metadata
+    return env
 
 
 def _task_params(parser, args, trained: dict) -> dict:
