@@ -105,12 +105,13 @@ def learning_curves(metrics: dict, path: str, keys=("episode_return", "episode_l
     _save(fig, path)
 
 
-def curves_against_steps(curves: dict, path: str, ylabel: str, title: str):
-    """curves: label -> (env steps [N], values [N]). One panel, one labelled line per curve."""
+def curves_against_steps(curves: dict, path: str, ylabel: str, title: str, xlabel: str = "env steps"):
+    """curves: label -> (x [N], values [N]), x env steps unless `xlabel` says otherwise. One panel, one
+    labelled line per curve."""
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
     for label, (x, y) in curves.items():
         ax.plot(np.asarray(x), np.asarray(y, np.float64), lw=1.3, marker=".", label=label)
-    ax.set_xlabel("env steps")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.legend(fontsize=8)
