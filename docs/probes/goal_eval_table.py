@@ -10,18 +10,23 @@ import sys
 
 import numpy as np
 
+from experiments import common
+
 
 def pooled_rows(rows):
-    """rows: one evaluate row per seed (same way of acting) -> the table's cells, pooled over seeds."""
+    """rows: one evaluate row per seed (same way of acting) -> the table's cells, pooled over seeds (goal
+    shares by `common.multigoal_summary`, as experiments.run reports them)."""
     per = [r["per_episode"] for r in rows]
-    cat = lambda k: np.concatenate([np.asarray(p[k], np.float64) for p in per])
-    goal, near = cat("goal_index"), cat("near_goal")
+    stack = lambda k: np.stack([np.asarray(p[k], np.float64) for p in per])  # [S, E]
+    goal, near = stack("goal_index").astype(np.int64), stack("near_goal")
     num_goals = len(per[0]["goal_distance"][0])
-    shares = lambda a: " ".join(f"{np.mean(a == g):.3f}" for g in range(num_goals))
-    all_goals = sum(all(np.any(np.asarray(p["goal_index"]) == g) for g in range(num_goals)) for p in per)
-    fell_not_goal = np.mean(cat("fell") * (goal < 0))
-    return [f"{cat('return').mean():.1f}", f"{cat('length').mean():.0f}", f"{fell_not_goal:.2f}",
-            f"{np.mean(goal >= 0):.3f}", shares(goal), f"{np.mean(near >= 0):.2f}; {shares(near)}",
+    goals = common.multigoal_summary(stack("length"), goal, num_goals)
+    shares = lambda values: " ".join(f"{x:.3f}" for x in values)
+    all_goals = sum(min(seed) > 0 for seed in goals["seed_goal_shares"])
+    fell_not_goal = np.mean(stack("fell") * (goal < 0))
+    return [f"{stack('return').mean():.1f}", f"{goals['episode_length_mean']:.0f}", f"{fell_not_goal:.2f}",
+            f"{goals['success']:.3f}", shares(goals["goal_shares"]),
+            f"{np.mean(near >= 0):.2f}; {shares(np.mean(near == g) for g in range(num_goals))}",
             f"{all_goals} of {len(per)}"]
 
 
@@ -45,4 +50,6 @@ def main(out, runs):
 
 
 if __name__ == "__main__":
+    if len(sys.argv) < 3 or any("=" not in a for a in sys.argv[2:]):
+        sys.exit(__doc__)
     main(sys.argv[1], [tuple(a.split("=", 1)) for a in sys.argv[2:]])
