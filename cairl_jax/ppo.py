@@ -83,7 +83,8 @@ def minibatch_epochs(loss_fn, opt: optax.GradientTransformation, params, opt_sta
                      num_epochs: int, num_minibatches: int):
     """`num_epochs` passes over a random permutation of `rows` (pytree of [N]) in `num_minibatches`
     equal minibatches of `minibatch_size` rows (the remainder of N is dropped that epoch).
-    Returns (params, opt_state, metrics)."""
+    Returns (params, opt_state, metrics): the loss's metrics averaged over the steps, and
+    `grad_steps`, the number of optimiser steps taken (num_epochs * num_minibatches)."""
     n = jax.tree_util.tree_leaves(rows)[0].shape[0]
     mb = minibatch_size(n, num_minibatches)
 
@@ -99,4 +100,5 @@ def minibatch_epochs(loss_fn, opt: optax.GradientTransformation, params, opt_sta
         return jax.lax.scan(sgd_step, carry, shuffled)
 
     (params, opt_state), metrics = jax.lax.scan(epoch, (params, opt_state), jax.random.split(key, num_epochs))
-    return params, opt_state, jax.tree_util.tree_map(jnp.mean, metrics)
+    steps = jax.tree_util.tree_leaves(metrics)[0].size  # one stacked row per step the scans ran
+    return params, opt_state, {**jax.tree_util.tree_map(jnp.mean, metrics), "grad_steps": jnp.float32(steps)}

@@ -23,6 +23,7 @@ from cairl_jax.config import Config, HParams
 from cairl_jax.demos import Demos, bound_actions, collect_demos, collect_multigoal_demos, episode_stats, load_demos, save_demos
 from cairl_jax.methods import resolve as resolve_method
 from cairl_jax.train import make_trainer
+from experiments import flags
 
 # Table 3 (alpha) and our budgets. "demos": expert episodes; "source": the task the expert acted in
 # (the transfer tasks learn in the target env from the source env's demos, App. C.2).
@@ -33,9 +34,14 @@ from cairl_jax.train import make_trainer
 # MuJoCo experts act at the tanh bounds, where the learner's log pi(a_E|s) swamps Eq. 7 (method_notes.md).
 # "activation_coef": HParams.activation_coef, the L2 on r_theta's pre-softplus output that keeps the softplus
 # unit alive on MuJoCo tasks (without it, half the slope_hopper seeds lost their reward: method_notes.md).
-_GOAL = dict(policy="gmm", num_envs=64, unroll_length=32, demos=500, algo="cairl", demo_action_bound=1.0,
+# The update's shape (UPDATE_SHAPE): ppo_epochs x ppo_minibatches PPO gradient steps per rollout of
+# num_envs x unroll_length steps; disc_steps discriminator steps of disc_minibatch rows of each side.
+# The discriminators draw from disc_rollouts rollouts (Config.disc_rollouts).
+UPDATE_SHAPE = ("ppo_epochs", "ppo_minibatches", "disc_steps", "disc_minibatch", "disc_rollouts")
+_SHAPE = dict(ppo_epochs=3, ppo_minibatches=5, disc_steps=15, disc_minibatch=512, disc_rollouts=1)
+_GOAL = dict(_SHAPE, policy="gmm", num_envs=64, unroll_length=32, demos=500, algo="cairl", demo_action_bound=1.0,
              activation_coef=0.0)
-_LOCO = dict(policy="gaussian", num_envs=512, unroll_length=32, iterations=300, demos=100, algo="cairl_softplus",
+_LOCO = dict(_SHAPE, policy="gaussian", num_envs=512, unroll_length=32, iterations=300, demos=100, algo="cairl_softplus",
              demo_action_bound=0.97, activation_coef=1e-4)
 ENV_DEFAULTS = {
     "multigoal": dict(_GOAL, alpha=1.0, iterations=150, source="multigoal"),
@@ -181,7 +187,9 @@ def task_params(parser, args) -> dict:
 def add_training_flags(parser, transfer_params: bool = True) -> None:
     """The task parameters and the PPO / CAIRL-target choices of `Config` shared by run, sweep and
     table2: --theta and --k (unless not `transfer_params`), --env-param, --advantage-norm,
-    --value-clip, --target-potential, --timeouts-as-terminals, --obs-norm, --bc-warm-start."""
+    --value-clip, --target-potential, --timeouts-as-terminals, --obs-norm, --bc-warm-start, and the
+    update's shape (UPDATE_SHAPE: --ppo-epochs, --ppo-minibatches, --disc-steps, --disc-minibatch,
+    --disc-rollouts; default None, the task's: `ppo_config_fields`)."""
     from cairl_jax.config import ADVANTAGE_NORMS, OBS_NORMS, TARGET_POTENTIALS
 
     if transfer_params:
@@ -210,6 +218,8 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
                              "iteration (not in the paper; default 0: none). The policy, its observation "
                              "normaliser and the envs carry on from them; they run inside the state's init, "
                              "before the progress bar starts")
+    for field in UPDATE_SHAPE:
+        flags.add(parser, field, None, "per task, " + task_default_text(field))
     parser.add_argument("--env-param", action="append", default=None, metavar="NAME=VALUE",
                         help="a task parameter of envs_mjx.make, repeatable, e.g. episode_length=100, "
                              "goal_radius=2, walls=false (the multi-goal tasks), observation=full "
@@ -225,18 +235,31 @@ def changed_training_flags(args) -> list:
     changed = []
     for action in defaults._actions:
         name = action.dest
-        if name in ("env_param", "help") or getattr(args, name, action.default) == action.default:
+        if name in ("env_param", "help") or name in UPDATE_SHAPE or getattr(args, name, action.default) == action.default:
             continue
         flag = action.option_strings[0]
         changed.append(flag if action.nargs == 0 else f"{flag} {getattr(args, name)}")
     return changed
 
 
-def ppo_config_fields(args) -> dict:
-    """The `Config` fields that `add_training_flags`' PPO / CAIRL flags set."""
-    return {"advantage_norm": args.advantage_norm, "value_clip": bool(args.value_clip),
+def ppo_config_fields(args, env: str) -> dict:
+    """The `Config` fields that `add_training_flags`' PPO / CAIRL flags set; the update shape
+    (UPDATE_SHAPE) where a flag was not given is task `env`'s default."""
+    defaults = env_defaults(env)
+    shape = {f: defaults[f] if getattr(args, f, None) is None else getattr(args, f) for f in UPDATE_SHAPE}
+    return {**shape, "advantage_norm": args.advantage_norm, "value_clip": bool(args.value_clip),
             "target_potential": args.target_potential, "timeouts_as_terminals": bool(args.timeouts_as_terminals),
             "obs_norm": args.obs_norm, "bc_warm_start": args.bc_warm_start}
+
+
+def task_default_text(field: str) -> str:
+    """The per-task defaults of an ENV_DEFAULTS field for --help, grouped by value: "64: multigoal, hopper; 512: ant"."""
+    groups = {}
+    for env, d in ENV_DEFAULTS.items():
+        groups.setdefault(d[field], []).append(env)
+    if len(groups) == 1:
+        return str(next(iter(groups)))
+    return "; ".join(f"{v}: {', '.join(envs)}" for v, envs in groups.items())
 
 
 # Where each shipped expert's evaluation lives: `python -m experiments.evaluate experts/<task>.npz --physics

@@ -19,6 +19,12 @@ SPECS = {
     "iterations": (dict(type=int), "training iterations"),
     "num_envs": (dict(type=int), "parallel envs per seed"),
     "unroll_length": (dict(type=int), "steps per env per iteration (num_envs x unroll_length env steps each)"),
+    "ppo_epochs": (dict(type=int), "PPO passes over each rollout"),
+    "ppo_minibatches": (dict(type=int), "PPO minibatches per pass (ppo_epochs x ppo_minibatches gradient steps per iteration)"),
+    "disc_steps": (dict(type=int), "gradient steps per discriminator per iteration"),
+    "disc_minibatch": (dict(type=int), "rows from each of the policy and expert batches per discriminator step"),
+    "disc_rollouts": (dict(type=int, metavar="K"), "the discriminators draw policy rows from this rollout and the "
+                                                   "K-1 before it (Table 3's 'discriminator rollouts' read as a replay)"),
     "eval_episodes": (dict(type=int), "evaluation episodes per seed"),
     "chunk": (dict(type=int), "iterations per jitted chunk between progress updates"),
     "physics": (dict(metavar="PRESET"), "MuJoCo tasks: the simulation preset, 'fast' (brax's MJX models) or "

@@ -12,14 +12,16 @@ import os
 import platform
 import sys
 
+from experiments import common
+
 # The oracle cell: PPO on the task's own reward (which no imitation method sees) at the grid's budget
 # and PPO settings, the reward scaled by 0.1 as the shipped experts were trained (experiments.expert).
 ORACLE = "oracle"
 ORACLE_FLAGS = ("--algo", "cairl_jax.methods:ENV_REWARD", "--alpha", "0.1")
 
 # Flags of a grid command passed through unchanged to every run when given.
-PASSED_FLAGS = ("iterations", "num_envs", "unroll_length", "demo_action_bound", "activation_coef", "physics",
-                "demo_actions")
+PASSED_FLAGS = ("iterations", "num_envs", "unroll_length", *common.UPDATE_SHAPE, "demo_action_bound", "activation_coef",
+                "physics", "demo_actions")
 
 
 def add_flags(p, *, envs, envs_default: str, algos_default: str, seeds_default: int) -> None:
@@ -37,6 +39,8 @@ def add_flags(p, *, envs, envs_default: str, algos_default: str, seeds_default: 
     flags.add(p, "iterations", None, "the env's, see README", what="iterations per run")
     flags.add(p, "num_envs", None, "the env's")
     flags.add(p, "unroll_length", None, "the env's")
+    for field in common.UPDATE_SHAPE:
+        flags.add(p, field, None, "per task, " + common.task_default_text(field))
     p.add_argument("--demo-action-bound", type=common.finite_float, default=None, metavar="B",
                    help="passed to every run: clip expert actions to [-B, B] (default: the run's, 0.97 on MuJoCo tasks)")
     p.add_argument("--activation-coef", type=common.finite_float, default=None,
@@ -65,7 +69,7 @@ def check_flags(p, args, *, envs, expert_of) -> None:
     bad = [a for a in args.algos if a not in METHODS and a != ORACLE]
     if bad or not args.algos:
         p.error(f"--algos: unknown {bad}; valid: {', '.join(METHODS)}, {ORACLE}")
-    for flag in ("seeds", "eval_episodes", "iterations", "num_envs", "unroll_length"):
+    for flag in ("seeds", "eval_episodes", "iterations", "num_envs", "unroll_length", *common.UPDATE_SHAPE):
         v = getattr(args, flag)
         if v is not None and v < 1:
             p.error(f"--{flag.replace('_', '-')} must be >= 1, got {v}")

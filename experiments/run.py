@@ -70,12 +70,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "package.module:name of a cairl_jax.methods.Method, e.g. examples.lsgail:LS_GAIL")
     flags.add(p, "seeds", 1)
     flags.add(p, "seed", 0)
-    flags.add(p, "iterations", None, "per env, see README")
-    flags.add(p, "num_envs", None, "64 for goal tasks, 512 for MuJoCo tasks")
-    flags.add(p, "unroll_length", None, "32")
-    p.add_argument("--disc-rollouts", type=int, default=1, metavar="K",
-                   help="the discriminators draw policy rows from this rollout and the K-1 before it (Table 3's "
-                        "'discriminator rollouts' read as a replay; default 1: this rollout only)")
+    for field in ("iterations", "num_envs", "unroll_length"):
+        flags.add(p, field, None, "per task, " + common.task_default_text(field))
     p.add_argument("--alpha", type=common.finite_float, default=None, help="temperature alpha (default: per env, Table 3)")
     p.add_argument("--policy-lr", type=common.finite_float, default=1e-4, help="policy/value learning rate (default 1e-4)")
     p.add_argument("--disc-lr", type=common.finite_float, default=4e-4, help="discriminator learning rate (default 4e-4)")
@@ -126,9 +122,10 @@ def _add_demo_flags(p) -> None:
 
 # Flags recorded in config.json["args"]; with --resume a given flag must equal its saved value.
 RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_length", "alpha", "policy_lr",
-            "disc_lr", "gp_coef", "shaping_coef", "activation_coef", "disc_rollouts", "demos", "demos_file",
+            "disc_lr", "gp_coef", "shaping_coef", "activation_coef", "demos", "demos_file",
             "demo_actions", "keep_falls", "physics", "demo_action_bound",
             "advantage_norm", "value_clip", "target_potential", "timeouts_as_terminals", "obs_norm", "bc_warm_start", "env_param",
+            "ppo_epochs", "ppo_minibatches", "disc_steps", "disc_minibatch", "disc_rollouts",
             "theta", "k", "eval_episodes", "chunk", "checkpoint_every",
             "no_plots", "video", "time_budget")
 # ... of which these may differ under --force: they change neither the state nor the iterations done so far.
@@ -192,7 +189,8 @@ STATE_ARGS = ("env", "algo", "seeds", "seed", "num_envs", "unroll_length", "demo
 LEGACY_ARGS = {"demo_action_bound": 1.0, "activation_coef": 0.0, "demo_actions": "sample", "keep_falls": True,
                "physics": None, "advantage_norm": "batch", "value_clip": False, "target_potential": "update",
                "timeouts_as_terminals": False, "obs_norm": "policy", "bc_warm_start": 0,
-               "env_param": None, "theta": None, "k": None}
+               "env_param": None, "theta": None, "k": None,
+               "ppo_epochs": 3, "ppo_minibatches": 5, "disc_steps": 15, "disc_minibatch": 512}
 
 
 def _check_checkpoint_belongs(parser, ckpt_dir, saved):
@@ -231,7 +229,8 @@ def parse(argv=None):
     goal_task = args.env in common.GOAL_TASKS
     if args.resume is None and args.demos_file is not None and args.demos is not None:
         parser.error("--demos and --demos-file exclude each other (the file's episodes are all used)")
-    for flag in ("iterations", "alpha", "demos", "num_envs", "unroll_length", "demo_action_bound", "activation_coef"):
+    for flag in ("iterations", "alpha", "demos", "num_envs", "unroll_length", "demo_action_bound", "activation_coef",
+                 *common.UPDATE_SHAPE):
         if getattr(args, flag) is None:
             setattr(args, flag, defaults[flag])
     if args.eval_episodes is None:
@@ -248,8 +247,8 @@ def parse(argv=None):
     _check_ranges(parser, args)
     args.task_params = common.task_params(parser, args)
     config = Config(env=args.env, algo=args.algo, num_envs=args.num_envs, unroll_length=args.unroll_length,
-                    num_iterations=args.iterations, policy=defaults["policy"], disc_rollouts=args.disc_rollouts,
-                    **common.ppo_config_fields(args),
+                    num_iterations=args.iterations, policy=defaults["policy"],
+                    **common.ppo_config_fields(args, args.env),
                     env_params=tuple({**common.env_params(args.env, args.physics), **args.task_params}.items()))
     try:
         config.validate()
@@ -290,7 +289,7 @@ def _check_env_and_algo(parser, args) -> None:
 def _check_ranges(parser, args) -> None:
     """Every numeric flag inside its range (exit 2 naming the flag)."""
     for flag in ("seeds", "iterations", "num_envs", "unroll_length", "demos", "eval_episodes", "chunk",
-                 "checkpoint_every", "disc_rollouts"):
+                 "checkpoint_every", *common.UPDATE_SHAPE):
         if getattr(args, flag) < 1:
             parser.error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
     if not 0 < args.demo_action_bound <= 1:

@@ -78,7 +78,8 @@ def parse(argv=None):
     for flag in ("iterations", "num_envs", "unroll_length"):
         if getattr(args, flag) is None:
             setattr(args, flag, defaults[flag])
-    for flag in ("seeds", "eval_episodes", "iterations", "num_envs", "unroll_length", "chunk"):
+    shape = [f for f in common.UPDATE_SHAPE if getattr(args, f) is not None]
+    for flag in ("seeds", "eval_episodes", "iterations", "num_envs", "unroll_length", "chunk", *shape):
         if getattr(args, flag) < 1:
             p.error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
     args.field, args.values, args.label = None, [None], None
@@ -181,7 +182,7 @@ def main(argv=None) -> int:
     expert_summary, reference = _expert_summary(args, demos)
     out = {"env": args.env, "iterations": args.iterations, "num_envs": args.num_envs, "unroll_length": args.unroll_length,
            "seeds": args.seeds, "field": args.label, "physics": args.physics, "env_params": args.task_params,
-           **common.ppo_config_fields(args),
+           **common.ppo_config_fields(args, args.env),
            "values": args.values, "expert": expert_summary, "results": {}}
     shard = None if args.shard == "none" else args.shard
     mesh = None
@@ -194,7 +195,7 @@ def main(argv=None) -> int:
             return 2
     for algo in args.algo:
         config = Config(env=args.env, algo=algo, num_iterations=args.iterations, policy=defaults["policy"],
-                        num_envs=args.num_envs, unroll_length=args.unroll_length, **common.ppo_config_fields(args),
+                        num_envs=args.num_envs, unroll_length=args.unroll_length, **common.ppo_config_fields(args, args.env),
                         env_params=tuple({**common.env_params(args.env, args.physics), **args.task_params}.items()),
                         vary_task_param=args.field == "task_param")
         # the training loop of experiments.run: jitted chunks of --chunk iterations with a progress line

@@ -71,7 +71,7 @@ def parse(argv=None):
     for flag in ("seeds", "eval_episodes"):
         if getattr(args, flag) < 1:
             p.error(f"--{flag.replace('_', '-')} must be >= 1")
-    for flag in ("iterations", "num_envs", "unroll_length"):
+    for flag in ("iterations", "num_envs", "unroll_length", *common.UPDATE_SHAPE):
         if getattr(args, flag) is not None and getattr(args, flag) < 1:
             p.error(f"--{flag.replace('_', '-')} must be >= 1")
     if args.tag is not None and not args.tag.replace("_", "").replace("-", "").isalnum():
@@ -136,7 +136,7 @@ def main(argv=None) -> int:
     for row in args.methods:
         algo = ROWS[row]
         config = Config(env=ENV, algo=algo, num_iterations=iterations, policy=defaults["policy"], num_envs=num_envs,
-                        unroll_length=unroll, env_params=tuple(args.task_params.items()), **common.ppo_config_fields(args))
+                        unroll_length=unroll, env_params=tuple(args.task_params.items()), **common.ppo_config_fields(args, ENV))
         hp = common.default_hparams(ENV)
         lengths = []
         trainer, states, wall = common.train_seeds(
@@ -157,7 +157,7 @@ def main(argv=None) -> int:
                    f"{os.cpu_count()} cores, jax {jax.__version__}",
         "seeds": args.seeds, "iterations": iterations, "eval_episodes_per_seed": args.eval_episodes,
         "num_envs": num_envs, "unroll_length": unroll, "env_params": args.task_params,
-        **common.ppo_config_fields(args), "train_seconds": timings,
+        **common.ppo_config_fields(args, ENV), "train_seconds": timings,
     }
     stem = "table2" if args.tag is None else f"table2_{args.tag}"
     common.write_json(os.path.join(args.out, f"{stem}.json"), {"meta": meta, "rows": rows, "paper": PAPER})

@@ -243,6 +243,32 @@ def test_demo_action_bound_defaults_per_task_and_is_recorded(tmp_path):
     assert "demo_action_bound" in run.RUN_ARGS
 
 
+def test_training_shape_defaults_per_task_are_what_help_says_and_reach_the_config(tmp_path):
+    """--iterations, --num-envs, --unroll-length and the update's shape (PPO epochs x minibatches, the
+    discriminators' steps, minibatch and rollouts): each task's default from ENV_DEFAULTS, printed by
+    --help, in the Config and in config.json's args (so a resume keeps them when a default changes);
+    a flag overrides it; runs made before these flags existed resume with the shape they had."""
+    from experiments import common
+
+    fields = ("iterations", "num_envs", "unroll_length", *common.UPDATE_SHAPE)
+    helps = {a.dest: a.help for a in run.build_parser()._actions}
+    for field in fields:
+        assert "per task, " + common.task_default_text(field) in helps[field], field
+    for env in common.ENV_DEFAULTS:
+        args, config, _, _ = run.parse(["--env", env, "--out", str(tmp_path)])
+        d = common.env_defaults(env)
+        assert {f: getattr(args, f) for f in fields} == {f: d[f] for f in fields}, env
+        assert config.num_iterations == d["iterations"]
+        assert {f: getattr(config, f) for f in fields[1:]} == {f: d[f] for f in fields[1:]}, env
+    args, config, _, _ = run.parse(["--env", "hopper", "--ppo-epochs", "2", "--ppo-minibatches", "3", "--disc-steps", "4",
+                                    "--disc-minibatch", "5", "--disc-rollouts", "2", "--out", str(tmp_path)])
+    assert (config.ppo_epochs, config.ppo_minibatches, config.disc_steps, config.disc_minibatch,
+            config.disc_rollouts) == (2, 3, 4, 5, 2)
+    assert set(common.UPDATE_SHAPE) <= set(run.RUN_ARGS)
+    assert {f: run.LEGACY_ARGS[f] for f in common.UPDATE_SHAPE[:4]} == dict(
+        ppo_epochs=3, ppo_minibatches=5, disc_steps=15, disc_minibatch=512)
+
+
 def test_activation_coef_defaults_per_task_and_reaches_hparams(tmp_path):
     """1e-4 on MuJoCo tasks (keeps the softplus r_theta alive), 0 on goal tasks (Table 2 as measured)."""
     args, _, hp, _ = run.parse(["--env", "slope_hopper", "--out", str(tmp_path)])

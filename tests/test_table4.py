@@ -166,3 +166,21 @@ def test_a_cells_curve_is_against_env_steps_of_one_seed_and_wall_time(fake_run, 
     assert curve["return"].tolist() == [[10.0, 10.0], [30.0, 30.0]]
     assert curve["env_steps"].tolist() == [32.0, 64.0] and curve["wall_s"].tolist() == [1.5, 3.0]
     assert (tmp_path / "out" / "table4_curves.png").stat().st_size > 1000
+
+
+def test_the_update_shape_flags_reach_every_cells_config(fake_run, tmp_path):
+    """--ppo-epochs and the other shape flags are passed to each cell's run, whose Config takes them;
+    left out, each cell trains at its task's default."""
+    argv = ["--envs", "hopper", "--algos", "gail", "--demos", "4", "--seeds", "1", "--iterations", "2",
+            "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]
+    assert table4.main(argv + ["--ppo-epochs", "2", "--ppo-minibatches", "4", "--disc-rollouts", "2"]) == 0
+    cell = fake_run[-1]
+    cell[cell.index("--name") + 1] = "parsed"  # the fake run made the cell's folder
+    config = run.parse(cell)[1]
+    assert (config.ppo_epochs, config.ppo_minibatches, config.disc_rollouts) == (2, 4, 2)
+    shutil.rmtree(tmp_path / "out")
+    assert table4.main(argv) == 0 and len(fake_run) == 2
+    cell = fake_run[-1]
+    cell[cell.index("--name") + 1] = "parsed"
+    d = common.env_defaults("hopper")
+    assert "--ppo-epochs" not in cell and run.parse(cell)[1].ppo_epochs == d["ppo_epochs"]

@@ -160,16 +160,22 @@ def test_bc_warm_start_is_the_bc_methods_iterations_on_the_policy_only(tiny_conf
 
 def test_per_minibatch_advantages_and_value_clip_change_only_what_they_should(tiny_config, expert):
     """advantage_norm="minibatch" standardises each PPO minibatch's advantages: with one minibatch per
-    epoch that is the whole batch, so it equals "batch"; with two it does not. value_clip at one epoch
+    epoch that is the whole batch, so it equals "batch"; with two it does not; `ppo/grad_steps` counts
+    the steps each shape took. value_clip at one epoch
     and one minibatch cannot bind (V = V_old at the only step), so it equals the plain loss too."""
     import dataclasses
 
     hp = HParams().as_arrays()
     state = make_trainer(tiny_config, envs_mjx.make("multigoal"), CAIRL).init(jax.random.PRNGKey(0), hp, expert)
 
+    grad_steps = {}
+
     def params_after(**fields):
-        trainer = make_trainer(dataclasses.replace(tiny_config, **fields), envs_mjx.make("multigoal"), CAIRL)
-        return jax.jit(trainer.step)(state, hp, expert)[0].params
+        config = dataclasses.replace(tiny_config, **fields)
+        new_state, metrics = jax.jit(make_trainer(config, envs_mjx.make("multigoal"), CAIRL).step)(state, hp, expert)
+        grad_steps[config.ppo_epochs, config.ppo_minibatches] = float(metrics["ppo/grad_steps"])
+        assert float(metrics["est/state/grad_steps"]) == float(metrics["est/reward/grad_steps"]) == config.disc_steps
+        return new_state.params
 
     one = dict(ppo_minibatches=1, ppo_epochs=1)
     plain_one = params_after(**one)
@@ -179,6 +185,8 @@ def test_per_minibatch_advantages_and_value_clip_change_only_what_they_should(ti
     gap = max(float(jnp.max(jnp.abs(a - b))) for a, b in zip(jax.tree_util.tree_leaves(two_batch),
                                                              jax.tree_util.tree_leaves(two_minibatch)))
     assert gap > 1e-6
+    # the update's shape is what the step runs: epochs x minibatches PPO steps, disc_steps per discriminator
+    assert grad_steps == {(1, 1): 1.0, (tiny_config.ppo_epochs, 2): 2.0 * tiny_config.ppo_epochs}
     with pytest.raises(ValueError, match="advantage_norm"):
         make_trainer(Config(advantage_norm="rollout"), envs_mjx.make("multigoal"), CAIRL)
     with pytest.raises(ValueError, match="target_potential"):

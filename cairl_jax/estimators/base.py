@@ -95,7 +95,8 @@ def discriminator(parts: Discriminator, optimizer: optax.GradientTransformation,
     loss(params) = data_loss(logits(expert), logits(policy)) + sum_k reg_k(params, expert, policy, key).
 
     Metrics: `loss` (the data loss), `reg`, `expert_acc` / `policy_acc` (logit > 0 / < 0), the mean logits
-    `expert_logit` / `policy_logit`, and the logit extras' means `expert_<name>` / `policy_<name>`.
+    `expert_logit` / `policy_logit`, the logit extras' means `expert_<name>` / `policy_<name>`, and
+    `grad_steps`, the optimiser steps taken (num_steps).
     """
     p = parts
 
@@ -113,14 +114,8 @@ def discriminator(parts: Discriminator, optimizer: optax.GradientTransformation,
         data_loss = p.data_loss(le, lp, expert.extras.get("weight"), policy.extras.get("weight"))
         keys = jax.random.split(key, max(len(p.regularisers), 1))
         reg = sum((r(params, expert, policy, k) for r, k in zip(p.regularisers, keys)), jnp.zeros(()))
-        metrics = {
-            "loss": data_loss,
-            "reg": reg,
-            "expert_acc": jnp.mean(le > 0),
-            "policy_acc": jnp.mean(lp < 0),
-            "expert_logit": jnp.mean(le),
-            "policy_logit": jnp.mean(lp),
-        }
+        metrics = {"loss": data_loss, "reg": reg, "expert_acc": jnp.mean(le > 0), "policy_acc": jnp.mean(lp < 0),
+                   "expert_logit": jnp.mean(le), "policy_logit": jnp.mean(lp)}
         metrics.update({f"expert_{k}": jnp.mean(v) for k, v in e_extras.items()})
         metrics.update({f"policy_{k}": jnp.mean(v) for k, v in p_extras.items()})
         return data_loss + reg, metrics
@@ -139,7 +134,9 @@ def discriminator(parts: Discriminator, optimizer: optax.GradientTransformation,
             return (optax.apply_updates(params, updates), opt_state), metrics
 
         (params, opt_state), metrics = jax.lax.scan(step, tuple(state), jax.random.split(key, num_steps))
-        return DiscriminatorState(params, opt_state), jax.tree_util.tree_map(jnp.mean, metrics)
+        steps = jax.tree_util.tree_leaves(metrics)[0].size  # one stacked row per step the scan ran
+        return DiscriminatorState(params, opt_state), {**jax.tree_util.tree_map(jnp.mean, metrics),
+                                                       "grad_steps": jnp.float32(steps)}
 
     def reward_fn(state, batch):
         return p.reward(state.params, batch)
