@@ -589,10 +589,16 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
     return trainer, states, time.perf_counter() - t0
 
 
+def seed_evaluator(trainer):
+    """evaluate(states, key, episodes) -> evaluation episodes for each seed of `states` (leading [S]
+    axis): dict of numpy arrays with a leading [S] axis. Compiled once per episode count."""
+    run = jax.jit(jax.vmap(trainer.evaluate, in_axes=(0, None, None)), static_argnums=2)
+    return lambda states, key, episodes: jax.device_get(run(states, key, episodes))
+
+
 def evaluate_seeds(trainer, states, key, episodes: int):
     """Evaluation episodes for each seed: dict of numpy arrays with a leading [S] axis."""
-    ev = jax.jit(jax.vmap(trainer.evaluate, in_axes=(0, None, None)), static_argnums=2)(states, key, episodes)
-    return jax.device_get(ev)
+    return seed_evaluator(trainer)(states, key, episodes)
 
 
 NEAR_GOAL_RADII = 5.0  # "near a goal": within this many goal radii (5 m on multigoal_ant)

@@ -40,7 +40,7 @@ from cairl_jax.methods import METHODS
 from cairl_jax.methods import resolve as resolve_algo
 
 import envs_mjx
-from experiments import common, flags
+from experiments import common, flags, scoring
 from experiments.rundir import RunDirectory, partial_dir
 
 CHOICE_ENVS = tuple(common.ENV_DEFAULTS)
@@ -83,6 +83,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_demo_flags(p)
     common.add_training_flags(p)
     flags.add(p, "eval_episodes", None, "500 goal tasks, 20 MuJoCo tasks")
+    p.add_argument("--eval-every", type=int, default=0, metavar="N",
+                   help="also evaluate the mean-action policy (--eval-episodes episodes a seed) at the first chunk "
+                        "boundary past every N iterations, into evals.jsonl; eval.json's last_quarter then says how "
+                        "low it went in the last quarter of training (default 0: only the final evaluation)")
     p.add_argument("--video", action="store_true",
                    help="MuJoCo tasks: also write policy.gif, an animation of one episode of the final policy")
     p.add_argument("--time-budget", type=common.finite_float, default=None, metavar="SECONDS",
@@ -126,10 +130,10 @@ RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_le
             "demo_actions", "keep_falls", "physics", "demo_action_bound",
             "advantage_norm", "value_clip", "target_potential", "timeouts_as_terminals", "obs_norm", "bc_warm_start", "env_param",
             "ppo_epochs", "ppo_minibatches", "disc_steps", "disc_minibatch", "disc_rollouts",
-            "theta", "k", "eval_episodes", "chunk", "checkpoint_every",
+            "theta", "k", "eval_episodes", "eval_every", "chunk", "checkpoint_every",
             "no_plots", "video", "time_budget")
 # ... of which these may differ under --force: they change neither the state nor the iterations done so far.
-SAFE_OVERRIDES = ("iterations", "eval_episodes", "checkpoint_every", "no_plots", "video", "time_budget")
+SAFE_OVERRIDES = ("iterations", "eval_episodes", "eval_every", "checkpoint_every", "no_plots", "video", "time_budget")
 
 
 def _explicit_flags(argv) -> dict:
@@ -190,7 +194,7 @@ LEGACY_ARGS = {"demo_action_bound": 1.0, "activation_coef": 0.0, "demo_actions":
                "physics": None, "advantage_norm": "batch", "value_clip": False, "target_potential": "update",
                "timeouts_as_terminals": False, "obs_norm": "policy", "bc_warm_start": 0,
                "env_param": None, "theta": None, "k": None,
-               "ppo_epochs": 3, "ppo_minibatches": 5, "disc_steps": 15, "disc_minibatch": 512}
+               "ppo_epochs": 3, "ppo_minibatches": 5, "disc_steps": 15, "disc_minibatch": 512, "eval_every": 0}
 
 
 def _check_checkpoint_belongs(parser, ckpt_dir, saved):
@@ -294,6 +298,8 @@ def _check_ranges(parser, args) -> None:
             parser.error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
     if not 0 < args.demo_action_bound <= 1:
         parser.error(f"--demo-action-bound must be in (0, 1], got {args.demo_action_bound}")
+    if args.eval_every < 0:
+        parser.error(f"--eval-every must be >= 0 iterations, got {args.eval_every}")
     if args.time_budget is not None and not args.time_budget > 0:
         parser.error(f"--time-budget must be > 0 seconds, got {args.time_budget}")
     for flag in ("alpha", "policy_lr", "disc_lr"):
@@ -413,19 +419,25 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     rd.open_store(create=not rd.resuming)
     if expert is None:
         expert, demos = common.interruptibly(_make_expert, args, cancelled=rd.cancelled)
-    trainer, states, wall = _train(args, config, hparams, expert, rd, {"run_config": run_config}, states, start)
+    # built once: the training, the evaluations during it and the final one share them
+    functions = common.make_seed_functions(config, args.seeds, args.seed)
+    trainer, evaluate = functions[0], common.seed_evaluator(functions[0])
+    states, wall = _train(args, config, hparams, expert, rd, {"run_config": run_config}, states, start, functions,
+                          evaluate)
     code = rd.stopped_early()
     if code is not None:
         return code
     rd.restore_signals()
     history = _read_history(rd.path("metrics.jsonl"))
     _write_csv(rd.path("metrics.csv"), history)
-    ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000 + args.seed), args.eval_episodes)
+    ev = evaluate(states, jax.random.PRNGKey(20_000 + args.seed), args.eval_episodes)
     near = _near_goals(ev, config)
     if args.env in common.GOAL_TASKS:
         result = _goal_results(ev, demos, wall, args.seeds, near)
     else:
         result = _mujoco_results(ev, demos, wall, args.seeds, args, near)
+        result["last_quarter"] = scoring.last_quarter(history, rd.done, result["expert"]["reference_return"],
+                                                      _read_jsonl(rd.path(EVALS)))
     result["iterations_done"] = rd.done
     result["env_params"] = dict(config.env_params)  # the physics preset, where the task has one
     result["env_steps"] = rd.done * config.batch_size * args.seeds
@@ -445,13 +457,49 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     return 0
 
 
-def _train(args, config, hparams, expert, rd, meta, states, start):
-    """common.train_seeds with metrics.jsonl written after every chunk and rd's checkpoints."""
+# The evaluations during training (--eval-every): a row per evaluation and seed.
+EVALS = "evals.jsonl"
+
+
+def _evaluate_during_training(args, evaluate, path):
+    """rd.after_chunk's on_finite: every args.eval_every iterations, the mean-action return of each
+    seed into `path` (one JSON row per seed), and a line saying it."""
+    def on_finite(done, states, metrics):
+        first = done - next(iter(metrics.values())).shape[1]
+        if not args.eval_every or done // args.eval_every == first // args.eval_every:
+            return
+        import jax
+
+        ev = evaluate(states, jax.random.fold_in(jax.random.PRNGKey(30_000 + args.seed), done), args.eval_episodes)
+        returns = ev["return"].mean(axis=1)
+        with open(path, "a") as f:
+            for s, (r, length) in enumerate(zip(returns, ev["length"].mean(axis=1))):
+                f.write(json.dumps({"iteration": done, "seed": s, "return_mean": common.finite_or_none(r),
+                                    "length_mean": common.finite_or_none(length)}) + "\n")
+        print(f"\n  evaluation at iteration {done}: mean-action return by seed "
+              f"{', '.join(f'{r:.1f}' for r in returns)}", file=sys.stderr)
+
+    return on_finite
+
+
+def _train(args, config, hparams, expert, rd, meta, states, start, functions, evaluate):
+    """common.train_seeds (with `functions`) writing metrics.jsonl after every chunk, the evaluations
+    of --eval-every (`evaluate`) and rd's checkpoints. Returns (final states, wall seconds)."""
     jl_path = rd.path("metrics.jsonl")
     wall = {"before": 0.0, "chunk_start": time.perf_counter()}  # wall_s: training seconds, compile included
     if rd.resuming:
         wall["before"] = _truncate_jsonl(jl_path, start)
-    after_chunk = rd.after_chunk(meta, config.num_iterations, args.chunk, args.checkpoint_every, args.time_budget)
+        _truncate_jsonl(rd.path(EVALS), start)
+    evaluate_now = _evaluate_during_training(args, evaluate, rd.path(EVALS))
+
+    def on_finite(done, states, metrics):  # evaluation seconds are not training seconds
+        t = time.perf_counter()
+        evaluate_now(done, states, metrics)
+        wall["evaluating"] = wall.get("evaluating", 0.0) + time.perf_counter() - t
+        wall["chunk_start"] += time.perf_counter() - t
+
+    after_chunk = rd.after_chunk(meta, config.num_iterations, args.chunk, args.checkpoint_every, args.time_budget,
+                                 on_finite=on_finite)
     with open(jl_path, "a" if rd.resuming else "w") as jl:
         def on_chunk(first, metrics):
             names, n = sorted(metrics), next(iter(metrics.values())).shape[1]
@@ -465,10 +513,12 @@ def _train(args, config, hparams, expert, rd, meta, states, start):
             wall["before"], wall["chunk_start"] = wall["before"] + now - wall["chunk_start"], now
             jl.flush()
 
-        return common.train_seeds(
+        _, states, seconds = common.train_seeds(
             config, hparams, expert, args.seeds, args.seed, args.chunk, on_chunk,
             label=f"{args.env}/{args.algo} x{args.seeds}", states=states, start=start, after_chunk=after_chunk,
-            after_init=None if rd.resuming else (lambda s: rd.save(0, s, meta)), cancelled=rd.cancelled)
+            after_init=None if rd.resuming else (lambda s: rd.save(0, s, meta)), cancelled=rd.cancelled,
+            functions=functions)
+    return states, seconds - wall.get("evaluating", 0.0)
 
 
 def _write_plots(args, config, hparams, trainer, states, ev, history, work_dir) -> None:
@@ -513,6 +563,7 @@ def _print_summary(args, result, wall) -> None:
         print(f"{args.env}/{args.algo}, {args.seeds} seed(s), {wall:.1f}s: return {s['return_mean']:.1f} ± "
               f"{s['return_std']:.1f} (expert {e['reference_return']:.1f}: {e['reference']}), normalised "
               f"{s['normalized_return']:.3f}, episode length {s['length_mean']:.0f}{goals}")
+        print(scoring.describe(result["last_quarter"]))
 
 
 def _make_expert(args):
@@ -537,6 +588,14 @@ def _truncate_jsonl(path, last_iteration) -> float:
             lines = [line for line in f if line.strip() and json.loads(line)["iteration"] <= last_iteration]
     common.write_atomic(path, "".join(lines))
     return float(json.loads(lines[-1]).get("wall_s") or 0.0) if lines else 0.0
+
+
+def _read_jsonl(path) -> list:
+    """The rows of a JSON-lines file; [] where there is none."""
+    if not os.path.exists(path):
+        return []
+    with open(path) as f:
+        return [json.loads(line) for line in f if line.strip()]
 
 
 def _read_history(path):
@@ -750,6 +809,8 @@ def _write_report(path, args, result):
                 f"{e['return_mean'] / e['reference_return']:.3f} | {e['length_mean']:.0f} |",
                 f"| {args.algo} ({args.env}) | {s['return_mean']:.1f} ± {s['return_std']:.1f} (± {s['return_seed_std']:.1f} "
                 f"over seeds) | {s['normalized_return']:.3f} | {s['length_mean']:.0f} |"]), "",
+            f"The final policy's mean-action return is the score; beside it, the {scoring.describe(result['last_quarter'])}.",
+            "",
             *_goal_lines(s, e),
             "Figures: " + ", ".join(["learning_curves.png"] + (["trajectories.png (evaluation paths, seed 0)"]
                                                                 if "goals" in s else []) + [

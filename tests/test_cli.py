@@ -164,9 +164,10 @@ def test_bad_demos_file_exits_2_naming_it_and_writes_nothing(content, message, t
 
 
 def test_tiny_slope_hopper_run_from_the_shipped_expert_writes_its_outputs(tmp_path):
-    """The headline command with a tiny budget on CPU: demos generated from experts/hopper.npz."""
-    argv = ["--env", "slope_hopper", "--iterations", "2", "--num-envs", "8", "--unroll-length", "8", "--demos", "3",
-            "--eval-episodes", "2", "--chunk", "1", "--out", str(tmp_path), "--name", "sh"]
+    """The headline command with a tiny budget on CPU: demos generated from experts/hopper.npz; with
+    --eval-every, the mean-action evaluations during training and the last quarter's score."""
+    argv = ["--env", "slope_hopper", "--iterations", "4", "--num-envs", "8", "--unroll-length", "8", "--demos", "3",
+            "--eval-episodes", "2", "--chunk", "1", "--eval-every", "2", "--out", str(tmp_path), "--name", "sh"]
     assert run.main(argv) == 0
     out = tmp_path / "sh"
     for name in ["config.json", "metrics.jsonl", "metrics.csv", "eval.json", "report.md", "learning_curves.png",
@@ -192,6 +193,14 @@ def test_tiny_slope_hopper_run_from_the_shipped_expert_writes_its_outputs(tmp_pa
     assert "Physics: fast." in report and ev["env_params"] == {"physics": "fast"}
     assert json.loads((out / "config.json").read_text())["config"]["env_params"] == [["physics", "fast"]]
     assert "policy.png (frames" in report and "policy.gif" not in report  # names only the figures written
+    evals = [json.loads(line) for line in (out / "evals.jsonl").read_text().splitlines()]
+    assert [(r["iteration"], r["seed"]) for r in evals] == [(2, 0), (4, 0)]
+    q, rows = ev["last_quarter"], [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert q["from_iteration"] == 4 and q["evaluations"] == 1 and q["eval_return_min"] == evals[1]["return_mean"]
+    last = [r["episode_return"] for r in rows if r["iteration"] == 4 and r["episode_return"] is not None]
+    assert q["train_return_per_seed"] == ([pytest.approx(last[0])] if last else [None])
+    assert q["eval_normalized_min"] == pytest.approx(evals[1]["return_mean"] / ev["expert"]["reference_return"])
+    assert "last quarter (iterations 4+)" in report
 
 
 def test_help_lists_every_registered_task_with_params(capsys):

@@ -1,0 +1,76 @@
+#!/usr/bin/env bash
+# The learner issue's device calls: PPO on the true reward (the oracle) and CAIRL candidates at Table 3's
+# rollout shape (64 envs x 32 steps = 2048 samples, 3 epochs x 5 minibatches = 15 gradient steps), each a
+# separate process on the one GPU (its seeds one vmapped program), all at once. One call per PART:
+#   PART=hopper   hopper, 4 demos: the oracle (5 seeds) and CAIRL+softplus as shipped, with Table 3's three
+#                 discriminator rollouts, with the per-step target potential, with a 100x gradient penalty
+#                 and with a 100x shaping penalty (3 seeds each); halfcheetah's and walker2d's oracles (3 seeds)
+#   PART=shape    the same at 10 PPO epochs x 8 or 32 minibatches (80 or 320 gradient steps per rollout)
+#   PART=methods  at 10 x 8 with three discriminator rollouts: CAIRL on hopper (5 new seeds), halfcheetah,
+#                 walker2d, slope_hopper; AIRL and GAIL on hopper; the hopper oracle at policy lr 3e-4; walker2d's
+#                 oracle at 128 envs
+#   PART=custom   RUNS="name|flags;name|flags;..." (each flags string is passed to experiments.run as is)
+# BUDGET (s, default 430) cuts each run's training (experiments.run --time-budget); ITERS (default 1500).
+# Usage on the device, after `source experiments/gpu/device_setup.sh`:
+#   PART=hopper OUT_DIR=/tmp/o bash experiments/gpu/learner.sh   (writes $OUT/o.tgz.part*)
+# Each run folder comes back without checkpoints or metrics.jsonl (metrics.csv holds the curves).
+set -uo pipefail
+O=${OUT_DIR:-/tmp/o}
+mkdir -p "$O/runs"
+SHAPE="--num-envs 64 --unroll-length 32 --iterations ${ITERS:-1500} --time-budget ${BUDGET:-430} --no-plots"
+ORACLE="--algo cairl_jax.methods:ENV_REWARD --alpha 0.1"
+case "${PART:?set PART}" in
+  hopper)
+    RUNS="hopper_oracle|--env hopper $ORACLE --seeds 5;"
+    RUNS+="hopper_cairl|--env hopper --algo cairl_softplus --seeds 3;"
+    RUNS+="hopper_cairl_dr3|--env hopper --algo cairl_softplus --seeds 3 --disc-rollouts 3;"
+    RUNS+="hopper_cairl_step|--env hopper --algo cairl_softplus --seeds 3 --target-potential step;"
+    RUNS+="hopper_cairl_gp1e-2|--env hopper --algo cairl_softplus --seeds 3 --gp-coef 1e-2;"
+    RUNS+="hopper_cairl_shape1e-2|--env hopper --algo cairl_softplus --seeds 3 --shaping-coef 1e-2;"
+    RUNS+="halfcheetah_oracle|--env halfcheetah $ORACLE --seeds 3;"
+    RUNS+="walker2d_oracle|--env walker2d $ORACLE --seeds 3"
+    ;;
+  shape)
+    S10x8="--ppo-epochs 10 --ppo-minibatches 8"; S10x32="--ppo-epochs 10 --ppo-minibatches 32"
+    RUNS="hopper_oracle_e10m8|--env hopper $ORACLE --seeds 5 $S10x8;"
+    RUNS+="hopper_oracle_e10m32|--env hopper $ORACLE --seeds 5 $S10x32;"
+    RUNS+="hopper_cairl_e10m8|--env hopper --algo cairl_softplus --seeds 3 $S10x8;"
+    RUNS+="hopper_cairl_e10m8_dr3|--env hopper --algo cairl_softplus --seeds 3 $S10x8 --disc-rollouts 3;"
+    RUNS+="hopper_cairl_e10m32|--env hopper --algo cairl_softplus --seeds 3 $S10x32;"
+    RUNS+="halfcheetah_oracle_e10m8|--env halfcheetah $ORACLE --seeds 3 $S10x8;"
+    RUNS+="walker2d_oracle_e10m8|--env walker2d $ORACLE --seeds 3 $S10x8;"
+    RUNS+="walker2d_oracle_e10m32|--env walker2d $ORACLE --seeds 3 $S10x32"
+    ;;
+  methods)
+    C="--ppo-epochs 10 --ppo-minibatches 8 --disc-rollouts 3"
+    RUNS="hopper_oracle_e10m8_lr3e-4|--env hopper $ORACLE --seeds 5 --ppo-epochs 10 --ppo-minibatches 8 --policy-lr 3e-4;"
+    RUNS+="hopper_cairl_e10m8_dr3_s100|--env hopper --algo cairl_softplus --seeds 5 --seed 100 $C;"
+    RUNS+="hopper_airl_e10m8_dr3|--env hopper --algo airl --seeds 3 $C;"
+    RUNS+="hopper_gail_e10m8_dr3|--env hopper --algo gail --seeds 3 $C;"
+    RUNS+="halfcheetah_cairl_e10m8_dr3|--env halfcheetah --algo cairl_softplus --seeds 3 $C;"
+    RUNS+="walker2d_cairl_e10m8_dr3|--env walker2d --algo cairl_softplus --seeds 3 $C;"
+    RUNS+="walker2d_oracle_e10m8_n128|--env walker2d $ORACLE --seeds 3 --ppo-epochs 10 --ppo-minibatches 8 --num-envs 128;"
+    RUNS+="slope_hopper_cairl_e10m8_dr3|--env slope_hopper --algo cairl_softplus --seeds 3 $C"
+    ;;
+  custom) RUNS=${RUNS:?set RUNS} ;;
+  *) echo "unknown PART=$PART"; exit 2 ;;
+esac
+IFS=';' read -ra specs <<< "$RUNS"
+n=${#specs[@]}
+frac=$(python3 -c "print(round(0.9 / $n, 3))")
+pids=()
+for spec in "${specs[@]}"; do
+  name=${spec%%|*}; flags=${spec#*|}
+  # shellcheck disable=SC2086
+  XLA_PYTHON_CLIENT_MEM_FRACTION=$frac timeout "${RUN_TIMEOUT:-560}" python3 -m experiments.run $SHAPE $flags \
+      --demos 4 --eval-episodes 20 --out "$O/runs" --name "$name" --overwrite > "$O/$name.log" 2>&1 &
+  pids+=($!)
+done
+wait "${pids[@]}"
+for spec in "${specs[@]}"; do
+  name=${spec%%|*}; echo "== $name"; tr '\r' '\n' < "$O/$name.log" | grep -v "^$" | tail -4
+done
+find "$O/runs" -name checkpoints -type d -prune -exec rm -rf {} +
+find "$O/runs" -name metrics.jsonl -delete
+# what comes back is at most 16 MiB a file: the archive in 12 MiB parts (cat o.tgz.part* | tar xzf -)
+tar czf - -C "$(dirname "$O")" "$(basename "$O")" | split -b 12M - "${OUT:-/tmp}/o.tgz.part"
