@@ -43,15 +43,21 @@ _GOAL = dict(_SHAPE, policy="gmm", num_envs=64, unroll_length=32, demos=500, alg
              activation_coef=0.0)
 _LOCO = dict(_SHAPE, policy="gaussian", num_envs=512, unroll_length=32, iterations=300, demos=100, algo="cairl_softplus",
              demo_action_bound=0.97, activation_coef=1e-4)
+# Table 3's rollout of 2048 samples with 10 PPO epochs of 8 minibatches and the three discriminator
+# rollouts: 15 PPO steps per 16,384 samples (_LOCO's) starved PPO (the hopper oracle at 0.14 of the
+# expert); at this shape CAIRL reached 0.94 of the hopper expert and the halfcheetah oracle 1.2 of its
+# expert (docs/results/learner.md, with every shape tried).
+_TABLE3 = dict(_LOCO, num_envs=64, unroll_length=32, ppo_epochs=10, ppo_minibatches=8, disc_rollouts=3,
+               iterations=1500)
 ENV_DEFAULTS = {
     "multigoal": dict(_GOAL, alpha=1.0, iterations=150, source="multigoal"),
     "multigoal_asym": dict(_GOAL, alpha=1.0, iterations=500, source="multigoal_asym"),
-    "hopper": dict(_LOCO, alpha=1e-2, source="hopper"),
-    "walker2d": dict(_LOCO, alpha=1e-3, source="walker2d"),
-    "halfcheetah": dict(_LOCO, alpha=1e-2, source="halfcheetah"),
+    "hopper": dict(_TABLE3, alpha=1e-2, source="hopper"),
+    "walker2d": dict(_TABLE3, alpha=1e-3, source="walker2d"),
+    "halfcheetah": dict(_TABLE3, alpha=1e-2, source="halfcheetah", iterations=900),
     "ant": dict(_LOCO, alpha=1e-2, source="ant"),
     "humanoid": dict(_LOCO, alpha=1e-3, source="humanoid"),
-    "slope_hopper": dict(_LOCO, alpha=1e-2, source="hopper", demos=1000),
+    "slope_hopper": dict(_TABLE3, alpha=1e-2, source="hopper", demos=1000),
     # 900 iterations (14.7M steps): at 300, CAIRL's return was still 272.5 on one H100; at 900, 3516.2
     # (docs/results/README.md, tenth session).
     "slope_walker2d": dict(_LOCO, alpha=1e-3, source="walker2d", demos=1000, iterations=900),

@@ -27,3 +27,23 @@ def test_cairl_reaches_multigoal_targets():
     # After 60 iterations it goes to a goal, about as fast as the expert (7.5 steps).
     assert np.mean(goal >= 0) > 0.9, np.mean(goal >= 0)
     assert np.mean(length) < 20, np.mean(length)
+
+
+def test_hopper_at_its_default_setting_improves_its_true_return(tmp_path):
+    """`experiments.run --env hopper` as shipped (CAIRL+softplus, 64 envs x 32 steps, 10 x 8 PPO steps,
+    three discriminator rollouts), cut to 20 iterations: the env's own return of the episodes that end
+    rises from the first iterations to the last (on the full default it climbs to the expert's)."""
+    import json
+
+    from experiments import common, run
+
+    assert run.main(["--env", "hopper", "--iterations", "20", "--chunk", "20", "--demos", "3", "--eval-episodes", "2",
+                     "--no-plots", "--out", str(tmp_path), "--name", "h"]) == 0
+    config = json.loads((tmp_path / "h" / "config.json").read_text())["config"]
+    d = common.env_defaults("hopper")
+    assert {k: config[k] for k in ("num_envs", "ppo_epochs", "ppo_minibatches", "disc_rollouts")} == {
+        k: d[k] for k in ("num_envs", "ppo_epochs", "ppo_minibatches", "disc_rollouts")}
+    rows = [json.loads(line) for line in (tmp_path / "h" / "metrics.jsonl").read_text().splitlines()]
+    ret = {r["iteration"]: r["episode_return"] for r in rows}
+    first, last = np.nanmean([ret[i] for i in range(1, 5)]), np.nanmean([ret[i] for i in range(17, 21)])
+    assert last > 2 * first, (first, last)

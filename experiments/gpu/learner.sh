@@ -17,7 +17,10 @@
 set -uo pipefail
 O=${OUT_DIR:-/tmp/o}
 mkdir -p "$O/runs"
-SHAPE="--num-envs 64 --unroll-length 32 --iterations ${ITERS:-1500} --time-budget ${BUDGET:-430} --no-plots"
+# Every run starts from 3 x 5 PPO steps and one discriminator rollout (the settings these calls were made
+# against), whatever the task's default is now; a run's own flags, after these, override them.
+SHAPE="--num-envs 64 --unroll-length 32 --ppo-epochs 3 --ppo-minibatches 5 --disc-rollouts 1"
+SHAPE+=" --iterations ${ITERS:-1500} --time-budget ${BUDGET:-430} --no-plots"
 ORACLE="--algo cairl_jax.methods:ENV_REWARD --alpha 0.1"
 case "${PART:?set PART}" in
   hopper)
