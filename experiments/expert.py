@@ -52,6 +52,11 @@ EXPERT_DEFAULTS = {
     "ant": dict(iterations=400),
     "humanoid": dict(iterations=600),
     "multigoal_ant": dict(iterations=300),
+    # the transfer tasks' oracles: the iterations of experiments.run's budget when it trained 512 envs x 32
+    # steps (docs/results/fig5_gpu), at this command's own PPO shape
+    "slope_hopper": dict(iterations=300),
+    "slope_walker2d": dict(iterations=900),
+    "crippled_ant": dict(iterations=300),
 }
 TRAINABLE_ENVS = EXPERT_ENVS + GOAL_EXPERT_ENVS + ORACLE_ENVS
 
@@ -65,8 +70,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--goal", type=int, default=None, metavar="G",
                    help=f"{', '.join(GOAL_EXPERT_ENVS)} only (required there): the goal index whose speed is the "
                         "reward (default out: experts/<env>-goal<G>-seed<SEED>.npz)")
-    flags.add(p, "iterations", None, "per env: " + ", ".join(f"{k} {v['iterations']}" for k, v in EXPERT_DEFAULTS.items())
-              + "; a transfer task: its experiments.run budget", what="PPO iterations")
+    flags.add(p, "iterations", None, "per env: " + ", ".join(f"{k} {v['iterations']}" for k, v in EXPERT_DEFAULTS.items()),
+              what="PPO iterations")
     flags.add(p, "num_envs", 2048)
     flags.add(p, "unroll_length", 32)
     p.add_argument("--ppo-epochs", type=int, default=4, help="passes over each rollout (default 4)")
@@ -112,8 +117,7 @@ def parse(argv=None):
     except ValueError as e:
         parser.error(f"--physics: {e}")
     if args.iterations is None:
-        args.iterations = (common.env_defaults(args.env)["iterations"] if args.env in ORACLE_ENVS
-                           else EXPERT_DEFAULTS[args.env]["iterations"])
+        args.iterations = EXPERT_DEFAULTS[args.env]["iterations"]
     for flag in ("iterations", "num_envs", "unroll_length", "ppo_epochs", "ppo_minibatches", "eval_episodes",
                  "chunk", "checkpoint_every"):
         if getattr(args, flag) < 1:

@@ -9,7 +9,10 @@ the task's source env (experts/<source>.npz; generated on first use and cached, 
 --demos-file. Outputs (runs/<name>/): config.json, metrics.jsonl, metrics.csv, eval.json,
 report.md, learning_curves.png, and trajectories.png (Fig. 2) + reward.png (Fig. 10/11) for goal
 tasks or policy.png (frame strip of the final policy; policy.gif with --video) for MuJoCo tasks.
-The directory appears only when the run has finished; until then it is runs/.<name>.partial.
+The directory appears only when the run has finished; until then it is runs/.<name>.partial,
+locked by the process training in it. A name in use is refused (exit 2): an interrupted run's
+.partial folder is resumed or replaced with --overwrite, never deleted by a new run, and one that
+a live run holds is refused even then. --eval-every N adds mean-action evaluations during training.
 
 Checkpoints (the whole vmapped training state, last 3 kept) go to <run dir>/checkpoints/ at
 iteration 0 and every --checkpoint-every chunks. Ctrl-C or SIGTERM stops after the current chunk,
@@ -20,8 +23,8 @@ the program compiles, or at a second signal, it stops at once); continue it with
 
 --resume also takes a finished run directory (e.g. with --force --iterations N to train longer).
 Flags given with --resume must match the run's saved config.json; --force lets only the safe ones
-differ: --iterations (not below the checkpoint's), --eval-episodes, --checkpoint-every, --no-plots,
---video, --time-budget.
+differ: --iterations (not below the checkpoint's), --eval-episodes, --eval-every, --checkpoint-every,
+--no-plots, --video, --time-budget.
 If a metric or the state becomes NaN/Inf, the run stops (exit 3) naming the quantity and the
 iteration; the last finite checkpoint is kept. A failure before the first checkpoint removes the
 .partial directory. See docs/reliability.md.
@@ -41,7 +44,7 @@ from cairl_jax.methods import resolve as resolve_algo
 
 import envs_mjx
 from experiments import common, flags, scoring
-from experiments.rundir import RunDirectory, partial_dir
+from experiments.rundir import RunDirectory, RunInUse, lock_holder, partial_dir
 
 CHOICE_ENVS = tuple(common.ENV_DEFAULTS)
 
@@ -151,6 +154,7 @@ def _resume_args(parser, args, argv):
         if flag in given:
             parser.error(f"--{flag} cannot be combined with --resume (the run directory is PATH)")
     path = os.path.normpath(args.resume)
+    _check_not_in_use(parser, path)
     cfg_path = os.path.join(path, "config.json")
     if not os.path.isfile(cfg_path):
         parser.error(f"--resume: {path} is not a run directory (no config.json)")
@@ -267,9 +271,30 @@ def parse(argv=None):
     if os.sep in name or name.startswith("."):
         parser.error(f"--name: {name!r} must be a plain directory name")
     final_dir = os.path.join(args.out, name)
-    if os.path.exists(final_dir) and not args.overwrite and args.resume is None:
-        parser.error(f"run directory {final_dir} exists; pass --overwrite or choose another --name")
+    _check_run_name(parser, args, final_dir)
     return args, config, hparams, final_dir
+
+
+def _check_not_in_use(parser, work_dir) -> None:
+    holder = lock_holder(work_dir)
+    if holder is not None:
+        parser.error(f"{work_dir} is in use by process {holder}, a run training in it; wait for it to end, "
+                     f"or choose another --name")
+
+
+def _check_run_name(parser, args, final_dir) -> None:
+    """A run folder, finished or interrupted, is never replaced without --overwrite, and never one
+    that a live run is training in (its lock)."""
+    work_dir = partial_dir(final_dir)
+    _check_not_in_use(parser, work_dir)
+    if args.resume is not None:
+        return
+    if os.path.exists(work_dir) and not args.overwrite:
+        parser.error(f"--name {os.path.basename(final_dir)}: an interrupted run of this name is in {work_dir}; "
+                     f"resume it with `python -m experiments.run --resume {work_dir}`, or choose another --name "
+                     f"(--overwrite replaces it)")
+    if os.path.exists(final_dir) and not args.overwrite:
+        parser.error(f"run directory {final_dir} exists; pass --overwrite or choose another --name")
 
 
 def _check_env_and_algo(parser, args) -> None:
@@ -368,8 +393,12 @@ def _check_demos(parser, args, goal_task):
 def main(argv=None) -> int:
     args, config, hparams, final_dir = parse(argv)
     restored = _restore(args, config, hparams, final_dir) if args.resume is not None else None
-    rd = RunDirectory(final_dir, f"python -m experiments.run --resume {partial_dir(final_dir)}",
-                      resuming=restored is not None)
+    try:
+        rd = RunDirectory(final_dir, f"python -m experiments.run --resume {partial_dir(final_dir)}",
+                          resuming=restored is not None)
+    except RunInUse as e:  # taken between the checks and here
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     with rd:
         code = _train_and_write(args, config, hparams, argv, rd, restored)
     return rd.exit_code if rd.exit_code is not None else code

@@ -25,6 +25,30 @@ import sys
 import time
 
 NONFINITE_EXIT = 3  # a metric or the state became NaN/Inf
+LOCK = ".lock"  # in the .partial directory: the pid of the process training in it
+
+
+class RunInUse(RuntimeError):
+    """The run directory is held by another live process."""
+
+
+def lock_holder(work_dir: str) -> int | None:
+    """The pid of another live process holding `work_dir`'s lock; None where there is no lock or
+    its process has ended (a run killed without cleaning up leaves a stale one)."""
+    try:
+        with open(os.path.join(work_dir, LOCK)) as f:
+            pid = int(f.read().strip())
+    except (OSError, ValueError):
+        return None
+    if pid == os.getpid():
+        return None
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return None
+    except PermissionError:  # alive, another user's
+        pass
+    return pid
 
 
 def partial_dir(final_dir: str) -> str:
@@ -51,9 +75,33 @@ class RunDirectory:
         self.done = 0             # iterations finished and accepted
         self.exit_code = None
         self._old_handlers = {}
+        holder = lock_holder(self.work_dir)
+        if holder is not None:
+            raise RunInUse(f"{self.work_dir} is in use by process {holder}, another run training in it")
         if not resuming:
             shutil.rmtree(self.work_dir, ignore_errors=True)
-            os.makedirs(self.work_dir)
+            try:
+                os.makedirs(self.work_dir)
+            except FileExistsError:  # another run made it since
+                raise RunInUse(f"{self.work_dir} was just made by another run") from None
+        self._lock()
+
+    def _lock(self) -> None:
+        path = os.path.join(self.work_dir, LOCK)
+        if os.path.exists(path):  # stale: lock_holder found its process gone
+            os.remove(path)
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            raise RunInUse(f"{self.work_dir} was just taken by another run") from None
+        with os.fdopen(fd, "w") as f:
+            f.write(str(os.getpid()))
+
+    def _unlock(self) -> None:
+        try:
+            os.remove(os.path.join(self.work_dir, LOCK))
+        except OSError:
+            pass
 
     def cancelled(self) -> bool:
         return self.abort
@@ -81,6 +129,7 @@ class RunDirectory:
         self.restore_signals()
         if self.store is not None:
             self.store.close()
+        self._unlock()
         if error is None:
             return False
         interrupted = isinstance(error, KeyboardInterrupt)
@@ -154,6 +203,7 @@ class RunDirectory:
         if self.store is not None:
             self.store.close()
             self.store = None
+        self._unlock()
         if os.path.exists(self.final_dir):
             shutil.rmtree(self.final_dir)
         os.replace(self.work_dir, self.final_dir)

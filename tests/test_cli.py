@@ -252,6 +252,43 @@ def test_demo_action_bound_defaults_per_task_and_is_recorded(tmp_path):
     assert "demo_action_bound" in run.RUN_ARGS
 
 
+def test_a_run_name_in_use_is_refused_and_nothing_is_deleted(tmp_path, capsys):
+    """An interrupted run's folder is not replaced by a new run of its name (unless --overwrite); a
+    folder that a live run holds (its lock) is refused even then, and cannot be resumed twice; a stale
+    lock (its process gone) does not stop anyone."""
+    import subprocess
+
+    from experiments.rundir import LOCK, RunDirectory, RunInUse
+
+    partial = tmp_path / ".r.partial"
+    partial.mkdir()
+    (partial / "metrics.jsonl").write_text("kept\n")
+    base = ["--env", "multigoal", "--out", str(tmp_path), "--name", "r"]
+
+    def refused(argv, message):
+        with pytest.raises(SystemExit) as e:
+            run.parse(argv)
+        assert e.value.code == 2 and message in capsys.readouterr().err
+
+    refused(base, f"an interrupted run of this name is in {partial}; resume it with `python -m experiments.run --resume {partial}`")
+    live = subprocess.Popen(["sleep", "60"])
+    try:
+        (partial / LOCK).write_text(str(live.pid))
+        refused(base + ["--overwrite"], f"{partial} is in use by process {live.pid}")
+        refused(["--resume", str(partial)], f"{partial} is in use by process {live.pid}")
+        with pytest.raises(RunInUse):
+            RunDirectory(str(tmp_path / "r"))
+    finally:
+        live.kill()
+        live.wait()
+    assert (partial / "metrics.jsonl").read_text() == "kept\n"  # nothing deleted
+    run.parse(base + ["--overwrite"])  # the lock's process is gone: a stale lock
+    with RunDirectory(str(tmp_path / "r")) as rd:  # replaces the folder, as --overwrite asked
+        assert (partial / LOCK).read_text() == str(os.getpid()) and not (partial / "metrics.jsonl").exists()
+        rd.finish()
+    assert sorted(os.listdir(tmp_path)) == ["r"] and os.listdir(tmp_path / "r") == []
+
+
 def test_training_shape_defaults_per_task_are_what_help_says_and_reach_the_config(tmp_path):
     """--iterations, --num-envs, --unroll-length and the update's shape (PPO epochs x minibatches, the
     discriminators' steps, minibatch and rollouts): each task's default from ENV_DEFAULTS, printed by
