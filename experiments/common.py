@@ -721,6 +721,18 @@ def nonnegative_int(text: str) -> int:
     return value
 
 
+def _writable_dir(path: str) -> bool:
+    """Whether a file can be made in directory `path`: tried, not inferred from permission bits (root
+    passes os.access everywhere, /proc included)."""
+    import tempfile
+
+    try:
+        os.rmdir(tempfile.mkdtemp(dir=path, prefix=".write-probe-"))
+    except OSError:
+        return False
+    return True
+
+
 def check_output_dir(parser, flag: str, path: str) -> None:
     """parser.error (exit 2) unless `path` is a directory, or can be made one, that we may write in."""
     if os.path.exists(path) and not os.path.isdir(path):
@@ -728,7 +740,7 @@ def check_output_dir(parser, flag: str, path: str) -> None:
     probe = os.path.abspath(path)
     while not os.path.exists(probe):
         probe = os.path.dirname(probe)
-    if not os.path.isdir(probe) or not os.access(probe, os.W_OK | os.X_OK):
+    if not os.path.isdir(probe) or not _writable_dir(probe):
         parser.error(f"--{flag}: cannot create or write {path} ({probe} is not a writable directory)")
 
 
@@ -737,7 +749,7 @@ def check_output_file(parser, flag: str, path: str) -> None:
     if os.path.isdir(path):
         parser.error(f"--{flag}: {path} is a directory")
     parent = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(parent) or not os.access(parent, os.W_OK | os.X_OK):
+    if not os.path.isdir(parent) or not _writable_dir(parent):
         parser.error(f"--{flag}: cannot write {path} ({parent} is not a writable directory)")
 
 

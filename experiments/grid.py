@@ -59,7 +59,6 @@ def check_flags(p, args, *, envs, expert_of) -> None:
     """Split --envs / --algos into lists and check every flag of `add_flags`, and that the expert
     `expert_of(env)` of each env is shipped, before anything is trained (p.error: exit 2)."""
     from cairl_jax.methods import METHODS
-    from experiments import common
 
     args.envs = [e.strip() for e in args.envs.split(",") if e.strip()]
     args.algos = [a.strip() for a in args.algos.split(",") if a.strip()]
@@ -89,6 +88,9 @@ def check_flags(p, args, *, envs, expert_of) -> None:
             common.load_expert_policy(expert_of(env))
         except ValueError as e:
             p.error(f"--envs {env}: {e}")
+    for flag in ("runs", "out"):
+        if getattr(args, flag, None) is not None:
+            common.check_output_dir(p, flag, getattr(args, flag))
 
 
 def run_flags(args, env: str, algo: str, name: str, extra=()) -> list:

@@ -64,7 +64,9 @@ def test_out_that_is_a_file_or_below_one_exits_2_naming_it(tmp_path, capsys):
     afile = tmp_path / "afile"
     afile.write_text("x")
     for out, message in [(afile, f"--out: {afile} exists and is not a directory"),
-                         (afile / "runs", f"--out: cannot create or write {afile / 'runs'}")]:
+                         (afile / "runs", f"--out: cannot create or write {afile / 'runs'}"),
+                         # a folder that cannot be made although its parent's mode bits let root write
+                         ("/proc/x", "--out: cannot create or write /proc/x (/proc is not a writable directory)")]:
         with pytest.raises(SystemExit) as exc:
             run.main(["--out", str(out)])
         assert exc.value.code == 2 and message in capsys.readouterr().err

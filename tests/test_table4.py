@@ -14,7 +14,9 @@ from experiments import common, run, table4, transfer
                                            (["--demos", "0"], "--demos must be integers >= 1"),
                                            (["--demos", "four"], "--demos must be comma-separated integers"),
                                            (["--seeds", "0"], "--seeds must be >= 1"),
-                                           (["--iterations", "0"], "--iterations must be >= 1")])
+                                           (["--iterations", "0"], "--iterations must be >= 1"),
+                                           (["--runs", "/proc/x"], "--runs: cannot create or write /proc/x"),
+                                           (["--out", "/proc/y"], "--out: cannot create or write /proc/y")])
 def test_bad_flags_exit_2_before_any_run(argv, message, tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         table4.main(argv + ["--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")])
