@@ -19,7 +19,7 @@ from experiments import common, run, table4, transfer
                                            (["--out", "/proc/y"], "--out: cannot create or write /proc/y")])
 def test_bad_flags_exit_2_before_any_run(argv, message, tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
-        table4.main(argv + ["--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")])
+        table4.main(["--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")] + argv)  # argv's own win
     assert exc.value.code == 2 and message in capsys.readouterr().err
     assert os.listdir(tmp_path) == []
 
