@@ -814,8 +814,27 @@ def write_atomic(path: str, text: str) -> None:
     os.replace(tmp, path)
 
 
+def strict_json(obj):
+    """`obj` with every NaN / Infinity (Python or numpy float) replaced by None, numpy scalars and
+    arrays by Python values: what strict JSON parsers accept (null marks a value that was not finite)."""
+    if isinstance(obj, dict):
+        return {k: strict_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [strict_json(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return strict_json(obj.tolist())
+    if isinstance(obj, (float, np.floating)):
+        return finite_or_none(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
 def write_json(path: str, obj) -> None:
-    write_atomic(path, json.dumps(obj, indent=2))
+    """`obj` as strict JSON (`strict_json`: no NaN or Infinity), written atomically."""
+    write_atomic(path, json.dumps(strict_json(obj), indent=2, allow_nan=False))
 
 
 def finite_or_none(x):

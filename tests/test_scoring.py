@@ -34,3 +34,15 @@ def test_a_run_folder_is_scored_from_its_files(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         scoring.main([str(tmp_path)])
     assert e.value.code == 2 and "no eval.json" in capsys.readouterr().err
+
+
+def test_json_the_project_writes_is_strict(tmp_path):
+    """NaN and Infinity, Python or numpy, become null (strict parsers reject them)."""
+    from experiments import common
+
+    path = tmp_path / "x.json"
+    common.write_json(str(path), {"a": float("nan"), "b": [float("inf"), 1.5], "c": np.float32("nan"),
+                                  "d": np.array([1.0, np.nan]), "e": (np.int64(3), np.bool_(True)), "f": "nan"})
+    text = path.read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    assert json.loads(text) == {"a": None, "b": [None, 1.5], "c": None, "d": [1.0, None], "e": [3, True], "f": "nan"}
