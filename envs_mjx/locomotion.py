@@ -27,10 +27,13 @@ Tasks (factories below):
 """
 from __future__ import annotations
 
+import contextlib
 import copy
 import functools
 import importlib.resources
+import io
 import math
+import sys
 import types
 import warnings
 from typing import Callable, NamedTuple, Optional, Sequence
@@ -39,7 +42,10 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
+
+with contextlib.redirect_stdout(io.StringIO()) as _import_output:
+    from mujoco import mjx  # prints "Failed to import warp" where its optional warp backend is absent
+sys.stdout.write("".join(line for line in _import_output.getvalue().splitlines(True) if "warp" not in line))
 
 from envs_mjx.base import Env, GoalSet, State, goal_reached
 

@@ -1,4 +1,4 @@
-"""The paper's scoring (experiments.scoring): the last quarter of training beside the final return."""
+"""What the commands write and print: the paper's scoring (experiments.scoring), strict JSON, quiet imports."""
 import json
 
 import numpy as np
@@ -46,3 +46,13 @@ def test_json_the_project_writes_is_strict(tmp_path):
     text = path.read_text()
     assert "NaN" not in text and "Infinity" not in text
     assert json.loads(text) == {"a": None, "b": [None, 1.5], "c": None, "d": [1.0, None], "e": [3, True], "f": "nan"}
+
+
+def test_importing_the_mujoco_tasks_prints_nothing():
+    """mjx's note that its optional warp backend is absent is kept out of every command's output."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", "import envs_mjx.locomotion"], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout == "" and "warp" not in out.stderr, (out.stdout, out.stderr)
