@@ -51,7 +51,7 @@ def add_flags(p, *, envs, envs_default: str, algos_default: str, seeds_default: 
     p.add_argument("--keep-falls", action="store_true", help="passed to every run: keep demo episodes that ended in a fall")
     flags.add(p, "eval_episodes", 20)
     p.add_argument("--runs", default="runs", help="parent of the run directories (default runs)")
-    p.add_argument("--out", default="docs/results", help="where the table and plot go (default docs/results)")
+    p.add_argument("--out", default="results", help="where the table and plot go (default results)")
     p.add_argument("--tag", default="", help="suffix of the output names, e.g. _cpu (default none)")
 
 

@@ -846,8 +846,9 @@ def _write_report(path, args, result):
                 label for name, label in (("policy.png", "policy.png (frames of one episode of the final policy)"),
                                           ("policy.gif", "policy.gif"))
                 if os.path.exists(os.path.join(os.path.dirname(path), name))]) + ".",
-            "Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json. Each seed's policy: "
-            "policy_seed<i>.npz (`python -m experiments.evaluate` scores it again, also in Gymnasium).", ""]
+            "Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json. "
+            + ("The policy: policy.npz" if args.seeds == 1 else "Each seed's policy: policy_seed<i>.npz")
+            + " (`python -m experiments.evaluate` scores it again, also in Gymnasium).", ""]
     common.write_atomic(path, "\n".join(head + body))
 
 

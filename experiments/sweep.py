@@ -45,14 +45,14 @@ def _resolve_methods(p, names) -> dict:
 def parse(argv=None):
     p = argparse.ArgumentParser(prog="python -m experiments.sweep", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--env", default="multigoal", help=f"task; one of {', '.join(common.ENV_DEFAULTS)}")
+    p.add_argument("--env", default="multigoal", help=f"task; one of {', '.join(common.ENV_DEFAULTS)} (default multigoal)")
     p.add_argument("--algo", default="cairl", help=f"comma-separated methods from: {', '.join(a for a in METHODS if a != 'bc')}, "
-                   "or package.module:name of a cairl_jax.methods.Method (as experiments.run takes)")
+                   "or package.module:name of a cairl_jax.methods.Method (as experiments.run takes) (default cairl)")
     flags.add(p, "seeds", 4, what="seeds per grid value, all lanes one vmapped program")
     p.add_argument("--grid", default=None,
                    help="one float hyperparameter and its values, e.g. alpha=0.1,1,10, or a task parameter (theta on "
                         "slope_hopper / slope_walker2d, k on crippled_ant), each lane in its own env of one program; "
-                        f"fields: {', '.join(SWEEPABLE)}")
+                        f"fields: {', '.join(SWEEPABLE)} (default none: seeds only)")
     flags.add(p, "iterations", None, "per env, as experiments.run")
     flags.add(p, "num_envs", None, "per env, as experiments.run", what="parallel envs per lane")
     flags.add(p, "unroll_length", None, "per env, as experiments.run")
@@ -60,7 +60,7 @@ def parse(argv=None):
     flags.add(p, "eval_episodes", 200, what="evaluation episodes per lane")
     flags.add(p, "physics", None, "fast; the demos are generated under it too")
     common.add_training_flags(p)
-    p.add_argument("--json", default=None, help="write the results to this JSON file")
+    p.add_argument("--json", default=None, help="write the results to this JSON file (default: print only)")
     p.add_argument("--shard", choices=("none", "seeds", "envs"), default="none",
                    help="run over all local devices: 'seeds' splits the lanes (seeds x grid values) over them, "
                         "'envs' each lane's env batch (parameters replicated); the count must divide evenly. "

@@ -203,6 +203,7 @@ def test_tiny_slope_hopper_run_from_the_shipped_expert_writes_its_outputs(tmp_pa
     assert q["train_return_per_seed"] == ([pytest.approx(last[0])] if last else [None])
     assert q["eval_normalized_min"] == pytest.approx(evals[1]["return_mean"] / ev["expert"]["reference_return"])
     assert "last quarter (iterations 4+)" in report
+    assert "The policy: policy.npz" in report and "policy_seed<i>" not in report  # one seed: one file
 
 
 def test_help_lists_every_registered_task_with_params(capsys):
