@@ -17,7 +17,7 @@ import jax.numpy as jnp
 from cairl_jax import distributions as dist
 from cairl_jax import losses, normalization, ppo, replay, rollout
 from cairl_jax.config import Config, HParams
-from cairl_jax.estimators.base import sample_rows
+from cairl_jax.estimators.base import RewardEstimator, sample_rows
 from cairl_jax.methods import Method
 from cairl_jax.networks import MLP, Policy, tanh_gaussian_policy, tanh_gmm_policy
 from cairl_jax.types import Transition
@@ -84,6 +84,38 @@ def make_policy(config: Config, action_size: int) -> Policy:
 
 def _flatten(tree):
     return jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[2:]), tree)
+
+
+def check_method(config: Config, env, method: Method, hp: HParams = HParams(), rows: int = 8) -> None:
+    """Checks `method` against what the train step needs, by shapes alone (`jax.eval_shape`: nothing
+    is compiled or run): its estimator factory returns a `RewardEstimator`, whose reward on a batch
+    of `rows` transitions of `env` is float [rows] and whose update's metrics are scalars.
+    Raises ValueError naming the method (`config.algo`) and what was found."""
+    if method.estimator is None:
+        return
+    name = config.algo
+    est = method.estimator(config, hp)
+    if not isinstance(est, RewardEstimator):
+        raise ValueError(f"method {name!r}: its estimator factory returned a {type(est).__name__}, not a "
+                         "cairl_jax.estimators.RewardEstimator")
+    o, a = env.observation_size, env.action_size
+    zeros = lambda *shape: jnp.zeros((rows,) + shape, jnp.float32)
+    batch = Transition(zeros(o), zeros(a), zeros(), zeros(o), zeros(), zeros(), zeros())
+    key = jax.random.PRNGKey(0)
+    try:
+        state = jax.eval_shape(est.init, key, batch)
+        reward = jax.eval_shape(est.reward, state, batch)
+        _, metrics = jax.eval_shape(est.update, state, batch, batch, key)
+    except Exception as e:  # a user's method: say where, with its own message
+        raise ValueError(f"method {name!r}: its estimator fails on a batch of {rows} transitions "
+                         f"({type(e).__name__}: {e})") from None
+    if not (hasattr(reward, "shape") and reward.shape == (rows,) and jnp.issubdtype(reward.dtype, jnp.floating)):
+        found = f"{reward.dtype}{list(reward.shape)}" if hasattr(reward, "shape") else type(reward).__name__
+        raise ValueError(f"method {name!r}: its reward for a batch of {rows} transitions is {found}; it must be "
+                         f"float [{rows}], one value per transition")
+    bad = {k: list(v.shape) for k, v in dict(metrics).items() if getattr(v, "shape", ()) != ()}
+    if bad:
+        raise ValueError(f"method {name!r}: its update's metrics must be scalars; found shapes {bad}")
 
 
 def make_trainer(config: Config, env, method: Method) -> Trainer:

@@ -263,10 +263,11 @@ def parse(argv=None):
     except ValueError as e:
         parser.error(str(e))
     common.check_output_dir(parser, "out", args.out)
-    _check_memory(parser, args, config)
-    _check_demos(parser, args, goal_task)
     hparams = HParams(alpha=args.alpha, policy_lr=args.policy_lr, disc_lr=args.disc_lr, gp_coef=args.gp_coef,
                       shaping_coef=args.shaping_coef, activation_coef=args.activation_coef)
+    _check_method(parser, config, hparams)
+    _check_memory(parser, args, config)
+    _check_demos(parser, args, goal_task)
     name = args.name or f"{args.env}-{args.algo.replace(':', '.')}-{time.strftime('%Y%m%d-%H%M%S')}"
     if os.sep in name or name.startswith("."):
         parser.error(f"--name: {name!r} must be a plain directory name")
@@ -402,6 +403,17 @@ def main(argv=None) -> int:
     with rd:
         code = _train_and_write(args, config, hparams, argv, rd, restored)
     return rd.exit_code if rd.exit_code is not None else code
+
+
+def _check_method(parser, config, hparams) -> None:
+    """The method's reward and metrics have the shapes the train step needs (by shapes alone, before
+    anything is written or compiled); exit 2 naming the method and what was found otherwise."""
+    from cairl_jax.train import check_method
+
+    try:
+        check_method(config, common.make_env(config), resolve_algo(config.algo), hparams)
+    except ValueError as e:
+        parser.error(str(e))
 
 
 def _restore(args, config, hparams, final_dir):

@@ -18,8 +18,10 @@ import argparse
 import datetime
 import sys
 
+import envs_mjx
 from cairl_jax.config import Config, HParams
 from cairl_jax.methods import METHODS, resolve
+from cairl_jax.train import check_method
 from experiments import common, flags
 
 
@@ -97,6 +99,12 @@ def parse(argv=None):
         if field in TASK_FIELDS:
             _check_task_grid(p, args, field)
             args.field = "task_param"
+    env = envs_mjx.make(args.env, **common.env_params(args.env, args.physics))
+    for name, method in args.methods.items():  # by shapes alone, before anything compiles
+        try:
+            check_method(Config(env=args.env, algo=name, **common.ppo_config_fields(args, args.env)), env, method)
+        except ValueError as e:
+            p.error(f"--algo: {e}")
     return args
 
 

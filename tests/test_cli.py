@@ -60,6 +60,35 @@ def test_a_users_method_runs_by_module_and_name_and_bad_ones_are_named(tmp_path,
     assert not (tmp_path / "bad").exists()
 
 
+def test_a_method_whose_reward_or_estimator_has_the_wrong_shape_is_refused_before_compiling(tmp_path, capsys,
+                                                                                           monkeypatch):
+    """Checked by shapes alone at set-up: exit 2 naming the method and what it gave, nothing written."""
+    (tmp_path / "bad_methods.py").write_text(
+        "from cairl_jax.methods import METHODS, Method\n"
+        "G = METHODS['gail']\n"
+        "def reshaped(f):\n"
+        "    def factory(c, hp):\n"
+        "        e = G.estimator(c, hp)\n"
+        "        return e._replace(reward=lambda s, b: f(e.reward(s, b)))\n"
+        "    return factory\n"
+        "WIDE = Method(reshaped(lambda r: r[:, None]), G.regulariser)\n"
+        "SCALAR = Method(reshaped(lambda r: r.mean()), G.regulariser)\n"
+        "NOT_AN_ESTIMATOR = Method(lambda c, hp: {}, G.regulariser)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    for name, message in [("WIDE", "its reward for a batch of 8 transitions is float32[8, 1]; it must be float [8]"),
+                          ("SCALAR", "its reward for a batch of 8 transitions is float32[]"),
+                          ("NOT_AN_ESTIMATOR", "its estimator factory returned a dict, not a cairl_jax.estimators.RewardEstimator")]:
+        with pytest.raises(SystemExit) as exc:
+            run.main(["--algo", f"bad_methods:{name}", "--out", str(tmp_path / "runs")])
+        assert exc.value.code == 2 and f"method 'bad_methods:{name}': {message}" in capsys.readouterr().err, name
+    assert not (tmp_path / "runs").exists()
+    from experiments import sweep
+
+    with pytest.raises(SystemExit) as exc:
+        sweep.parse(["--env", "multigoal", "--algo", "gail,bad_methods:WIDE"])
+    assert exc.value.code == 2 and "--algo: method 'bad_methods:WIDE': its reward" in capsys.readouterr().err
+
+
 def test_out_that_is_a_file_or_below_one_exits_2_naming_it(tmp_path, capsys):
     afile = tmp_path / "afile"
     afile.write_text("x")
