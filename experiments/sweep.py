@@ -99,13 +99,18 @@ def parse(argv=None):
         if field in TASK_FIELDS:
             _check_task_grid(p, args, field)
             args.field = "task_param"
+    _check_methods(p, args)
+    return args
+
+
+def _check_methods(p, args) -> None:
+    """Each method's shapes, before anything compiles (`check_method`); exit 2 naming it otherwise."""
     env = envs_mjx.make(args.env, **common.env_params(args.env, args.physics))
-    for name, method in args.methods.items():  # by shapes alone, before anything compiles
+    for name, method in args.methods.items():
         try:
             check_method(Config(env=args.env, algo=name, **common.ppo_config_fields(args, args.env)), env, method)
         except ValueError as e:
             p.error(f"--algo: {e}")
-    return args
 
 
 def _check_task_grid(p, args, field) -> None:
