@@ -215,14 +215,16 @@ def test_demos_cli_merges_goal_experts_evenly_and_refuses_a_missing_goal(tmp_pat
 
 def test_expert_cli_on_a_transfer_task_is_the_oracle_and_needs_out(tmp_path, capsys):
     """On a transfer task the CLI trains PPO on the target's own reward (Fig. 5's oracle): --out is
-    required, so nothing lands in experts/, and the budget defaults to the task's experiments.run one."""
+    required, so nothing lands in experts/, and the budget defaults to its own iterations (those of
+    experiments.run's budget at 512 envs x 32 steps, whatever the run's default is now)."""
     with pytest.raises(SystemExit) as exc:
         expert_cli.main(["--env", "crippled_ant", "--runs", str(tmp_path / "runs")])
     assert exc.value.code == 2 and "--out: required for the transfer task crippled_ant" in capsys.readouterr().err
     assert os.listdir(tmp_path) == []
     for env in ("slope_hopper", "slope_walker2d", "crippled_ant"):
         args = expert_cli.parse(["--env", env, "--out", str(tmp_path / f"{env}.npz")])
-        assert args.iterations == common.env_defaults(env)["iterations"]
+        assert args.iterations == expert_cli.EXPERT_DEFAULTS[env]["iterations"] == {
+            "slope_hopper": 300, "slope_walker2d": 900, "crippled_ant": 300}[env]
     assert expert_cli.parse(["--env", "ant", "--out", str(tmp_path / "a.npz")]).iterations == 400
 
 
