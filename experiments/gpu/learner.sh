@@ -6,9 +6,10 @@
 #                 discriminator rollouts, with the per-step target potential, with a 100x gradient penalty
 #                 and with a 100x shaping penalty (3 seeds each); halfcheetah's and walker2d's oracles (3 seeds)
 #   PART=shape    the same at 10 PPO epochs x 8 or 32 minibatches (80 or 320 gradient steps per rollout)
-#   PART=methods  at 10 x 8 with three discriminator rollouts: CAIRL on hopper (5 new seeds), halfcheetah,
-#                 walker2d, slope_hopper; AIRL and GAIL on hopper; the hopper oracle at policy lr 3e-4; walker2d's
-#                 oracle at 128 envs
+#   PART=methods  at 10 x 8 with three discriminator rollouts (today's default), evaluating every 100
+#                 iterations: CAIRL on hopper (5 new seeds), halfcheetah, walker2d, slope_hopper; AIRL and GAIL
+#                 on hopper; two candidates against CAIRL's swing on hopper, a 4x slower discriminator
+#                 learning rate and a 3x higher alpha (3 seeds each)
 #   PART=custom   RUNS="name|flags;name|flags;..." (each flags string is passed to experiments.run as is)
 # BUDGET (s, default 430) cuts each run's training (experiments.run --time-budget); ITERS (default 1500).
 # Usage on the device, after `source experiments/gpu/device_setup.sh`:
@@ -45,15 +46,15 @@ case "${PART:?set PART}" in
     RUNS+="walker2d_oracle_e10m32|--env walker2d $ORACLE --seeds 3 $S10x32"
     ;;
   methods)
-    C="--ppo-epochs 10 --ppo-minibatches 8 --disc-rollouts 3"
-    RUNS="hopper_oracle_e10m8_lr3e-4|--env hopper $ORACLE --seeds 5 --ppo-epochs 10 --ppo-minibatches 8 --policy-lr 3e-4;"
-    RUNS+="hopper_cairl_e10m8_dr3_s100|--env hopper --algo cairl_softplus --seeds 5 --seed 100 $C;"
+    C="--ppo-epochs 10 --ppo-minibatches 8 --disc-rollouts 3 --eval-every 100"
+    RUNS="hopper_cairl_e10m8_dr3_s100|--env hopper --algo cairl_softplus --seeds 5 --seed 100 $C;"
     RUNS+="hopper_airl_e10m8_dr3|--env hopper --algo airl --seeds 3 $C;"
     RUNS+="hopper_gail_e10m8_dr3|--env hopper --algo gail --seeds 3 $C;"
     RUNS+="halfcheetah_cairl_e10m8_dr3|--env halfcheetah --algo cairl_softplus --seeds 3 $C;"
     RUNS+="walker2d_cairl_e10m8_dr3|--env walker2d --algo cairl_softplus --seeds 3 $C;"
-    RUNS+="walker2d_oracle_e10m8_n128|--env walker2d $ORACLE --seeds 3 --ppo-epochs 10 --ppo-minibatches 8 --num-envs 128;"
-    RUNS+="slope_hopper_cairl_e10m8_dr3|--env slope_hopper --algo cairl_softplus --seeds 3 $C"
+    RUNS+="slope_hopper_cairl_e10m8_dr3|--env slope_hopper --algo cairl_softplus --seeds 3 $C;"
+    RUNS+="hopper_cairl_disclr1e-4|--env hopper --algo cairl_softplus --seeds 3 $C --disc-lr 1e-4;"
+    RUNS+="hopper_cairl_alpha3e-2|--env hopper --algo cairl_softplus --seeds 3 $C --alpha 3e-2"
     ;;
   custom) RUNS=${RUNS:?set RUNS} ;;
   *) echo "unknown PART=$PART"; exit 2 ;;
