@@ -140,6 +140,7 @@ class CheckpointStore:
         skipped = []
         for step in reversed(self.steps()):
             try:
+                self.check_readable(step)
                 state, meta = self.restore(template, step)
                 return state, meta, step, skipped
             except CheckpointMismatch:
@@ -150,6 +151,27 @@ class CheckpointStore:
             raise CheckpointError(f"no complete checkpoint in {self.directory}")
         raise CheckpointError(f"no checkpoint in {self.directory} can be read: " +
                               "; ".join(f"step {s}: {why}" for s, why in skipped))
+
+    def check_readable(self, step: int) -> None:
+        """Reads every stored value of `step`'s state synchronously (tensorstore's key-value API), raising
+        on the first that cannot be read. Run before orbax's restore of a step that may be damaged:
+        orbax reads the values concurrently under asyncio, and where one read fails the others' callbacks
+        find the event loop closed and print a traceback each ("Event loop is closed"), tens of them."""
+        import tensorstore as ts
+
+        state_dir = os.path.join(self.directory, str(step), "state")
+        if not os.path.exists(os.path.join(state_dir, "manifest.ocdbt")):
+            return  # not an OCDBT store: orbax's own restore checks it
+        try:
+            kv = ts.KvStore.open({"driver": "ocdbt", "base": f"file://{state_dir}/"}).result()
+            keys = kv.list().result()
+        except Exception as e:
+            raise ValueError(f"the index of the stored values cannot be read ({short_error(e)})") from None
+        for key in keys:
+            try:
+                kv.read(key).result()
+            except Exception as e:
+                raise ValueError(f"stored value {key.decode(errors='replace')!r} cannot be read ({short_error(e)})") from None
 
     def discard_after(self, step: int) -> list[int]:
         """Removes every step after `step` (e.g. unreadable ones), atomically each; returns them."""

@@ -95,13 +95,15 @@ def cache_dir() -> str:
 
 
 class Progress:
-    """A one-line progress bar with elapsed time and ETA on stderr (ETA excludes the first, compiling chunk)."""
+    """A one-line progress bar with elapsed time and ETA on stderr. The first chunk's time includes
+    compiling: until a second chunk has run, the ETA is the bound it gives ("ETA <= ...")."""
 
-    def __init__(self, total: int, label: str = "", stream=None, width: int = 30):
+    def __init__(self, total: int, label: str = "", stream=None, width: int = 30, start: int = 0):
         # sys.stderr looked up now, not at import: it may have been replaced since (tests, redirects)
         self.total, self.label, self.width = total, label, width
         self.stream = sys.stderr if stream is None else stream
         self.start = time.perf_counter()
+        self.start_n = start
         self.first_done_at = None
         self.first_done_n = 0
 
@@ -113,8 +115,11 @@ class Progress:
         if rate_n > 0:
             eta = (now - self.first_done_at) / rate_n * (self.total - done)
             eta_s = f"ETA {eta:6.1f}s"
+        elif done < self.total:
+            bound = (now - self.start) / max(done - self.start_n, 1) * (self.total - done)
+            eta_s = f"ETA <= {bound:.1f}s"
         else:
-            eta_s = "ETA   (compiling done)" if done < self.total else ""
+            eta_s = ""
         filled = int(self.width * done / max(self.total, 1))
         bar = "#" * filled + "." * (self.width - filled)
         self.stream.write(f"\r{self.label} [{bar}] {done}/{self.total} it  {now - self.start:6.1f}s  {eta_s}  {extra}   ")
@@ -519,11 +524,18 @@ def state_template(config: Config, hparams: HParams, expert, seeds: int, base_se
     return jax.eval_shape(init, keys, hparams.as_arrays(), expert)
 
 
-def interruptibly(fn, *args, cancelled=None):
+# The name of `interruptibly`'s worker threads: `exit_status` looks for ones still running.
+WORKER_THREAD = "cairl-jax-worker"
+STATUS_WIDTH = 100  # a status line is padded to cover the progress line it replaces
+
+
+def interruptibly(fn, *args, cancelled=None, status: str | None = None, stream=None):
     """fn(*args), run in a worker thread while this thread waits in short joins, raising
     KeyboardInterrupt as soon as `cancelled()` (e.g. set by a signal handler) is true. Python runs
     signal handlers only in the main thread between bytecodes, so without this a Ctrl-C during a
-    compilation of minutes waits for it to end; abandoned work ends with its daemon thread."""
+    compilation of minutes waits for it to end; abandoned work ends with its daemon thread (see
+    `exit_status`). status: what the work is, shown on stderr (`stream`) with the seconds it has
+    taken, from its second second on, and once more when it ends."""
     box = {}
 
     def target():
@@ -532,15 +544,36 @@ def interruptibly(fn, *args, cancelled=None):
         except BaseException as e:  # handed to the caller's thread
             box["error"] = e
 
-    worker = threading.Thread(target=target, daemon=True)
+    stream = sys.stderr if stream is None else stream
+    worker = threading.Thread(target=target, daemon=True, name=WORKER_THREAD)
+    start = shown = time.perf_counter()
     worker.start()
     while worker.is_alive():
         worker.join(0.1)
         if cancelled is not None and cancelled():
             raise KeyboardInterrupt
+        now = time.perf_counter()
+        if status is not None and now - shown >= 1.0:
+            stream.write(f"\r{status}: {now - start:.0f} s".ljust(STATUS_WIDTH))
+            stream.flush()
+            shown = now
+    if status is not None and shown > start:  # the line was shown: end it
+        stream.write(f"\r{status}: done in {time.perf_counter() - start:.1f} s".ljust(STATUS_WIDTH) + "\n")
+        stream.flush()
     if "error" in box:
         raise box["error"]
     return box["out"]
+
+
+def exit_status(code: int) -> int:
+    """A command's exit status, for `sys.exit(exit_status(main()))`. Where an interrupted worker of
+    `interruptibly` is still compiling or running, the process leaves with `os._exit` (output flushed):
+    finalising the interpreter under a running XLA compilation aborts it (exit 134, not `code`)."""
+    if any(t.name == WORKER_THREAD and t.is_alive() for t in threading.enumerate()):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
 
 
 def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed: int = 0, chunk: int = 10,
@@ -574,7 +607,7 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
         states = sharding.place(states, shard, sharding.mesh())
     if after_init is not None:
         after_init(states)
-    progress = Progress(config.num_iterations, label)
+    progress = Progress(config.num_iterations, label, start=start)
     done = start
     while done < config.num_iterations:
         n = min(chunk, config.num_iterations - done)

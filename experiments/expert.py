@@ -209,8 +209,9 @@ def _train_and_ship(args, argv, config, hparams, env, rd) -> int:
     if code is not None:
         print(f"no policy file written; the run is in {rd.work_dir}", file=sys.stderr)
         return code
-    rd.restore_signals()
-    states, result = _choose_and_evaluate(args, env, trainer, states, best, rd.done)
+    rd.stop_at_once()
+    states, result = common.interruptibly(_choose_and_evaluate, args, env, trainer, states, best, rd.done,
+                                          cancelled=rd.cancelled, status="evaluating")
     result.update(train_seconds=wall, env_steps=rd.done * config.batch_size,
                   env_steps_per_s=rd.done * config.batch_size / wall)
     common.write_json(rd.path("eval.json"), result)
@@ -306,4 +307,4 @@ def _save_expert(args, argv, config, env, states, result, done) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(common.exit_status(main()))

@@ -468,10 +468,11 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     code = rd.stopped_early()
     if code is not None:
         return code
-    rd.restore_signals()
+    rd.stop_at_once()
     history = _read_history(rd.path("metrics.jsonl"))
     _write_csv(rd.path("metrics.csv"), history)
-    ev = evaluate(states, jax.random.PRNGKey(20_000 + args.seed), args.eval_episodes)
+    ev = common.interruptibly(evaluate, states, jax.random.PRNGKey(20_000 + args.seed), args.eval_episodes,
+                              cancelled=rd.cancelled, status=f"evaluating {args.eval_episodes} episodes x {args.seeds} seed(s)")
     near = _near_goals(ev, config)
     if args.env in common.GOAL_TASKS:
         result = _goal_results(ev, demos, wall, args.seeds, near)
@@ -490,7 +491,8 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     common.write_json(rd.path("eval.json"), result)
     _write_artifacts(args, config, hparams, states, result, rd.work_dir, argv)
     if not args.no_plots:
-        _write_plots(args, config, hparams, trainer, states, ev, history, rd.work_dir)
+        common.interruptibly(_write_plots, args, config, hparams, trainer, states, ev, history, rd.work_dir,
+                             cancelled=rd.cancelled, status="plotting and rendering")
     _write_report(rd.path("report.md"), args, result)
     rd.finish()
     _print_summary(args, result, wall)
@@ -502,16 +504,19 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
 EVALS = "evals.jsonl"
 
 
-def _evaluate_during_training(args, evaluate, path):
+def _evaluate_during_training(args, evaluate, path, cancelled=None):
     """rd.after_chunk's on_finite: every args.eval_every iterations, the mean-action return of each
-    seed into `path` (one JSON row per seed), and a line saying it."""
+    seed into `path` (one JSON row per seed), and a line saying it; `cancelled` as for
+    `common.interruptibly`."""
     def on_finite(done, states, metrics):
         first = done - next(iter(metrics.values())).shape[1]
         if not args.eval_every or done // args.eval_every == first // args.eval_every:
             return
         import jax
 
-        ev = evaluate(states, jax.random.fold_in(jax.random.PRNGKey(30_000 + args.seed), done), args.eval_episodes)
+        ev = common.interruptibly(evaluate, states, jax.random.fold_in(jax.random.PRNGKey(30_000 + args.seed), done),
+                                  args.eval_episodes, cancelled=cancelled,
+                                  status=f"  evaluating at iteration {done}")
         returns = ev["return"].mean(axis=1)
         with open(path, "a") as f:
             for s, (r, length) in enumerate(zip(returns, ev["length"].mean(axis=1))):
@@ -531,7 +536,7 @@ def _train(args, config, hparams, expert, rd, meta, states, start, functions, ev
     if rd.resuming:
         wall["before"] = _truncate_jsonl(jl_path, start)
         _truncate_jsonl(rd.path(EVALS), start)
-    evaluate_now = _evaluate_during_training(args, evaluate, rd.path(EVALS))
+    evaluate_now = _evaluate_during_training(args, evaluate, rd.path(EVALS), rd.cancelled)
 
     def on_finite(done, states, metrics):  # evaluation seconds are not training seconds
         t = time.perf_counter()
@@ -865,4 +870,4 @@ def _write_report(path, args, result):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(common.exit_status(main()))

@@ -7,12 +7,15 @@ when it fails.
         ... common.train_seeds(..., after_chunk=rd.after_chunk(...), cancelled=rd.cancelled)
         code = rd.stopped_early()   # a signal or a NaN: the checkpoint is kept, nothing evaluated
         if code is not None: return code
+        rd.stop_at_once()    # evaluating and writing: a signal stops at once
+        ... common.interruptibly(evaluate, ..., cancelled=rd.cancelled)
         rd.finish()          # <out>/.<name>.partial -> <out>/<name>
     if rd.exit_code is not None: return rd.exit_code
 
 Until `finish()` the files are in `<out>/.<name>.partial`. SIGINT / SIGTERM stop after the current
-chunk, with a checkpoint; while nothing has trained yet (demos, compilation) or at a second signal
-they stop at once (`cancelled()` is what `common.interruptibly` polls). Leaving with an exception
+chunk, with a checkpoint; while nothing has trained yet (demos, compilation), after training
+(`stop_at_once`: evaluation, rendering, writing) or at a second signal they stop at once (`cancelled()`
+is what `common.interruptibly` polls, and `finish` refuses to rename a cancelled run). Leaving with an exception
 removes the directory if no checkpoint was saved, else keeps it and prints how to resume; a
 KeyboardInterrupt leaves the `with` block with `exit_code` 128 + the signal's number.
 """
@@ -70,6 +73,7 @@ class RunDirectory:
         self.signal = None        # the first SIGINT / SIGTERM received
         self.abort = False        # stop at once (raised by `common.interruptibly`'s wait)
         self.trained = False      # a chunk has finished in this process: compilation is over
+        self.at_once = False      # training is over: a signal stops at once
         self.saved = resuming     # a checkpoint exists that is worth keeping the directory for
         self.nonfinite = None     # what became NaN/Inf, and when
         self.done = 0             # iterations finished and accepted
@@ -107,7 +111,7 @@ class RunDirectory:
         return self.abort
 
     def _on_signal(self, signum, frame):
-        if self.signal is not None or not self.trained:  # a second one, or still compiling: stop now
+        if self.signal is not None or not self.trained or self.at_once:  # a second one, compiling or evaluating
             self.signal, self.abort = self.signal or signum, True
             print(f"\n{signal.Signals(signum).name}: stopping now", file=sys.stderr, flush=True)
             return
@@ -119,8 +123,13 @@ class RunDirectory:
         self._old_handlers = {sig: signal.signal(sig, self._on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
         return self
 
+    def stop_at_once(self) -> None:
+        """Training is over: from here on a signal stops the run at once (`cancelled()`), the directory
+        and its last checkpoint kept; a resume trains no further and evaluates and writes again."""
+        self.at_once = True
+
     def restore_signals(self) -> None:
-        """From here on Ctrl-C interrupts at once (evaluation and writing are not resumable)."""
+        """The handlers from before the `with` block."""
         for sig, handler in self._old_handlers.items():
             signal.signal(sig, handler)
         self._old_handlers = {}
@@ -198,7 +207,10 @@ class RunDirectory:
         return None
 
     def finish(self) -> None:
-        """Closes the store and renames the directory to its final name (replacing an older one)."""
+        """Closes the store and renames the directory to its final name (replacing an older one);
+        KeyboardInterrupt instead where a signal came after `stop_at_once` (the run is kept, unfinished)."""
+        if self.abort:
+            raise KeyboardInterrupt
         self.restore_signals()
         if self.store is not None:
             self.store.close()

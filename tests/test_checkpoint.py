@@ -147,13 +147,17 @@ def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path, capsys):
         steps = store.steps()
     assert steps[-1] == 4 and len(steps) >= 2
     for step in steps[-1:]:
-        _garble(corrupt / "checkpoints" / str(step))
-    capsys.readouterr()
-    assert run.main(["--resume", str(corrupt), "--force", "--iterations", "5"]) == 0
-    err = capsys.readouterr().err
+        _garble(corrupt / "checkpoints" / str(step), data_only=True)
+    # as a user runs it (orbax's abandoned reads printed their tracebacks in a process of its own)
+    proc = subprocess.run([sys.executable, "-m", "experiments.run", "--resume", str(corrupt), "--force", "--iterations",
+                           "5"], cwd=ROOT, env={**os.environ, "JAX_PLATFORMS": "cpu"}, capture_output=True, text=True,
+                          timeout=300)
+    err = proc.stderr
+    assert proc.returncode == 0, err[-2000:]
     warning = next(line for line in err.splitlines() if line.startswith("warning: checkpoint"))
     assert f"{corrupt / 'checkpoints'}/4 cannot be read" in warning and f"resuming from iteration {steps[-2]}" in warning
     assert len(warning) < 400  # one line, not the specs and tracebacks orbax raises with
+    assert "Event loop is closed" not in err and "Traceback" not in err, err[:2000]
     rows = [json.loads(line) for line in (corrupt / "metrics.jsonl").read_text().splitlines()]
     assert [r["iteration"] for r in rows] == list(range(1, 6))
     with CheckpointStore(corrupt / "checkpoints", create=False) as store:
@@ -170,8 +174,11 @@ def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path, capsys):
     assert os.path.isdir(broken / "checkpoints" / "4") and not (tmp_path / ".broken.partial").exists()
 
 
-def _garble(step_dir):
+def _garble(step_dir, data_only=False):
+    """Overwrites the files of a step's state: all, or (data_only) the values, not the manifests."""
     for root, _, files in os.walk(step_dir / "state"):
+        if data_only and os.path.basename(root) != "d":
+            continue
         for f in files:
             with open(os.path.join(root, f), "wb") as fh:
                 fh.write(b"garbage")
@@ -418,3 +425,67 @@ def test_signal_keeps_a_resumable_partial_dir_and_resume_completes(tmp_path, sig
     assert [r["iteration"] for r in rows] == list(range(1, target + 1))
     assert (final / "eval.json").is_file()
     assert json.loads((final / "config.json").read_text())["args"]["iterations"] == target
+
+
+def test_ctrl_c_while_the_train_step_compiles_exits_130_not_an_abort(tmp_path):
+    """A real SIGINT while the first chunk compiles (step 0 is saved, then the train step compiles; no
+    compile cache, so it compiles for real): exit 130 with the resume command, not XLA's abort (134)
+    as the interpreter finalises under the abandoned compilation."""
+    env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+    env.update(JAX_PLATFORMS="cpu", PYTHONUNBUFFERED="1")
+    argv = [sys.executable, "-m", "experiments.run", *TINY_FLAGS, "--iterations", "50", "--out", str(tmp_path),
+            "--name", "c"]
+    partial = tmp_path / ".c.partial"
+    proc = subprocess.Popen(argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 180
+        while not (partial / "checkpoints" / "0").is_dir():
+            assert proc.poll() is None, proc.communicate()
+            assert time.time() < deadline, "no checkpoint 0 after 180 s"
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "SIGINT: stopping now" in err and "resume with: python -m experiments.run --resume" in err
+    assert (partial / "checkpoints" / "0").is_dir() and not (partial / rundir.LOCK).exists()
+
+
+def test_ctrl_c_during_the_final_evaluation_keeps_the_run_and_resume_finishes_it(tmp_path, capsys, monkeypatch):
+    """A signal after training (here: while the final evaluation runs) stops at once with exit 130, the
+    folder and its last checkpoint kept and the resume command printed; the resume trains no further
+    and evaluates and writes everything."""
+    import threading
+
+    real, release = common.seed_evaluator, threading.Event()
+
+    def interrupted_evaluator(trainer):
+        evaluate = real(trainer)
+
+        def stuck(states, key, episodes):
+            os.kill(os.getpid(), signal.SIGINT)
+            release.wait(60)
+            return evaluate(states, key, episodes)
+        return stuck
+
+    monkeypatch.setattr(common, "seed_evaluator", interrupted_evaluator)
+    try:
+        code = run.main([*TINY_FLAGS, "--iterations", "2", "--out", str(tmp_path), "--name", "e"])
+    finally:
+        release.set()
+    assert code == 130
+    err = capsys.readouterr().err
+    partial = tmp_path / ".e.partial"
+    assert "SIGINT: stopping now" in err and f"resume with: python -m experiments.run --resume {partial}" in err
+    assert not (tmp_path / "e").exists() and not (partial / "eval.json").exists()
+    with CheckpointStore(partial / "checkpoints", create=False) as store:
+        assert store.latest_step() == 2
+    monkeypatch.setattr(common, "seed_evaluator", real)
+    assert run.main(["--resume", str(partial)]) == 0
+    final = tmp_path / "e"
+    assert (final / "eval.json").is_file() and not partial.exists()
+    rows = [json.loads(line) for line in (final / "metrics.jsonl").read_text().splitlines()]
+    assert [r["iteration"] for r in rows] == [1, 2]
+
