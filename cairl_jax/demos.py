@@ -33,6 +33,7 @@ import numpy as np
 
 import envs_mjx
 from envs_mjx import multigoal as mg
+from cairl_jax.npz_io import open_npz
 from cairl_jax.types import Transition
 
 FORMAT_VERSION = 2
@@ -448,12 +449,7 @@ def load_demos(path: str | os.PathLike, observation_size: int | None = None, act
     bookkeeping; finite values; and, if given, obs/action widths equal to the env's.
     """
     name = os.fspath(path)
-    if not os.path.isfile(name):
-        raise ValueError(f"{name}: no such demo file")
-    try:
-        data = np.load(name, allow_pickle=False)
-    except Exception as e:
-        raise ValueError(f"{name}: not a demo .npz file ({e})") from None
+    data = open_npz(name, "demo")
 
     def fail(field, msg):
         raise ValueError(f"{name}: field {field!r} {msg}")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
 
 import jax
 import numpy as np
@@ -57,18 +58,31 @@ def write(path, format_version: int, metadata: dict, fields: dict, params) -> No
             os.remove(tmp)
 
 
+def open_npz(path, what: str):
+    """np.load of the .npz file `path` (no pickles); ValueError naming the file, and saying what it is
+    instead, where it is missing or no .npz (an .npz is a zip archive). what: the kind of file in messages."""
+    name = os.fspath(path)
+    if not os.path.isfile(name):
+        raise ValueError(f"{name}: no such {what} file")
+    if not zipfile.is_zipfile(name):
+        with open(name, "rb") as f:
+            head = f.read(512)
+        kind = "an empty file" if not head else (
+            "a text file" if all(32 <= b < 127 or b in b"\t\r\n" for b in head) else "not a zip archive")
+        raise ValueError(f"{name}: not a {what} .npz file ({kind}; an .npz is a zip archive of arrays)")
+    try:
+        return np.load(name, allow_pickle=False)
+    except Exception as e:  # a zip without arrays, truncated
+        raise ValueError(f"{name}: not a {what} .npz file ({e})") from None
+
+
 def read(path, what: str, format_version: int, fields: tuple, required_metadata: tuple):
     """-> (fields dict of numpy arrays, flat params {path: array}, metadata dict).
 
     what: the kind of file in messages ("policy", "reward"). Raises ValueError naming the file and field.
     """
     name = os.fspath(path)
-    if not os.path.isfile(name):
-        raise ValueError(f"{name}: no such {what} file")
-    try:
-        data = np.load(name, allow_pickle=False)
-    except Exception as e:  # not a zip / not an npz
-        raise ValueError(f"{name}: not a {what} .npz file ({e})") from None
+    data = open_npz(name, what)
     fixed = ("format_version", "metadata") + tuple(fields)
     with data:
         for k in fixed:

@@ -147,7 +147,13 @@ def parse(argv=None):
 
 
 def _check_sizes(parser, args, metas):
-    """Builds the env of every setting and refuses a policy whose observation/action sizes differ; the last env."""
+    """Builds the env of every setting and refuses a policy whose observation/action sizes differ; the last env.
+    A task parameter out of range is reported under its own flag, a preset that fails under --physics."""
+    try:
+        make_env(args, None)
+    except ValueError as e:
+        given = [f"--{n}" for n in TASK_PARAMS if getattr(args, n) is not None]
+        parser.error(f"{'/'.join(given) or '--env'}: {e}")
     for physics in [p for p in args.physics if p is not None] + (["standard"] if args.gymnasium else []) or [None]:
         try:
             env = make_env(args, physics)

@@ -81,25 +81,41 @@ def reward_field(env, estimator, est_state, policy, policy_params, obs_stats, pa
     ax.quiver(xx, yy, v[..., 0], v[..., 1], color="w", alpha=0.8, label="mean_a r(s, a) a (direction rewarded)")
     goals = np.asarray(env.unwrapped.goals)
     ax.scatter(goals[:, 0], goals[:, 1], marker="*", s=200, c="gold", edgecolors="k", zorder=5, label="goals")
-    ax.legend(loc="upper left", fontsize=7, facecolor="0.85")
+    # below the axes: inside, it covered a goal
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=2, fontsize=7, facecolor="0.85")
     ax.set_aspect("equal")
     ax.set_title(title)
     _save(fig, path)
 
 
-def learning_curves(metrics: dict, path: str, keys=("episode_return", "episode_length", "learned_reward", "entropy"),
-                    env_steps_per_iteration: int | None = None):
-    """metrics: name -> [S, N] arrays. One panel per key, one labelled line per seed; the x-axis is
-    env steps (all envs of one seed) when `env_steps_per_iteration` is given, else iterations."""
+# What each learning-curve panel shows: (title, y-axis label).
+CURVE_LABELS = {
+    "episode_return": ("training episode return", "return (sampled actions)"),
+    "episode_length": ("training episode length", "steps"),
+    "learned_reward": ("learned reward per step", "reward (before alpha)"),
+    "entropy": ("policy entropy", "nats (-E log pi)"),
+}
+
+
+def learning_curves(metrics: dict, path: str, keys=tuple(CURVE_LABELS), env_steps_per_iteration: int | None = None):
+    """metrics: name -> [S, N] arrays. One panel per key (titled and labelled by CURVE_LABELS, else by
+    its name), one labelled line per seed; the x-axis is env steps (all envs of one seed) when
+    `env_steps_per_iteration` is given, else iterations, in engineering notation (1M, 2.5M)."""
+    from matplotlib.ticker import EngFormatter, MaxNLocator
+
     keys = [k for k in keys if k in metrics]
-    fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 3.2), squeeze=False)
+    fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 3.4), squeeze=False)
     for ax, k in zip(axes[0], keys):
         curves = np.asarray(metrics[k])
         x = np.arange(1, curves.shape[1] + 1) * (env_steps_per_iteration or 1)
         for seed, seed_curve in enumerate(curves):
             ax.plot(x, seed_curve, lw=1, label=f"seed {seed}")
-        ax.set_title(k)
-        ax.set_xlabel("env steps" if env_steps_per_iteration else "iteration")
+        title, ylabel = CURVE_LABELS.get(k, (k, k))
+        ax.set_title(title)
+        ax.set_ylabel(ylabel)
+        ax.set_xlabel("env steps (one seed)" if env_steps_per_iteration else "iteration")
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=4))
+        ax.xaxis.set_major_formatter(EngFormatter(sep=""))
         if len(curves) > 1:
             ax.legend(fontsize=7)
     _save(fig, path)

@@ -175,9 +175,11 @@ def _summary_row(ev, sl, goal_task, reference):
     x = np.asarray(ev["x_position"][sl]) if "x_position" in ev else None
     s = common.mujoco_summary(np.asarray(ev["return"][sl]), np.asarray(ev["length"][sl]), reference, x)
     s["seed_returns"] = [float(r) for r in np.asarray(ev["return"][sl]).mean(axis=1)]
+    normalised = (f"normalised {s['normalized_return']:.3f}" if np.isfinite(s["normalized_return"])
+                  else "not normalised (no expert return in this task)")
     return s, (f"return {s['return_mean']:8.1f} ± {s['return_std']:6.1f}  seeds "
                f"{' '.join(f'{r:.1f}' for r in s['seed_returns'])}  len {s['length_mean']:6.1f}  "
-               f"normalised {s['normalized_return']:.3f}" + (f"  distance {s['distance_mean']:.2f}" if x is not None else ""))
+               f"{normalised}" + (f"  distance {s['distance_mean']:.2f}" if x is not None else ""))
 
 
 def main(argv=None) -> int:

@@ -174,7 +174,7 @@ def test_missing_shipped_expert_says_how_to_train_one(tmp_path, capsys, monkeypa
     assert not (tmp_path / "runs").exists()
 
 
-@pytest.mark.parametrize("content, message", [(None, "no such demo file"), ("junk", "not a demo .npz"),
+@pytest.mark.parametrize("content, message", [(None, "no such demo file"), ("junk", "not a demo .npz file (a text file"),
                                               ("multigoal", "field 'obs' has width 2, but the env's observation size is 11")])
 def test_bad_demos_file_exits_2_naming_it_and_writes_nothing(content, message, tmp_path, capsys):
     import jax

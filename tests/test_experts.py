@@ -257,6 +257,9 @@ def test_evaluate_cli_scores_a_policy_in_gymnasium_and_refuses_bad_flags(tmp_pat
         with pytest.raises(SystemExit) as exc:
             evaluate.main(["experts/halfcheetah.npz"] + bad)
         assert exc.value.code == 2 and message in capsys.readouterr().err, bad
+    with pytest.raises(SystemExit) as exc:  # a task parameter the task refuses is named by its own flag
+        evaluate.main(["experts/hopper.npz", "--env", "slope_hopper", "--theta", "99"])
+    assert exc.value.code == 2 and "--theta: theta must be in [1, 15]" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         evaluate.main([str(tmp_path / "missing.npz")])
     assert "no such policy file" in capsys.readouterr().err

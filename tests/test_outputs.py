@@ -56,3 +56,66 @@ def test_importing_the_mujoco_tasks_prints_nothing():
     out = subprocess.run([sys.executable, "-c", "import envs_mjx.locomotion"], capture_output=True, text=True,
                          check=True)
     assert out.stdout == "" and "warp" not in out.stderr, (out.stdout, out.stderr)
+
+
+def test_a_long_phase_shows_its_elapsed_seconds_and_the_first_chunk_gives_an_eta():
+    """interruptibly(status=...) shows the work's seconds from its second second on and when it ends
+    (nothing for work under a second); the progress line bounds the ETA from the first chunk on."""
+    import io
+    import time
+
+    from experiments import common
+
+    stream = io.StringIO()
+    assert common.interruptibly(lambda: time.sleep(1.3) or 7, status="compiling", stream=stream) == 7
+    text = stream.getvalue()
+    assert "\rcompiling: 1 s" in text and "compiling: done in 1." in text and text.endswith("\n")
+    quiet = io.StringIO()
+    common.interruptibly(lambda: None, status="fast", stream=quiet)
+    assert quiet.getvalue() == ""
+    bar = io.StringIO()
+    progress = common.Progress(100, "x", stream=bar, start=20)
+    progress.start -= 8.0  # the first chunk (iterations 21-30) took 8 s, compiling included
+    progress.update(30)
+    eta = float(bar.getvalue().split("ETA <= ")[1].split("s")[0])
+    assert abs(eta - 8.0 / 10 * 70) < 0.5, bar.getvalue()  # at most the first chunk's rate
+    progress.update(40)
+    assert "ETA <=" not in bar.getvalue().split("\r")[-1] and "ETA " in bar.getvalue().split("\r")[-1]
+
+
+def test_learning_curves_are_titled_and_labelled_and_the_reward_legend_covers_no_goal(tmp_path, monkeypatch):
+    import envs_mjx
+    from cairl_jax.estimators import disc_optimizer, gail
+    from experiments import plots
+
+    figures = []
+    real_save = plots._save
+    monkeypatch.setattr(plots, "_save", lambda fig, path: (figures.append(fig), fig.canvas.draw(), real_save(fig, path)))
+    metrics = {k: np.random.default_rng(0).normal(size=(2, 50)) for k in plots.CURVE_LABELS}
+    plots.learning_curves(metrics, str(tmp_path / "c.png"), env_steps_per_iteration=2048)
+    axes = figures[0].axes
+    assert [a.get_title() for a in axes] == [t for t, _ in plots.CURVE_LABELS.values()]
+    assert all(a.get_ylabel() for a in axes) and axes[0].get_xlabel() == "env steps (one seed)"
+    ticks = [t.get_text() for t in axes[0].get_xticklabels() if t.get_text()]
+    assert ticks and all(len(t) <= 5 for t in ticks), ticks  # 50k, 100k: no colliding 6-digit labels
+
+    # reward.png: the legend sits where no goal is
+    import jax
+    import jax.numpy as jnp
+
+    from cairl_jax import normalization
+    from cairl_jax.networks import tanh_gaussian_policy
+    from cairl_jax.types import Transition
+
+    env = envs_mjx.make("multigoal")
+    z = jnp.zeros(4)
+    sample = Transition(jnp.zeros((4, 2)), jnp.zeros((4, 2)), z, jnp.zeros((4, 2)), z, z, z, {})
+    est = gail(disc_optimizer(1e-3), num_steps=1, minibatch_size=4, gp_coef=0.0, hidden=(8,))
+    policy = tanh_gaussian_policy(2, (8,))
+    plots.reward_field(env, est, est.init(jax.random.PRNGKey(0), sample), policy, policy.init(jax.random.PRNGKey(1), 2),
+                       normalization.init(2), str(tmp_path / "r.png"), "learned reward", grid=5, actions_per_axis=3)
+    ax = figures[-1].axes[0]
+    box = ax.get_legend().get_window_extent()
+    goals = ax.transData.transform(np.asarray(env.unwrapped.goals))
+    assert not any(box.contains(x, y) for x, y in goals), (box, goals)
+    assert (tmp_path / "r.png").is_file() and (tmp_path / "c.png").is_file()
