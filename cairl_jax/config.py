@@ -96,6 +96,16 @@ class Config:
     def batch_size(self) -> int:
         return self.num_envs * self.unroll_length
 
+    @classmethod
+    def from_dict(cls, d: dict) -> "Config":
+        """A Config from its `dataclasses.asdict` form read back from JSON (lists back to tuples;
+        keys that are no field are ignored)."""
+        fields = {f.name for f in dataclasses.fields(cls)}
+        values = {k: v for k, v in d.items() if k in fields}
+        values["hidden"] = tuple(values.get("hidden", cls.hidden))
+        values["env_params"] = tuple(tuple(p) for p in values.get("env_params", ()))
+        return cls(**values)
+
     def validate(self) -> None:
         """Raise ValueError naming the field for values that cannot run."""
         positive = ["num_envs", "unroll_length", "num_iterations", "ppo_epochs", "ppo_minibatches",

@@ -1,11 +1,15 @@
 """Methods as values: what learns the reward and what regularises the policy, in one object.
 
-A `Method` is `(estimator, regulariser, description)`:
+A `Method` is `(estimator, regulariser, description, reward_file)`:
     estimator(config, hparams) -> RewardEstimator; None for a method that learns no reward
         (behavioural cloning: the policy is fit to the demos' actions instead of trained by PPO);
     regulariser(reward [T, B], log_prob [T, B], alpha, log_u) -> (per-step PPO reward [T, B], shift):
         the policy's per-step term, and the coefficient c of its -c log pi part, whose direct
-        gradient PPO's advantages carry as the constant -c (Eq. 19's A_alpha = A - alpha).
+        gradient PPO's advantages carry as the constant -c (Eq. 19's A_alpha = A - alpha);
+    reward_file: how the learned reward goes into a run's reward.npz (`cairl_jax.reward_io`): by
+        default the whole estimator state, reloaded through the method itself
+        (`reward_io.method_reward_file`); the shipped methods save their reward network
+        (`reward_io.network_reward_file`); None: no file.
 
 `make_trainer(config, env, method)` trains any of them. The registry `METHODS` holds the paper's;
 each is a few lines of public parts, and a user's own is one `Method(...)` (see examples/), which
@@ -17,6 +21,7 @@ import importlib
 from typing import Callable, NamedTuple
 
 from cairl_jax.config import Config, HParams
+from cairl_jax.reward_io import method_reward_file, network_reward_file
 from cairl_jax.estimators import (RewardEstimator, airl, cairl, disc_optimizer, env_reward, fairl, gail,
                                   with_absorbing_state)
 
@@ -42,6 +47,7 @@ class Method(NamedTuple):
     estimator: Callable[[Config, HParams], RewardEstimator] | None
     regulariser: Callable = kl_to_uniform
     description: str = ""
+    reward_file: Callable | None = method_reward_file
 
 
 def _steps(c: Config, hp: HParams) -> dict:
@@ -63,25 +69,32 @@ def _airl(softplus=False, absorb=False):
     return estimator
 
 
+_CAIRL_FILE = dict(chain_index=1)  # chain(("state", ...), ("reward", ...)): r_theta and h_psi are the second's
 METHODS: dict[str, Method] = {
     # The paper's default ends r_theta in a softplus; in our runs that variant learned a positive
     # per-step reward and a survival-biased policy (docs/method_notes.md), so `cairl` is linear.
-    "cairl": Method(_cairl(False), kl_to_uniform, "CAIRL (linear r_theta), KL-to-uniform PPO"),
-    "cairl_softplus": Method(_cairl(True), kl_to_uniform, "CAIRL with a softplus r_theta (the paper's App. D.2 choice)"),
-    "cairl_nokl": Method(_cairl(False), entropy_bonus, "CAIRL with an entropy bonus instead of the KL (survival-biased)"),
-    "airl": Method(_airl(), no_regulariser, "AIRL, reward f - log pi"),
-    "airl_absorb": Method(_airl(absorb=True), no_regulariser, "AIRL with absorbing states (Kostrikov et al.)"),
-    "airl_softplus": Method(_airl(softplus=True), no_regulariser, "AIRL with a softplus reward network"),
+    "cairl": Method(_cairl(False), kl_to_uniform, "CAIRL (linear r_theta), KL-to-uniform PPO",
+                    network_reward_file("cairl", **_CAIRL_FILE)),
+    "cairl_softplus": Method(_cairl(True), kl_to_uniform, "CAIRL with a softplus r_theta (the paper's App. D.2 choice)",
+                             network_reward_file("cairl", softplus=True, **_CAIRL_FILE)),
+    "cairl_nokl": Method(_cairl(False), entropy_bonus, "CAIRL with an entropy bonus instead of the KL (survival-biased)",
+                         network_reward_file("cairl", **_CAIRL_FILE)),
+    "airl": Method(_airl(), no_regulariser, "AIRL, reward f - log pi", network_reward_file("airl")),
+    "airl_absorb": Method(_airl(absorb=True), no_regulariser, "AIRL with absorbing states (Kostrikov et al.)",
+                          network_reward_file("airl", absorbing=True)),
+    "airl_softplus": Method(_airl(softplus=True), no_regulariser, "AIRL with a softplus reward network",
+                            network_reward_file("airl", softplus=True)),
     "gail": Method(lambda c, hp: gail(disc_optimizer(hp.disc_lr), **_steps(c, hp)), entropy_bonus,
-                   "GAIL, reward -log(1-D)"),
+                   "GAIL, reward -log(1-D)", network_reward_file("gail")),
     "fairl": Method(lambda c, hp: fairl(disc_optimizer(hp.disc_lr), **_steps(c, hp)), entropy_bonus,
-                    "FAIRL, reward exp(d)(-d), clipped"),
-    "bc": Method(None, no_regulariser, "behavioural cloning (max likelihood on the demos)"),
+                    "FAIRL, reward exp(d)(-d), clipped", network_reward_file("fairl")),
+    "bc": Method(None, no_regulariser, "behavioural cloning (max likelihood on the demos)", None),
 }
 
 
-# PPO on the task's own reward (alpha scales it): the experts and the oracle rows; not an imitation method.
-ENV_REWARD = Method(lambda c, hp: env_reward(), no_regulariser, "PPO on the task's reward")
+# PPO on the task's own reward (alpha scales it): the experts and the oracle rows; not an imitation method,
+# and no reward file (nothing was learned).
+ENV_REWARD = Method(lambda c, hp: env_reward(), no_regulariser, "PPO on the task's reward", None)
 
 
 def resolve(name: str) -> Method:

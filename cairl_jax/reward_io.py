@@ -5,7 +5,14 @@ loader, which gives them back as pure functions of raw observations and actions.
     r = jax.jit(reward.reward)(obs, action)     # [B, o], [B, d] -> [B]
     h = reward.potential(obs)                   # [B] (CAIRL and AIRL; None for GAIL and FAIRL)
 
-What `reward` is depends on the file's `kind`:
+How a method's reward is written is the method's own choice (`Method.reward_file`, an exporter of
+this module), and the file's `kind` says which:
+    "method": any method, registered or given as "package.module:NAME" (the default exporter,
+             `method_reward_file`): the whole estimator state, the run's Config and HParams and the
+             method's name; loading imports the method, rebuilds its estimator and gives its
+             training-time reward, `estimator.reward` on the batch the trainer would build.
+             `reward(obs, action, next_obs=None, terminated=None, truncated=None, log_prob=None)`:
+             the inputs the reward reads (metadata "reads", found from its jaxpr) must be given.
     "cairl": r_theta(s, a), CAIRL's reward network (softplus-activated where the run's was);
              `potential` is its h_psi(s).
     "airl":  g(s, a), AIRL's reward term of f = g + gamma h(s') - h(s) (the policy was trained on
@@ -19,52 +26,123 @@ regulariser of the run, sizes, how it was made).
 """
 from __future__ import annotations
 
+import dataclasses
 from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from cairl_jax import normalization, npz_io
+from cairl_jax.types import Transition
 
 FORMAT_VERSION = 1
-KINDS = ("cairl", "airl", "gail", "fairl")
+KINDS = ("method", "cairl", "airl", "gail", "fairl")
 REQUIRED_METADATA = ("kind", "algo", "env", "env_params", "hidden", "softplus", "absorbing", "gamma",
                      "observation_size", "action_size")
-
-# The registered algos whose estimator has a reusable reward: algo -> (kind, softplus, absorbing,
-# where its reward network's params sit in the estimator state).
-_ALGO_REWARDS = {
-    "cairl": ("cairl", False, False, lambda s: s[1].params),  # chain(("state", ...), ("reward", ...))
-    "cairl_softplus": ("cairl", True, False, lambda s: s[1].params),
-    "cairl_nokl": ("cairl", False, False, lambda s: s[1].params),
-    "airl": ("airl", False, False, lambda s: s.params),
-    "airl_softplus": ("airl", True, False, lambda s: s.params),
-    "airl_absorb": ("airl", False, True, lambda s: s.params),
-    "gail": ("gail", False, False, lambda s: s.params),
-    "fairl": ("fairl", False, False, lambda s: s.params),
-}
-ALGOS_WITH_REWARD = tuple(_ALGO_REWARDS)
+# The batch fields a "method" reward may read besides obs and action, in `Transition` order.
+OPTIONAL_INPUTS = ("next_obs", "terminated", "truncated", "log_prob")
 
 
-def save_reward(path, algo: str, estimator_state, obs_stats: normalization.RunningStats, metadata: dict) -> None:
-    """Writes the learned reward of a registered `algo`'s `estimator_state` (one seed's) to `path`.
+class RewardExport(NamedTuple):
+    """What an exporter puts in a reward file: its kind, the parameters (a pytree of arrays) and
+    metadata of its own (merged over the run's)."""
 
-    metadata must hold env, env_params, hidden, gamma, observation_size and action_size; kind,
-    algo, softplus and absorbing are filled in from `algo`.
+    kind: str
+    params: dict
+    metadata: dict
+
+
+def network_reward_file(kind: str, softplus: bool = False, absorbing: bool = False, chain_index: int | None = None):
+    """An exporter of a shipped reward network ("cairl", "airl", "gail", "fairl"): its parameters
+    only, from the estimator state (at `chain_index` of a `chain`'s state tuple, if given).
+    exporter(estimator, estimator_state, sample) -> RewardExport."""
+    def export(estimator, estimator_state, sample):
+        del estimator, sample
+        state = estimator_state if chain_index is None else estimator_state[chain_index]
+        return RewardExport(kind, state.params, {"softplus": softplus, "absorbing": absorbing})
+    return export
+
+
+def _leaf_dict(tree) -> dict:
+    return {f"{i:05d}": x for i, x in enumerate(jax.tree_util.tree_leaves(tree))}
+
+
+def _batch(sample, obs, action, **given):
+    """The Transition a reward reads: `sample`'s zeros where a field is not given."""
+    fields = {"obs": obs, "action": action, **{k: v for k, v in given.items() if v is not None}}
+    n = obs.shape[0]
+    zeros = lambda x: jnp.zeros((n,) + x.shape[1:], x.dtype)
+    return type(sample)(**{name: fields.get(name, zeros(getattr(sample, name))) for name in sample._fields
+                           if name != "extras"}, extras={})
+
+
+def reads(estimator, estimator_state, sample) -> tuple:
+    """The fields of `sample` (a Transition) that estimator.reward(state, batch) reads: the inputs of
+    its jaxpr that any equation uses (by shapes alone: nothing runs)."""
+    names = [n for n in sample._fields if n != "extras"]
+    closed = jax.make_jaxpr(lambda *xs: estimator.reward(estimator_state, type(sample)(*xs, extras={})))(
+        *(getattr(sample, n) for n in names))
+    used = {id(v) for eqn in closed.jaxpr.eqns for v in eqn.invars}
+    used |= {id(v) for v in closed.jaxpr.outvars}
+    return tuple(n for n, v in zip(names, closed.jaxpr.invars) if id(v) in used)
+
+
+def method_reward_file(estimator, estimator_state, sample):
+    """The default exporter: the whole estimator state (as leaves "00000", ...) and which batch fields
+    its reward reads. A reward that reads the env's own reward is not a learned one: None (no file)."""
+    fields = reads(estimator, estimator_state, sample)
+    if "reward" in fields:
+        return None
+    return RewardExport("method", _leaf_dict(estimator_state),
+                        {"softplus": False, "absorbing": False, "reads": list(fields)})
+
+
+def save_reward(path, algo: str, estimator_state, obs_stats: normalization.RunningStats, metadata: dict,
+                config=None, hparams=None) -> bool:
+    """Writes the learned reward of method `algo` (a registered name or "package.module:NAME"),
+    from one seed's `estimator_state`, to `path` as the method's `reward_file` exporter says.
+    Returns False, writing nothing, for a method without a learned reward (bc, PPO on the env's).
+
+    metadata must hold env, env_params, hidden, gamma, observation_size and action_size; kind, algo,
+    and what the exporter adds are filled in. config and hparams (the run's) are what a "method"
+    file rebuilds the estimator from; they are recorded in it and required for one.
     """
-    if algo not in _ALGO_REWARDS:
-        raise ValueError(f"save_reward: algo {algo!r} has no reward to save; those that do: {', '.join(_ALGO_REWARDS)}")
-    kind, softplus, absorbing, params_of = _ALGO_REWARDS[algo]
-    metadata = {**metadata, "kind": kind, "algo": algo, "softplus": softplus, "absorbing": absorbing}
+    from cairl_jax.config import Config, HParams
+    from cairl_jax.methods import resolve
+
+    method = resolve(algo)
+    if method.estimator is None or method.reward_file is None:
+        return False
+    config = Config(env=metadata["env"]) if config is None else config
+    hparams = HParams() if hparams is None else hparams
+    estimator = method.estimator(config, hparams.as_arrays())
+    export = method.reward_file(estimator, estimator_state, _sample(estimator_state, metadata))
+    if export is None:
+        return False
+    metadata = {**metadata, **export.metadata, "kind": export.kind, "algo": algo}
+    if export.kind == "method":
+        metadata.update(config=dataclasses.asdict(config),
+                        hparams={k: None if v is None else float(v) for k, v in hparams._asdict().items()})
     npz_io.check_metadata(metadata, REQUIRED_METADATA, "save_reward")
-    npz_io.write(path, FORMAT_VERSION, metadata, npz_io.obs_stats_fields(obs_stats), params_of(estimator_state))
+    npz_io.write(path, FORMAT_VERSION, metadata, npz_io.obs_stats_fields(obs_stats), export.params)
+    return True
+
+
+def _sample(estimator_state, metadata) -> Transition:
+    """A one-row zero batch of the env's sizes (the estimator's input shapes)."""
+    del estimator_state
+    o, d = int(metadata["observation_size"]), int(metadata["action_size"])
+    z = jnp.zeros((1,))
+    return Transition(jnp.zeros((1, o)), jnp.zeros((1, d)), z, jnp.zeros((1, o)), z, z, z, {})
 
 
 class LearnedReward(NamedTuple):
     """A reward file as pure, batched, jittable functions of *raw* observations (normalised inside).
 
-    reward(obs [B, o], action [B, d]) -> [B]   (what it is: see the module docstring, by `kind`)
-    potential(obs [B, o]) -> [B], or None where the method has no potential (gail, fairl).
+    reward(obs [B, o], action [B, d]) -> [B]   (what it is: see the module docstring, by `kind`; a
+        "method" reward also takes next_obs [B, o], terminated, truncated, log_prob [B] where it reads them)
+    potential(obs [B, o]) -> [B], or None where the method has no potential (gail, fairl, method).
     apply(params, obs_stats, obs, action) -> [B]: `reward` with its parameters as arguments, so that
         one compiled program serves several files of the same network (e.g. a run's seeds).
     """
@@ -97,12 +175,15 @@ def _networks(metadata):
 
 
 def load_reward(path) -> LearnedReward:
-    """The reward file at `path`, validated, as functions. Raises ValueError naming the file and field."""
+    """The reward file at `path`, validated, as functions. Raises ValueError naming the file and field
+    (for a "method" file, also where its method cannot be imported or rebuilt)."""
     fields, flat, metadata = npz_io.read(path, "reward", FORMAT_VERSION, npz_io.OBS_STATS_FIELDS, REQUIRED_METADATA)
     if metadata["kind"] not in KINDS:
         raise ValueError(f"{path}: field 'metadata' has kind {metadata['kind']!r}; valid: {', '.join(KINDS)}")
     obs_size, action_size = int(metadata["observation_size"]), int(metadata["action_size"])
     stats = normalization.RunningStats(*(jnp.asarray(x) for x in npz_io.obs_stats_from_fields(path, fields, obs_size)))
+    if metadata["kind"] == "method":
+        return _load_method_reward(path, flat, stats, metadata)
     init, reward_of, potential_of = _networks(metadata)
     # An absorbing-state AIRL network reads one more input: the absorbing indicator (0 off it).
     net_obs_size = obs_size + bool(metadata["absorbing"])
@@ -122,6 +203,47 @@ def load_reward(path) -> LearnedReward:
 
     potential = None if potential_of is None else (lambda obs: potential_of(params, inputs(stats, obs)))
     return LearnedReward(metadata["kind"], reward, potential, apply, params, stats, metadata)
+
+def _load_method_reward(path, flat, stats, metadata) -> LearnedReward:
+    """A "method" file: its method imported and its estimator rebuilt from the recorded Config and
+    HParams, the state restored into it; reward/apply as `estimator.reward` on raw inputs."""
+    from cairl_jax.config import Config, HParams
+    from cairl_jax.methods import resolve
+
+    for key in ("config", "hparams", "reads"):
+        if key not in metadata:
+            raise ValueError(f"{path}: field 'metadata' has no {key!r} (a 'method' reward file records it)")
+    algo = metadata["algo"]
+    try:
+        method = resolve(algo)
+        config = Config.from_dict(metadata["config"])
+        hparams = HParams(**{k: v for k, v in metadata["hparams"].items() if k in HParams._fields})
+        estimator = method.estimator(config, hparams.as_arrays())
+    except Exception as e:  # an import that fails, a method changed since: say so, with the file
+        raise ValueError(f"{path}: its method {algo!r} cannot be rebuilt ({type(e).__name__}: {e})") from None
+    sample = _sample(None, metadata)
+    template = jax.eval_shape(estimator.init, jax.random.PRNGKey(0), sample)
+    leaves, treedef = jax.tree_util.tree_flatten(template)
+    want = _leaf_dict([np.zeros(x.shape, x.dtype) for x in leaves])
+    checked = npz_io.check_params(path, flat, want, "reward")  # stored as float32: back to each leaf's dtype
+    state = jax.tree_util.tree_unflatten(treedef, [jnp.asarray(checked[k], want[k].dtype) for k in sorted(want)])
+    needed = tuple(metadata["reads"])
+
+    def apply(state_, stats_, obs, action, next_obs=None, terminated=None, truncated=None, log_prob=None):
+        given = dict(next_obs=next_obs, terminated=terminated, truncated=truncated, log_prob=log_prob)
+        missing = [k for k in OPTIONAL_INPUTS if k in needed and given[k] is None]
+        if missing:
+            raise ValueError(f"{path}: the reward of {algo} reads {', '.join(missing)}; pass "
+                             + ", ".join(f"{k}=" for k in missing))
+        norm = lambda x: None if x is None else normalization.normalize(stats_, x)
+        batch = _batch(sample, norm(obs), action, **{**given, "next_obs": norm(next_obs)})
+        return estimator.reward(state_, batch)
+
+    def reward(obs, action, **inputs):
+        return apply(state, stats, obs, action, **inputs)
+
+    return LearnedReward("method", reward, None, apply, state, stats, metadata)
+
 
 def with_learned_reward(env, reward: Callable):
     """`env` with its reward replaced by reward(obs [1, o], action [1, d]) -> [1] (e.g. a

@@ -40,6 +40,10 @@ def state_only_gail(hp: HParams, hidden=(64, 64), num_steps=5, minibatch_size=25
     return discriminator(parts, disc_optimizer(hp.disc_lr), num_steps=num_steps, minibatch_size=minibatch_size)
 
 
+# The method as a value, for `experiments.run --algo examples.custom_method:STATE_ONLY_GAIL`.
+STATE_ONLY_GAIL = Method(lambda config, hp: state_only_gail(hp, config.hidden), entropy_bonus, "state-only GAIL")
+
+
 def main(iterations: int = 50, hidden=(64, 64), eval_episodes: int = 200, seed: int = 0) -> dict:
     env = envs_mjx.make("multigoal")
     demos = collect_multigoal_demos("multigoal", jax.random.PRNGKey(seed + 1), 200)

@@ -34,11 +34,20 @@ from typing import Callable, NamedTuple
 
 import envs_mjx
 from cairl_jax import methods
+from cairl_jax.config import Config
 from experiments import common, flags
 
-# The per-step regulariser the re-optimising learner adds to each kind of learned reward.
+# The per-step regulariser the re-optimising learner adds to each kind of learned reward; a "method"
+# file's is its method's own (`regulariser_of`).
 REGULARISERS = {"cairl": methods.kl_to_uniform, "airl": methods.entropy_bonus, "gail": methods.entropy_bonus,
                 "fairl": methods.entropy_bonus}
+
+
+def regulariser_of(reward) -> Callable:
+    """The regulariser a re-optimising learner adds to the loaded reward `reward` (a LearnedReward)."""
+    if reward.kind in REGULARISERS:
+        return REGULARISERS[reward.kind]
+    return methods.resolve(reward.metadata["algo"]).regulariser
 ORACLE_REWARD_SCALE = 0.1  # experiments.expert's default --reward-scale
 
 
@@ -63,17 +72,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def config_from_dict(d: dict):
-    """A `Config` from its `dataclasses.asdict` form in a config.json (lists back to tuples)."""
-    from cairl_jax.config import Config
-
-    fields = {f.name for f in dataclasses.fields(Config)}
-    values = {k: v for k, v in d.items() if k in fields}
-    values["hidden"] = tuple(values.get("hidden", Config.hidden))
-    values["env_params"] = tuple(tuple(p) for p in values.get("env_params", ()))
-    return Config(**values)
-
-
 def parse(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -85,7 +83,7 @@ def parse(argv=None):
     try:
         with open(path) as f:
             saved = json.load(f)
-        run_config = config_from_dict(saved["config"])
+        run_config = Config.from_dict(saved["config"])
         eval_path = os.path.join(args.run, "eval.json")
         with open(eval_path) as f:
             run_eval = json.load(f)
@@ -188,7 +186,7 @@ def programs(args, rewards) -> Programs:
 
     def learner(reward_params, reward_stats):  # the reward's parameters are arguments: one program for every file
         wrapped = with_learned_reward(env, lambda o, a: apply(reward_params, reward_stats, o, a))
-        return make_trainer(config, wrapped, Method(ENV_REWARD.estimator, REGULARISERS[kind]))
+        return make_trainer(config, wrapped, Method(ENV_REWARD.estimator, regulariser_of(rewards[0])))
 
     oracle = make_trainer(config, env, ENV_REWARD)
     eval_key = jax.random.PRNGKey(20_000 + args.seed)
@@ -272,7 +270,7 @@ def main(argv=None) -> int:
         results["imitation"] = {"policy_files": args.policy_files, "per_seed": [
             progs.score(p.params, p.obs_stats) for p in map(load_policy, args.policy_files)]}
         record = {"run": args.run, "env": args.env, "env_params": dict(config.env_params), "kind": kind,
-                  "algo": rewards[0].metadata["algo"], "regulariser": REGULARISERS[kind].__name__, "alpha": progs.alpha,
+                  "algo": rewards[0].metadata["algo"], "regulariser": regulariser_of(rewards[0]).__name__, "alpha": progs.alpha,
                   "iterations": config.num_iterations, "env_steps": config.num_iterations * config.batch_size,
                   "eval_episodes": args.eval_episodes, "command": _command(argv), "device": _device(),
                   "date": datetime.date.today().isoformat(), "seconds": time.perf_counter() - started, **results}

@@ -723,7 +723,7 @@ def _write_artifacts(args, config, hparams, states, result, work_dir, argv) -> N
     import jax
 
     from cairl_jax.policy_io import save_policy
-    from cairl_jax.reward_io import ALGOS_WITH_REWARD, save_reward
+    from cairl_jax.reward_io import save_reward
 
     env = common.make_env(config)
     made = {"command": "python -m experiments.run " + " ".join(sys.argv[1:] if argv is None else argv),
@@ -739,11 +739,12 @@ def _write_artifacts(args, config, hparams, states, result, work_dir, argv) -> N
                     seed_state.obs_stats, {**common_meta, "policy": config.policy, "num_modes": config.num_modes,
                                            "algo": args.algo, "seed_index": i,
                                            **{f"eval_{k}": v for k, v in score.items()}, **made})
-        if args.algo in ALGOS_WITH_REWARD:
-            save_reward(os.path.join(work_dir, common.artifact_name("reward", i, args.seeds)), args.algo,
-                        seed_state.estimator_state, seed_state.obs_stats,
-                        {**common_meta, "gamma": config.gamma, "alpha": float(hparams.alpha),
-                         "regulariser": resolve_algo(args.algo).regulariser.__name__, "seed_index": i, **made})
+        # the method decides what its file holds (Method.reward_file); none for bc or PPO on the env's reward
+        save_reward(os.path.join(work_dir, common.artifact_name("reward", i, args.seeds)), args.algo,
+                    seed_state.estimator_state, seed_state.obs_stats,
+                    {**common_meta, "gamma": config.gamma, "alpha": float(hparams.alpha),
+                     "regulariser": resolve_algo(args.algo).regulariser.__name__, "seed_index": i, **made},
+                    config, hparams)
 
 
 def _render_policy(args, config, trainer, state, work_dir) -> None:

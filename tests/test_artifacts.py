@@ -1,6 +1,7 @@
 """What a run learned, as files: policy.npz and reward.npz round-trip to the trained state's actions
 and the estimator's rewards, and bad reward files are refused naming the file and the field."""
 import json
+import os
 
 import jax
 import jax.numpy as jnp
@@ -105,8 +106,8 @@ def test_bad_reward_files_name_file_and_field(tiny_config, expert, tmp_path):
         assert str(bad) in str(err.value), name
     with pytest.raises(ValueError, match="no such reward file"):
         cairl_jax.load_reward(tmp_path / "none.npz")
-    with pytest.raises(ValueError, match="no reward to save"):
-        save_reward(tmp_path / "x.npz", "bc", None, state.obs_stats, _meta(config, env))
+    with pytest.raises(ValueError, match="unknown algo 'nosuch'"):
+        save_reward(tmp_path / "x.npz", "nosuch", state.estimator_state, state.obs_stats, _meta(config, env))
     assert not (tmp_path / "x.npz").exists()
 
 
@@ -211,3 +212,55 @@ def test_reoptimize_learns_from_the_reward_file_and_reports_against_the_run(tiny
         reoptimize.main([str(run_dir), "--out", str(tmp_path / "x")])
     assert "reward.npz: no such file" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("algo, reads", [("examples.lsgail:LS_GAIL", ["obs", "action"]),
+                                         ("examples.custom_method:STATE_ONLY_GAIL", ["next_obs"])])
+def test_a_users_methods_reward_file_gives_its_training_time_reward(tiny_config, expert, algo, reads, tmp_path,
+                                                                    monkeypatch):
+    """Any method's reward file (kind "method"): loading imports the method named in it and gives
+    estimator.reward on the batch the trainer builds (observations normalised), from raw inputs; the
+    inputs it reads are recorded, and one not passed is named. A method that cannot be imported is
+    named with the file."""
+    from cairl_jax.methods import resolve
+
+    monkeypatch.syspath_prepend(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    config = Config(**{**tiny_config.__dict__, "algo": algo})
+    env = envs_mjx.make("multigoal")
+    hp = HParams(gp_coef=0.5)
+    est = resolve(algo).estimator(config, hp.as_arrays())
+    batch = jax.tree_util.tree_map(lambda x: x[:32], expert)._replace(extras={})
+    est_state = est.init(jax.random.PRNGKey(3), batch)
+    stats = normalization.update(normalization.init(env.observation_size), expert.obs * 3.0 + 1.0)
+    path = tmp_path / "reward.npz"
+    assert save_reward(path, algo, est_state, stats, _meta(config, env), config, hp)
+    learned = cairl_jax.load_reward(path)
+    assert learned.kind == "method" and learned.metadata["algo"] == algo and learned.metadata["reads"] == reads
+    assert learned.metadata["hparams"]["gp_coef"] == 0.5 and learned.metadata["config"]["hidden"] == list(config.hidden)
+    normed = batch._replace(obs=normalization.normalize(stats, batch.obs),
+                            next_obs=normalization.normalize(stats, batch.next_obs))
+    want = est.reward(est_state, normed)
+    inputs = {} if "next_obs" not in reads else {"next_obs": batch.next_obs}
+    got = jax.jit(learned.reward)(batch.obs, batch.action, **inputs)
+    assert got.shape == (32,) and float(jnp.std(want)) > 0
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6)
+    if "next_obs" in reads:
+        with pytest.raises(ValueError, match="reads next_obs; pass next_obs="):
+            learned.reward(batch.obs, batch.action)
+    # the method's name no longer imports: refused naming the file and the method
+    with np.load(path) as data:
+        fields = {k: data[k] for k in data.files}
+    meta = json.loads(str(fields["metadata"]))
+    fields["metadata"] = np.str_(json.dumps({**meta, "algo": "gone_module_xyz:M"}))
+    np.savez(tmp_path / "moved.npz", **fields)
+    with pytest.raises(ValueError, match=r"moved.npz: its method 'gone_module_xyz:M' cannot be rebuilt .*cannot import"):
+        cairl_jax.load_reward(tmp_path / "moved.npz")
+
+
+def test_methods_without_a_learned_reward_write_no_file(tiny_config, expert, tmp_path):
+    from cairl_jax.methods import ENV_REWARD
+
+    assert ENV_REWARD.reward_file is None
+    config = Config(**{**tiny_config.__dict__, "algo": "bc"})
+    assert not save_reward(tmp_path / "r.npz", "bc", None, normalization.init(2), _meta(config, envs_mjx.make("multigoal")))
+    assert not (tmp_path / "r.npz").exists()

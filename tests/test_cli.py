@@ -41,7 +41,7 @@ def test_bad_flags_exit_2_with_message_and_write_nothing(argv, message, tmp_path
 
 def test_a_users_method_runs_by_module_and_name_and_bad_ones_are_named(tmp_path, capsys, monkeypatch):
     """`--algo package.module:name` of a `methods.Method` trains like a shipped method, with the
-    run's outputs (no reward file: its reward's kind is unknown to the loader)."""
+    run's outputs, its learned reward included (a "method" reward file naming it)."""
     monkeypatch.syspath_prepend(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     argv = ["--env", "multigoal", "--algo", "examples.lsgail:LS_GAIL", "--iterations", "2", "--num-envs", "8",
             "--unroll-length", "8", "--demos", "20", "--eval-episodes", "10", "--chunk", "1", "--no-plots",
@@ -49,7 +49,16 @@ def test_a_users_method_runs_by_module_and_name_and_bad_ones_are_named(tmp_path,
     assert run.main(argv) == 0
     out = tmp_path / "ls"
     assert json.loads((out / "config.json").read_text())["config"]["algo"] == "examples.lsgail:LS_GAIL"
-    assert (out / "policy.npz").is_file() and not (out / "reward.npz").exists()
+    import jax
+
+    import cairl_jax
+
+    assert (out / "policy.npz").is_file()
+    reward = cairl_jax.load_reward(out / "reward.npz")
+    assert reward.kind == "method" and reward.metadata["algo"] == "examples.lsgail:LS_GAIL"
+    assert reward.metadata["reads"] == ["obs", "action"]
+    r = reward.reward(jax.numpy.zeros((5, 2)), jax.numpy.zeros((5, 2)))
+    assert r.shape == (5,) and bool(jax.numpy.all(jax.numpy.isfinite(r)))
     assert "est/loss" in json.loads((out / "metrics.jsonl").read_text().splitlines()[0])
     for algo, message in [("nomodule_xyz:X", "cannot import module 'nomodule_xyz'"),
                           ("examples.lsgail:NOPE", "has no 'NOPE'"),
