@@ -86,11 +86,13 @@ def _flatten(tree):
     return jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[2:]), tree)
 
 
-def check_method(config: Config, env, method: Method, hp: HParams = HParams(), rows: int = 8) -> None:
-    """Checks `method` against what the train step needs, by shapes alone (`jax.eval_shape`: nothing
-    is compiled or run): its estimator factory returns a `RewardEstimator`, whose reward on a batch
-    of `rows` transitions of `env` is float [rows] and whose update's metrics are scalars.
-    Raises ValueError naming the method (`config.algo`) and what was found."""
+def check_method(config: Config, env, method: Method, hp: HParams = HParams(), rows: int = 8,
+                 run: bool = True) -> None:
+    """Checks `method` against what the train step needs: by shapes alone (`jax.eval_shape`), its
+    estimator factory returns a `RewardEstimator`, whose reward on a batch of `rows` transitions of
+    `env` is float [rows] and whose update's metrics (its losses among them) are scalars; with `run`,
+    one update on a batch of random transitions (a small program compiled and run: seconds) gives
+    finite metrics. Raises ValueError naming the method (`config.algo`) and what was found."""
     if method.estimator is None:
         return
     name = config.algo
@@ -116,6 +118,16 @@ def check_method(config: Config, env, method: Method, hp: HParams = HParams(), r
     bad = {k: list(v.shape) for k, v in dict(metrics).items() if getattr(v, "shape", ()) != ()}
     if bad:
         raise ValueError(f"method {name!r}: its update's metrics must be scalars; found shapes {bad}")
+    if not run:
+        return
+    k_obs, k_act, k_next, k_init, k_upd = jax.random.split(key, 5)
+    data = batch._replace(obs=jax.random.normal(k_obs, (rows, o)), next_obs=jax.random.normal(k_next, (rows, o)),
+                          action=jnp.tanh(jax.random.normal(k_act, (rows, a))), log_prob=-jnp.ones(rows))
+    _, metrics = jax.jit(est.update)(jax.jit(est.init)(k_init, data), data, data, k_upd)
+    nonfinite = {k: float(v) for k, v in jax.device_get(dict(metrics)).items() if not jnp.isfinite(v)}
+    if nonfinite:
+        raise ValueError(f"method {name!r}: one update on a batch of {rows} random transitions gives non-finite "
+                         f"metrics {nonfinite}")
 
 
 def make_trainer(config: Config, env, method: Method) -> Trainer:

@@ -69,10 +69,12 @@ def test_a_users_method_runs_by_module_and_name_and_bad_ones_are_named(tmp_path,
     assert not (tmp_path / "bad").exists()
 
 
-def test_a_method_whose_reward_or_estimator_has_the_wrong_shape_is_refused_before_compiling(tmp_path, capsys,
-                                                                                           monkeypatch):
-    """Checked by shapes alone at set-up: exit 2 naming the method and what it gave, nothing written."""
+def test_a_method_with_a_wrong_shape_or_a_nonfinite_loss_is_refused_at_set_up(tmp_path, capsys, monkeypatch):
+    """Checked at set-up (by shapes, then one update of random data): exit 2 naming the method and
+    what it gave, nothing written."""
     (tmp_path / "bad_methods.py").write_text(
+        "import jax.numpy as jnp\n"
+        "from cairl_jax.estimators import discriminator, disc_optimizer, gail_discriminator\n"
         "from cairl_jax.methods import METHODS, Method\n"
         "G = METHODS['gail']\n"
         "def reshaped(f):\n"
@@ -82,11 +84,17 @@ def test_a_method_whose_reward_or_estimator_has_the_wrong_shape_is_refused_befor
         "    return factory\n"
         "WIDE = Method(reshaped(lambda r: r[:, None]), G.regulariser)\n"
         "SCALAR = Method(reshaped(lambda r: r.mean()), G.regulariser)\n"
-        "NOT_AN_ESTIMATOR = Method(lambda c, hp: {}, G.regulariser)\n")
+        "NOT_AN_ESTIMATOR = Method(lambda c, hp: {}, G.regulariser)\n"
+        "def nan_gail(c, hp):\n"
+        "    log_of_negative = lambda le, lp, *weights: jnp.log(-1.0 - jnp.mean(le ** 2))\n"
+        "    parts = gail_discriminator(gp_coef=hp.gp_coef, hidden=c.hidden)._replace(data_loss=log_of_negative)\n"
+        "    return discriminator(parts, disc_optimizer(hp.disc_lr), num_steps=2, minibatch_size=8)\n"
+        "NAN_LOSS = Method(nan_gail, G.regulariser)\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     for name, message in [("WIDE", "its reward for a batch of 8 transitions is float32[8, 1]; it must be float [8]"),
                           ("SCALAR", "its reward for a batch of 8 transitions is float32[]"),
-                          ("NOT_AN_ESTIMATOR", "its estimator factory returned a dict, not a cairl_jax.estimators.RewardEstimator")]:
+                          ("NOT_AN_ESTIMATOR", "its estimator factory returned a dict, not a cairl_jax.estimators.RewardEstimator"),
+                          ("NAN_LOSS", "one update on a batch of 8 random transitions gives non-finite metrics {'loss': nan")]:
         with pytest.raises(SystemExit) as exc:
             run.main(["--algo", f"bad_methods:{name}", "--out", str(tmp_path / "runs")])
         assert exc.value.code == 2 and f"method 'bad_methods:{name}': {message}" in capsys.readouterr().err, name
