@@ -1,19 +1,22 @@
 """Pure loss pieces, rlax style: each function states its formula and its array shapes.
 
-Shapes: B is a batch of transitions, T x B a time-major rollout of B parallel envs.
+Shapes: B is a batch of transitions, T x B a time-major rollout of B parallel envs. The shapes are
+asserted with chex when a function is traced (no cost when it runs).
 """
 from __future__ import annotations
 
 from typing import Callable
 
+import chex
 import jax
 import jax.numpy as jnp
 
 
 def weighted_mean(x, weight=None):
-    """sum(w x) / sum(w); plain mean when weight is None."""
+    """sum(w x) / sum(w); plain mean when weight is None. x, weight: [B] -> []."""
     if weight is None:
         return jnp.mean(x)
+    chex.assert_equal_shape([x, weight])
     return jnp.sum(weight * x) / jnp.maximum(jnp.sum(weight), 1e-8)
 
 
@@ -25,19 +28,22 @@ def logistic_loss(expert_logits, policy_logits, expert_weight=None, policy_weigh
 
     expert_logits: [B_E]; policy_logits: [B_pi]; optional weights of the same shapes.
     """
+    chex.assert_rank([expert_logits, policy_logits], 1)
     return weighted_mean(jax.nn.softplus(-expert_logits), expert_weight) + weighted_mean(
         jax.nn.softplus(policy_logits), policy_weight
     )
 
 
-def gradient_penalty(logit_fn: Callable, expert_inputs, policy_inputs, key, coef):
-    """Zero-centred gradient penalty on interpolates (keeps the critic Lipschitz, Zhou et al. 2019):
+def gradient_penalty(logit_fn: Callable, expert_inputs, policy_inputs, key, coef, centre: float = 0.0):
+    """Gradient penalty on interpolates, zero-centred (keeps the critic Lipschitz, Zhou et al. 2019)
+    or, with centre=1, one-centred (WGAN-GP, Gulrajani et al. 2017):
 
-        GP = coef * E_{x~mix}[ ||grad_x l(x)||^2 ],  x = e x_E + (1 - e) x_pi,  e ~ U[0, 1] per row.
+        GP = coef * E_{x~mix}[ (||grad_x l(x)|| - centre)^2 ],  x = e x_E + (1 - e) x_pi,  e ~ U[0, 1] per row.
 
     logit_fn maps an input pytree with leading [B] to logits [B]; rows must not interact, so the
     gradient of sum(l) w.r.t. the inputs is the per-row gradient. inputs: pytrees of [B, ...].
     """
+    chex.assert_trees_all_equal_shapes(expert_inputs, policy_inputs)
     n = jax.tree_util.tree_leaves(expert_inputs)[0].shape[0]
     eps = jax.random.uniform(key, (n,))
 
@@ -45,11 +51,12 @@ def gradient_penalty(logit_fn: Callable, expert_inputs, policy_inputs, key, coef
         e = eps.reshape((n,) + (1,) * (xe.ndim - 1))
         return e * xe + (1 - e) * xp
 
-    return input_gradient_penalty(logit_fn, jax.tree_util.tree_map(mix, expert_inputs, policy_inputs), coef)
+    return input_gradient_penalty(logit_fn, jax.tree_util.tree_map(mix, expert_inputs, policy_inputs), coef, centre)
 
 
-def input_gradient_penalty(fn: Callable, inputs, coef):
-    """Zero-centred gradient penalty at the given inputs: coef * E_x[ ||grad_x fn(x)||^2 ].
+def input_gradient_penalty(fn: Callable, inputs, coef, centre: float = 0.0):
+    """Gradient penalty at the given inputs: coef * E_x[ (||grad_x fn(x)|| - centre)^2 ] (centre 0:
+    coef * E_x[||grad_x fn(x)||^2], whose gradient is defined at a zero gradient too).
 
     fn maps an input pytree with leading [B] to [B] outputs, rows independent. Used on the
     interpolates of `gradient_penalty`, and on policy states for the value network (App. D.2).
@@ -57,7 +64,9 @@ def input_gradient_penalty(fn: Callable, inputs, coef):
     n = jax.tree_util.tree_leaves(inputs)[0].shape[0]
     grads = jax.grad(lambda x: jnp.sum(fn(x)))(inputs)
     sq_norm = sum(jnp.sum(g.reshape(n, -1) ** 2, axis=-1) for g in jax.tree_util.tree_leaves(grads))
-    return coef * jnp.mean(sq_norm)
+    if isinstance(centre, (int, float)) and centre == 0:
+        return coef * jnp.mean(sq_norm)
+    return coef * jnp.mean((jnp.sqrt(sq_norm + 1e-12) - centre) ** 2)
 
 
 def shaping_penalty(h, h_next_target, gamma, coef, weight=None):
@@ -66,6 +75,8 @@ def shaping_penalty(h, h_next_target, gamma, coef, weight=None):
     h: [B] potentials h_psi(s) (differentiated); h_next_target: [B] h_bar(s') (already 0 at true
     terminals and stop-gradient elsewhere).
     """
+    chex.assert_equal_shape([h, h_next_target])
+    chex.assert_rank(h, 1)
     return coef * weighted_mean((gamma * h_next_target - h) ** 2, weight)
 
 
@@ -97,6 +108,8 @@ def gae(rewards, values, next_values, terminated, truncated, gamma, lam):
     bootstraps from V of the state it was cut at (`next_values` is taken before any reset).
     All inputs [T, B]; returns (advantages [T, B], value targets [T, B]).
     """
+    chex.assert_rank(rewards, 2)
+    chex.assert_equal_shape([rewards, values, next_values, terminated, truncated])
     not_term = 1.0 - terminated
     not_done = 1.0 - jnp.maximum(terminated, truncated)
     deltas = rewards + gamma * not_term * next_values - values
@@ -115,6 +128,7 @@ def ppo_clip_objective(log_prob, old_log_prob, advantages, clip_eps):
 
         E[min(rho A, clip(rho, 1 - eps, 1 + eps) A)],  rho = pi / pi_old.
     """
+    chex.assert_equal_shape([log_prob, old_log_prob, advantages])
     ratio = jnp.exp(log_prob - old_log_prob)
     return jnp.mean(jnp.minimum(ratio * advantages, jnp.clip(ratio, 1 - clip_eps, 1 + clip_eps) * advantages))
 

@@ -22,8 +22,8 @@ from typing import Callable, NamedTuple
 
 from cairl_jax.config import Config, HParams
 from cairl_jax.reward_io import method_reward_file, network_reward_file
-from cairl_jax.estimators import (RewardEstimator, airl, cairl, disc_optimizer, env_reward, fairl, gail,
-                                  with_absorbing_state)
+from cairl_jax.estimators import (RewardEstimator, airl, chain, disc_optimizer, discriminator, env_reward, fairl,
+                                  gail, reward_discriminator, state_discriminator, with_absorbing_state)
 
 
 def kl_to_uniform(reward, log_prob, alpha, log_u):
@@ -54,11 +54,28 @@ def _steps(c: Config, hp: HParams) -> dict:
     return dict(num_steps=c.disc_steps, minibatch_size=c.disc_minibatch, gp_coef=hp.gp_coef, hidden=c.hidden)
 
 
+def cairl_parts(c: Config, hp: HParams, softplus: bool):
+    """CAIRL's two discriminators' parts, (state D_phi, reward D_theta,psi), with every CAIRL setting of
+    the run: gamma, the target potential (Config), the gradient-penalty, shaping and activation
+    coefficients (HParams). A variant changes a part (`add_regularisers`, `_replace`) and trains them
+    with `cairl_from_parts`, so the flags reach it as they reach CAIRL."""
+    state = state_discriminator(gp_coef=hp.gp_coef, hidden=c.hidden)
+    reward = reward_discriminator(gamma=c.gamma, gp_coef=hp.gp_coef, shaping_coef=hp.shaping_coef, softplus=softplus,
+                                  activation_coef=hp.activation_coef, hidden=c.hidden, target=c.target_potential)
+    return state, reward
+
+
+def cairl_from_parts(c: Config, hp: HParams, state, reward) -> RewardEstimator:
+    """chain(("state", state), ("reward", reward)), each trained as CAIRL's are (Adam at hp.disc_lr,
+    c.disc_steps steps of c.disc_minibatch rows of each side per update)."""
+    steps = dict(num_steps=c.disc_steps, minibatch_size=c.disc_minibatch)
+    return chain(("state", discriminator(state, disc_optimizer(hp.disc_lr), **steps)),
+                 ("reward", discriminator(reward, disc_optimizer(hp.disc_lr), **steps)))
+
+
 def _cairl(softplus):
     def estimator(c, hp):
-        return cairl(disc_optimizer(hp.disc_lr), disc_optimizer(hp.disc_lr), gamma=c.gamma,
-                     shaping_coef=hp.shaping_coef, softplus=softplus, activation_coef=hp.activation_coef,
-                     target=c.target_potential, **_steps(c, hp))
+        return cairl_from_parts(c, hp, *cairl_parts(c, hp, softplus))
     return estimator
 
 
@@ -117,4 +134,5 @@ def resolve(name: str) -> Method:
     return value
 
 
-__all__ = ["ENV_REWARD", "METHODS", "Method", "entropy_bonus", "kl_to_uniform", "no_regulariser", "resolve"]
+__all__ = ["ENV_REWARD", "METHODS", "Method", "cairl_from_parts", "cairl_parts", "entropy_bonus", "kl_to_uniform",
+           "no_regulariser", "resolve"]

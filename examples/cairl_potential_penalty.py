@@ -4,19 +4,15 @@ shaping term smooth. The rest of CAIRL is the library's, unchanged.
     python examples/cairl_potential_penalty.py --iterations 50
     python -m experiments.run --env multigoal --algo examples.cairl_potential_penalty:CAIRL_POTENTIAL_PENALTY
 """
-from cairl_jax.estimators import (add_regularisers, chain, disc_optimizer, discriminator, gradient_penalty,
-                                  reward_discriminator, state_discriminator)
-from cairl_jax.methods import Method, kl_to_uniform
+from cairl_jax.estimators import add_regularisers, gradient_penalty
+from cairl_jax.methods import Method, cairl_from_parts, cairl_parts, kl_to_uniform
 
 
 def cairl_potential_penalty(config, hp, coef=1e-2):
-    reward = reward_discriminator(gamma=config.gamma, gp_coef=hp.gp_coef, shaping_coef=hp.shaping_coef,
-                                  softplus=False, hidden=config.hidden)
+    # CAIRL's parts with every CAIRL setting of the run (--shaping-coef, --activation-coef, the target potential)
+    state, reward = cairl_parts(config, hp, softplus=False)
     reward = add_regularisers(reward, gradient_penalty(lambda b: b.obs, reward.networks["potential"], coef))
-    state = state_discriminator(gp_coef=hp.gp_coef, hidden=config.hidden)
-    steps = dict(num_steps=config.disc_steps, minibatch_size=config.disc_minibatch)
-    return chain(("state", discriminator(state, disc_optimizer(hp.disc_lr), **steps)),
-                 ("reward", discriminator(reward, disc_optimizer(hp.disc_lr), **steps)))
+    return cairl_from_parts(config, hp, state, reward)
 
 
 CAIRL_POTENTIAL_PENALTY = Method(cairl_potential_penalty, kl_to_uniform, "CAIRL + a gradient penalty on h_psi")

@@ -67,6 +67,29 @@ def test_potential_penalty_adds_exactly_its_gradient_penalty(tiny_config):
     assert float(m_with["reward/reg"]) > float(m_plain["reg"]) + 0.1 * penalty > 0
 
 
+def test_a_cairl_variant_built_from_its_parts_keeps_cairls_settings(tiny_config):
+    """The potential-penalty example builds on methods.cairl_parts, so --activation-coef and the target
+    potential reach it as they reach CAIRL: the activation penalty shows in its loss, and
+    target="step" evaluates h_bar at every step (no per-update `prepare`)."""
+    from cairl_jax.methods import cairl_parts
+
+    module = _load("cairl_potential_penalty")
+    k = jax.random.split(jax.random.PRNGKey(0), 3)
+    obs = jax.random.normal(k[0], (8, 2))
+    rows = Transition(obs, jnp.tanh(jax.random.normal(k[1], (8, 2))), jnp.zeros(8), obs, jnp.zeros(8), jnp.zeros(8),
+                      jnp.zeros(8), {})
+    one_step = Config(**{**tiny_config.__dict__, "disc_steps": 1})
+    regs = []
+    for activation_coef in (0.0, 10.0):
+        est = module.cairl_potential_penalty(one_step, HParams(activation_coef=activation_coef).as_arrays(), coef=0.0)
+        _, metrics = est.update(est.init(jax.random.PRNGKey(1), rows), rows, rows, jax.random.PRNGKey(2))
+        regs.append(float(metrics["reward/reg"]))
+    assert regs[1] > regs[0] + 1e-3, regs
+    step = Config(**{**tiny_config.__dict__, "target_potential": "step"})
+    assert cairl_parts(step, HParams(), False)[1].prepare is None
+    assert cairl_parts(tiny_config, HParams(), False)[1].prepare is not None
+
+
 @pytest.mark.parametrize("name, method", [("lsgail", "LS_GAIL"), ("pugail", "PU_GAIL"),
                                           ("cairl_potential_penalty", "CAIRL_POTENTIAL_PENALTY")])
 def test_example_method_learns_to_tell_expert_from_policy_and_trains(tiny_config, expert, name, method):

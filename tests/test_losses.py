@@ -58,6 +58,19 @@ def test_gradient_penalty_linear_logit_is_coef_norm_w_squared():
         assert float(gp) == pytest.approx(0.3 * float(np.sum(w.astype(np.float64) ** 2)), rel=1e-5)
 
 
+def test_one_centred_gradient_penalty_linear_logit_is_coef_norm_w_minus_one_squared():
+    """WGAN-GP's form: l(x) = x @ w, GP = coef (||w|| - 1)^2; zero at ||w|| = 1, where the zero-centred
+    one is coef."""
+    rng = np.random.default_rng(1)
+    xe, xp = (jnp.asarray(rng.normal(size=(5, 3)), jnp.float32) for _ in range(2))
+    for w in (np.array([3.0, 0.0, 4.0]), np.array([0.6, 0.8, 0.0])):
+        gp = losses.gradient_penalty(lambda x: x @ jnp.asarray(w, jnp.float32), xe, xp, jax.random.PRNGKey(0), 0.5,
+                                     centre=1.0)
+        assert float(gp) == pytest.approx(0.5 * (np.linalg.norm(w) - 1.0) ** 2, rel=1e-5, abs=1e-6)
+    zero = losses.gradient_penalty(lambda x: x @ jnp.asarray([0.6, 0.8, 0.0]), xe, xp, jax.random.PRNGKey(0), 0.5)
+    assert float(zero) == pytest.approx(0.5, rel=1e-5)
+
+
 def test_gradient_penalty_linear_on_pytree_inputs():
     """Pytree inputs (obs, action): l = obs @ w1 + action @ w2 -> GP = coef (||w1||^2 + ||w2||^2)."""
     rng = np.random.default_rng(1)

@@ -189,6 +189,8 @@ def chain(*named: tuple[str, RewardEstimator]) -> RewardEstimator:
 
 
 def with_extras(batch: Transition, **extras) -> Transition:
+    """`batch` with `extras` added to its extras dict (each [B, ...]; a name already there is replaced):
+    how an estimator hands per-row values (a state logit, a potential) to those chained after it."""
     return batch._replace(extras={**batch.extras, **extras})
 
 
@@ -197,10 +199,13 @@ def obs_action(batch: Transition) -> jax.Array:
     return jnp.concatenate([batch.obs, batch.action], axis=-1)
 
 
-def gradient_penalty(inputs: Callable[[Transition], Any], logit_of_inputs: Callable[[Any, Any], jax.Array], coef) -> Regulariser:
-    """A regulariser: `losses.gradient_penalty` of logit_of_inputs(params, x) at expert/policy mixes of x = inputs(batch)."""
+def gradient_penalty(inputs: Callable[[Transition], Any], logit_of_inputs: Callable[[Any, Any], jax.Array], coef,
+                     centre: float = 0.0) -> Regulariser:
+    """A regulariser: `losses.gradient_penalty` of logit_of_inputs(params, x) at expert/policy mixes of
+    x = inputs(batch), zero-centred (centre=0, the paper's) or one-centred (centre=1, WGAN-GP)."""
 
     def reg(params, expert, policy, key):
-        return losses.gradient_penalty(lambda x: logit_of_inputs(params, x), inputs(expert), inputs(policy), key, coef)
+        return losses.gradient_penalty(lambda x: logit_of_inputs(params, x), inputs(expert), inputs(policy), key, coef,
+                                       centre)
 
     return reg

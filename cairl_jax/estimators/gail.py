@@ -33,18 +33,24 @@ def sa_discriminator(reward_of_logit: Callable, *, gp_coef, hidden=HIDDEN) -> Di
 
 
 def gail_discriminator(*, gp_coef, hidden=HIDDEN) -> Discriminator:
+    """GAIL's parts: a critic d(s, a) (an MLP of [obs, action]), logistic loss with a zero-centred
+    gradient penalty, reward softplus(d) = -log(1 - D) ([B] transitions -> [B])."""
     return sa_discriminator(rewards.gail_reward, gp_coef=gp_coef, hidden=hidden)
 
 
 def fairl_discriminator(*, gp_coef, hidden=HIDDEN) -> Discriminator:
+    """FAIRL's parts: GAIL's critic and loss, reward exp(d) (-d), clipped (`rewards.fairl_reward`)."""
     return sa_discriminator(rewards.fairl_reward, gp_coef=gp_coef, hidden=hidden)
 
 
 def gail(optimizer: optax.GradientTransformation, *, num_steps, minibatch_size, gp_coef, hidden=HIDDEN) -> RewardEstimator:
+    """GAIL (Ho & Ermon, 2016): `gail_discriminator` trained by `optimizer`, `num_steps` steps of
+    `minibatch_size` rows of each side per update."""
     return discriminator(gail_discriminator(gp_coef=gp_coef, hidden=hidden), optimizer, num_steps=num_steps,
                          minibatch_size=minibatch_size)
 
 
 def fairl(optimizer: optax.GradientTransformation, *, num_steps, minibatch_size, gp_coef, hidden=HIDDEN) -> RewardEstimator:
+    """FAIRL (Ghasemipour et al., 2019): `fairl_discriminator` trained like `gail`."""
     return discriminator(fairl_discriminator(gp_coef=gp_coef, hidden=hidden), optimizer, num_steps=num_steps,
                          minibatch_size=minibatch_size)

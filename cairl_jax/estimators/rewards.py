@@ -13,10 +13,12 @@ FAIRL_CLIP = 10.0
 
 
 def log_odds_reward(d):
+    """r = log D - log(1 - D) = d, the discriminator's logit itself: [B] -> [B]."""
     return d
 
 
 def gail_reward(d):
+    """r = -log(1 - D) = softplus(d), GAIL's reward (always positive): [B] -> [B]."""
     return jax.nn.softplus(d)
 
 
