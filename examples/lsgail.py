@@ -3,15 +3,16 @@
     python examples/lsgail.py --iterations 50
     python -m experiments.run --env multigoal --algo examples.lsgail:LS_GAIL   # with the run's outputs
 """
-import jax.numpy as jnp
-
 from cairl_jax.estimators import disc_optimizer, discriminator, gail_discriminator
+from cairl_jax.losses import weighted_mean
 from cairl_jax.methods import Method, entropy_bonus
 
 
 def least_squares_loss(logits_expert, logits_policy, weight_expert=None, weight_policy=None):
-    """0.5 E_expert[(d - 1)^2] + 0.5 E_policy[d^2]; [B], [B] -> [] (row weights unused)."""
-    return 0.5 * jnp.mean((logits_expert - 1.0) ** 2) + 0.5 * jnp.mean(logits_policy ** 2)
+    """0.5 E_expert[(d - 1)^2] + 0.5 E_policy[d^2], each a mean under its rows' weights (e.g. absorbing
+    self-loops, `with_absorbing_state`); [B], [B] -> []."""
+    return 0.5 * weighted_mean((logits_expert - 1.0) ** 2, weight_expert) + 0.5 * weighted_mean(logits_policy ** 2,
+                                                                                              weight_policy)
 
 
 def ls_gail(config, hp):

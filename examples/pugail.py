@@ -8,14 +8,17 @@ import jax
 import jax.numpy as jnp
 
 from cairl_jax.estimators import disc_optimizer, discriminator, gail_discriminator
+from cairl_jax.losses import weighted_mean
 from cairl_jax.methods import Method, entropy_bonus
 
 
 def pu_loss(prior=0.5, beta=0.0):
-    """prior E_E[-log D] + max(-beta, E_pi[-log(1 - D)] - prior E_E[-log(1 - D)]), D = sigmoid(d)."""
+    """prior E_E[-log D] + max(-beta, E_pi[-log(1 - D)] - prior E_E[-log(1 - D)]), D = sigmoid(d), each
+    expectation a mean under its rows' weights; [B], [B] -> []."""
     def loss(logits_expert, logits_policy, weight_expert=None, weight_policy=None):
-        positive = prior * jnp.mean(jax.nn.softplus(-logits_expert))
-        unlabelled = jnp.mean(jax.nn.softplus(logits_policy)) - prior * jnp.mean(jax.nn.softplus(logits_expert))
+        positive = prior * weighted_mean(jax.nn.softplus(-logits_expert), weight_expert)
+        unlabelled = (weighted_mean(jax.nn.softplus(logits_policy), weight_policy)
+                      - prior * weighted_mean(jax.nn.softplus(logits_expert), weight_expert))
         return positive + jnp.maximum(-beta, unlabelled)
     return loss
 

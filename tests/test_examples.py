@@ -39,6 +39,10 @@ def test_least_squares_and_pu_losses_are_their_closed_forms():
     # beta clips the unlabelled risk from below (the non-negative PU estimator)
     assert float(_load("pugail").pu_loss(0.9, 0.1)(jnp.full(3, 5.0), jnp.full(3, -5.0))) == pytest.approx(
         0.9 * _sp(-5.0) - 0.1, rel=1e-5)
+    # row weights (absorbing self-loops): a row of weight 0 is as if it were not there
+    w = jnp.array([1.0, 1.0, 0.0])
+    for loss in (_load("lsgail").least_squares_loss, _load("pugail").pu_loss(prior=0.3)):
+        assert float(loss(le, lp, w, w)) == pytest.approx(float(loss(le[:2], lp[:2])), rel=1e-6)
 
 
 def test_potential_penalty_adds_exactly_its_gradient_penalty(tiny_config):

@@ -57,7 +57,8 @@ class Discriminator(NamedTuple):
         once per minibatch and differentiated through, so a penalty on them shares the logit's passes.
     reward(params, batch [B]) -> [B]: the reward handed on (to the policy, or to later estimators).
     data_loss(logits_expert [B], logits_policy [B], weight_expert, weight_policy) -> []: the loss on the
-        data (default `losses.logistic_loss`; weights are [B] or None, e.g. absorbing self-loops).
+        data (default `losses.logistic_loss`; weights are [B] or None, e.g. absorbing self-loops: a
+        loss takes its means under them, `losses.weighted_mean`, as `with_absorbing_state` needs).
     regularisers: `Regulariser`s, added to the data loss.
     annotate(params, batch) -> batch, or None: extras for estimators chained after this one.
     prepare(params, batch) -> batch, or None: once per update on both full batches with the params
