@@ -44,6 +44,9 @@ def no_regulariser(reward, log_prob, alpha, log_u):
 
 
 class Method(NamedTuple):
+    """An imitation method as a value (the module docstring): what learns the reward, what
+    regularises the policy, a description, and how its reward is saved."""
+
     estimator: Callable[[Config, HParams], RewardEstimator] | None
     regulariser: Callable = kl_to_uniform
     description: str = ""

@@ -51,6 +51,9 @@ def _concat(a: Transition, b: Transition) -> Transition:
 
 
 def with_absorbing_state(inner: RewardEstimator, gamma: float) -> RewardEstimator:
+    """`inner` trained and rewarding with absorbing states (the module docstring): its batches gain the
+    indicator feature and the weighted self-loop rows; its reward r'(s, a, s') adds the absorbing
+    loop's discounted value on terminating steps. [B] transitions -> [B] rewards."""
     def augment(batch):
         return _concat(*_split(batch))
 

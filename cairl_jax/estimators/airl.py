@@ -86,5 +86,7 @@ def airl_discriminator(*, gamma, gp_coef, softplus: bool = False, hidden=HIDDEN)
 
 def airl(optimizer: optax.GradientTransformation, *, gamma, num_steps, minibatch_size, gp_coef,
          softplus: bool = False, hidden=HIDDEN) -> RewardEstimator:
+    """AIRL (Fu et al., 2018): `airl_discriminator` trained by `optimizer`, `num_steps` steps of
+    `minibatch_size` rows of each side per update; reward f - log pi ([B] transitions -> [B])."""
     return discriminator(airl_discriminator(gamma=gamma, gp_coef=gp_coef, softplus=softplus, hidden=hidden),
                          optimizer, num_steps=num_steps, minibatch_size=minibatch_size)

@@ -33,6 +33,8 @@ def _identity_annotate(state, batch):
 
 
 class RewardEstimator(NamedTuple):
+    """A reward estimator's pure functions (the module docstring gives their signatures and shapes)."""
+
     init: Callable
     update: Callable
     reward: Callable
@@ -40,6 +42,8 @@ class RewardEstimator(NamedTuple):
 
 
 class DiscriminatorState(NamedTuple):
+    """One discriminator's state: its network parameters and its optimiser's state."""
+
     params: Any
     opt_state: Any
 
