@@ -215,6 +215,11 @@ def test_reoptimize_learns_from_the_reward_file_and_reports_against_the_run(tiny
 
 
 @pytest.mark.parametrize("algo, reads", [("examples.lsgail:LS_GAIL", ["obs", "action"]),
+                                         ("examples.pugail:PU_GAIL", ["obs", "action"]),
+                                         ("examples.wasserstein_critic:WASSERSTEIN", ["obs", "action"]),
+                                         ("examples.log_odds_gail:LOG_ODDS_GAIL", ["obs", "action"]),
+                                         ("examples.cairl_potential_penalty:CAIRL_POTENTIAL_PENALTY", ["obs", "action"]),
+                                         ("examples.cairl_least_squares_potential:CAIRL_LS_POTENTIAL", ["obs", "action"]),
                                          ("examples.custom_method:STATE_ONLY_GAIL", ["next_obs"])])
 def test_a_users_methods_reward_file_gives_its_training_time_reward(tiny_config, expert, algo, reads, tmp_path,
                                                                     monkeypatch):

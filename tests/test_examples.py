@@ -95,7 +95,9 @@ def test_a_cairl_variant_built_from_its_parts_keeps_cairls_settings(tiny_config)
 
 
 @pytest.mark.parametrize("name, method", [("lsgail", "LS_GAIL"), ("pugail", "PU_GAIL"),
-                                          ("cairl_potential_penalty", "CAIRL_POTENTIAL_PENALTY")])
+                                          ("cairl_potential_penalty", "CAIRL_POTENTIAL_PENALTY"),
+                                          ("wasserstein_critic", "WASSERSTEIN"), ("log_odds_gail", "LOG_ODDS_GAIL"),
+                                          ("cairl_least_squares_potential", "CAIRL_LS_POTENTIAL")])
 def test_example_method_learns_to_tell_expert_from_policy_and_trains(tiny_config, expert, name, method):
     """On fixed rows (the scripted expert's vs the same states with uniform random actions) the
     example's discriminator learns to score the expert's higher; and the method trains through
