@@ -25,7 +25,8 @@ class HParams(NamedTuple):
     gp_coef: float = 1e-4  # eta
     shaping_coef: float = 1e-4  # lambda
     # CAIRL: coef * E[x^2] on r_theta's pre-softplus output x, so the softplus unit cannot die at its
-    # floor (not in the paper; experiments.run uses 1e-4 on MuJoCo tasks, docs/method_notes.md).
+    # floor (not in the paper; the command line uses 1e-4 on MuJoCo tasks, where half the
+    # slope_hopper seeds lost their reward without it).
     activation_coef: float = 0.0
     # The task's parameter as data (envs_mjx `with_task_param`, read with Config.vary_task_param):
     # slope_*'s theta in degrees, crippled_ant's k; None (NaN as an array): the value in
@@ -52,7 +53,7 @@ class Config:
     disc_minibatch: int = 512  # rows from each of the policy and expert batches per step
     # Rollouts the discriminators draw policy rows from: this iteration's and the disc_rollouts - 1
     # before it (Table 3's "discriminator rollouts" read as a replay; 1 = this rollout only, the
-    # default; see docs/method_notes.md).
+    # default).
     disc_rollouts: int = 1
     gamma: float = 0.99
     gae_lambda: float = 0.95
@@ -76,7 +77,7 @@ class Config:
     timeouts_as_terminals: bool = False
     # The rollouts take the env's task parameter (slope_*'s theta, crippled_ant's k) from each lane's
     # HParams.task_param, so lanes of one program train in differently tilted / crippled envs
-    # (experiments.sweep --grid theta=...); False: every lane in the env of env_params.
+    # (a sweep over theta or k); False: every lane in the env of env_params.
     vary_task_param: bool = False
     policy: str = "gmm"  # "gmm" (tanh Gaussian mixture) or "gaussian" (tanh diagonal Gaussian)
     num_modes: int = 4
@@ -89,7 +90,7 @@ class Config:
     obs_norm: str = "policy"
     # Iterations of behavioural cloning on the demos that `Trainer.init` runs before the adversarial loop
     # (0: none, the paper's way). Not in the paper: from a BC start CAIRL's policy kept all four goals of
-    # `multigoal`, where from a random start every seed commits to one (docs/method_notes.md).
+    # `multigoal`, where from a random start every seed commits to one.
     bc_warm_start: int = 0
 
     @property

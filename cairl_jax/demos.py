@@ -5,7 +5,7 @@ auto-reset) and keeps each episode's steps up to and including the one that ende
 in episode order. Each episode ends in one of `END_REASONS`: the time limit, a goal, or a fall (a
 true terminal state that is no goal: the body became unhealthy). With `keep_falls=False` the
 episodes that fell are dropped and more are rolled out until `num_episodes` did not fall. `collect_multigoal_demos` does so with the scripted multi-goal expert,
-`experiments.common.expert_demos` with a trained policy file (experts/<env>.npz); `merge_demos`
+with a trained policy file (`cairl_jax.load_policy`'s format) the command line's demos; `merge_demos`
 joins several sets into one (the multi-goal Ant's, from one expert per goal), and `check_goal_coverage`
 checks that a goal task's set reaches every goal.
 
@@ -385,7 +385,7 @@ def bound_actions(transitions: Transition, bound: float) -> Transition:
     action components have |a| > 0.995, median |atanh a| = 4.7). The learner's density at such an
     action, log pi(a_E|s), is then -10^1..-10^3, and every estimator that scores expert rows with it
     (CAIRL's Eq. 7 scaffold, AIRL's f - log pi, BC) sees mostly that term instead of the reward
-    (docs/method_notes.md). A bound of 0.97 (atanh = 2.1) changes the actions by at most 3%.
+    A bound of 0.97 (atanh = 2.1) changes the actions by at most 3%.
     bound = 1.0 returns the transitions unchanged.
     """
     if not 0.0 < bound <= 1.0:
@@ -484,5 +484,5 @@ def load_demos(path: str | os.PathLike, observation_size: int | None = None, act
     if all(r == "fall" for r in episode_end_reasons(demos)):
         fail("terminations", f"ends every one of its {num_episodes} episodes in a fall (a true terminal state that "
                              "is no goal): a demo set made only of falls teaches falling; record it again from an "
-                             "expert that stays up (python -m experiments.demos)")
+                             "expert that stays up")
     return demos

@@ -85,7 +85,7 @@ def activation_penalty(expert_preactivation, policy_preactivation, coef):
 
     Keeps a softplus reward unit off its floor: the logistic loss drives x -> -inf on rows whose
     target lies below the floor, where softplus'(x) = sigmoid(x) vanishes and the unit stops
-    learning on every row (docs/method_notes.md, "the softplus floor").
+    learning on every row.
     """
     return coef * 0.5 * (jnp.mean(expert_preactivation ** 2) + jnp.mean(policy_preactivation ** 2))
 

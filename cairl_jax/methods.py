@@ -13,7 +13,7 @@ A `Method` is `(estimator, regulariser, description, reward_file)`:
 
 `make_trainer(config, env, method)` trains any of them. The registry `METHODS` holds the paper's;
 each is a few lines of public parts, and a user's own is one `Method(...)` (see examples/), which
-`experiments.run --algo package.module:name` (and `experiments.sweep`) runs like a shipped one (`resolve`).
+the command line's `--algo package.module:name` runs like a shipped one (`resolve`).
 """
 from __future__ import annotations
 
@@ -91,8 +91,8 @@ def _airl(softplus=False, absorb=False):
 
 _CAIRL_FILE = dict(chain_index=1)  # chain(("state", ...), ("reward", ...)): r_theta and h_psi are the second's
 METHODS: dict[str, Method] = {
-    # The paper's default ends r_theta in a softplus; in our runs that variant learned a positive
-    # per-step reward and a survival-biased policy (docs/method_notes.md), so `cairl` is linear.
+    # The paper's default ends r_theta in a softplus; on the goal tasks that variant learns a positive
+    # per-step reward and a survival-biased policy, so `cairl` is linear.
     "cairl": Method(_cairl(False), kl_to_uniform, "CAIRL (linear r_theta), KL-to-uniform PPO",
                     network_reward_file("cairl", **_CAIRL_FILE)),
     "cairl_softplus": Method(_cairl(True), kl_to_uniform, "CAIRL with a softplus r_theta (the paper's App. D.2 choice)",

@@ -68,7 +68,7 @@ def bc_loss(params, policy: Policy, obs, action):
 
 
 # GPU matmuls want row counts in multiples of 128: XLA pads a [mb, 256] operand up to one, and at
-# 32768 hopper envs those pads were 35% of the PPO update's kernel time (docs/performance.md, change 7).
+# 32768 hopper envs those pads were 35% of the PPO update's kernel time (measured on an H100).
 GEMM_ROWS = 128
 
 

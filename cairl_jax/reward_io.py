@@ -248,7 +248,7 @@ def _load_method_reward(path, flat, stats, metadata) -> LearnedReward:
 def with_learned_reward(env, reward: Callable):
     """`env` with its reward replaced by reward(obs [1, o], action [1, d]) -> [1] (e.g. a
     `LearnedReward.reward`) of the step's state and action; the env's own reward stays in
-    `metrics["true_reward"]`. Training on it re-optimises a frozen reward (experiments.reoptimize);
+    `metrics["true_reward"]`. Training on it re-optimises a frozen reward;
     evaluate in `env` itself for the true return."""
     from envs_mjx.base import Wrapper
 

@@ -112,7 +112,7 @@ def jit_functions(trainer, shard: str | None, m: Mesh | None = None, *, seeds: i
 
     seeds=None: single-seed `trainer.init(key, hp, expert)` / `trainer.run(state, hp, expert, n)`;
     seeds=S: the vmapped ones, with keys [S] and states with a leading [S] axis (as
-    experiments.common.make_seed_functions); hp_axes: the hyperparameters' vmap axes there (None:
+    a caller's multi-seed set-up); hp_axes: the hyperparameters' vmap axes there (None:
     shared by every seed; an HParams of 0 / None: per-seed values of those fields, e.g. a sweep's
     grid). `run`'s iteration count is static and its state
     argument is donated unless donate=False. Pass num_envs (and seeds) to have their divisibility

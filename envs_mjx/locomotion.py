@@ -257,7 +257,7 @@ class Locomotion(Env):
         crippled_ant's k) at `value`, a float32 scalar that may be traced, e.g. one per lane of a
         vmapped sweep: the MJX model's arrays that depend on it are replaced, nothing is recompiled.
         NaN: the value the env was built with (bitwise the same env). Other tasks return themselves.
-        The value is not range-checked here (it may be traced): `experiments.sweep` checks it."""
+        The value is not range-checked here (it may be traced): the caller checks it."""
         return self if self._vary is None else self._vary(self, jnp.asarray(value, jnp.float32))
 
     @property

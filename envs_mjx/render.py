@@ -2,8 +2,8 @@
 
 On a machine without a display, mujoco needs MUJOCO_GL=osmesa and PYOPENGL_PLATFORM=osmesa (Debian
 package libosmesa6, which `make install` installs where it can), or MUJOCO_GL=egl on a GPU machine,
-set before mujoco is first imported. The `experiments` commands set them by themselves
-(`experiments.choose_gl_backend`); a script of your own must set them.
+set before mujoco is first imported. The command-line tools set them by themselves; a script of
+your own must set them.
 """
 from __future__ import annotations
 

@@ -6,7 +6,7 @@ Reward discriminator (Eq. 5, 7):
     h_bar(s')   = 0 at a true terminal state, stop_grad(h_psi(s')) otherwise, evaluated once per
                   update with the parameters from before it (target="update", the default: a
                   target potential refreshed every iteration; re-evaluating it after every step
-                  let r and h drift apart in our multi-goal runs, see docs/method_notes.md), or at
+                  let r and h drift apart on the multi-goal tasks), or at
                   every gradient step with the current parameters (target="step", App. D.2),
     logit       = f - (-d_phi(s) + log pi(a|s) - log u)      (d_phi, log pi precomputed),
     loss        = logistic + lambda E[(gamma h_bar(s') - h_psi(s))^2] + gradient penalty.

@@ -1,6 +1,6 @@
 """The environment's own reward as a (parameter-free) `RewardEstimator`: plain RL, for experts.
 
-With it the trainer is ordinary PPO on the ground-truth reward (`experiments.expert`); with the
+With it the trainer is ordinary PPO on the ground-truth reward (how the experts are trained); with the
 "none" regulariser the per-step PPO reward is `alpha * r_env`, so alpha is a reward scale.
 """
 from __future__ import annotations
