@@ -26,3 +26,14 @@ def test_the_checker_finds_a_long_function(tmp_path):
 def test_no_function_is_longer_than_60_lines():
     found = long_functions(ROOT / "cairl_jax") + long_functions(ROOT / "experiments")
     assert not found, "split these into named steps:\n" + "\n".join(found)
+
+
+def test_the_library_names_no_experiments_or_docs_path():
+    """cairl_jax/ and envs_mjx/ stand on their own: no comment, docstring or message points into the
+    experiments layer or the research record."""
+    import re
+
+    pattern = re.compile(r"docs/|experiments[./]")
+    found = [f"{p.relative_to(ROOT)}:{i}" for d in ("cairl_jax", "envs_mjx") for p in sorted((ROOT / d).rglob("*.py"))
+             for i, line in enumerate(p.read_text().splitlines(), 1) if pattern.search(line)]
+    assert not found, "\n".join(found)
