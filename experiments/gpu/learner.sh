@@ -54,7 +54,7 @@ case "${PART:?set PART}" in
     RUNS+="walker2d_cairl_e10m8_dr3|--env walker2d --algo cairl_softplus --seeds 3 $C;"
     RUNS+="slope_hopper_cairl_e10m8_dr3|--env slope_hopper --algo cairl_softplus --seeds 3 $C;"
     RUNS+="hopper_cairl_disclr1e-4|--env hopper --algo cairl_softplus --seeds 3 $C --disc-lr 1e-4;"
-    RUNS+="hopper_cairl_alpha3e-2|--env hopper --algo cairl_softplus --seeds 3 $C --alpha 3e-2"
+    RUNS+="hopper_cairl_act1e-3|--env hopper --algo cairl_softplus --seeds 3 $C --activation-coef 1e-3"
     ;;
   custom) RUNS=${RUNS:?set RUNS} ;;
   *) echo "unknown PART=$PART"; exit 2 ;;
