@@ -117,7 +117,7 @@ def save_reward(path, algo: str, estimator_state, obs_stats: normalization.Runni
     config = Config(env=metadata["env"]) if config is None else config
     hparams = HParams() if hparams is None else hparams
     estimator = method.estimator(config, hparams.as_arrays())
-    export = method.reward_file(estimator, estimator_state, _sample(estimator_state, metadata))
+    export = method.reward_file(estimator, estimator_state, _sample(metadata))
     if export is None:
         return False
     metadata = {**metadata, **export.metadata, "kind": export.kind, "algo": algo}
@@ -129,9 +129,8 @@ def save_reward(path, algo: str, estimator_state, obs_stats: normalization.Runni
     return True
 
 
-def _sample(estimator_state, metadata) -> Transition:
+def _sample(metadata) -> Transition:
     """A one-row zero batch of the env's sizes (the estimator's input shapes)."""
-    del estimator_state
     o, d = int(metadata["observation_size"]), int(metadata["action_size"])
     z = jnp.zeros((1,))
     return Transition(jnp.zeros((1, o)), jnp.zeros((1, d)), z, jnp.zeros((1, o)), z, z, z, {})
@@ -221,7 +220,7 @@ def _load_method_reward(path, flat, stats, metadata) -> LearnedReward:
         estimator = method.estimator(config, hparams.as_arrays())
     except Exception as e:  # an import that fails, a method changed since: say so, with the file
         raise ValueError(f"{path}: its method {algo!r} cannot be rebuilt ({type(e).__name__}: {e})") from None
-    sample = _sample(None, metadata)
+    sample = _sample(metadata)
     template = jax.eval_shape(estimator.init, jax.random.PRNGKey(0), sample)
     leaves, treedef = jax.tree_util.tree_flatten(template)
     want = _leaf_dict([np.zeros(x.shape, x.dtype) for x in leaves])

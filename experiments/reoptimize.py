@@ -95,6 +95,11 @@ def parse(argv=None):
         rewards = [load_reward(p) for p in args.reward_files]
     except ValueError as e:
         parser.error(f"RUN: {e}")
+    for path, reward in zip(args.reward_files, rewards):  # the env wrapper hands the reward (s, a) only
+        more = [k for k in reward.metadata.get("reads", ()) if k not in ("obs", "action")]
+        if more:
+            parser.error(f"RUN: {path}: its reward reads {', '.join(more)} besides (s, a); re-optimising it needs "
+                         "a reward of the state and action alone")
     for flag in ("iterations", "num_envs", "unroll_length", "evals", "eval_episodes"):
         v = getattr(args, flag)
         if v is not None and v < 1:
