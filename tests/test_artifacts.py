@@ -15,6 +15,7 @@ from cairl_jax.config import Config, HParams
 from cairl_jax.methods import METHODS
 from cairl_jax.policy_io import save_policy
 from cairl_jax.reward_io import save_reward, with_learned_reward
+from cairl_jax.types import Transition
 
 
 def _state(tiny_config, expert, algo):
@@ -172,7 +173,7 @@ def _constant_reward(path, value):
     np.savez(path, **fields)
 
 
-def test_reoptimize_learns_from_the_reward_file_and_reports_against_the_run(tiny_run, tmp_path, capsys):
+def test_reoptimize_learns_from_the_reward_file_and_reports_against_the_run(tiny_run, tmp_path, capsys, monkeypatch):
     """A reward of -10 per step (written into the run's reward file) pays for ending episodes fast:
     PPO on it, never seeing the true reward, learns to reach the goals."""
     import shutil
@@ -207,6 +208,19 @@ def test_reoptimize_learns_from_the_reward_file_and_reports_against_the_run(tiny
         with pytest.raises(SystemExit) as exc:
             reoptimize.main(bad)
         assert exc.value.code == 2 and message in capsys.readouterr().err, bad
+    # a reward of s' (a state-only GAIL's): the env wrapper gives (s, a) only, so it is refused by name
+    from cairl_jax.methods import resolve
+
+    monkeypatch.syspath_prepend(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    algo, config = "examples.custom_method:STATE_ONLY_GAIL", Config(env="multigoal", hidden=(8, 8))
+    z = jnp.zeros(2)
+    est_state = resolve(algo).estimator(config, HParams().as_arrays()).init(
+        jax.random.PRNGKey(0), Transition(jnp.zeros((2, 2)), jnp.zeros((2, 2)), z, jnp.zeros((2, 2)), z, z, z, {}))
+    env = envs_mjx.make("multigoal")
+    assert save_reward(run_dir / "reward.npz", algo, est_state, normalization.init(2), _meta(config, env), config)
+    with pytest.raises(SystemExit) as exc:
+        reoptimize.main([str(run_dir), "--out", str(tmp_path / "x")])
+    assert exc.value.code == 2 and "its reward reads next_obs besides (s, a)" in capsys.readouterr().err
     (run_dir / "reward.npz").unlink()
     with pytest.raises(SystemExit):
         reoptimize.main([str(run_dir), "--out", str(tmp_path / "x")])
