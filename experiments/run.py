@@ -530,12 +530,14 @@ def _evaluate_during_training(args, evaluate, path, cancelled=None):
 
 def _train(args, config, hparams, expert, rd, meta, states, start, functions, evaluate):
     """common.train_seeds (with `functions`) writing metrics.jsonl after every chunk, the evaluations
-    of --eval-every (`evaluate`) and rd's checkpoints. Returns (final states, wall seconds)."""
+    of --eval-every (`evaluate`) and rd's checkpoints. Returns (final states, training seconds: those of
+    the run so far, a resumed run's earlier ones included, evaluations during training not)."""
     jl_path = rd.path("metrics.jsonl")
     wall = {"before": 0.0, "chunk_start": time.perf_counter()}  # wall_s: training seconds, compile included
     if rd.resuming:
         wall["before"] = _truncate_jsonl(jl_path, start)
         _truncate_jsonl(rd.path(EVALS), start)
+    trained_before = wall["before"]  # a resumed run's seconds before this process
     evaluate_now = _evaluate_during_training(args, evaluate, rd.path(EVALS), rd.cancelled)
 
     def on_finite(done, states, metrics):  # evaluation seconds are not training seconds
@@ -564,7 +566,7 @@ def _train(args, config, hparams, expert, rd, meta, states, start, functions, ev
             label=f"{args.env}/{args.algo} x{args.seeds}", states=states, start=start, after_chunk=after_chunk,
             after_init=None if rd.resuming else (lambda s: rd.save(0, s, meta)), cancelled=rd.cancelled,
             functions=functions)
-    return states, seconds - wall.get("evaluating", 0.0)
+    return states, trained_before + seconds - wall.get("evaluating", 0.0)
 
 
 def _write_plots(args, config, hparams, trainer, states, ev, history, work_dir) -> None:

@@ -115,7 +115,8 @@ def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path, capsys):
     walls = [r["wall_s"] for r in rows]  # the resumed run's clock goes on from where the first stopped
     assert all(w > 0 for w in walls) and walls == sorted(walls)
     ev_straight, ev_split = (json.loads((d / "eval.json").read_text()) for d in (straight, split))
-    assert ev_straight.pop("train_seconds") >= 0 and ev_split.pop("train_seconds") >= 0
+    assert ev_straight.pop("train_seconds") >= 0
+    assert ev_split.pop("train_seconds") >= walls[1]  # the resumed run's seconds include its first part's
     assert ev_straight == ev_split
     with CheckpointStore(straight / "checkpoints", create=False) as a, \
             CheckpointStore(split / "checkpoints", create=False) as b:
