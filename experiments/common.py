@@ -535,7 +535,8 @@ def interruptibly(fn, *args, cancelled=None, status: str | None = None, stream=N
     signal handlers only in the main thread between bytecodes, so without this a Ctrl-C during a
     compilation of minutes waits for it to end; abandoned work ends with its daemon thread (see
     `exit_status`). status: what the work is, shown on stderr (`stream`) with the seconds it has
-    taken, from its second second on, and once more when it ends."""
+    taken, from its second second on (each second on a terminal, every 10 s into a file), and once
+    more when it ends."""
     box = {}
 
     def target():
@@ -545,6 +546,7 @@ def interruptibly(fn, *args, cancelled=None, status: str | None = None, stream=N
             box["error"] = e
 
     stream = sys.stderr if stream is None else stream
+    every = 1.0 if getattr(stream, "isatty", lambda: False)() else 10.0  # a log file gets a line per 10 s
     worker = threading.Thread(target=target, daemon=True, name=WORKER_THREAD)
     start = shown = time.perf_counter()
     worker.start()
@@ -553,7 +555,7 @@ def interruptibly(fn, *args, cancelled=None, status: str | None = None, stream=N
         if cancelled is not None and cancelled():
             raise KeyboardInterrupt
         now = time.perf_counter()
-        if status is not None and now - shown >= 1.0:
+        if status is not None and now - shown >= (1.0 if shown == start else every):
             stream.write(f"\r{status}: {now - start:.0f} s".ljust(STATUS_WIDTH))
             stream.flush()
             shown = now
@@ -601,7 +603,7 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
     hp = hparams.as_arrays()
     t0 = time.perf_counter()
     if states is None:
-        states = interruptibly(init, keys, hp, expert, cancelled=cancelled)
+        states = interruptibly(init, keys, hp, expert, cancelled=cancelled, status=f"{label}: compiling and initialising")
         start = 0
     elif shard is not None:
         states = sharding.place(states, shard, sharding.mesh())
@@ -615,7 +617,10 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
             new_states, metrics = run(states, hp, expert, n)
             return new_states, jax.device_get(metrics)
 
-        states, metrics = interruptibly(chunk_on_host_metrics, cancelled=cancelled)
+        first_chunk = done == start  # it compiles the train step first
+        states, metrics = interruptibly(chunk_on_host_metrics, cancelled=cancelled,
+                                        status=f"{label}: compiling the train step and its first {n} iterations"
+                                        if first_chunk else None)
         if on_chunk is not None:
             on_chunk(done, metrics)
         done += n
