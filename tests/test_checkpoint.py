@@ -388,27 +388,34 @@ def test_nonfinite_state_stops_naming_the_leaf_and_keeps_the_last_finite_checkpo
     assert int(state.iteration[0]) == 2 and find_nonfinite({}, state) is None
 
 
+def _signal_once_there(flags, env, ready, signum, wait):
+    """`python -m experiments.run TINY_FLAGS flags` in a subprocess, sent `signum` as soon as the path
+    `ready` exists (at most `wait` s); -> (the finished process, its stderr)."""
+    argv = [sys.executable, "-m", "experiments.run", *TINY_FLAGS, *flags]
+    proc = subprocess.Popen(argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + wait
+        while not ready.is_dir():
+            assert proc.poll() is None, proc.communicate()
+            assert time.time() < deadline, f"no {ready} after {wait} s"
+            time.sleep(0.05)
+        proc.send_signal(signum)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return proc, err
+
+
 @pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_keeps_a_resumable_partial_dir_and_resume_completes(tmp_path, signum, code):
     """A real Ctrl-C (SIGINT) or SIGTERM to `python -m experiments.run` after its first chunk checkpoint:
     exit 130 / 143, the .partial dir and a checkpoint remain; --resume (after SIGINT only, to keep the
     suite short) finishes with every iteration exactly once."""
     env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONUNBUFFERED": "1"}
-    argv = [sys.executable, "-m", "experiments.run", *TINY_FLAGS, "--iterations", "400", "--checkpoint-every", "1",
-            "--out", str(tmp_path), "--name", "sig"]
     partial = tmp_path / ".sig.partial"
-    proc = subprocess.Popen(argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.time() + 120
-        while not (partial / "checkpoints" / "1").is_dir():
-            assert proc.poll() is None, proc.communicate()
-            assert time.time() < deadline, "no checkpoint after 120 s"
-            time.sleep(0.2)
-        proc.send_signal(signum)
-        out, err = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    proc, err = _signal_once_there(["--iterations", "400", "--checkpoint-every", "1", "--out", str(tmp_path),
+                                    "--name", "sig"], env, partial / "checkpoints" / "1", signum, wait=120)
     assert proc.returncode == code, err
     assert "resume with: python -m experiments.run --resume" in err
     with CheckpointStore(partial / "checkpoints", create=False) as store:
@@ -434,21 +441,9 @@ def test_ctrl_c_while_the_train_step_compiles_exits_130_not_an_abort(tmp_path):
     as the interpreter finalises under the abandoned compilation."""
     env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
     env.update(JAX_PLATFORMS="cpu", PYTHONUNBUFFERED="1")
-    argv = [sys.executable, "-m", "experiments.run", *TINY_FLAGS, "--iterations", "50", "--out", str(tmp_path),
-            "--name", "c"]
     partial = tmp_path / ".c.partial"
-    proc = subprocess.Popen(argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.time() + 180
-        while not (partial / "checkpoints" / "0").is_dir():
-            assert proc.poll() is None, proc.communicate()
-            assert time.time() < deadline, "no checkpoint 0 after 180 s"
-            time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    proc, err = _signal_once_there(["--iterations", "50", "--out", str(tmp_path), "--name", "c"], env,
+                                   partial / "checkpoints" / "0", signal.SIGINT, wait=180)
     assert proc.returncode == 130, err
     assert "SIGINT: stopping now" in err and "resume with: python -m experiments.run --resume" in err
     assert (partial / "checkpoints" / "0").is_dir() and not (partial / rundir.LOCK).exists()
