@@ -1,5 +1,5 @@
-"""CAIRL whose potential h_psi is also fit as the value of its reward, coef E[(h(s) - stop_grad(r_theta(s, a)
-+ gamma h_bar(s')))^2]: a loss on one network, reading the potential and target of the logit's pass.
+"""CAIRL whose potential is also fit as its reward's value, coef E[(h(s) - sg(r(s, a) + gamma h_bar(s')))^2]:
+a loss on one network, one function.
 
     python -m experiments.run --env multigoal --algo examples.cairl_least_squares_potential:CAIRL_LS_POTENTIAL
 """
