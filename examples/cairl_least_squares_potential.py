@@ -1,5 +1,4 @@
-"""CAIRL whose potential is also fit as its reward's value, coef E[(h(s) - sg(r(s, a) + gamma h_bar(s')))^2]:
-a loss on one network, one function.
+"""CAIRL whose potential is also fit as its reward's value, coef E[(h(s) - sg(r(s, a) + gamma h_bar(s')))^2].
 
     python -m experiments.run --env multigoal --algo examples.cairl_least_squares_potential:CAIRL_LS_POTENTIAL
 """
@@ -11,7 +10,7 @@ from cairl_jax.methods import Method, cairl_from_parts, cairl_parts, kl_to_unifo
 
 
 def cairl_ls_potential(config, hp, coef=1e-2):
-    state, reward = cairl_parts(config, hp, softplus=False)
+    state, reward = cairl_parts(config, hp, softplus=False)  # with every CAIRL setting of the run
 
     def potential_loss(params, expert, policy, key):
         def td(b):
