@@ -86,7 +86,7 @@ def _saved_leaves(store, step):
     return flat, store.read_meta(step)
 
 
-def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path, capsys):
+def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path, capfd):
     """`python -m experiments.run` on multigoal (CPU): --iterations 4 straight, vs --iterations 2 and
     then `--resume <that finished dir> --force --iterations 4`, write the same metrics.jsonl and
     metrics.csv (byte for byte but for the wall_s clock, which goes on across the resume), the same eval.json (but for its wall time) and a final checkpoint
@@ -149,12 +149,10 @@ def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path, capsys):
     assert steps[-1] == 4 and len(steps) >= 2
     for step in steps[-1:]:
         _garble(corrupt / "checkpoints" / str(step), data_only=True)
-    # as a user runs it (orbax's abandoned reads printed their tracebacks in a process of its own)
-    proc = subprocess.run([sys.executable, "-m", "experiments.run", "--resume", str(corrupt), "--force", "--iterations",
-                           "5"], cwd=ROOT, env={**os.environ, "JAX_PLATFORMS": "cpu"}, capture_output=True, text=True,
-                          timeout=300)
-    err = proc.stderr
-    assert proc.returncode == 0, err[-2000:]
+    capfd.readouterr()
+    assert run.main(["--resume", str(corrupt), "--force", "--iterations", "5"]) == 0
+    time.sleep(1.0)  # callbacks of abandoned reads, were there any, have printed by now
+    err = capfd.readouterr().err  # the process's stderr: tensorstore's threads print there
     warning = next(line for line in err.splitlines() if line.startswith("warning: checkpoint"))
     assert f"{corrupt / 'checkpoints'}/4 cannot be read" in warning and f"resuming from iteration {steps[-2]}" in warning
     assert len(warning) < 400  # one line, not the specs and tracebacks orbax raises with

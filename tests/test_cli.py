@@ -338,13 +338,18 @@ def test_a_run_name_in_use_is_refused_and_nothing_is_deleted(tmp_path, capsys):
     assert sorted(os.listdir(tmp_path)) == ["r"] and os.listdir(tmp_path / "r") == []
 
 
-def test_training_shape_defaults_per_task_are_what_help_says_and_reach_the_config(tmp_path):
+def test_training_shape_defaults_per_task_are_what_help_says_and_reach_the_config(tmp_path, monkeypatch):
     """--iterations, --num-envs, --unroll-length and the update's shape (PPO epochs x minibatches, the
     discriminators' steps, minibatch and rollouts): each task's default from ENV_DEFAULTS, printed by
     --help, in the Config and in config.json's args (so a resume keeps them when a default changes);
     a flag overrides it; runs made before these flags existed resume with the shape they had."""
+    import functools
+
+    from cairl_jax import train
     from experiments import common
 
+    # the method checks' trial update compiles per task; they are tested on their own
+    monkeypatch.setattr(train, "check_method", functools.partial(train.check_method, run=False))
     fields = ("iterations", "num_envs", "unroll_length", *common.UPDATE_SHAPE)
     helps = {a.dest: a.help for a in run.build_parser()._actions}
     for field in fields:
