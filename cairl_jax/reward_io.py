@@ -34,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from cairl_jax import normalization, npz_io
-from cairl_jax.types import Transition
+from cairl_jax.types import Transition, zero_transitions
 
 FORMAT_VERSION = 1
 KINDS = ("method", "cairl", "airl", "gail", "fairl")
@@ -120,6 +120,9 @@ def save_reward(path, algo: str, estimator_state, obs_stats: normalization.Runni
     export = method.reward_file(estimator, estimator_state, _sample(metadata))
     if export is None:
         return False
+    if export.kind == "method" and config is None:
+        raise ValueError(f"save_reward: a 'method' reward file of {algo!r} needs the run's config (and hparams) "
+                         "to rebuild its estimator from")
     metadata = {**metadata, **export.metadata, "kind": export.kind, "algo": algo}
     if export.kind == "method":
         metadata.update(config=dataclasses.asdict(config),
@@ -131,9 +134,7 @@ def save_reward(path, algo: str, estimator_state, obs_stats: normalization.Runni
 
 def _sample(metadata) -> Transition:
     """A one-row zero batch of the env's sizes (the estimator's input shapes)."""
-    o, d = int(metadata["observation_size"]), int(metadata["action_size"])
-    z = jnp.zeros((1,))
-    return Transition(jnp.zeros((1, o)), jnp.zeros((1, d)), z, jnp.zeros((1, o)), z, z, z, {})
+    return zero_transitions(1, int(metadata["observation_size"]), int(metadata["action_size"]))
 
 
 class LearnedReward(NamedTuple):
@@ -202,6 +203,7 @@ def load_reward(path) -> LearnedReward:
 
     potential = None if potential_of is None else (lambda obs: potential_of(params, inputs(stats, obs)))
     return LearnedReward(metadata["kind"], reward, potential, apply, params, stats, metadata)
+
 
 def _load_method_reward(path, flat, stats, metadata) -> LearnedReward:
     """A "method" file: its method imported and its estimator rebuilt from the recorded Config and

@@ -20,7 +20,7 @@ from cairl_jax.config import Config, HParams
 from cairl_jax.estimators.base import RewardEstimator, sample_rows
 from cairl_jax.methods import Method
 from cairl_jax.networks import MLP, Policy, tanh_gaussian_policy, tanh_gmm_policy
-from cairl_jax.types import Transition
+from cairl_jax.types import Transition, zero_transitions
 
 
 class TrainState(NamedTuple):
@@ -101,8 +101,7 @@ def check_method(config: Config, env, method: Method, hp: HParams = HParams(), r
         raise ValueError(f"method {name!r}: its estimator factory returned a {type(est).__name__}, not a "
                          "cairl_jax.estimators.RewardEstimator")
     o, a = env.observation_size, env.action_size
-    zeros = lambda *shape: jnp.zeros((rows,) + shape, jnp.float32)
-    batch = Transition(zeros(o), zeros(a), zeros(), zeros(o), zeros(), zeros(), zeros())
+    batch = zero_transitions(rows, o, a)
     key = jax.random.PRNGKey(0)
     try:
         state = jax.eval_shape(est.init, key, batch)

@@ -4,6 +4,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import jax
+import jax.numpy as jnp
 
 Array = jax.Array
 
@@ -30,3 +31,11 @@ class Transition(NamedTuple):
     truncated: Array
     log_prob: Array
     extras: dict = {}
+
+
+def zero_transitions(rows: int, observation_size: int, action_size: int) -> Transition:
+    """A batch of `rows` all-zero transitions of these sizes, no extras: the shapes an estimator or a
+    trainer is built and checked with."""
+    z = jnp.zeros((rows,))
+    return Transition(jnp.zeros((rows, observation_size)), jnp.zeros((rows, action_size)), z,
+                      jnp.zeros((rows, observation_size)), z, z, z, {})

@@ -177,16 +177,14 @@ class _Best:
 
 def _train_and_ship(args, argv, config, hparams, env, rd) -> int:
     """Trains in the run directory `rd`, evaluates, writes eval.json and the policy file; the exit code."""
-    import jax.numpy as jnp
     import numpy as np
 
     from cairl_jax.methods import ENV_REWARD
-    from cairl_jax.types import Transition
+    from cairl_jax.types import zero_transitions
     from experiments import plots
 
     # The trainer samples "expert" rows every step; PPO on the env reward ignores them.
-    dummy = Transition(*(jnp.zeros((2,) + s) for s in [(env.observation_size,), (env.action_size,), (),
-                                                        (env.observation_size,), (), (), ()]), extras={})
+    dummy = zero_transitions(2, env.observation_size, env.action_size)
     fns = common.make_seed_functions(config, 1, args.seed, env=env, method=ENV_REWARD)
     meta = {"run_config": {**common.config_dict(config, hparams), "argv": sys.argv[1:] if argv is None else list(argv)}}
     common.write_json(rd.path("config.json"), meta["run_config"])

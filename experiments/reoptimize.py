@@ -169,7 +169,6 @@ class Programs(NamedTuple):
 
 def programs(args, rewards) -> Programs:
     import jax
-    import jax.numpy as jnp
     import numpy as np
 
     from cairl_jax import rollout
@@ -177,7 +176,7 @@ def programs(args, rewards) -> Programs:
     from cairl_jax.methods import ENV_REWARD, Method
     from cairl_jax.reward_io import with_learned_reward
     from cairl_jax.train import make_trainer
-    from cairl_jax.types import Transition
+    from cairl_jax.types import zero_transitions
 
     config, env, kind = args.config, common.make_env(args.config), rewards[0].kind
     hp_run = {k: float(v) for k, v in args.hparams.items() if k in HParams._fields and v is not None}
@@ -185,8 +184,7 @@ def programs(args, rewards) -> Programs:
     hp = HParams(**{**hp_run, "alpha": alpha}).as_arrays()
     hp_oracle = HParams(**{**hp_run, "alpha": ORACLE_REWARD_SCALE}).as_arrays()
     # The trainer samples "expert" rows every step; PPO on a fixed reward ignores them.
-    dummy = Transition(*(jnp.zeros((2,) + s) for s in [(env.observation_size,), (env.action_size,), (),
-                                                        (env.observation_size,), (), (), ()]), extras={})
+    dummy = zero_transitions(2, env.observation_size, env.action_size)
     apply = rewards[0].apply
 
     def learner(reward_params, reward_stats):  # the reward's parameters are arguments: one program for every file
