@@ -138,12 +138,14 @@ def transfer_curves(curves: dict, path: str):
     """curves: "env / algo" -> {"return": [S, N] training episode returns, "env_steps": [N],
     "wall_s": [N]} (`experiments.grid.training_curve`). One column per env, against env steps (top)
     and wall time (bottom); one line per algo: the mean over seeds, shaded between the seeds' min
-    and max."""
+    and max. A curve without "wall_s" (in every run) drops the bottom row."""
     envs = sorted({k.split(" / ")[0] for k in curves})
-    fig, axes = plt.subplots(2, len(envs), figsize=(5 * len(envs), 6.4), squeeze=False)
+    xaxes = [(key, label) for key, label in (("env_steps", "env steps (one seed)"),
+                                             ("wall_s", "wall time, s (compile included)"))
+             if all(key in c for c in curves.values())]
+    fig, axes = plt.subplots(len(xaxes), len(envs), figsize=(5 * len(envs), 3.2 * len(xaxes)), squeeze=False)
     for col, env in enumerate(envs):
-        for row, (xkey, xlabel) in enumerate((("env_steps", "env steps (one seed)"),
-                                              ("wall_s", "wall time, s (compile included)"))):
+        for row, (xkey, xlabel) in enumerate(xaxes):
             ax = axes[row][col]
             for label, c in curves.items():
                 if label.split(" / ")[0] != env:
