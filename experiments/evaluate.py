@@ -357,6 +357,35 @@ def main(argv=None) -> int:
     return 0
 
 
+def expert_in(target: str, episodes: int, seed: int, actions: str = "mean", physics: str = "fast",
+              roles=("source", "target")) -> dict:
+    """{"source": summary, "target": summary} of the source expert of `target` acting in both envs
+    (or those of `roles`) under `physics`, with its mean or sampled `actions`.
+
+    A summary holds the pooled return mean/std, episode length and distance along +x over
+    `episodes` episodes (the same keys in both envs)."""
+    import jax
+    import numpy as np
+
+    from cairl_jax import rollout
+
+    source = common.env_defaults(target)["source"]
+    _, policy, params, stats, _ = common.load_expert_policy(source)
+    out = {}
+    for role, name in [(r, n) for r, n in (("source", source), ("target", target)) if r in roles]:
+        env = envs_mjx.make(name, physics=physics)
+        # One program per env: resets and the scan compile together instead of running op by op.
+        evaluate = jax.jit(lambda p, s, k, env=env: rollout.evaluate(env, policy, p, s, k, episodes,
+                                                                     env.episode_length, actions))
+        ev = jax.device_get(evaluate(params, stats, jax.random.PRNGKey(seed)))
+        ret, length, x = (np.asarray(ev[k], np.float64) for k in ("return", "length", "x_position"))
+        out[role] = {"env": name, "return_mean": float(ret.mean()), "return_std": float(ret.std()),
+                     "length_mean": float(length.mean()), "distance_mean": float(x.mean()),
+                     "distance_std": float(x.std()), "episodes": int(episodes),
+                     "falls": int(np.sum(np.asarray(ev["terminated"]) > 0)), "actions": actions, "physics": physics}
+    return out
+
+
 def envs_mjx_gym_id(task: str) -> str:
     from envs_mjx.gymnasium_v4 import GYM_IDS
 

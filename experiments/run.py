@@ -44,6 +44,7 @@ from cairl_jax.methods import resolve as resolve_algo
 
 import envs_mjx
 from experiments import common, flags, scoring
+from experiments.evaluate import expert_in
 from experiments.rundir import RunDirectory, RunInUse, lock_holder, partial_dir
 
 CHOICE_ENVS = tuple(common.ENV_DEFAULTS)
@@ -484,8 +485,6 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     result["env_params"] = dict(config.env_params)  # the physics preset, where the task has one
     result["env_steps"] = rd.done * config.batch_size * args.seeds
     if _is_transfer(args):  # the reference a transfer run is measured against: the expert, unadapted
-        from experiments.zeroshot import expert_in
-
         result["unadapted_expert"] = expert_in(args.env, args.eval_episodes, 20_000 + args.seed, "mean",
                                                args.physics, roles=("target",))["target"]
     common.write_json(rd.path("eval.json"), result)

@@ -37,3 +37,40 @@ def test_the_library_names_no_experiments_or_docs_path():
     found = [f"{p.relative_to(ROOT)}:{i}" for d in ("cairl_jax", "envs_mjx") for p in sorted((ROOT / d).rglob("*.py"))
              for i, line in enumerate(p.read_text().splitlines(), 1) if pattern.search(line)]
     assert not found, "\n".join(found)
+
+
+def import_cycle(package: pathlib.Path) -> list:
+    """A cycle in the imports between the modules of `package` (at any depth in a module), [] if none."""
+    import graphlib
+
+    modules = {p.stem for p in package.glob("*.py")}
+    graph = {m: set() for m in modules}
+    for m in modules:
+        for node in ast.walk(ast.parse((package / f"{m}.py").read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module == package.name:
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith(package.name + "."):
+                names = [node.module.split(".")[1]]
+            elif isinstance(node, ast.Import):
+                names = [a.name.split(".")[1] for a in node.names if a.name.startswith(package.name + ".")]
+            else:
+                continue
+            graph[m] |= {n for n in names if n in modules and n != m}
+    try:
+        graphlib.TopologicalSorter(graph).prepare()
+    except graphlib.CycleError as e:
+        return e.args[1]
+    return []
+
+
+def test_the_cycle_checker_finds_a_circle(tmp_path):
+    pkg = tmp_path / "experiments"
+    pkg.mkdir()
+    (pkg / "a.py").write_text("from experiments import b\n")
+    (pkg / "b.py").write_text("def f():\n    from experiments.c import g\n")
+    (pkg / "c.py").write_text("import experiments.a\n")
+    assert sorted(set(import_cycle(pkg))) == ["a", "b", "c"]
+
+
+def test_no_import_circle_in_experiments():
+    assert import_cycle(ROOT / "experiments") == []
