@@ -14,6 +14,7 @@ import jax.numpy as jnp
 ADVANTAGE_NORMS = ("batch", "minibatch", "none")
 TARGET_POTENTIALS = ("update", "step")
 OBS_NORMS = ("policy", "pooled")
+LR_DECAYS = ("none", "policy", "all")
 
 
 class HParams(NamedTuple):
@@ -92,6 +93,10 @@ class Config:
     # (0: none, the paper's way). Not in the paper: from a BC start CAIRL's policy kept all four goals of
     # `multigoal`, where from a random start every seed commits to one.
     bc_warm_start: int = 0
+    # Learning rates over the run: constant ("none"), or scaled by 1 - i / num_iterations at iteration i,
+    # the policy's alone ("policy": OpenAI baselines' PPO2 on MuJoCo, the paper's PPO) or the
+    # discriminators' too ("all", so the reward also settles by the end).
+    lr_decay: str = "none"
 
     @property
     def batch_size(self) -> int:
@@ -126,7 +131,7 @@ class Config:
         if not 0.0 < self.clip_eps < 1.0:
             raise ValueError(f"config field 'clip_eps' must be in (0, 1), got {self.clip_eps}")
         for name, valid in (("advantage_norm", ADVANTAGE_NORMS), ("target_potential", TARGET_POTENTIALS),
-                            ("obs_norm", OBS_NORMS)):
+                            ("obs_norm", OBS_NORMS), ("lr_decay", LR_DECAYS)):
             if getattr(self, name) not in valid:
                 raise ValueError(f"config field {name!r} must be one of {', '.join(valid)}; got {getattr(self, name)!r}")
         if self.policy not in ("gmm", "gaussian"):

@@ -173,7 +173,7 @@ def make_trainer(config: Config, env, method: Method) -> Trainer:
     else:
         update_reward, update_policy = no_reward_update, make_bc_update(config, policy)
     stages = TrainStages(act, update_reward, update_policy)
-    step = make_step(stages)
+    step = make_step(stages, learning_rates(config))
 
     def run(state, hp, expert, num_iterations: int):
         return jax.lax.scan(lambda s, _: step(s, hp, expert), state, None, length=num_iterations)
@@ -321,11 +321,26 @@ def make_bc_warm_start(config: Config, env, policy: Policy) -> Callable:
     return warm_start
 
 
-def make_step(stages: TrainStages) -> Callable:
+def learning_rates(config: Config) -> Callable:
+    """hparams_at(hp, iteration) -> hp with the learning rates of `config.lr_decay` at that iteration:
+    lr * max(0, 1 - iteration / num_iterations) for the policy ("policy") or for the policy and the
+    discriminators ("all"); hp unchanged for "none"."""
+    names = {"none": (), "policy": ("policy_lr",), "all": ("policy_lr", "disc_lr")}[config.lr_decay]
+
+    def hparams_at(hp: HParams, iteration) -> HParams:
+        scale = jnp.maximum(0.0, 1.0 - iteration / config.num_iterations)
+        return hp._replace(**{name: getattr(hp, name) * scale for name in names})
+
+    return hparams_at
+
+
+def make_step(stages: TrainStages, hparams_at: Callable = lambda hp, iteration: hp) -> Callable:
     """Algorithm 1's iteration, step(state, hp, expert) -> (state, metrics): act -> update_reward ->
-    update_policy, each under a named scope that labels its ops in HLO and profiler traces."""
+    update_policy, each under a named scope that labels its ops in HLO and profiler traces; the
+    stages see `hparams_at(hp, state.iteration)` (the learning rates' schedule, `learning_rates`)."""
 
     def step(state: TrainState, hp: HParams, expert: Transition):
+        hp = hparams_at(hp, state.iteration)
         key, k_roll, k_exp, k_est, k_upd = jax.random.split(state.key, 5)
         with jax.named_scope("act"):
             acted = stages.act(state, expert, k_roll, k_exp)
@@ -336,7 +351,8 @@ def make_step(stages: TrainStages) -> Callable:
         metrics.update(upd_metrics)
         metrics.update(rollout.episode_metrics(acted.traj, acted.ends))
         metrics.update({"entropy": -jnp.mean(acted.policy_rows.log_prob),
-                        "expert_log_prob": jnp.mean(acted.expert_rows.log_prob)})
+                        "expert_log_prob": jnp.mean(acted.expert_rows.log_prob),
+                        "policy_lr": jnp.asarray(hp.policy_lr, jnp.float32)})
         new_state = TrainState(params, opt_state, est_state, acted.obs_stats, acted.envs, key, state.iteration + 1,
                                acted.replay, state.task_param)
         return new_state, metrics

@@ -198,10 +198,10 @@ def task_params(parser, args) -> dict:
 def add_training_flags(parser, transfer_params: bool = True) -> None:
     """The task parameters and the PPO / CAIRL-target choices of `Config` shared by run, sweep and
     table2: --theta and --k (unless not `transfer_params`), --env-param, --advantage-norm,
-    --value-clip, --target-potential, --timeouts-as-terminals, --obs-norm, --bc-warm-start, and the
+    --value-clip, --target-potential, --timeouts-as-terminals, --obs-norm, --bc-warm-start, --lr-decay, and the
     update's shape (UPDATE_SHAPE: --ppo-epochs, --ppo-minibatches, --disc-steps, --disc-minibatch,
     --disc-rollouts; default None, the task's: `ppo_config_fields`)."""
-    from cairl_jax.config import ADVANTAGE_NORMS, OBS_NORMS, TARGET_POTENTIALS
+    from cairl_jax.config import ADVANTAGE_NORMS, LR_DECAYS, OBS_NORMS, TARGET_POTENTIALS
 
     if transfer_params:
         parser.add_argument("--theta", type=finite_float, default=None, metavar="DEG",
@@ -229,6 +229,10 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
                              "iteration (not in the paper; default 0: none). The policy, its observation "
                              "normaliser and the envs carry on from them; they run inside the state's init, "
                              "before the progress bar starts")
+    parser.add_argument("--lr-decay", default="none", choices=LR_DECAYS,
+                        help="scale the learning rates by 1 - i / --iterations at iteration i: the policy's ('policy', "
+                             "as OpenAI baselines' PPO2 on MuJoCo) or the policy's and the discriminators' ('all'); "
+                             "default 'none': constant. A --resume with other --iterations moves the schedule")
     for field in UPDATE_SHAPE:
         flags.add(parser, field, None, "per task, " + task_default_text(field))
     parser.add_argument("--env-param", action="append", default=None, metavar="NAME=VALUE",
@@ -260,7 +264,7 @@ def ppo_config_fields(args, env: str) -> dict:
     shape = {f: defaults[f] if getattr(args, f, None) is None else getattr(args, f) for f in UPDATE_SHAPE}
     return {**shape, "advantage_norm": args.advantage_norm, "value_clip": bool(args.value_clip),
             "target_potential": args.target_potential, "timeouts_as_terminals": bool(args.timeouts_as_terminals),
-            "obs_norm": args.obs_norm, "bc_warm_start": args.bc_warm_start}
+            "obs_norm": args.obs_norm, "bc_warm_start": args.bc_warm_start, "lr_decay": args.lr_decay}
 
 
 def task_default_text(field: str) -> str:

@@ -132,7 +132,7 @@ def _add_demo_flags(p) -> None:
 RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_length", "alpha", "policy_lr",
             "disc_lr", "gp_coef", "shaping_coef", "activation_coef", "demos", "demos_file",
             "demo_actions", "keep_falls", "physics", "demo_action_bound",
-            "advantage_norm", "value_clip", "target_potential", "timeouts_as_terminals", "obs_norm", "bc_warm_start", "env_param",
+            "advantage_norm", "value_clip", "target_potential", "timeouts_as_terminals", "obs_norm", "bc_warm_start", "lr_decay", "env_param",
             "ppo_epochs", "ppo_minibatches", "disc_steps", "disc_minibatch", "disc_rollouts",
             "theta", "k", "eval_episodes", "eval_every", "chunk", "checkpoint_every",
             "no_plots", "video", "time_budget")
@@ -198,7 +198,7 @@ STATE_ARGS = ("env", "algo", "seeds", "seed", "num_envs", "unroll_length", "demo
 LEGACY_ARGS = {"demo_action_bound": 1.0, "activation_coef": 0.0, "demo_actions": "sample", "keep_falls": True,
                "physics": None, "advantage_norm": "batch", "value_clip": False, "target_potential": "update",
                "timeouts_as_terminals": False, "obs_norm": "policy", "bc_warm_start": 0,
-               "env_param": None, "theta": None, "k": None,
+               "lr_decay": "none", "env_param": None, "theta": None, "k": None,
                "ppo_epochs": 3, "ppo_minibatches": 5, "disc_steps": 15, "disc_minibatch": 512, "eval_every": 0}
 
 

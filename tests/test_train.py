@@ -240,3 +240,39 @@ def test_lanes_take_their_task_parameter_from_the_hparams():
         key, hp, expert)
     np.testing.assert_allclose(states.envs.state.obs[0], alone.envs.state.obs, atol=1e-6)
     assert np.max(np.abs(states.envs.state.obs[0] - states.envs.state.obs[1])) > 0  # the NaN lane: theta 5
+
+
+def test_learning_rates_decay_linearly_to_zero_at_the_last_iteration(tiny_config, expert):
+    """lr_decay: lr * (1 - i / N) at iteration i for the policy ("policy") or for the policy and the
+    discriminators ("all"). A step at i = N changes neither the policy nor the discriminators (rates 0);
+    at i = 0 it changes both, and the metrics carry the policy's rate."""
+    import dataclasses
+
+    from cairl_jax.train import learning_rates
+
+    hp = HParams(policy_lr=2e-4, disc_lr=4e-4)
+    n = tiny_config.num_iterations
+    for decay, scaled in (("none", ()), ("policy", ("policy_lr",)), ("all", ("policy_lr", "disc_lr"))):
+        at = learning_rates(dataclasses.replace(tiny_config, lr_decay=decay))
+        for i in (0, 1, n, n + 2):
+            got = at(hp, jnp.int32(i))
+            for name in ("policy_lr", "disc_lr"):
+                want = getattr(hp, name) * (max(0.0, 1 - i / n) if name in scaled else 1.0)
+                np.testing.assert_allclose(float(getattr(got, name)), want, rtol=1e-6)
+    trainer = make_trainer(dataclasses.replace(tiny_config, lr_decay="all"), envs_mjx.make("multigoal"), CAIRL)
+    step = jax.jit(trainer.step)
+    state = trainer.init(jax.random.PRNGKey(0), hp.as_arrays(), expert)
+    from cairl_jax.estimators.base import DiscriminatorState
+
+    def trained(s):  # the policy's and the discriminators' parameters (their optimisers' moments move anyway)
+        parts = jax.tree_util.tree_leaves(s.estimator_state, is_leaf=lambda x: isinstance(x, DiscriminatorState))
+        return s.params["policy"], [p.params for p in parts if isinstance(p, DiscriminatorState)]
+    for i, moves in ((0, True), (n, False)):
+        start = state._replace(iteration=jnp.int32(i))
+        new, metrics = step(start, hp.as_arrays(), expert)
+        np.testing.assert_allclose(float(metrics["policy_lr"]), 2e-4 * (1 - i / n), rtol=1e-6)
+        before, after = jax.tree_util.tree_leaves(trained(start)), jax.tree_util.tree_leaves(trained(new))
+        changed = [not np.array_equal(np.asarray(a), np.asarray(b)) for a, b in zip(before, after)]
+        assert any(changed) if moves else not any(changed), (i, sum(changed), len(changed))
+    with pytest.raises(ValueError, match="lr_decay"):
+        make_trainer(Config(lr_decay="cosine"), envs_mjx.make("multigoal"), CAIRL)
