@@ -8,13 +8,15 @@
 #   PART=shape    the same at 10 PPO epochs x 8 or 32 minibatches (80 or 320 gradient steps per rollout)
 #   PART=methods  at 10 x 8 with three discriminator rollouts (today's default), evaluating every 100
 #                 iterations: CAIRL on hopper (5 new seeds), halfcheetah, walker2d, slope_hopper; AIRL and GAIL
-#                 on hopper; two candidates against CAIRL's swing on hopper, a 4x slower discriminator
-#                 learning rate and a 3x higher alpha (3 seeds each)
+#                 on hopper; candidates against the swing on hopper: a 4x slower discriminator learning rate
+#                 (CAIRL, 3 seeds), learning rates decayed linearly to 0 over 1200 iterations (the oracle's
+#                 policy, 5 seeds; CAIRL's policy and discriminators, 3 seeds)
 #   PART=custom   RUNS="name|flags;name|flags;..." (each flags string is passed to experiments.run as is)
 # BUDGET (s, default 430) cuts each run's training (experiments.run --time-budget); ITERS (default 1500).
 # Usage on the device, after `source experiments/gpu/device_setup.sh`:
-#   PART=hopper OUT_DIR=/tmp/o bash experiments/gpu/learner.sh   (writes $OUT/o.tgz.part*)
-# Each run folder comes back without checkpoints or metrics.jsonl (metrics.csv holds the curves).
+#   PART=hopper OUT_DIR=/tmp/o bash experiments/gpu/learner.sh   (writes $OUT/o.tgz: tar xzf o.tgz here)
+# Four processes at a time keep one H100 busiest: nine shared it at 1.4 iterations a second each (81k env
+# steps/s in all), four at 4.8 (138k env steps/s; docs/results/learner.md); a PART of more runs is slower.
 set -uo pipefail
 O=${OUT_DIR:-/tmp/o}
 mkdir -p "$O/runs"
@@ -54,7 +56,8 @@ case "${PART:?set PART}" in
     RUNS+="walker2d_cairl_e10m8_dr3|--env walker2d --algo cairl_softplus --seeds 3 $C;"
     RUNS+="slope_hopper_cairl_e10m8_dr3|--env slope_hopper --algo cairl_softplus --seeds 3 $C;"
     RUNS+="hopper_cairl_disclr1e-4|--env hopper --algo cairl_softplus --seeds 3 $C --disc-lr 1e-4;"
-    RUNS+="hopper_cairl_act1e-3|--env hopper --algo cairl_softplus --seeds 3 $C --activation-coef 1e-3"
+    RUNS+="hopper_oracle_lrdecay|--env hopper $ORACLE --seeds 5 $C --lr-decay policy --iterations 1200;"
+    RUNS+="hopper_cairl_lrdecay|--env hopper --algo cairl_softplus --seeds 3 $C --lr-decay all --iterations 1200"
     ;;
   custom) RUNS=${RUNS:?set RUNS} ;;
   *) echo "unknown PART=$PART"; exit 2 ;;
@@ -74,7 +77,7 @@ wait "${pids[@]}"
 for spec in "${specs[@]}"; do
   name=${spec%%|*}; echo "== $name"; tr '\r' '\n' < "$O/$name.log" | grep -v "^$" | tail -4
 done
-find "$O/runs" -name checkpoints -type d -prune -exec rm -rf {} +
-find "$O/runs" -name metrics.jsonl -delete
-# what comes back is at most 16 MiB a file: the archive in 12 MiB parts (cat o.tgz.part* | tar xzf -)
-tar czf - -C "$(dirname "$O")" "$(basename "$O")" | split -b 12M - "${OUT:-/tmp}/o.tgz.part"
+# What comes back is a few files of at most 16 MiB: one archive of each run's small files and the logs
+# (1-2 MB for ten runs; the policies, rewards, checkpoints and metrics.jsonl stay on the device).
+(cd "$O" && find runs \( -name eval.json -o -name config.json -o -name evals.jsonl -o -name metrics.csv \
+    -o -name report.md \) | tar czf "${OUT:-/tmp}/o.tgz" -T - ./*.log)
