@@ -11,6 +11,9 @@
 #                 on hopper; candidates against the swing on hopper: a 4x slower discriminator learning rate
 #                 (CAIRL, 3 seeds), learning rates decayed linearly to 0 over 1200 iterations (the oracle's
 #                 policy, 5 seeds; CAIRL's policy and discriminators, 3 seeds)
+#   PART=full     four runs at the default's full length: CAIRL on walker2d, halfcheetah and slope_hopper, FAIRL
+#                 on hopper (3 seeds each); PART=full2: hopper CAIRL with --disc-lr 1e-4 and with 5 new seeds,
+#                 walker2d's oracle, hopper AIRL
 #   PART=custom   RUNS="name|flags;name|flags;..." (each flags string is passed to experiments.run as is)
 # BUDGET (s, default 430) cuts each run's training (experiments.run --time-budget); ITERS (default 1500).
 # Usage on the device, after `source experiments/gpu/device_setup.sh`:
@@ -58,6 +61,20 @@ case "${PART:?set PART}" in
     RUNS+="hopper_cairl_disclr1e-4|--env hopper --algo cairl_softplus --seeds 3 $C --disc-lr 1e-4;"
     RUNS+="hopper_oracle_lrdecay|--env hopper $ORACLE --seeds 5 $C --lr-decay policy --iterations 1200;"
     RUNS+="hopper_cairl_lrdecay|--env hopper --algo cairl_softplus --seeds 3 $C --lr-decay all --iterations 1200"
+    ;;
+  full)  # four runs to the task's full default length (BUDGET=450: at four a card, ~4.8 hopper iterations a second)
+    C="--ppo-epochs 10 --ppo-minibatches 8 --disc-rollouts 3 --eval-every 100"
+    RUNS="walker2d_cairl_full|--env walker2d --algo cairl_softplus --seeds 3 $C;"
+    RUNS+="halfcheetah_cairl_full|--env halfcheetah --algo cairl_softplus --seeds 3 $C --iterations 900;"
+    RUNS+="slope_hopper_cairl_full|--env slope_hopper --algo cairl_softplus --seeds 3 $C;"
+    RUNS+="hopper_fairl_full|--env hopper --algo fairl --seeds 3 $C"
+    ;;
+  full2)
+    C="--ppo-epochs 10 --ppo-minibatches 8 --disc-rollouts 3 --eval-every 100"
+    RUNS="hopper_cairl_disclr1e-4_full|--env hopper --algo cairl_softplus --seeds 3 $C --disc-lr 1e-4;"
+    RUNS+="hopper_cairl_s100_full|--env hopper --algo cairl_softplus --seeds 5 --seed 100 $C;"
+    RUNS+="walker2d_oracle_full|--env walker2d $ORACLE --seeds 3 $C;"
+    RUNS+="hopper_airl_full|--env hopper --algo airl --seeds 3 $C"
     ;;
   custom) RUNS=${RUNS:?set RUNS} ;;
   *) echo "unknown PART=$PART"; exit 2 ;;
