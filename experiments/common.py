@@ -59,7 +59,7 @@ ENV_DEFAULTS = {
     "humanoid": dict(_LOCO, alpha=1e-3, source="humanoid"),
     "slope_hopper": dict(_TABLE3, alpha=1e-2, source="hopper", demos=1000),
     # 900 iterations (14.7M steps): at 300, CAIRL's return was still 272.5 on one H100; at 900, 3516.2
-    # (docs/results/README.md, tenth session).
+    # (docs/results/README.md, Fig. 5, slope_walker2d).
     "slope_walker2d": dict(_LOCO, alpha=1e-3, source="walker2d", demos=1000, iterations=900),
     "crippled_ant": dict(_LOCO, alpha=1e-2, source="ant", demos=1000),
     # App. C.1: 2000 episodes, a 4-mode GMM policy, alpha 1e-2 (Table 3). The paper merges 8 uni-modal
