@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Copies the small files of finished experiments.run folders here, with metrics.csv cut to the columns
+# Copies the small files of finished experiments.run folders here, with metrics.csv cut to the columns (4 significant digits)
 # docs/results/learner.md reads (the full file is 10-30 MB a run):
 #   bash docs/results/learner_cpu/keep.sh RUN_DIR...
 set -euo pipefail
@@ -19,6 +19,6 @@ with open(src) as f, open(dst, "w", newline="") as g:
     w = csv.writer(g)
     w.writerow(cols)
     for r in rows:
-        w.writerow([r.get(c, "") for c in cols])
+        w.writerow([r.get(c, "") if c in ("iteration", "seed") or r.get(c, "") == "" else f"{float(r[c]):.4g}" for c in cols])
 PY
 done

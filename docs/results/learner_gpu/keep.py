@@ -43,7 +43,7 @@ def main(runs):
                 shutil.copy(os.path.join(run, f), os.path.join(HERE, name, f))
         for (seed, it), means in sorted(blocks(os.path.join(run, "metrics.csv")).items()):
             kept.append({"run": name, "seed": seed, "iteration": it,
-                         **{c: ("" if v is None else f"{v:.5g}") for c, v in means.items()}})
+                         **{c: ("" if v is None else f"{v:.4g}") for c, v in means.items()}})
     with open(out, "w", newline="") as f:
         w = csv.DictWriter(f, ["run", "seed", "iteration", *COLUMNS])
         w.writeheader()
