@@ -378,11 +378,9 @@ def expert_in(target: str, episodes: int, seed: int, actions: str = "mean", phys
         evaluate = jax.jit(lambda p, s, k, env=env: rollout.evaluate(env, policy, p, s, k, episodes,
                                                                      env.episode_length, actions))
         ev = jax.device_get(evaluate(params, stats, jax.random.PRNGKey(seed)))
-        ret, length, x = (np.asarray(ev[k], np.float64) for k in ("return", "length", "x_position"))
-        out[role] = {"env": name, "return_mean": float(ret.mean()), "return_std": float(ret.std()),
-                     "length_mean": float(length.mean()), "distance_mean": float(x.mean()),
-                     "distance_std": float(x.std()), "episodes": int(episodes),
-                     "falls": int(np.sum(np.asarray(ev["terminated"]) > 0)), "actions": actions, "physics": physics}
+        # a locomotion task has no goal: every true terminal before the limit is a fall
+        out[role] = {"env": name, **summarize({**ev, "fell": np.asarray(ev["terminated"])}),
+                     "distance_std": float(np.std(ev["x_position"])), "actions": actions, "physics": physics}
     return out
 
 

@@ -2,7 +2,7 @@
 
 On hopper r_theta follows the potential's free level, r ~ (1 - gamma) h a step, with h drifting between 1e3
 and 3e4 (docs/results/learner.md): the policy's reward is mostly a survival bonus whose size moves from
-one iteration to the next, and its value network has to follow a level of (1 - gamma) h / (1 - gamma), h itself. The
+one iteration to the next, and its value network has to follow that level summed over the horizon: h itself. The
 return of f is that of r_theta less h_psi(s_0) (h_bar = 0 at a fall, h(s') at a time limit, the rest
 telescopes), so the policy's objective is the same, while a step's reward loses the level: f is the
 discriminator's own log-ratio. Everything else is CAIRL+softplus's.

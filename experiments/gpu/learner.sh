@@ -18,8 +18,8 @@
 # BUDGET (s, default 430) cuts each run's training (experiments.run --time-budget); ITERS (default 1500).
 # Usage on the device, after `source experiments/gpu/device_setup.sh`:
 #   PART=hopper OUT_DIR=/tmp/o bash experiments/gpu/learner.sh   (writes $OUT/o.tgz: tar xzf o.tgz here)
-# Four processes at a time keep one H100 busiest: nine shared it at 1.4 iterations a second each (81k env
-# steps/s in all), four at 4.8 (138k env steps/s; docs/results/learner.md); a PART of more runs is slower.
+# Four processes at a time keep one H100 busiest: nine shared it at 1.4 iterations a second each (80k env
+# steps/s in all), four at 4.8 (137k env steps/s; docs/results/learner.md); a PART of more runs is slower.
 set -uo pipefail
 O=${OUT_DIR:-/tmp/o}
 mkdir -p "$O/runs"
