@@ -14,6 +14,8 @@
 #   PART=full     four runs at the default's full length: CAIRL on walker2d, halfcheetah and slope_hopper, FAIRL
 #                 on hopper (3 seeds each); PART=full2: hopper CAIRL with --disc-lr 1e-4 and with 5 new seeds,
 #                 walker2d's oracle, hopper AIRL
+#   PART=t4       Table 4 cells at the task's default: ENV=hopper DEMOS=4 [ALGOS="gail fairl airl cairl_softplus"]
+#                 [SEEDS=5], one process per method (oracle: PPO on the true reward), seeds 100-104
 #   PART=custom   RUNS="name|flags;name|flags;..." (each flags string is passed to experiments.run as is)
 # BUDGET (s, default 430) cuts each run's training (experiments.run --time-budget); ITERS (default 1500).
 # Usage on the device, after `source experiments/gpu/device_setup.sh`:
@@ -25,7 +27,7 @@ O=${OUT_DIR:-/tmp/o}
 mkdir -p "$O/runs"
 # Every run starts from 3 x 5 PPO steps and one discriminator rollout (the settings these calls were made
 # against), whatever the task's default is now; a run's own flags, after these, override them.
-SHAPE="--num-envs 64 --unroll-length 32 --ppo-epochs 3 --ppo-minibatches 5 --disc-rollouts 1"
+SHAPE="--demos ${DEMOS:-4} --num-envs 64 --unroll-length 32 --ppo-epochs 3 --ppo-minibatches 5 --disc-rollouts 1"
 SHAPE+=" --iterations ${ITERS:-1500} --time-budget ${BUDGET:-430} --no-plots"
 ORACLE="--algo cairl_jax.methods:ENV_REWARD --alpha 0.1"
 case "${PART:?set PART}" in
@@ -76,6 +78,15 @@ case "${PART:?set PART}" in
     RUNS+="walker2d_oracle_full|--env walker2d $ORACLE --seeds 3 $C;"
     RUNS+="hopper_airl_full|--env hopper --algo airl --seeds 3 $C"
     ;;
+  t4)  # the task's own default shape, not SHAPE's: each run's flags below override it
+    C="--ppo-epochs 10 --ppo-minibatches 8 --disc-rollouts 3 --eval-every 100 --seeds ${SEEDS:-5} --seed 100"
+    RUNS=""
+    for a in ${ALGOS:-gail fairl airl cairl_softplus}; do
+      algo=$a; [ "$a" = oracle ] && algo="cairl_jax.methods:ENV_REWARD --alpha 0.1"
+      RUNS+="${ENV:?set ENV}_${a}_d${DEMOS:-4}_t4|--env $ENV --algo $algo $C;"
+    done
+    RUNS=${RUNS%;}
+    ;;
   custom) RUNS=${RUNS:?set RUNS} ;;
   *) echo "unknown PART=$PART"; exit 2 ;;
 esac
@@ -87,7 +98,7 @@ for spec in "${specs[@]}"; do
   name=${spec%%|*}; flags=${spec#*|}
   # shellcheck disable=SC2086
   XLA_PYTHON_CLIENT_MEM_FRACTION=$frac timeout "${RUN_TIMEOUT:-560}" python3 -m experiments.run $SHAPE $flags \
-      --demos 4 --eval-episodes 20 --out "$O/runs" --name "$name" --overwrite > "$O/$name.log" 2>&1 &
+      --eval-episodes 20 --out "$O/runs" --name "$name" --overwrite > "$O/$name.log" 2>&1 &
   pids+=($!)
 done
 wait "${pids[@]}"
@@ -98,3 +109,7 @@ done
 # (1-2 MB for ten runs; the policies, rewards, checkpoints and metrics.jsonl stay on the device).
 (cd "$O" && find runs \( -name eval.json -o -name config.json -o -name evals.jsonl -o -name metrics.csv \
     -o -name report.md \) | tar czf "${OUT:-/tmp}/o.tgz" -T - ./*.log)
+# Table 4's policies, for their Gymnasium v4 scores back here (about 0.56 MB a seed): a second archive.
+if [ "$PART" = t4 ] || [ -n "${KEEP_POLICIES:-}" ]; then
+  (cd "$O" && find runs -name 'policy*.npz' | tar czf "${OUT:-/tmp}/p.tgz" -T -)
+fi
