@@ -12,12 +12,18 @@ import os
 import platform
 import sys
 
-from experiments import common
+import jax
+import numpy as np
+
+from cairl_jax.demos import DEMO_ACTIONS
+from cairl_jax.methods import METHODS
+from experiments import common, flags, run
+from experiments.spec import RunSpec
 
 # The oracle cell: PPO on the task's own reward (which no imitation method sees) at the grid's budget
 # and PPO settings, the reward scaled by 0.1 as the shipped experts were trained (experiments.expert).
 ORACLE = "oracle"
-ORACLE_FLAGS = ("--algo", "cairl_jax.methods:ENV_REWARD", "--alpha", "0.1")
+ORACLE_METHOD = (("algo", "cairl_jax.methods:ENV_REWARD"), ("alpha", 0.1))
 
 # Flags of a grid command passed through unchanged to every run when given.
 PASSED_FLAGS = ("iterations", "num_envs", "unroll_length", *common.UPDATE_SHAPE, "demo_action_bound", "activation_coef",
@@ -26,9 +32,6 @@ PASSED_FLAGS = ("iterations", "num_envs", "unroll_length", *common.UPDATE_SHAPE,
 
 def add_flags(p, *, envs, envs_default: str, algos_default: str, seeds_default: int) -> None:
     """The flags every grid command has: envs and methods, seeds, the budget, outputs."""
-    from cairl_jax.methods import METHODS
-    from experiments import common, flags
-
     p.add_argument("--envs", default=envs_default,
                    help=f"comma-separated tasks, of {', '.join(envs)} (default {envs_default})")
     p.add_argument("--algos", default=algos_default,
@@ -58,8 +61,6 @@ def add_flags(p, *, envs, envs_default: str, algos_default: str, seeds_default: 
 def check_flags(p, args, *, envs, expert_of) -> None:
     """Split --envs / --algos into lists and check every flag of `add_flags`, and that the expert
     `expert_of(env)` of each env is shipped, before anything is trained (p.error: exit 2)."""
-    from cairl_jax.methods import METHODS
-
     args.envs = [e.strip() for e in args.envs.split(",") if e.strip()]
     args.algos = [a.strip() for a in args.algos.split(",") if a.strip()]
     bad = [e for e in args.envs if e not in envs]
@@ -78,8 +79,6 @@ def check_flags(p, args, *, envs, expert_of) -> None:
         p.error(f"--demo-action-bound must be in (0, 1], got {args.demo_action_bound}")
     if args.activation_coef is not None and not args.activation_coef >= 0:
         p.error(f"--activation-coef must be >= 0, got {args.activation_coef}")
-    from cairl_jax.demos import DEMO_ACTIONS
-
     common.check_physics_flag(p, args.physics)
     if args.demo_actions is not None and args.demo_actions not in DEMO_ACTIONS:
         p.error(f"--demo-actions: unknown mode {args.demo_actions!r}; valid choices: {', '.join(DEMO_ACTIONS)}")
@@ -93,39 +92,29 @@ def check_flags(p, args, *, envs, expert_of) -> None:
             common.check_output_dir(p, flag, getattr(args, flag))
 
 
-def run_flags(args, env: str, algo: str, name: str, extra=()) -> list:
-    """The `experiments.run` argv of one cell: the env, algo, seeds and budget of the grid's args."""
-    flags = ["--env", env, *(ORACLE_FLAGS if algo == ORACLE else ("--algo", algo)), "--seeds", str(args.seeds),
-             "--seed", str(args.seed),
-             "--eval-episodes", str(args.eval_episodes), "--out", args.runs, "--name", name, "--no-plots",
-             *extra]
-    for flag in PASSED_FLAGS:
-        if getattr(args, flag, None) is not None:
-            flags += ["--" + flag.replace("_", "-"), str(getattr(args, flag))]
-    if getattr(args, "keep_falls", False):
-        flags.append("--keep-falls")
-    return flags
+def cell_spec(args, env: str, algo: str, name: str, **fields) -> RunSpec:
+    """The run of one cell: the env, algo, seeds and budget of the grid's args, and `fields`."""
+    method = dict(ORACLE_METHOD) if algo == ORACLE else {"algo": algo}
+    passed = {f: getattr(args, f) for f in PASSED_FLAGS if getattr(args, f, None) is not None}
+    return RunSpec(env=env, **method, seeds=args.seeds, seed=args.seed, eval_episodes=args.eval_episodes,
+                   out=args.runs, name=name, no_plots=True, keep_falls=bool(getattr(args, "keep_falls", False)),
+                   **passed, **fields)
 
 
 def same_cell(flags_a, flags_b) -> bool:
-    """Whether two cells' run flags ask for the same run (their --name, a timestamp, aside)."""
-    def strip(flags):
-        flags = list(flags)
-        if "--name" in flags:
-            i = flags.index("--name")
-            del flags[i:i + 2]
-        return flags
-    return strip(flags_a) == strip(flags_b)
+    """Whether two cells' run command lines (`RunSpec.argv()`) ask for the same run: the same flags
+    and values in any order, their --name (a timestamp) aside."""
+    def settings(flags):
+        given = run.explicit_flags(list(flags))
+        given.pop("name", None)
+        return given
+    return settings(flags_a) == settings(flags_b)
 
 
 def training_curve(history_path: str, result: dict) -> dict:
     """A cell's learning curve: {"return": [S, T] training episode returns, "env_steps": [T] env
     steps of one seed after each iteration, "wall_s": [T] training seconds (compile included; NaN in
     runs made before wall_s was recorded)}."""
-    import numpy as np
-
-    from experiments import run
-
     history = run._read_history(history_path)
     ret = history["episode_return"]
     seeds, iterations = ret.shape
@@ -135,16 +124,15 @@ def training_curve(history_path: str, result: dict) -> dict:
 
 
 def run_cells(cells, runs_dir: str, done=None, on_cell=None):
-    """cells: [(key, flags)] -> ({key: eval.json + run_dir, flags}, {key: `training_curve`}),
+    """cells: [(key, RunSpec)] -> ({key: eval.json + run_dir, flags}, {key: `training_curve`}),
     or the non-zero exit code of the first run that failed (the later cells are not run).
 
     done: {key: result} of cells finished before (a grid's JSON): a cell whose result was made with
-    the same flags (`same_cell`) and whose run directory still holds its eval.json is not run again.
-    on_cell(results, curves): called after every cell, e.g. to rewrite the table."""
-    from experiments import run
-
+    the same flags (`same_cell` on `RunSpec.argv()`) and whose run directory still holds its eval.json
+    is not run again. on_cell(results, curves): called after every cell, e.g. to rewrite the table."""
     results, curves = {}, {}
-    for key, flags in cells:
+    for key, spec in cells:
+        flags = spec.argv()
         prior = (done or {}).get(key)
         if prior is not None and same_cell(prior.get("flags", ()), flags) and os.path.isfile(
                 os.path.join(prior["run_dir"], "eval.json")):
@@ -157,15 +145,13 @@ def run_cells(cells, runs_dir: str, done=None, on_cell=None):
                 on_cell(results, curves)
             continue
         print(f"== {' / '.join(map(str, key))}: python -m experiments.run {' '.join(flags)}", file=sys.stderr, flush=True)
-        code = run.main(flags)
-        if code != 0:
-            print(f"error: the run {' / '.join(map(str, key))} exited {code}; stopping", file=sys.stderr)
-            return code
-        run_dir = os.path.join(runs_dir, flags[flags.index("--name") + 1])
-        with open(os.path.join(run_dir, "eval.json")) as f:
-            ev = json.load(f)
-        results[key] = {**ev, "run_dir": run_dir, "flags": flags}
-        curves[key] = training_curve(os.path.join(run_dir, "metrics.jsonl"), results[key])
+        try:
+            result = run.run(spec)
+        except run.RunFailed as e:
+            print(f"error: the run {' / '.join(map(str, key))} exited {e.code}; stopping", file=sys.stderr)
+            return e.code
+        results[key] = {**result.evaluation, "run_dir": result.run_dir, "flags": flags}
+        curves[key] = training_curve(os.path.join(result.run_dir, "metrics.jsonl"), results[key])
         if on_cell is not None:
             on_cell(results, curves)
     return results, curves
@@ -174,7 +160,7 @@ def run_cells(cells, runs_dir: str, done=None, on_cell=None):
 def write_outputs(args, name: str, record: dict, markdown: str, curves: dict) -> str:
     """Write <out>/<name><tag>.json (record), .md (markdown) and _curves.png (curves: {label:
     `training_curve`}); returns the path without extension."""
-    from experiments import common, plots
+    from experiments import plots  # matplotlib, only when a table is written
 
     os.makedirs(args.out, exist_ok=True)
     base = os.path.join(args.out, f"{name}{args.tag}")
@@ -191,8 +177,6 @@ def stamp() -> str:
 
 def meta(prog: str, argv) -> dict:
     """Command, machine, device and date, for the header of a result table."""
-    import jax
-
     d = jax.devices()[0]
     return {"command": f"python -m {prog} " + " ".join(sys.argv[1:] if argv is None else argv),
             "machine": f"{platform.node()} ({platform.processor() or platform.machine()})",

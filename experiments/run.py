@@ -46,6 +46,7 @@ import envs_mjx
 from experiments import common, flags, scoring
 from experiments.evaluate import expert_in
 from experiments.rundir import RunDirectory, RunInUse, lock_holder, partial_dir
+from experiments.spec import RunResult, RunSpec
 
 CHOICE_ENVS = tuple(common.ENV_DEFAULTS)
 
@@ -140,8 +141,9 @@ RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_le
 SAFE_OVERRIDES = ("iterations", "eval_episodes", "eval_every", "checkpoint_every", "no_plots", "video", "time_budget")
 
 
-def _explicit_flags(argv) -> dict:
-    """The flags actually present on the command line (dest -> value), without defaults."""
+def explicit_flags(argv) -> dict:
+    """The flags actually present on the command line (dest -> value), without defaults; exits 2
+    with argparse's message on an unknown or malformed flag."""
     p = build_parser()
     for action in p._actions:
         action.default = argparse.SUPPRESS
@@ -150,7 +152,7 @@ def _explicit_flags(argv) -> dict:
 
 def _resume_args(parser, args, argv):
     """Fills `args` from the saved config of args.resume; exits 2 naming any flag that differs."""
-    given = _explicit_flags(argv)
+    given = explicit_flags(argv)
     for flag in ("out", "name", "overwrite"):
         if flag in given:
             parser.error(f"--{flag} cannot be combined with --resume (the run directory is PATH)")
@@ -393,6 +395,61 @@ def _check_demos(parser, args, goal_task):
 
 
 def main(argv=None) -> int:
+    return _main(argv)[0]
+
+
+class RunFailed(RuntimeError):
+    """A run that did not finish. `code` is the command's exit status: 2 a setting refused (the
+    message names the flag), 3 a NaN/Inf in training, 130 / 143 interrupted; `run_dir` where its
+    files were kept (None where nothing was written)."""
+
+    def __init__(self, code: int, message: str, run_dir: str | None = None):
+        super().__init__(message)
+        self.code, self.run_dir = code, run_dir
+
+
+def run(spec: RunSpec) -> RunResult:
+    """Trains, evaluates and writes the run of `spec` as `python -m experiments.run *spec.argv()`
+    does (the same checks, outputs, resume and interrupts), and reads it back.
+
+    Raises RunFailed where the command would exit non-zero; a refused setting's message is also
+    printed on stderr, as the command prints it."""
+    argv, stderr = spec.argv(), _TailOfStderr(sys.stderr)
+    try:
+        sys.stderr = stderr
+        code, final_dir = _main(argv)
+    except SystemExit as e:  # parse's checks (argparse has printed "...: error: MESSAGE") or a --resume refusal
+        code = e.code if isinstance(e.code, int) else 2
+        said = e.code if isinstance(e.code, str) else stderr.last_error()
+        raise RunFailed(code, said or f"experiments.run {' '.join(argv)}: exit {code}") from None
+    finally:
+        sys.stderr = stderr.stream
+    if code != 0:
+        kept = partial_dir(final_dir)
+        raise RunFailed(code, f"experiments.run {' '.join(argv)}: exit {code}", kept if os.path.isdir(kept) else None)
+    return RunResult.read(final_dir)
+
+
+class _TailOfStderr:
+    """stderr as it is, keeping its last few KB so that `run` can raise with the message printed."""
+
+    def __init__(self, stream, keep: int = 4096):
+        self.stream, self.keep, self.tail = stream, keep, ""
+
+    def write(self, text):
+        self.tail = (self.tail + text)[-self.keep:]
+        return self.stream.write(text)
+
+    def last_error(self):
+        lines = [line for line in self.tail.splitlines() if "error: " in line]
+        return lines[-1].split("error: ", 1)[1] if lines else None
+
+    def __getattr__(self, name):
+        return getattr(self.stream, name)
+
+
+def _main(argv) -> tuple:
+    """(exit status, the run's final directory)."""
     args, config, hparams, final_dir = parse(argv)
     restored = _restore(args, config, hparams, final_dir) if args.resume is not None else None
     try:
@@ -400,10 +457,10 @@ def main(argv=None) -> int:
                           resuming=restored is not None)
     except RunInUse as e:  # taken between the checks and here
         print(f"error: {e}", file=sys.stderr)
-        return 2
+        return 2, final_dir
     with rd:
         code = _train_and_write(args, config, hparams, argv, rd, restored)
-    return rd.exit_code if rd.exit_code is not None else code
+    return (rd.exit_code if rd.exit_code is not None else code), final_dir
 
 
 def _check_method(parser, config, hparams) -> None:

@@ -166,7 +166,7 @@ def previous_cells(args) -> dict:
 def main(argv=None) -> int:
     args = parse(argv)
     stamp = grid.stamp()
-    cells = [((n, env, algo), grid.run_flags(args, env, algo, f"table4-{env}-{algo}-d{n}-{stamp}", ["--demos", str(n)]))
+    cells = [((n, env, algo), grid.cell_spec(args, env, algo, f"table4-{env}-{algo}-d{n}-{stamp}", demos=n))
              for n in args.demos for env in args.envs for algo in args.algos]
     meta = grid.meta("experiments.table4", argv)
 

@@ -37,7 +37,7 @@ def parse(argv=None):
 def main(argv=None) -> int:
     args = parse(argv)
     stamp = grid.stamp()
-    cells = [((env, algo), grid.run_flags(args, env, algo, f"transfer-{env}-{algo}-{stamp}"))
+    cells = [((env, algo), grid.cell_spec(args, env, algo, f"transfer-{env}-{algo}-{stamp}"))
              for env in args.envs for algo in args.algos]
     done = grid.run_cells(cells, args.runs)
     if isinstance(done, int):

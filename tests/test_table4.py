@@ -7,6 +7,7 @@ import shutil
 import pytest
 
 from experiments import common, run, table4, transfer
+from experiments.spec import RunResult
 
 
 @pytest.mark.parametrize("argv, message", [(["--envs", "multigoal"], "--envs: unknown ['multigoal']"),
@@ -31,11 +32,12 @@ RETURNS = {("hopper", "gail", 4): [10.0, 30.0], ("hopper", "cairl_softplus", 4):
 
 @pytest.fixture
 def fake_run(monkeypatch):
-    """run.main replaced by one that writes what a finished run writes, and records its argv."""
+    """run.run replaced by one that writes what a finished run writes, and records its spec's argv."""
     calls = []
 
-    def fake_main(argv):
-        calls.append(list(argv))
+    def fake_run_(spec):
+        argv = spec.argv()
+        calls.append(argv)
         get = lambda flag, default=None: argv[argv.index(flag) + 1] if flag in argv else default
         env, algo = get("--env"), get("--algo")
         returns = RETURNS.get((env, algo, int(get("--demos", "100"))), [1.0, 2.0])
@@ -52,12 +54,14 @@ def fake_run(monkeypatch):
             for it in (1, 2):
                 for seed, r in enumerate(returns):
                     f.write(json.dumps({"iteration": it, "seed": seed, "wall_s": 1.5 * it, "episode_return": r}) + "\n")
+        with open(os.path.join(run_dir, "config.json"), "w") as f:
+            json.dump({"seeds": len(returns), "algo": algo}, f)
         for seed in range(len(returns)):  # each seed "learnt" the expert itself
             shutil.copy(common.expert_path(common.env_defaults(env)["source"]),
                         os.path.join(run_dir, common.artifact_name("policy", seed, len(returns))))
-        return 0
+        return RunResult.read(run_dir)
 
-    monkeypatch.setattr(run, "main", fake_main)
+    monkeypatch.setattr(run, "run", fake_run_)
     return calls
 
 
@@ -96,8 +100,12 @@ def test_transfer_runs_through_the_same_grid(fake_run, tmp_path):
     assert "| slope_hopper | gail | 1.5 ± 1.0 |" in (out / "transfer.md").read_text()
 
 
+def failing_run(spec):
+    raise run.RunFailed(3, "a NaN in training")
+
+
 def test_a_failed_run_stops_the_grid_and_writes_no_table(monkeypatch, tmp_path):
-    monkeypatch.setattr(run, "main", lambda argv: 3)
+    monkeypatch.setattr(run, "run", failing_run)
     code = table4.main(["--envs", "hopper", "--algos", "gail", "--demos", "4", "--runs", str(tmp_path / "runs"),
                         "--out", str(tmp_path / "out")])
     assert code == 3 and not (tmp_path / "out").exists()
@@ -128,13 +136,13 @@ def test_a_stopped_grid_continues_without_redoing_its_finished_cells(fake_run, m
             "--runs", str(runs), "--out", str(out)]
     stamps = iter(range(10))
     monkeypatch.setattr(table4.grid, "stamp", lambda: f"t{next(stamps)}")  # a new run name per grid, as in life
-    working = run.main
-    monkeypatch.setattr(run, "main", lambda a: working(a) if "gail" in a else 3)  # the second cell fails
-    assert table4.main(argv) == 3
+    working = run.run
+    monkeypatch.setattr(run, "run", lambda spec: working(spec) if spec.algo == "gail" else failing_run(spec))
+    assert table4.main(argv) == 3  # the second cell failed
     md = (out / "table4.md").read_text()
     ref, _ = common.expert_reference_return("hopper")
     assert f"| gail | 20.0 ± 10.0 ({20 / ref:.2f}) |" in md and "| cairl_softplus | not run |" in md
-    monkeypatch.setattr(run, "main", working)
+    monkeypatch.setattr(run, "run", working)
     fake_run.clear()
     assert table4.main(argv) == 0
     assert [c[c.index("--algo") + 1] for c in fake_run] == ["cairl_softplus"]  # gail was not run again

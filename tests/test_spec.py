@@ -1,0 +1,45 @@
+"""Runs from Python: a RunSpec is the command line's settings as a typed value, run(spec) its RunResult."""
+import dataclasses
+import json
+
+import jax.numpy as jnp
+import pytest
+
+from experiments import run
+from experiments.spec import RunResult, RunSpec
+
+
+def test_a_spec_has_one_field_per_flag_of_the_command():
+    dests = [a.dest for a in run.build_parser()._actions if a.dest != "help"]
+    assert sorted(f.name for f in dataclasses.fields(RunSpec)) == sorted(dests)
+
+
+def test_a_spec_is_the_command_line_it_stands_for():
+    spec = RunSpec(env="hopper", demos=4, policy_lr=3e-4, env_param=("observation=full",), value_clip=True)
+    assert spec.argv() == ["--env", "hopper", "--policy-lr", "0.0003", "--demos", "4", "--value-clip",
+                           "--env-param", "observation=full"]
+    assert run.explicit_flags(spec.argv()) == {"env": "hopper", "policy_lr": 3e-4, "demos": 4, "value_clip": True,
+                                               "env_param": ["observation=full"]}
+    assert RunSpec().argv() == []  # every field at the command's default
+
+
+def test_a_run_from_python_leaves_the_files_of_the_command_and_reads_them_back(tmp_path):
+    """The settings of test_checkpoint's tiny run (one compiled program for both)."""
+    spec = RunSpec(env="multigoal", algo="cairl", seeds=1, num_envs=8, unroll_length=8, demos=20, eval_episodes=4,
+                   chunk=1, no_plots=True, iterations=2, out=str(tmp_path), name="py")
+    result = run.run(spec)
+    assert result.run_dir == str(tmp_path / "py")
+    assert result.evaluation == json.loads((tmp_path / "py" / "eval.json").read_text())
+    assert result.evaluation["iterations_done"] == 2 and result.config["args"]["num_envs"] == 8
+    assert result.config["argv"] == spec.argv()
+    assert result == RunResult.read(str(tmp_path / "py"))
+    obs = jnp.zeros((3, result.policy().metadata["observation_size"]))
+    action = result.policy(0).act(obs)
+    assert action.shape == (3, result.policy().metadata["action_size"]) and bool(jnp.all(jnp.isfinite(action)))
+    reward = result.reward(0).reward(obs, action)
+    assert reward.shape == (3,) and bool(jnp.all(jnp.isfinite(reward)))
+    # the same name again: refused as the command refuses it (exit 2), the finished run untouched
+    with pytest.raises(run.RunFailed) as failed:
+        run.run(spec)
+    assert failed.value.code == 2 and str(tmp_path / "py") in str(failed.value)
+    assert RunResult.read(str(tmp_path / "py")) == result
