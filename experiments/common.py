@@ -163,7 +163,7 @@ def parse_env_params(parser, env_name: str, items) -> dict:
             elif isinstance(default, str):
                 value = text
             else:
-                value = finite_float(text)
+                value = flags.finite_float(text)
         except (ValueError, argparse.ArgumentTypeError):
             parser.error(f"--env-param {name}: {text!r} is not a {type(default).__name__} (default {default!r})")
         # sizes, radii and lengths (positive defaults) must stay positive; an index such as
@@ -204,9 +204,9 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
     from cairl_jax.config import ADVANTAGE_NORMS, LR_DECAYS, OBS_NORMS, TARGET_POTENTIALS
 
     if transfer_params:
-        parser.add_argument("--theta", type=finite_float, default=None, metavar="DEG",
+        parser.add_argument("--theta", type=flags.finite_float, default=None, metavar="DEG",
                             help="slope_hopper / slope_walker2d: the floor's tilt in degrees, in [1, 15] (default 5)")
-        parser.add_argument("--k", type=finite_float, default=None,
+        parser.add_argument("--k", type=flags.finite_float, default=None,
                             help="crippled_ant: the front legs' joint and control ranges scaled by k, one of 0.01, "
                                  "0.25, 0.5, 0.75, 1 (the paper's; default 0.5)")
     parser.add_argument("--advantage-norm", default="batch", choices=ADVANTAGE_NORMS,
@@ -224,7 +224,7 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
     parser.add_argument("--obs-norm", default="policy", choices=OBS_NORMS,
                         help="what the observation normaliser of every network averages: the policy's rollouts "
                              "('policy', default) or those and the expert rows in equal parts ('pooled')")
-    parser.add_argument("--bc-warm-start", type=nonnegative_int, default=0, metavar="N",
+    parser.add_argument("--bc-warm-start", type=flags.nonnegative_int, default=0, metavar="N",
                         help="N iterations of behavioural cloning on the demos before the first adversarial "
                              "iteration (not in the paper; default 0: none). The policy, its observation "
                              "normaliser and the envs carry on from them; they run inside the state's init, "
@@ -739,28 +739,6 @@ def render_episode(env, act, key, png: str | None = None, gif: str | None = None
         render.save_strip(render.render_frames(model, qpos[idx]), png, labels=[f"t = {i}" for i in idx])
     if gif is not None:
         render.save_gif(render.render_frames(model, qpos[::4]), gif, fps=round(1.0 / (4 * env.unwrapped.dt)))
-
-
-def finite_float(text: str) -> float:
-    """argparse `type=` for float flags: a finite number (inf and nan are refused by name)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    return value
-
-
-def nonnegative_int(text: str) -> int:
-    """argparse `type=` for count flags that may be 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
-    return value
 
 
 def _writable_dir(path: str) -> bool:

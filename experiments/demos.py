@@ -43,13 +43,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="expert policy file for MuJoCo tasks (default experts/<env>.npz); for "
                         f"{', '.join(GOAL_EXPERT_ENVS)}, one per uni-modal expert, repeated (--n is split evenly over "
                         "them; default: the ant expert steered east, its episodes turned onto every goal)")
-    p.add_argument("--min-goal-share", type=common.finite_float, default=0.1, metavar="SHARE",
+    p.add_argument("--min-goal-share", type=flags.finite_float, default=0.1, metavar="SHARE",
                    help=f"{', '.join(GOAL_EXPERT_ENVS)}: each goal must end at least this share of the merged episodes "
                         "(default 0.1)")
-    p.add_argument("--demo-actions", default="mean", metavar="MODE",
-                   help="MuJoCo experts: 'mean' (the deterministic mean action; default) or 'sample' (with its noise)")
-    p.add_argument("--keep-falls", action="store_true",
-                   help="keep episodes that ended in a fall (default: drop them and roll out more, up to 20 per one asked for)")
+    flags.add(p, "demo_actions", "mean")
+    flags.add(p, "keep_falls", False, what=flags.SPECS["keep_falls"][1] + ", up to 20 per one asked for")
     flags.add(p, "physics", "fast")
     p.add_argument("--observation", default="paper", choices=("paper", "full"),
                    help=f"{', '.join(GOAL_EXPERT_ENVS)}'s turned demos (no --expert): record the paper's observation "
@@ -72,10 +70,7 @@ def main(argv=None) -> int:
     _check_experts(parser, args)
     if args.observation != "paper" and (args.env not in GOAL_EXPERT_ENVS or args.expert):
         parser.error(f"--observation: only {', '.join(GOAL_EXPERT_ENVS)}'s turned demos (without --expert) take it")
-    from cairl_jax.demos import DEMO_ACTIONS
-
-    if args.demo_actions not in DEMO_ACTIONS:
-        parser.error(f"--demo-actions: unknown mode {args.demo_actions!r}; valid choices: {', '.join(DEMO_ACTIONS)}")
+    flags.check(parser, args, ("demo_actions",))
     common.check_physics_flag(parser, args.physics)
     if args.env in common.GOAL_TASKS and (args.physics != "fast" or args.demo_actions != "mean"):
         parser.error(f"--physics/--demo-actions: {args.env} uses the scripted expert of a point mass (no presets, no modes)")

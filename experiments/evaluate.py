@@ -41,9 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--env", default=None,
                    help="task to act in (default: the one the policy was trained in, from its metadata); any task "
                         "with the policy's observation and action sizes")
-    p.add_argument("--theta", type=common.finite_float, default=None,
+    p.add_argument("--theta", type=flags.finite_float, default=None,
                    help="slope in degrees, for slope_hopper / slope_walker2d (default: the policy's, else the task's)")
-    p.add_argument("--k", type=common.finite_float, default=None,
+    p.add_argument("--k", type=flags.finite_float, default=None,
                    help="crippled legs' range factor, for crippled_ant (default: the policy's, else the task's)")
     p.add_argument("--physics", default=None,
                    help=f"comma-separated presets of our MJX env to evaluate in, of {', '.join(envs_mjx.PHYSICS_PRESETS)}; "
@@ -53,7 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--actions", default="mean,sample",
                    help="comma-separated: 'mean' (the deterministic mean action) and/or 'sample' (default mean,sample)")
     p.add_argument("--episodes", type=int, default=20, help="episodes per setting and policy (default 20)")
-    p.add_argument("--near", type=common.finite_float, default=None, metavar="M",
+    p.add_argument("--near", type=flags.finite_float, default=None, metavar="M",
                    help="goal tasks: also count the episodes whose path passed within M (xy distance) of each goal "
                         "(default: 5 goal radii, e.g. 5 m on multigoal_ant)")
     flags.add(p, "seed", 0, what="random seed of the episodes")

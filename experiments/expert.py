@@ -76,10 +76,10 @@ def build_parser() -> argparse.ArgumentParser:
     flags.add(p, "unroll_length", 32)
     p.add_argument("--ppo-epochs", type=int, default=4, help="passes over each rollout (default 4)")
     p.add_argument("--ppo-minibatches", type=int, default=16, help="minibatches per pass (default 16)")
-    p.add_argument("--lr", type=common.finite_float, default=3e-4, help="policy/value learning rate (default 3e-4)")
-    p.add_argument("--reward-scale", type=common.finite_float, default=0.1,
+    p.add_argument("--lr", type=flags.finite_float, default=3e-4, help="policy/value learning rate (default 3e-4)")
+    p.add_argument("--reward-scale", type=flags.finite_float, default=0.1,
                    help="PPO reward = scale * env reward; keeps value targets O(10) (default 0.1)")
-    p.add_argument("--time-budget", type=common.finite_float, default=None, metavar="SECONDS",
+    p.add_argument("--time-budget", type=flags.finite_float, default=None, metavar="SECONDS",
                    help="stop training at the first chunk boundary after SECONDS of wall time (compile "
                         "included), then evaluate and write the policy as usual (default: no limit)")
     flags.add(p, "seed", 0)

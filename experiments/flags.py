@@ -11,6 +11,32 @@ The bench subcommands' --num-envs / --seeds (comma-separated lists of sizes) and
 from __future__ import annotations
 
 import argparse
+import math
+
+from cairl_jax.demos import DEMO_ACTIONS
+
+
+def finite_float(text: str) -> float:
+    """argparse `type=` for float flags: a finite number (inf and nan are refused by name)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def nonnegative_int(text: str) -> int:
+    """argparse `type=` for count flags that may be 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
 
 # name -> (argparse keyword arguments, what the flag means)
 SPECS = {
@@ -29,13 +55,51 @@ SPECS = {
     "chunk": (dict(type=int), "iterations per jitted chunk between progress updates"),
     "physics": (dict(metavar="PRESET"), "MuJoCo tasks: the simulation preset, 'fast' (brax's MJX models) or "
                                         "'standard' (Gymnasium v4's model files, as far as MJX allows)"),
+    "demo_actions": (dict(metavar="MODE"), "how the shipped expert acts when the demos are generated: 'mean' (its "
+                                           "deterministic mean action, the expert acting as one) or 'sample' "
+                                           "(actions drawn with its noise)"),
+    "keep_falls": (dict(action="store_true"), "keep generated demo episodes that ended in a fall (otherwise they are "
+                                              "dropped and more are rolled out)"),
+    "demo_action_bound": (dict(type=finite_float, metavar="B"), "clip the expert's actions to [-B, B] before "
+                                                                "training, 0 < B <= 1; 1 keeps them as recorded"),
+    "activation_coef": (dict(type=finite_float), "CAIRL: L2 coefficient on r_theta's pre-softplus output, which "
+                                                 "keeps the softplus unit from dying at its floor; not in the paper"),
 }
+
+_AT_LEAST_1 = (lambda v: v >= 1, "must be >= 1")
+# name -> (what a valid value satisfies, what the message says otherwise); `check` applies them.
+RULES = {
+    **{name: _AT_LEAST_1 for name in ("seeds", "iterations", "num_envs", "unroll_length", "ppo_epochs",
+                                      "ppo_minibatches", "disc_steps", "disc_minibatch", "disc_rollouts",
+                                      "eval_episodes", "chunk", "demos", "checkpoint_every")},
+    "seed": (lambda v: v >= 0, "must be >= 0"),
+    "demo_action_bound": (lambda v: 0 < v <= 1, "must be in (0, 1]"),
+    "activation_coef": (lambda v: v >= 0, "must be >= 0"),
+}
+
+
+def check(p: argparse.ArgumentParser, args, names) -> None:
+    """Each flag of `names` that is set (not None) satisfies its rule; otherwise p.error (exit 2) naming
+    it, e.g. "--seeds must be >= 1, got 0". --demo-actions must be one of the demo modes."""
+    for name in names:
+        value = getattr(args, name, None)
+        if value is None:
+            continue
+        if name == "demo_actions":
+            if value not in DEMO_ACTIONS:
+                p.error(f"--demo-actions: unknown mode {value!r}; valid choices: {', '.join(DEMO_ACTIONS)}")
+            continue
+        valid, rule = RULES[name]
+        if not valid(value):
+            p.error(f"--{name.replace('_', '-')} {rule}, got {value}")
 
 
 def add(p: argparse.ArgumentParser, name: str, default, default_text: str | None = None, what: str | None = None):
     """Adds the shared flag `name` (e.g. "num_envs" -> --num-envs) to p with this command's default;
     its help is `what` (default: the shared description) and "(default <default_text or default>)"."""
     kwargs, meaning = SPECS[name]
+    if kwargs.get("action") == "store_true":
+        return p.add_argument("--" + name.replace("_", "-"), help=what or meaning, **kwargs)
     shown = default_text if default_text is not None else default
     return p.add_argument("--" + name.replace("_", "-"), default=default, help=f"{what or meaning} (default {shown})",
                           **kwargs)

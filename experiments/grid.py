@@ -15,7 +15,6 @@ import sys
 import jax
 import numpy as np
 
-from cairl_jax.demos import DEMO_ACTIONS
 from cairl_jax.methods import METHODS
 from experiments import common, flags, run
 from experiments.spec import RunSpec
@@ -27,7 +26,7 @@ ORACLE_METHOD = (("algo", "cairl_jax.methods:ENV_REWARD"), ("alpha", 0.1))
 
 # Flags of a grid command passed through unchanged to every run when given.
 PASSED_FLAGS = ("iterations", "num_envs", "unroll_length", *common.UPDATE_SHAPE, "demo_action_bound", "activation_coef",
-                "physics", "demo_actions")
+                "physics", "demo_actions", "keep_falls")
 
 
 def add_flags(p, *, envs, envs_default: str, algos_default: str, seeds_default: int) -> None:
@@ -44,14 +43,12 @@ def add_flags(p, *, envs, envs_default: str, algos_default: str, seeds_default: 
     flags.add(p, "unroll_length", None, "the env's")
     for field in common.UPDATE_SHAPE:
         flags.add(p, field, None, "per task, " + common.task_default_text(field))
-    p.add_argument("--demo-action-bound", type=common.finite_float, default=None, metavar="B",
-                   help="passed to every run: clip expert actions to [-B, B] (default: the run's, 0.97 on MuJoCo tasks)")
-    p.add_argument("--activation-coef", type=common.finite_float, default=None,
-                   help="passed to every run: CAIRL's L2 on r_theta's pre-softplus output (default: the run's, 1e-4 on MuJoCo tasks)")
+    passed = "passed to every run: "
+    flags.add(p, "demo_action_bound", None, "the run's, 0.97 on MuJoCo tasks", what=passed + flags.SPECS["demo_action_bound"][1])
+    flags.add(p, "activation_coef", None, "the run's, 1e-4 on MuJoCo tasks", what=passed + flags.SPECS["activation_coef"][1])
     flags.add(p, "physics", None, "the run's, fast")
-    p.add_argument("--demo-actions", default=None, metavar="MODE",
-                   help="passed to every run: the expert's 'mean' or 'sample'd actions in the demos (default: the run's, mean)")
-    p.add_argument("--keep-falls", action="store_true", help="passed to every run: keep demo episodes that ended in a fall")
+    flags.add(p, "demo_actions", None, "the run's, mean", what=passed + flags.SPECS["demo_actions"][1])
+    flags.add(p, "keep_falls", False, what=passed + flags.SPECS["keep_falls"][1])
     flags.add(p, "eval_episodes", 20)
     p.add_argument("--runs", default="runs", help="parent of the run directories (default runs)")
     p.add_argument("--out", default="results", help="where the table and plot go (default results)")
@@ -69,19 +66,9 @@ def check_flags(p, args, *, envs, expert_of) -> None:
     bad = [a for a in args.algos if a not in METHODS and a != ORACLE]
     if bad or not args.algos:
         p.error(f"--algos: unknown {bad}; valid: {', '.join(METHODS)}, {ORACLE}")
-    for flag in ("seeds", "eval_episodes", "iterations", "num_envs", "unroll_length", *common.UPDATE_SHAPE):
-        v = getattr(args, flag)
-        if v is not None and v < 1:
-            p.error(f"--{flag.replace('_', '-')} must be >= 1, got {v}")
-    if args.seed < 0:
-        p.error(f"--seed must be >= 0, got {args.seed}")
-    if args.demo_action_bound is not None and not 0 < args.demo_action_bound <= 1:
-        p.error(f"--demo-action-bound must be in (0, 1], got {args.demo_action_bound}")
-    if args.activation_coef is not None and not args.activation_coef >= 0:
-        p.error(f"--activation-coef must be >= 0, got {args.activation_coef}")
+    flags.check(p, args, ("seeds", "seed", "eval_episodes", "iterations", "num_envs", "unroll_length",
+                          *common.UPDATE_SHAPE, "demo_action_bound", "activation_coef", "demo_actions"))
     common.check_physics_flag(p, args.physics)
-    if args.demo_actions is not None and args.demo_actions not in DEMO_ACTIONS:
-        p.error(f"--demo-actions: unknown mode {args.demo_actions!r}; valid choices: {', '.join(DEMO_ACTIONS)}")
     for env in args.envs:
         try:
             common.load_expert_policy(expert_of(env))
@@ -97,8 +84,7 @@ def cell_spec(args, env: str, algo: str, name: str, **fields) -> RunSpec:
     method = dict(ORACLE_METHOD) if algo == ORACLE else {"algo": algo}
     passed = {f: getattr(args, f) for f in PASSED_FLAGS if getattr(args, f, None) is not None}
     return RunSpec(env=env, **method, seeds=args.seeds, seed=args.seed, eval_episodes=args.eval_episodes,
-                   out=args.runs, name=name, no_plots=True, keep_falls=bool(getattr(args, "keep_falls", False)),
-                   **passed, **fields)
+                   out=args.runs, name=name, no_plots=True, **passed, **fields)
 
 
 def same_cell(flags_a, flags_b) -> bool:

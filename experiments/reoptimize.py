@@ -57,8 +57,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run", metavar="RUN", help="a finished run directory of experiments.run (with reward.npz)")
     p.add_argument("--env", default=None, help="task to re-optimise in (default: the run's); same observation and "
                                                "action sizes as the run's")
-    p.add_argument("--theta", type=common.finite_float, default=None, help="slope in degrees (slope tasks; default: the run's)")
-    p.add_argument("--k", type=common.finite_float, default=None, help="crippled legs' range factor (crippled_ant; default: the run's)")
+    p.add_argument("--theta", type=flags.finite_float, default=None, help="slope in degrees (slope tasks; default: the run's)")
+    p.add_argument("--k", type=flags.finite_float, default=None, help="crippled legs' range factor (crippled_ant; default: the run's)")
     flags.add(p, "iterations", None, "as many as the run trained, the same env-step budget", what="PPO iterations")
     flags.add(p, "num_envs", None, "the run's")
     flags.add(p, "unroll_length", None, "the run's")

@@ -77,14 +77,12 @@ def build_parser() -> argparse.ArgumentParser:
     flags.add(p, "seed", 0)
     for field in ("iterations", "num_envs", "unroll_length"):
         flags.add(p, field, None, "per task, " + common.task_default_text(field))
-    p.add_argument("--alpha", type=common.finite_float, default=None, help="temperature alpha (default: per env, Table 3)")
-    p.add_argument("--policy-lr", type=common.finite_float, default=1e-4, help="policy/value learning rate (default 1e-4)")
-    p.add_argument("--disc-lr", type=common.finite_float, default=4e-4, help="discriminator learning rate (default 4e-4)")
-    p.add_argument("--gp-coef", type=common.finite_float, default=1e-4, help="gradient penalty eta (default 1e-4)")
-    p.add_argument("--shaping-coef", type=common.finite_float, default=1e-4, help="CAIRL shaping regulariser lambda (default 1e-4)")
-    p.add_argument("--activation-coef", type=common.finite_float, default=None,
-                   help="CAIRL: L2 coefficient on r_theta's pre-softplus output, which keeps the softplus unit from dying "
-                        "at its floor; not in the paper (default 1e-4 on MuJoCo tasks, 0 on goal tasks)")
+    p.add_argument("--alpha", type=flags.finite_float, default=None, help="temperature alpha (default: per env, Table 3)")
+    p.add_argument("--policy-lr", type=flags.finite_float, default=1e-4, help="policy/value learning rate (default 1e-4)")
+    p.add_argument("--disc-lr", type=flags.finite_float, default=4e-4, help="discriminator learning rate (default 4e-4)")
+    p.add_argument("--gp-coef", type=flags.finite_float, default=1e-4, help="gradient penalty eta (default 1e-4)")
+    p.add_argument("--shaping-coef", type=flags.finite_float, default=1e-4, help="CAIRL shaping regulariser lambda (default 1e-4)")
+    flags.add(p, "activation_coef", None, "1e-4 on MuJoCo tasks, 0 on goal tasks")
     _add_demo_flags(p)
     common.add_training_flags(p)
     flags.add(p, "eval_episodes", None, "500 goal tasks, 20 MuJoCo tasks")
@@ -94,7 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "low it went in the last quarter of training (default 0: only the final evaluation)")
     p.add_argument("--video", action="store_true",
                    help="MuJoCo tasks: also write policy.gif, an animation of one episode of the final policy")
-    p.add_argument("--time-budget", type=common.finite_float, default=None, metavar="SECONDS",
+    p.add_argument("--time-budget", type=flags.finite_float, default=None, metavar="SECONDS",
                    help="stop training at the first chunk boundary after SECONDS of wall time (compile included), "
                         "then evaluate and finish as usual; eval.json records the iterations done (default: none)")
     flags.add(p, "chunk", 10)
@@ -118,15 +116,10 @@ def _add_demo_flags(p) -> None:
                    help="expert episodes to use (default: 500 goal tasks, 100 imitation, 1000 transfer tasks)")
     p.add_argument("--demos-file", default=None, metavar="PATH",
                    help="a demo .npz (format of `python -m experiments.demos`) instead of the shipped expert's")
-    p.add_argument("--demo-actions", default="mean", choices=None, metavar="MODE",
-                   help="how the shipped expert acts when the demos are generated: 'mean' (its deterministic mean "
-                        "action, the expert acting as one; default) or 'sample' (actions drawn with its noise)")
-    p.add_argument("--keep-falls", action="store_true",
-                   help="keep generated demo episodes that ended in a fall (default: drop them and roll out more)")
+    flags.add(p, "demo_actions", "mean")
+    flags.add(p, "keep_falls", False)
     flags.add(p, "physics", None, "fast; demos are generated under the same one")
-    p.add_argument("--demo-action-bound", type=common.finite_float, default=None, metavar="B",
-                   help="clip the expert's actions to [-B, B] before training, 0 < B <= 1; 1 keeps them as recorded "
-                        "(default 0.97 on MuJoCo tasks, whose experts act at the tanh bounds; 1 on goal tasks)")
+    flags.add(p, "demo_action_bound", None, "0.97 on MuJoCo tasks, whose experts act at the tanh bounds; 1 on goal tasks")
 
 
 # Flags recorded in config.json["args"]; with --resume a given flag must equal its saved value.
@@ -246,10 +239,7 @@ def parse(argv=None):
             setattr(args, flag, defaults[flag])
     if args.eval_episodes is None:
         args.eval_episodes = 500 if goal_task else 20
-    from cairl_jax.demos import DEMO_ACTIONS
-
-    if args.demo_actions not in DEMO_ACTIONS:
-        parser.error(f"--demo-actions: unknown mode {args.demo_actions!r}; valid choices: {', '.join(DEMO_ACTIONS)}")
+    flags.check(parser, args, ("demo_actions",))
     common.check_physics_flag(parser, args.physics, args.env)
     if args.physics is None and not goal_task:
         args.physics = "fast"  # recorded in config.json and eval.json like any choice
@@ -321,12 +311,8 @@ def _check_env_and_algo(parser, args) -> None:
 
 def _check_ranges(parser, args) -> None:
     """Every numeric flag inside its range (exit 2 naming the flag)."""
-    for flag in ("seeds", "iterations", "num_envs", "unroll_length", "demos", "eval_episodes", "chunk",
-                 "checkpoint_every", *common.UPDATE_SHAPE):
-        if getattr(args, flag) < 1:
-            parser.error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
-    if not 0 < args.demo_action_bound <= 1:
-        parser.error(f"--demo-action-bound must be in (0, 1], got {args.demo_action_bound}")
+    flags.check(parser, args, ("seeds", "iterations", "num_envs", "unroll_length", "demos", "eval_episodes", "chunk",
+                               "checkpoint_every", *common.UPDATE_SHAPE, "demo_action_bound", "activation_coef"))
     if args.eval_every < 0:
         parser.error(f"--eval-every must be >= 0 iterations, got {args.eval_every}")
     if args.time_budget is not None and not args.time_budget > 0:
@@ -334,7 +320,7 @@ def _check_ranges(parser, args) -> None:
     for flag in ("alpha", "policy_lr", "disc_lr"):
         if not getattr(args, flag) > 0:
             parser.error(f"--{flag.replace('_', '-')} must be > 0, got {getattr(args, flag)}")
-    for flag in ("gp_coef", "shaping_coef", "activation_coef"):
+    for flag in ("gp_coef", "shaping_coef"):
         if not getattr(args, flag) >= 0:
             parser.error(f"--{flag.replace('_', '-')} must be >= 0, got {getattr(args, flag)}")
 

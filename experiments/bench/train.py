@@ -6,6 +6,7 @@ import datetime
 import os
 import time
 
+from experiments import flags
 from experiments.bench.timing import (_fmt, _memory, _program_memory, _slug, _stepper, _time_calls, _valid_spec,
                                         dummy_expert, make_bench_env, split_env_spec)
 
@@ -336,7 +337,7 @@ def add_parser(sub) -> None:
     t.add_argument("--out", default=None,
                    help="write OUT.json and OUT.md, rewritten after every row (default "
                         "docs/results/bench_train_<device>; 'none' writes nothing)")
-    t.add_argument("--value-gp-coef", type=common.finite_float, default=None, metavar="C",
+    t.add_argument("--value-gp-coef", type=flags.finite_float, default=None, metavar="C",
                    help="the value network's gradient penalty (config value_gp_coef; default 1e-4, 0 turns it off), "
                         "to measure what it costs")
     t.add_argument("--trace", default=None, metavar="DIR",
