@@ -14,8 +14,9 @@
 #   PART=full     four runs at the default's full length: CAIRL on walker2d, halfcheetah and slope_hopper, FAIRL
 #                 on hopper (3 seeds each); PART=full2: hopper CAIRL with --disc-lr 1e-4 and with 5 new seeds,
 #                 walker2d's oracle, hopper AIRL
-#   PART=t4       Table 4 cells at the task's default: ENV=hopper DEMOS=4 [ALGOS="gail fairl airl cairl_softplus"]
-#                 [SEEDS=5], one process per method (oracle: PPO on the true reward), seeds 100-104
+#   PART=t4       Table 4 cells at the task's default (its length too, unless ITERS): ENV=hopper DEMOS=4
+#                 [ALGOS="gail fairl airl cairl_softplus"] [SEEDS=5], one process per method (oracle: PPO on the
+#                 true reward), seeds 100-104; the policies come back in $OUT/p.tgz
 #   PART=custom   RUNS="name|flags;name|flags;..." (each flags string is passed to experiments.run as is)
 # BUDGET (s, default 430) cuts each run's training (experiments.run --time-budget); ITERS (default 1500).
 # Usage on the device, after `source experiments/gpu/device_setup.sh`:
@@ -80,6 +81,8 @@ case "${PART:?set PART}" in
     ;;
   t4)  # the task's own default shape, not SHAPE's: each run's flags below override it
     C="--ppo-epochs 10 --ppo-minibatches 8 --disc-rollouts 3 --eval-every 100 --seeds ${SEEDS:-5} --seed 100"
+    # the task's default length (halfcheetah 900) unless ITERS says otherwise
+    C+=" --iterations ${ITERS:-$(python3 -c "from experiments.common import env_defaults; print(env_defaults('${ENV:?set ENV}')['iterations'])")}"
     RUNS=""
     for a in ${ALGOS:-gail fairl airl cairl_softplus}; do
       algo=$a; [ "$a" = oracle ] && algo="cairl_jax.methods:ENV_REWARD --alpha 0.1"
