@@ -10,12 +10,12 @@ extra, which `make install` installs); this module only arranges our results for
 """
 from __future__ import annotations
 
+import importlib
+
 import numpy as np
 
 
 def rliable_available() -> bool:
-    import importlib
-
     try:
         importlib.import_module("rliable.library")  # imports arch and pandas, which must work together
     except Exception:
@@ -56,7 +56,7 @@ def iqm_intervals(scores: dict, reps: int = 2000, seed: int = 0) -> dict:
     """{algo: (IQM, low, high)}: the interquartile mean over all runs and tasks of `scores[algo]`
     ([seeds, tasks] normalised scores) and its 95% stratified-bootstrap interval (seeds resampled
     within each task, `reps` times)."""
-    from rliable import library, metrics
+    from rliable import library, metrics  # rliable: the optional eval extra
 
     with _seeded(seed) as random_state:
         point, interval = library.get_interval_estimates(
@@ -66,7 +66,7 @@ def iqm_intervals(scores: dict, reps: int = 2000, seed: int = 0) -> dict:
 
 def performance_profiles(scores: dict, taus: np.ndarray, reps: int = 2000, seed: int = 0) -> tuple[dict, dict]:
     """({algo: [taus] fraction of runs with score > tau}, {algo: [2, taus] its 95% interval})."""
-    from rliable import library
+    from rliable import library  # rliable: the optional eval extra
 
     with _seeded(seed):
         return library.create_performance_profile(scores, taus, reps=reps)
@@ -74,11 +74,11 @@ def performance_profiles(scores: dict, taus: np.ndarray, reps: int = 2000, seed:
 
 def plot_profiles(scores: dict, path: str, title: str = "", reps: int = 2000) -> None:
     """The performance profiles of `scores` with their 95% bands, as a PNG."""
-    import matplotlib
+    import matplotlib  # matplotlib: only when a profile is drawn
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from rliable import plot_utils
+    import matplotlib.pyplot as plt  # after matplotlib.use("Agg")
+    from rliable import plot_utils  # rliable: the optional eval extra
 
     high = max(1.2, float(max(np.max(s) for s in scores.values())) * 1.05)
     taus = np.linspace(0.0, high, 61)

@@ -9,6 +9,7 @@ import json
 import math
 import os
 import sys
+import tempfile
 import threading
 import time
 
@@ -18,11 +19,15 @@ import numpy as np
 
 import envs_mjx
 from envs_mjx import multigoal as mg
-from cairl_jax import sharding
-from cairl_jax.config import Config, HParams
-from cairl_jax.demos import Demos, bound_actions, collect_demos, collect_multigoal_demos, episode_stats, load_demos, save_demos
+from cairl_jax import normalization, sharding
+from cairl_jax.config import ADVANTAGE_NORMS, LR_DECAYS, OBS_NORMS, TARGET_POTENTIALS, Config, HParams
+from cairl_jax.demos import (DEMO_ACTIONS, Demos, bound_actions, collect_demos, collect_multigoal_demos, demo_summary,
+                             describe_demos, episode_stats, load_demos, map_demos, merge_demos, save_demos)
 from cairl_jax.methods import resolve as resolve_method
-from cairl_jax.train import make_trainer
+from cairl_jax.networks import act as policy_act
+from cairl_jax.policy_io import read_policy
+from cairl_jax.train import make_policy, make_trainer
+from cairl_jax.types import Transition
 from experiments import flags
 
 # Table 3 (alpha) and our budgets. "demos": expert episodes; "source": the task the expert acted in
@@ -201,8 +206,6 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
     --value-clip, --target-potential, --timeouts-as-terminals, --obs-norm, --bc-warm-start, --lr-decay, and the
     update's shape (UPDATE_SHAPE: --ppo-epochs, --ppo-minibatches, --disc-steps, --disc-minibatch,
     --disc-rollouts; default None, the task's: `ppo_config_fields`)."""
-    from cairl_jax.config import ADVANTAGE_NORMS, LR_DECAYS, OBS_NORMS, TARGET_POTENTIALS
-
     if transfer_params:
         parser.add_argument("--theta", type=flags.finite_float, default=None, metavar="DEG",
                             help="slope_hopper / slope_walker2d: the floor's tilt in degrees, in [1, 15] (default 5)")
@@ -350,10 +353,6 @@ def warn_physics_mismatch(path: str, metadata: dict, physics: str | None, env_na
 @functools.lru_cache(maxsize=None)  # stable static arguments for collect_demos' jit
 def _policy_actor(env_name: str, policy_kind: str, hidden: tuple, actions: str = "sample",
                   physics: str | None = None):
-    from cairl_jax import normalization
-    from cairl_jax.networks import act as policy_act
-    from cairl_jax.train import make_policy
-
     env = envs_mjx.make(env_name, **env_params(env_name, physics))
     policy = make_policy(Config(env=env_name, policy=policy_kind, hidden=hidden), env.action_size)
 
@@ -367,8 +366,6 @@ def _policy_actor(env_name: str, policy_kind: str, hidden: tuple, actions: str =
 def load_expert_policy(source: str, path: str | None = None, actions: str = "sample", physics: str | None = None):
     """(env, Policy, params, obs_stats, metadata) of the expert file for task `source`, validated;
     env is `source` under `physics` (default: the preset's default)."""
-    from cairl_jax.policy_io import read_policy
-
     path = path or expert_path(source)
     if not os.path.isfile(path):
         raise ValueError(f"{path}: no expert policy for {source!r}; train one with "
@@ -402,8 +399,6 @@ def expert_demos(source: str, key, num_episodes: int, expert_file: str | None = 
     content hash, the physics, the count, the key, the action mode and the fall filter; later calls
     load the cached, validated file.
     """
-    from cairl_jax.demos import DEMO_ACTIONS, demo_summary, describe_demos
-
     if demo_actions not in DEMO_ACTIONS:
         raise ValueError(f"unknown demo actions {demo_actions!r}; valid: {', '.join(DEMO_ACTIONS)}")
     path = expert_file or expert_path(source)
@@ -439,10 +434,6 @@ def expert_demos(source: str, key, num_episodes: int, expert_file: str | None = 
 def _steered_ant_actor(physics: str, policy_kind: str, hidden: tuple):
     """(multigoal_ant with the full observation, an actor: the ant expert's mean action on its
     observation in the frame facing the east goal, `MultiGoalAnt.ant_observation`)."""
-    from cairl_jax import normalization
-    from cairl_jax.networks import act as policy_act
-    from cairl_jax.train import make_policy
-
     env = envs_mjx.make("multigoal_ant", observation="full", **env_params("multigoal_ant", physics))
     u = env.unwrapped
     policy = make_policy(Config(env="ant", policy=policy_kind, hidden=hidden), env.action_size)
@@ -466,8 +457,6 @@ def turned_ant_demos(key, num_episodes: int, physics: str | None = None, expert_
     in multigoal_ant's `observation`: "paper" ([torso xy, joint angles], 10) or "full" (29, what the
     expert acts on). The paper merges 8 trained uni-modal experts instead (App. C.1).
     Cached on disk like `expert_demos`."""
-    from cairl_jax.demos import demo_summary, describe_demos, map_demos, merge_demos
-
     if num_episodes < 4 or num_episodes % 4:
         raise ValueError(f"multigoal_ant's turned demos need a multiple of 4 episodes (one per goal), got {num_episodes}")
     if observation not in ("paper", "full"):
@@ -726,9 +715,7 @@ def render_episode(env, act, key, png: str | None = None, gif: str | None = None
     """One episode of MuJoCo task `env` acting with act(key, obs [o]) -> action [d]: `frames` frames
     spread over it, each labelled with its time step, to `png`; every 4th step to the animated `gif`.
     Needs an OpenGL backend (see `experiments.choose_gl_backend`)."""
-    import numpy as np
-
-    from envs_mjx import render
+    from envs_mjx import render  # mujoco rendering: only when a figure or video is drawn
 
     qpos = render.rollout_qpos(env, key, env.episode_length, act)
     moving = np.flatnonzero(np.any(np.diff(qpos, axis=0) != 0, axis=1))  # the state freezes once done
@@ -744,8 +731,6 @@ def render_episode(env, act, key, png: str | None = None, gif: str | None = None
 def _writable_dir(path: str) -> bool:
     """Whether a file can be made in directory `path`: tried, not inferred from permission bits (root
     passes os.access everywhere, /proc included)."""
-    import tempfile
-
     try:
         os.rmdir(tempfile.mkdtemp(dir=path, prefix=".write-probe-"))
     except OSError:
@@ -790,8 +775,6 @@ def training_memory(config: Config, seeds: int) -> int:
     """A lower bound on the bytes one training run of `config` x `seeds` holds: the training state
     (shapes from jax.eval_shape, nothing computed) and four copies of a rollout's transitions (raw,
     normalised, the discriminators' rows, the PPO batch)."""
-    from cairl_jax.types import Transition
-
     env = make_env(config)
     o, d = env.observation_size, env.action_size
     dummy = Transition(*(jax.ShapeDtypeStruct((2,) + s, jnp.float32) for s in [(o,), (d,), (), (o,), (), (), ()]),

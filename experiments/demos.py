@@ -26,7 +26,11 @@ import argparse
 import os
 import sys
 
+import jax
+
 import envs_mjx
+from cairl_jax.demos import (check_goal_coverage, collect_multigoal_demos, demo_summary, describe_demos, goal_counts,
+                             merge_demos, save_demos)
 from experiments import common, flags
 from experiments.expert import EXPERT_ENVS, GOAL_EXPERT_ENVS
 
@@ -91,10 +95,6 @@ def main(argv=None) -> int:
             envs_mjx.make(args.env, physics=args.physics)
         except ValueError as e:
             parser.error(f"--physics: {e}")
-    import jax
-
-    from cairl_jax.demos import collect_multigoal_demos, demo_summary, describe_demos, save_demos
-
     key = jax.random.PRNGKey(args.seed)
     if args.env in common.GOAL_TASKS:
         demos = collect_multigoal_demos(args.env, key, args.n)
@@ -125,10 +125,6 @@ def _check_experts(parser, args) -> None:
 
 def _expert_episodes(args, key):
     """The demos of the policy file(s): one expert's, or the goal experts' merged and checked for every goal."""
-    import jax
-
-    from cairl_jax.demos import check_goal_coverage, demo_summary, describe_demos, goal_counts, merge_demos
-
     def episodes(path, part_key, n):
         return common.expert_demos(args.env, part_key, n, path, demo_actions=args.demo_actions,
                                    keep_falls=args.keep_falls, physics=args.physics)

@@ -26,7 +26,12 @@ import os
 import platform
 import sys
 
+import jax
+import numpy as np
+
 import envs_mjx
+from cairl_jax import rollout
+from cairl_jax.policy_io import load_policy, read_policy
 from experiments import common, flags
 
 ACTIONS = ("mean", "sample")
@@ -93,8 +98,6 @@ def policy_files(path: str) -> list:
 def parse(argv=None):
     """-> (args, metadata of the first policy file). args.policies lists the files, args.task_params
     the env params (theta / k) every setting uses."""
-    from cairl_jax.policy_io import read_policy
-
     parser = build_parser()
     args = parser.parse_args(argv)
     args.actions = _split(parser, "actions", args.actions, ACTIONS)
@@ -128,7 +131,7 @@ def parse(argv=None):
     if args.video is not None and not args.physics:
         parser.error("--video: renders an MJX setting; give --physics")
     if args.gymnasium:
-        from envs_mjx import gymnasium_v4
+        from envs_mjx import gymnasium_v4  # gymnasium: only with --gymnasium
 
         if args.task_params:
             parser.error(f"--gymnasium: {args.env} has no Gymnasium v4 counterpart")
@@ -188,8 +191,6 @@ def make_env(args, physics):
 
 
 def _loaded(path):
-    from cairl_jax.policy_io import load_policy
-
     return load_policy(path)
 
 
@@ -202,11 +203,6 @@ def evaluate_mjx(args, physics, modes: list) -> list:
     """[{mode: {name: [E] numpy array}}] per policy file: args.episodes episodes per action mode in our
     env under `physics`, all modes in one compiled program (a [modes x E] batch; see `networks.act`),
     compiled once for all files."""
-    import jax
-    import numpy as np
-
-    from cairl_jax import rollout
-
     env = make_env(args, physics)
     policies = [_loaded(path) for path in args.policies]
     e = args.episodes
@@ -233,10 +229,7 @@ def evaluate_mjx(args, physics, modes: list) -> list:
 
 def evaluate_gymnasium(args, path, actions: str) -> dict:
     """[E] numpy arrays of args.episodes episodes of the policy file `path` in Gymnasium's <Task>-v4."""
-    import jax
-    import numpy as np
-
-    from envs_mjx import gymnasium_v4
+    from envs_mjx import gymnasium_v4  # gymnasium: only for a Gymnasium evaluation
 
     loaded = _loaded(path)
     env = envs_mjx.make(args.env, physics="standard")
@@ -261,8 +254,6 @@ def evaluate_gymnasium(args, path, actions: str) -> dict:
 
 
 def summarize(ev: dict, near_radius: float | None = None) -> dict:
-    import numpy as np
-
     out = {"return_mean": float(np.mean(ev["return"])), "return_std": float(np.std(ev["return"])),
            "length_mean": float(np.mean(ev["length"])), "falls": int(np.sum(ev["fell"] > 0)),
            "fall_rate": float(np.mean(ev["fell"] > 0)), "episodes": int(np.size(ev["return"]))}
@@ -299,8 +290,6 @@ def table(rows: list) -> list:
 
 def render_video(args, physics, actions: str) -> None:
     """One episode of the first policy: args.video (GIF) and its frames with time steps beside it (PNG)."""
-    import jax
-
     loaded = _loaded(args.policies[0])
     env = make_env(args, physics)
     sample = actions == "sample"
@@ -310,8 +299,6 @@ def render_video(args, physics, actions: str) -> None:
 
 def main(argv=None) -> int:
     args, metadata = parse(argv)
-    import numpy as np
-
     rows = []
 
     def add(path, where, actions, ev):
@@ -338,8 +325,6 @@ def main(argv=None) -> int:
     lines = [f"{label} in {args.env}, {args.episodes} episodes per row (seed {args.seed}):", ""] + table(rows)
     print("\n".join(lines))
     if args.out is not None:
-        import jax
-
         command = "python -m experiments.evaluate " + " ".join(sys.argv[1:] if argv is None else argv)
         when = datetime.date.today().isoformat()
         d = jax.devices()[0]
@@ -364,11 +349,6 @@ def expert_in(target: str, episodes: int, seed: int, actions: str = "mean", phys
 
     A summary holds the pooled return mean/std, episode length and distance along +x over
     `episodes` episodes (the same keys in both envs)."""
-    import jax
-    import numpy as np
-
-    from cairl_jax import rollout
-
     source = common.env_defaults(target)["source"]
     _, policy, params, stats, _ = common.load_expert_policy(source)
     out = {}
@@ -385,7 +365,7 @@ def expert_in(target: str, episodes: int, seed: int, actions: str = "mean", phys
 
 
 def envs_mjx_gym_id(task: str) -> str:
-    from envs_mjx.gymnasium_v4 import GYM_IDS
+    from envs_mjx.gymnasium_v4 import GYM_IDS  # gymnasium: only with --gymnasium
 
     return GYM_IDS.get(task, "?")
 

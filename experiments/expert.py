@@ -35,7 +35,15 @@ import os
 import sys
 import time
 
+import jax
+import numpy as np
+
 import envs_mjx
+from cairl_jax import rollout
+from cairl_jax.config import Config, HParams
+from cairl_jax.methods import ENV_REWARD
+from cairl_jax.policy_io import save_policy
+from cairl_jax.types import zero_transitions
 from experiments import common, flags
 from experiments.rundir import RunDirectory
 
@@ -135,8 +143,6 @@ def parse(argv=None):
 
 
 def expert_config(args):
-    from cairl_jax.config import Config, HParams
-
     config = Config(env=args.env, algo="env_reward", num_envs=args.num_envs, unroll_length=args.unroll_length,
                     num_iterations=args.iterations, ppo_epochs=args.ppo_epochs, ppo_minibatches=args.ppo_minibatches,
                     policy="gaussian", env_params=_env_params(args))
@@ -166,9 +172,6 @@ class _Best:
         self.ret, self.iteration, self.policy, self.obs_stats = -float("inf"), 0, None, None
 
     def __call__(self, done, states, metrics):
-        import jax
-        import numpy as np
-
         chunk_return = np.asarray(metrics["episode_return"])
         if np.isfinite(chunk_return).any() and np.nanmean(chunk_return) > self.ret:
             self.ret, self.iteration = float(np.nanmean(chunk_return)), done
@@ -177,11 +180,7 @@ class _Best:
 
 def _train_and_ship(args, argv, config, hparams, env, rd) -> int:
     """Trains in the run directory `rd`, evaluates, writes eval.json and the policy file; the exit code."""
-    import numpy as np
-
-    from cairl_jax.methods import ENV_REWARD
-    from cairl_jax.types import zero_transitions
-    from experiments import plots
+    from experiments import plots  # matplotlib: only when a figure is written
 
     # The trainer samples "expert" rows every step; PPO on the env reward ignores them.
     dummy = zero_transitions(2, env.observation_size, env.action_size)
@@ -229,11 +228,6 @@ def _train_and_ship(args, argv, config, hparams, env, rd) -> int:
 def _choose_and_evaluate(args, env, trainer, states, best, done):
     """(states, eval.json's numbers) of the policy kept: the final one or the best-training-return
     one, whichever does better with mean actions (the demos are drawn with them)."""
-    import jax
-    import numpy as np
-
-    from cairl_jax import rollout
-
     eval_key = jax.random.PRNGKey(20_000 + args.seed)
     e = args.eval_episodes
     use_mean = np.arange(2 * e) < e  # mean-action and sampled episodes in one compiled program
@@ -273,18 +267,12 @@ def _choose_and_evaluate(args, env, trainer, states, best, done):
 
 def _falls(ev) -> int:
     """Episodes that ended on a true terminal state that is no goal."""
-    import numpy as np
-
     terminal = np.asarray(ev["terminated"]) > 0
     return int(np.sum(terminal & (np.asarray(ev["goal_index"]) < 0) if "goal_index" in ev else terminal))
 
 
 def _save_expert(args, argv, config, env, states, result, done) -> None:
     """The policy file --out, its metadata holding both evaluations and how it was made."""
-    import jax
-
-    from cairl_jax.policy_io import save_policy
-
     final = jax.tree_util.tree_map(lambda x: x[0], states)
     metadata = {
         "env": args.env, "env_params": {**envs_mjx.params(args.env), **dict(config.env_params)}, "policy": config.policy,

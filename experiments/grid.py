@@ -7,7 +7,6 @@ its eval.json and learning curve; `experiments.transfer` (Fig. 5) and `experimen
 from __future__ import annotations
 
 import datetime
-import json
 import os
 import platform
 import sys

@@ -10,6 +10,7 @@ matplotlib.use("Agg")
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import EngFormatter, MaxNLocator  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cairl_jax import normalization  # noqa: E402
@@ -101,8 +102,6 @@ def learning_curves(metrics: dict, path: str, keys=tuple(CURVE_LABELS), env_step
     """metrics: name -> [S, N] arrays. One panel per key (titled and labelled by CURVE_LABELS, else by
     its name), one labelled line per seed; the x-axis is env steps (all envs of one seed) when
     `env_steps_per_iteration` is given, else iterations, in engineering notation (1M, 2.5M)."""
-    from matplotlib.ticker import EngFormatter, MaxNLocator
-
     keys = [k for k in keys if k in metrics]
     fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 3.4), squeeze=False)
     for ax, k in zip(axes[0], keys):

@@ -32,9 +32,17 @@ import sys
 import time
 from typing import Callable, NamedTuple
 
+import jax
+import numpy as np
+
 import envs_mjx
-from cairl_jax import methods
-from cairl_jax.config import Config
+from cairl_jax import methods, rollout
+from cairl_jax.config import Config, HParams
+from cairl_jax.methods import ENV_REWARD, Method
+from cairl_jax.policy_io import load_policy, save_policy
+from cairl_jax.reward_io import load_reward, with_learned_reward
+from cairl_jax.train import make_trainer
+from cairl_jax.types import zero_transitions
 from experiments import common, flags
 
 # The per-step regulariser the re-optimising learner adds to each kind of learned reward; a "method"
@@ -75,8 +83,6 @@ def build_parser() -> argparse.ArgumentParser:
 def parse(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
-    from cairl_jax.reward_io import load_reward
-
     path = os.path.join(args.run, "config.json")
     if not os.path.isfile(path):
         parser.error(f"RUN: {args.run} is not a run directory (no config.json)")
@@ -168,16 +174,6 @@ class Programs(NamedTuple):
 
 
 def programs(args, rewards) -> Programs:
-    import jax
-    import numpy as np
-
-    from cairl_jax import rollout
-    from cairl_jax.config import HParams
-    from cairl_jax.methods import ENV_REWARD, Method
-    from cairl_jax.reward_io import with_learned_reward
-    from cairl_jax.train import make_trainer
-    from cairl_jax.types import zero_transitions
-
     config, env, kind = args.config, common.make_env(args.config), rewards[0].kind
     hp_run = {k: float(v) for k, v in args.hparams.items() if k in HParams._fields and v is not None}
     alpha = float(rewards[0].metadata.get("alpha", hp_run.get("alpha", 1.0)))
@@ -214,8 +210,6 @@ def programs(args, rewards) -> Programs:
 def train_curve(state, step, score, chunks, steps_per_iteration, progress):
     """Trains `state` with step(state, n) over `chunks`, scoring the policy before and after each
     chunk: (final state, [{"iteration", "env_steps", score..., "learned_return"}])."""
-    import numpy as np
-
     curve = [{"iteration": 0, "env_steps": 0, **score(state.params["policy"], state.obs_stats)}]
     for n in chunks:
         state, metrics = step(state, n)
@@ -230,10 +224,6 @@ def train_curve(state, step, score, chunks, steps_per_iteration, progress):
 
 def main(argv=None) -> int:
     args, rewards = parse(argv)
-    import jax
-
-    from cairl_jax.policy_io import load_policy
-
     config, kind = args.config, rewards[0].kind
     env = common.make_env(config)
     progs = programs(args, rewards)
@@ -290,8 +280,6 @@ def main(argv=None) -> int:
 
 
 def _save_policy(args, env, state, reward_file, final, path, argv) -> None:
-    from cairl_jax.policy_io import save_policy
-
     c = args.config
     save_policy(path, state.params["policy"], state.obs_stats,
                 {"env": args.env, "env_params": dict(c.env_params), "policy": c.policy, "num_modes": c.num_modes,
@@ -314,15 +302,11 @@ def _command(argv) -> str:
 
 
 def _device() -> str:
-    import jax
-
     d = jax.devices()[0]
     return d.device_kind if d.platform != "cpu" else f"CPU, {os.cpu_count()} cores, jax {jax.__version__}"
 
 
 def _stats(values, digits: int) -> str:
-    import numpy as np
-
     v = np.asarray(values, np.float64)
     return f"{v.mean():.{digits}f} ± {v.std():.{digits}f}"
 
@@ -352,7 +336,7 @@ def report(record: dict) -> list:
 
 
 def _plot(record: dict, path: str, goal_task: bool) -> None:
-    from experiments import plots
+    from experiments import plots  # matplotlib: only when the curves are drawn
 
     metric = "success" if goal_task else "return"
     curves = {f"{e['label']}": ([p["env_steps"] for p in e["curve"]], [p[metric] for p in e["curve"]])

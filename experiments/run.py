@@ -33,14 +33,23 @@ from __future__ import annotations
 
 import argparse
 import csv
+import datetime
 import json
 import os
 import sys
 import time
 
+import jax
+import numpy as np
+
+from cairl_jax import normalization
 from cairl_jax.config import Config, HParams
+from cairl_jax.demos import demo_summary, describe_demos, load_demos
 from cairl_jax.methods import METHODS
 from cairl_jax.methods import resolve as resolve_algo
+from cairl_jax.policy_io import save_policy
+from cairl_jax.reward_io import save_reward
+from cairl_jax.train import check_method
 
 import envs_mjx
 from experiments import common, flags, scoring
@@ -200,7 +209,7 @@ LEGACY_ARGS = {"demo_action_bound": 1.0, "activation_coef": 0.0, "demo_actions":
 def _check_checkpoint_belongs(parser, ckpt_dir, saved):
     """The latest checkpoint's recorded run arguments must match config.json's (e.g. not copied in
     from a run on another env); read from its JSON metadata only, before anything is built."""
-    from cairl_jax.checkpoint import CheckpointStore
+    from cairl_jax.checkpoint import CheckpointStore  # orbax: only with --resume
 
     try:
         with CheckpointStore(ckpt_dir, create=False) as store:
@@ -354,8 +363,6 @@ def _check_turned_demos(parser, args) -> None:
 
 def _check_demos(parser, args, goal_task):
     """Validates --demos-file, or that the shipped expert exists, before anything is compiled."""
-    from cairl_jax.demos import load_demos
-
     if args.demos_file is not None:
         try:
             env = envs_mjx.make(args.env, **common.env_params(args.env, args.physics), **args.task_params)
@@ -452,8 +459,6 @@ def _main(argv) -> tuple:
 def _check_method(parser, config, hparams) -> None:
     """The method's reward and metrics have the shapes the train step needs (by shapes alone, before
     anything is written or compiled); exit 2 naming the method and what was found otherwise."""
-    from cairl_jax.train import check_method
-
     try:
         check_method(config, common.make_env(config), resolve_algo(config.algo), hparams)
     except ValueError as e:
@@ -463,7 +468,7 @@ def _check_method(parser, config, hparams) -> None:
 def _restore(args, config, hparams, final_dir):
     """(expert, demos, states, start) from --resume's latest readable checkpoint, read where the run
     lies now (a corrupt step changes nothing on disk); a finished run becomes .partial again."""
-    from cairl_jax.checkpoint import CheckpointError, CheckpointMismatch, CheckpointStore
+    from cairl_jax.checkpoint import CheckpointError, CheckpointMismatch, CheckpointStore  # orbax: only with --resume
 
     src_ckpt = os.path.join(os.path.normpath(args.resume), "checkpoints")
     with CheckpointStore(src_ckpt, create=False) as src:
@@ -493,8 +498,6 @@ def _restore(args, config, hparams, final_dir):
 
 def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     """Trains inside the run directory `rd`, then evaluates and writes every output; the exit code."""
-    import jax
-
     expert, demos, states, start = restored or (None, None, None, 0)
     rd.done = start
     run_config = {**common.config_dict(config, hparams), "seeds": args.seeds, "seed": args.seed, "demos": args.demos,
@@ -554,8 +557,6 @@ def _evaluate_during_training(args, evaluate, path, cancelled=None):
         first = done - next(iter(metrics.values())).shape[1]
         if not args.eval_every or done // args.eval_every == first // args.eval_every:
             return
-        import jax
-
         ev = common.interruptibly(evaluate, states, jax.random.fold_in(jax.random.PRNGKey(30_000 + args.seed), done),
                                   args.eval_episodes, cancelled=cancelled,
                                   status=f"  evaluating at iteration {done}")
@@ -613,9 +614,7 @@ def _train(args, config, hparams, expert, rd, meta, states, start, functions, ev
 
 def _write_plots(args, config, hparams, trainer, states, ev, history, work_dir) -> None:
     """learning_curves.png; trajectories.png and reward.png (goal tasks) or policy.png (MuJoCo tasks)."""
-    import jax
-
-    from experiments import plots
+    from experiments import plots  # matplotlib: only when the figures are drawn
 
     plots.learning_curves(history, os.path.join(work_dir, "learning_curves.png"),
                           env_steps_per_iteration=config.batch_size)
@@ -658,10 +657,6 @@ def _print_summary(args, result, wall) -> None:
 
 def _make_expert(args):
     """(training Transition, Demos) for the run's flags; prints what the demos hold."""
-    import jax
-
-    from cairl_jax.demos import demo_summary, describe_demos
-
     expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000 + args.seed), args.demos, args.demos_file,
                                        args.demo_action_bound, args.demo_actions, args.keep_falls, args.physics,
                                        task_params=args.task_params)
@@ -690,8 +685,6 @@ def _read_jsonl(path) -> list:
 
 def _read_history(path):
     """metrics.jsonl -> {name: [S, iterations] float array} (NaN where a value was not finite)."""
-    import numpy as np
-
     with open(path) as f:
         rows = [json.loads(line) for line in f if line.strip()]
     names = sorted(k for k in rows[0] if k not in ("iteration", "seed")) if rows else []
@@ -738,10 +731,6 @@ def _goal_results(ev, demos, wall, seeds, near) -> dict:
 def _mujoco_results(ev, demos, wall, seeds, args, near=None) -> dict:
     """eval.json's numbers. Normalised returns are over the expert's own mean-action return in this
     env (`common.expert_reference_return`), the demos' return only where the expert was not evaluated."""
-    import numpy as np
-
-    from cairl_jax.demos import demo_summary
-
     expert = common.mujoco_expert_summary(demos)
     expert["demos"] = demo_summary(demos)
     reference = None if _is_transfer(args) else common.expert_reference_return(args.env, args.physics)
@@ -762,13 +751,6 @@ def _write_artifacts(args, config, hparams, states, result, work_dir, argv) -> N
     """What was learned, per seed, in files that load without this code's internals: the policy
     (`cairl_jax.load_policy`, the shipped experts' format) and the learned reward
     (`cairl_jax.load_reward`; not for bc). Names: `common.artifact_name`."""
-    import datetime
-
-    import jax
-
-    from cairl_jax.policy_io import save_policy
-    from cairl_jax.reward_io import save_reward
-
     env = common.make_env(config)
     made = {"command": "python -m experiments.run " + " ".join(sys.argv[1:] if argv is None else argv),
             "device": jax.devices()[0].device_kind, "date": datetime.date.today().isoformat(),
@@ -798,10 +780,6 @@ def _render_policy(args, config, trainer, state, work_dir) -> None:
     Rendering needs an OpenGL backend; on a headless machine `experiments.choose_gl_backend` has
     picked one (egl with an NVIDIA GPU, else osmesa) unless MUJOCO_GL was set. If none works the
     run still finishes, with a warning."""
-    import jax
-
-    from cairl_jax import normalization
-
     def act(k, obs):
         return trainer.policy.sample(state.params["policy"], normalization.normalize(state.obs_stats, obs[None]), k)[0][0]
 

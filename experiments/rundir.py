@@ -156,7 +156,7 @@ class RunDirectory:
 
     def open_store(self, create: bool = True):
         """The checkpoint store in <work dir>/checkpoints (kept open until the block ends)."""
-        from cairl_jax.checkpoint import CheckpointStore
+        from cairl_jax.checkpoint import CheckpointStore  # orbax: only when a run checkpoints
 
         if self.store is None:
             self.store = CheckpointStore(self.ckpt_dir, create=create)
@@ -172,7 +172,7 @@ class RunDirectory:
         saved: the last finite checkpoint stays), on a signal or past `time_budget` seconds; checkpoints
         every `checkpoint_every` chunks, at the end and whenever it stops. on_finite(done, states,
         metrics), if given, sees every accepted chunk first."""
-        from cairl_jax.checkpoint import find_nonfinite
+        from cairl_jax.checkpoint import find_nonfinite  # orbax: only when a run trains
 
         def after_chunk(done, states, metrics):
             problem = find_nonfinite(metrics, states, done - next(iter(metrics.values())).shape[1])

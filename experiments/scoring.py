@@ -9,6 +9,11 @@ The last quarter is the iterations after 3/4 of those done. Two views of it:
 """
 from __future__ import annotations
 
+import argparse
+import csv
+import json
+import os
+
 import numpy as np
 
 
@@ -66,10 +71,6 @@ def score_run(run_dir: str) -> dict:
     """A finished `experiments.run` folder's score: its eval.json's final mean-action return and the
     last quarter, recomputed from metrics.csv (and evals.jsonl) so that runs written before eval.json
     held `last_quarter` are scored alike."""
-    import csv
-    import json
-    import os
-
     with open(os.path.join(run_dir, "eval.json")) as f:
         ev = json.load(f)
     history = {}
@@ -110,15 +111,11 @@ def table(run_dirs) -> str:
 
 def main(argv=None) -> int:
     """python -m experiments.scoring RUN_DIR [RUN_DIR ...]: the table of `table`."""
-    import argparse
-
     p = argparse.ArgumentParser(prog="python -m experiments.scoring",
                                 description="Score finished experiments.run folders as the paper does: the "
                                             "final mean-action return, with the last quarter of training beside it.")
     p.add_argument("runs", nargs="+", help="run folders (each with eval.json and metrics.csv)")
     args = p.parse_args(argv)
-    import os
-
     for d in args.runs:
         for name in ("eval.json", "metrics.csv"):
             if not os.path.isfile(os.path.join(d, name)):

@@ -18,6 +18,7 @@ import json
 import os
 from typing import NamedTuple
 
+from cairl_jax import load_policy, load_reward
 from experiments import common
 
 
@@ -123,14 +124,10 @@ class RunResult(NamedTuple):
 
     def policy(self, seed_index: int = 0):
         """Seed `seed_index`'s policy as pure functions of raw observations (`cairl_jax.load_policy`)."""
-        from cairl_jax import load_policy
-
         return load_policy(self.policy_files[seed_index])
 
     def reward(self, seed_index: int = 0):
         """Seed `seed_index`'s learned reward (`cairl_jax.load_reward`); ValueError where the method has none."""
-        from cairl_jax import load_reward
-
         if not self.reward_files:
             raise ValueError(f"{self.run_dir}: the method {self.config.get('algo')!r} wrote no reward file")
         return load_reward(self.reward_files[seed_index])

@@ -18,7 +18,12 @@ import argparse
 import datetime
 import sys
 
+import jax
+import jax.numpy as jnp
+import numpy as np
+
 import envs_mjx
+from cairl_jax import sharding
 from cairl_jax.config import Config, HParams
 from cairl_jax.methods import METHODS, resolve
 from cairl_jax.train import check_method
@@ -116,8 +121,6 @@ def _check_methods(p, args) -> None:
 def _check_task_grid(p, args, field) -> None:
     """--grid theta=... / k=...: the env has that parameter, each value is valid for it, --theta /
     --k is not also given; exits 2 naming the flag otherwise."""
-    import envs_mjx
-
     built = envs_mjx.make(args.env, **{**common.env_params(args.env, args.physics), **args.task_params})
     if built.task_param_name != field:
         has = {"theta": "slope_hopper, slope_walker2d", "k": "crippled_ant"}[field]
@@ -135,9 +138,6 @@ def _check_task_grid(p, args, field) -> None:
 def _lanes(args):
     """(hparams, their vmap axes, keys) of the lanes: every (grid value, seed) pair, value-major; the
     seeds' keys are the same for every value."""
-    import jax
-    import jax.numpy as jnp
-
     base = common.default_hparams(args.env)
     keys = jnp.tile(jax.random.split(jax.random.PRNGKey(0), args.seeds), (len(args.values), 1))
     if not args.field:
@@ -164,8 +164,6 @@ def _expert_summary(args, demos):
 
 def _summary_row(ev, sl, goal_task, reference):
     """(JSON row, printed text) of the lanes `sl` of an evaluation."""
-    import numpy as np
-
     if goal_task:
         s = common.multigoal_summary(np.asarray(ev["length"][sl]), np.asarray(ev["goal_index"][sl]))
         return s, (f"len {s['episode_length_mean']:7.2f} ± {s['episode_length_std']:6.2f}  right "
@@ -184,10 +182,6 @@ def _summary_row(ev, sl, goal_task, reference):
 
 def main(argv=None) -> int:
     args = parse(argv)
-    import jax
-
-    from cairl_jax import sharding
-
     defaults = common.env_defaults(args.env)
     expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000), defaults["demos"], physics=args.physics,
                                        task_params=args.task_params)

@@ -17,6 +17,9 @@ import os
 import platform
 import sys
 
+import jax
+import numpy as np
+
 from cairl_jax.config import Config
 from experiments import common, flags
 
@@ -121,10 +124,7 @@ def _table_lines(args, meta, rows, stem) -> list:
 
 def main(argv=None) -> int:
     args = parse(argv)
-    import jax
-    import numpy as np
-
-    from experiments import plots
+    from experiments import plots  # matplotlib: only once the flags parse (not for --help)
 
     defaults = common.env_defaults(ENV)
     iterations = args.iterations or defaults["iterations"]

@@ -19,12 +19,13 @@ continues where it stopped when the same command is given again.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 
 import numpy as np
 
-from experiments import aggregate, common, grid
+from experiments import aggregate, common, evaluate, grid
 
 TABLE4_ENVS = ("hopper", "halfcheetah", "walker2d", "ant", "humanoid")
 
@@ -72,7 +73,7 @@ def parse(argv=None):
     if args.gym_episodes < 1:
         p.error(f"--gym-episodes must be >= 1, got {args.gym_episodes}")
     if args.gymnasium:
-        from envs_mjx import gymnasium_v4
+        from envs_mjx import gymnasium_v4  # gymnasium: only with --gymnasium
 
         try:
             gymnasium_v4.make(args.envs[0]).close()
@@ -84,12 +85,8 @@ def parse(argv=None):
 def gymnasium_scores(args, results) -> dict:
     """{"expert": {env: summary}, "cells": {(n, env, algo): {"per_seed": [mean return], ...}}}: mean-action
     returns in Gymnasium v4 of each shipped expert and of each cell's per-seed policies (their policy files, `common.artifact_name`)."""
-    import argparse as _argparse
-
-    from experiments import evaluate
-
     def score(path, env):
-        ns = _argparse.Namespace(env=env, episodes=args.gym_episodes, seed=args.seed)
+        ns = argparse.Namespace(env=env, episodes=args.gym_episodes, seed=args.seed)
         return evaluate.summarize(evaluate.evaluate_gymnasium(ns, path, "mean"))
 
     out = {"expert": {}, "cells": {}}
@@ -150,8 +147,6 @@ def write_profiles(args, results, base, memo=None) -> list:
 
 def previous_cells(args) -> dict:
     """{(demos, env, algo): result} of the cells in an earlier table4<tag>.json in --out, {} if none."""
-    import json
-
     path = os.path.join(args.out, f"table4{args.tag}.json")
     if not os.path.isfile(path):
         return {}

@@ -195,7 +195,7 @@ def main(argv=None) -> int:
         p.error(f"{args.dir}: {e}")
     print(markdown(summary))
     if args.json:
-        from experiments import common
+        from experiments import common  # common pulls in jax: only with --json (traces is stdlib-only otherwise)
 
         common.write_json(args.json, summary)
     return 0

@@ -2,7 +2,13 @@
 from __future__ import annotations
 
 import datetime
+import functools
 import time
+
+import jax
+import numpy as np
+
+from experiments import common
 
 
 def _shim_device_put_replicated(jax) -> bool:
@@ -10,8 +16,6 @@ def _shim_device_put_replicated(jax) -> bool:
     give it back as a stack over the devices, placed on them. Returns True where it was missing."""
     if hasattr(jax, "device_put_replicated"):
         return False
-    import numpy as np
-
     def device_put_replicated(x, devices):
         # One copy per device along a new leading axis, that axis split over the devices (what pmap takes).
         sharding = jax.sharding.NamedSharding(jax.sharding.Mesh(np.array(devices), ("d",)), jax.sharding.PartitionSpec("d"))
@@ -23,14 +27,9 @@ def _shim_device_put_replicated(jax) -> bool:
 
 def bench_brax_ppo(args) -> dict:
     """brax's PPO on brax's `args.env` (mjx backend): train-steps/s, wall time, final return."""
-    import functools
-
-    import jax
-    import numpy as np
-
     shimmed = _shim_device_put_replicated(jax)
-    from brax import envs as brax_envs
-    from brax.training.agents.ppo import train as brax_ppo
+    from brax import envs as brax_envs  # brax: optional; imported after the shim
+    from brax.training.agents.ppo import train as brax_ppo  # brax: optional; imported after the shim
 
     env = brax_envs.get_environment(args.env, backend="mjx")
     evals = []
@@ -83,14 +82,12 @@ def add_parser(sub) -> None:
 
 
 def run(args, p) -> int:
-    from experiments import common
-
     if min(args.num_envs, args.timesteps, args.evals, args.unroll_length, args.batch_size, args.num_minibatches) < 1:
         p.error("--num-envs, --timesteps, --evals, --unroll-length, --batch-size and --num-minibatches must be >= 1")
     if (args.batch_size * args.num_minibatches) % args.num_envs:
         p.error(f"--batch-size x --num-minibatches ({args.batch_size * args.num_minibatches}) must be a multiple "
                 f"of --num-envs ({args.num_envs}), as brax's PPO requires")
-    from brax import envs as brax_envs
+    from brax import envs as brax_envs  # brax: the optional benchmark reference
 
     if args.env not in brax_envs._envs:
         p.error(f"--env: unknown brax env {args.env!r}; valid: {', '.join(sorted(brax_envs._envs))}")

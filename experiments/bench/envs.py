@@ -4,22 +4,23 @@ from __future__ import annotations
 import datetime
 import time
 
+import jax
+import numpy as np
+
+import envs_mjx
+from experiments import common
 from experiments.bench.timing import _stepper, _valid_spec, make_bench_env
 
 
 def bench_envs(args, on_row=None) -> dict:
     """Raw env-steps/s with random actions: our envs and brax's on the mjx backend, same N, same run."""
-    import jax
-    import numpy as np
-
-
     rows = []
     result = {"rows": rows, "meta": {"date": datetime.date.today().isoformat(), "jax": jax.__version__,
                                      "device": str(jax.devices()[0].device_kind),
                                      "command": "python -m experiments.bench " + " ".join(args.argv)}}
     for name in args.envs:
         if name.startswith("brax:"):
-            from brax import envs as brax_envs
+            from brax import envs as brax_envs  # brax: the optional benchmark reference
 
             env = brax_envs.get_environment(name[5:], backend="mjx")
         else:
@@ -57,15 +58,11 @@ def add_parser(sub) -> None:
 
 
 def run(args, p) -> int:
-    from experiments import common
-
     args.envs = [x for x in args.envs.split(",") if x]
     try:
         args.num_envs = [int(x) for x in args.num_envs.split(",")]
     except ValueError:
         p.error(f"--num-envs: expected comma-separated integers, got {args.num_envs!r}")
-    import envs_mjx
-
     unknown = [x for x in args.envs if not x.startswith("brax:") and not _valid_spec(x)]
     if unknown:
         p.error(f"--envs: unknown {unknown}; valid: {', '.join(envs_mjx.ENV_NAMES)} (each optionally "

@@ -7,14 +7,15 @@ import platform
 import sys
 import time
 
+import jax
+import numpy as np
+
+from cairl_jax.config import Config
+from cairl_jax.methods import METHODS
+from experiments import common
+
 
 def bench_seeds(args) -> dict:
-    import jax
-    import numpy as np
-
-    from cairl_jax.config import Config
-    from experiments import common
-
     defaults = common.env_defaults(args.env)
     expert, _ = common.make_expert(args.env, jax.random.PRNGKey(0), defaults["demos"])
     hp = common.default_hparams(args.env).as_arrays()
@@ -54,9 +55,8 @@ def bench_seeds(args) -> dict:
         results["full_run"] = {"iterations": defaults["iterations"], "wall_s_incl_compile": time.perf_counter() - t0}
         print(f"one full default run ({defaults['iterations']} iterations, 1 seed): "
               f"{results['full_run']['wall_s_incl_compile']:.1f} s including compilation")
-    import jax as _jax
-    results["meta"] = {"date": datetime.date.today().isoformat(), "jax": _jax.__version__,
-                       "device": str(_jax.devices()[0].device_kind), "machine": platform.machine(),
+    results["meta"] = {"date": datetime.date.today().isoformat(), "jax": jax.__version__,
+                       "device": str(jax.devices()[0].device_kind), "machine": platform.machine(),
                        "cpu_count": os.cpu_count(), "command": "python -m experiments.bench " + " ".join(sys.argv[1:])}
     return results
 
@@ -74,9 +74,6 @@ def add_parser(sub) -> None:
 
 
 def run(args, p) -> int:
-    from cairl_jax.methods import METHODS
-    from experiments import common
-
     if args.env not in common.ENV_DEFAULTS:
         p.error(f"--env: unknown {args.env!r}; valid: {', '.join(common.ENV_DEFAULTS)}")
     if args.algo not in METHODS:

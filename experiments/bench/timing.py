@@ -4,17 +4,21 @@ from __future__ import annotations
 
 import time
 
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import envs_mjx
+from cairl_jax import sharding
+from cairl_jax.types import Transition
+
 
 def _stepper(reset, step, action_size: int, num_envs: int, steps: int, mesh=None):
     """jit: (key) -> final states after `steps` vmapped steps of uniform random actions.
     mesh: split the env batch over its devices (SPMD), as the training's shard="envs" does."""
-    import jax
-
     def place(s):
         if mesh is None:
             return s
-        from cairl_jax import sharding
-
         return jax.lax.with_sharding_constraint(s, jax.tree_util.tree_map(lambda _: sharding.split(mesh, 0), s))
 
     def run(key):
@@ -33,8 +37,6 @@ def _stepper(reset, step, action_size: int, num_envs: int, steps: int, mesh=None
 
 def _time_calls(fn, repeats: int):
     """Seconds of each of `repeats` calls of fn() (fn blocks until its results are ready)."""
-    import numpy as np
-
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -70,11 +72,6 @@ def _program_memory(compiled) -> dict | None:
 
 def dummy_expert(key, obs_size: int, action_size: int, rows: int = 4096):
     """A Transition [rows] of random numbers with the env's sizes: expert *content* does not change speed."""
-    import jax
-    import jax.numpy as jnp
-
-    from cairl_jax.types import Transition
-
     k_obs, k_next, k_act = jax.random.split(key, 3)
     zeros = jnp.zeros((rows,))
     return Transition(obs=jax.random.normal(k_obs, (rows, obs_size)),
@@ -98,8 +95,6 @@ def split_env_spec(spec: str) -> tuple:
 
 
 def _valid_spec(spec: str) -> bool:
-    import envs_mjx
-
     name, params = split_env_spec(spec)
     return name in envs_mjx.ENV_NAMES and (not params or (envs_mjx.has_physics(name)
                                                           and params["physics"] in envs_mjx.PHYSICS_PRESETS))
@@ -107,7 +102,5 @@ def _valid_spec(spec: str) -> bool:
 
 def make_bench_env(spec: str):
     """The env of a bench spec: a task name, optionally with '@PRESET' (e.g. ant@standard)."""
-    import envs_mjx
-
     name, params = split_env_spec(spec)
     return envs_mjx.make(name, **params)

@@ -3,10 +3,21 @@
 from __future__ import annotations
 
 import datetime
+import json
 import os
 import time
+from importlib.metadata import version
 
-from experiments import flags
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import envs_mjx
+from cairl_jax import normalization, rollout, sharding
+from cairl_jax.config import Config, HParams
+from cairl_jax.methods import METHODS
+from cairl_jax.train import make_policy, make_trainer
+from experiments import common, flags
 from experiments.bench.timing import (_fmt, _memory, _program_memory, _slug, _stepper, _time_calls, _valid_spec,
                                         dummy_expert, make_bench_env, split_env_spec)
 
@@ -68,8 +79,6 @@ def train_markdown(results: dict) -> str:
 def merge_train(paths) -> dict:
     """One `bench train` record from several (e.g. one command per env): rows and raw figures
     concatenated, the commands listed. All must come from the same card and settings."""
-    import json
-
     records = []
     for path in paths:
         with open(path) as f:
@@ -92,10 +101,6 @@ def merge_train(paths) -> dict:
 
 def _bench_raw(env, env_name: str, n: int, n_seeds: int, steps: int, mesh, repeats: int, results: dict) -> float:
     """Raw env-steps/s of n_seeds * n envs with random actions (split over `mesh` if given)."""
-    import jax
-
-    from cairl_jax import sharding
-
     total = n_seeds * n
     raw_mesh = mesh if (mesh is not None and total % sharding.num_devices(mesh) == 0) else None
     fn = _stepper(env.reset, env.step, env.action_size, total, steps, raw_mesh)
@@ -116,13 +121,6 @@ def _bench_rollout(env, env_name: str, n: int, steps: int, unroll_length: int, r
 
     Between raw stepping and the full train step, it splits the overhead into acting and updates.
     """
-    import jax
-    import jax.numpy as jnp
-
-    from cairl_jax import normalization, rollout
-    from cairl_jax.config import Config
-    from cairl_jax.train import make_policy
-
     config = Config(env=env_name, num_envs=n, unroll_length=unroll_length, policy="gaussian")
     policy = make_policy(config, env.action_size)
     params = policy.init(jax.random.PRNGKey(0), env.observation_size)
@@ -155,8 +153,6 @@ def _bench_rollout(env, env_name: str, n: int, steps: int, unroll_length: int, r
 def _train_config(env_name: str, algo: str, n: int, args):
     """The Config that `bench train` times: N envs, --unroll-length, --iterations, a Gaussian policy,
     and --value-gp-coef where given. env_name may carry '@PRESET'."""
-    from cairl_jax.config import Config
-
     extra = {} if args.value_gp_coef is None else {"value_gp_coef": args.value_gp_coef}
     name, params = split_env_spec(env_name)
     return Config(env=name, algo=algo, num_envs=n, unroll_length=args.unroll_length,
@@ -168,12 +164,6 @@ def _bench_stages(env, env_name: str, n: int, algo: str, hp, expert, args, resul
     program (`Trainer.stages`): acting (rollout, normaliser, log-probs), the reward estimator's update
     and relabel, the policy update (GAE, PPO epochs). Their sum need not equal the fused step: the
     fused program is one XLA computation, and it runs under the seed vmap of `_bench_train_row`."""
-    import jax
-    import numpy as np
-
-    from cairl_jax.methods import METHODS
-    from cairl_jax.train import make_trainer
-
     trainer = make_trainer(_train_config(env_name, algo, n, args), env, METHODS[algo])
     act, update_reward, update_policy = (jax.jit(f) for f in trainer.stages)
     state = jax.block_until_ready(jax.jit(trainer.init)(jax.random.PRNGKey(0), hp, expert))
@@ -202,10 +192,6 @@ def _bench_stages(env, env_name: str, n: int, algo: str, hp, expert, args, resul
 def _bench_train_row(env, env_name: str, n: int, n_seeds: int, algo: str, raw: float, hp, expert, mesh, args,
                      device) -> dict:
     """One timed training configuration: AOT compile, a first call, then `repeats` steady calls."""
-    import jax
-
-    from experiments import common
-
     shard = None if args.shard == "none" else args.shard
     config = _train_config(env_name, algo, n, args)
     trainer, seed_keys, init, run = common.make_seed_functions(config, n_seeds, shard=shard, env=env,
@@ -244,12 +230,9 @@ def _bench_train_row(env, env_name: str, n: int, n_seeds: int, algo: str, raw: f
 
 def _train_meta(args, device, n_dev) -> dict:
     """What a bench train result was measured with: versions, device, settings, command."""
-    import jax
-    import mujoco
+    import mujoco  # mujoco: the optional mjx extra (bench --help imports this module)
 
     try:
-        from importlib.metadata import version
-
         mjx_version = version("mujoco-mjx")
     except Exception:
         mjx_version = None
@@ -268,12 +251,6 @@ def _train_meta(args, device, n_dev) -> dict:
 
 def bench_train(args) -> dict:
     """Training env-steps/s of each algo (the whole train step) against raw stepping, per env and N."""
-    import jax
-
-    from cairl_jax import sharding
-    from cairl_jax.config import HParams
-    from experiments import common
-
     shard = None if args.shard == "none" else args.shard
     mesh = None if shard is None else sharding.mesh()
     n_dev = 1 if mesh is None else sharding.num_devices(mesh)
@@ -318,8 +295,6 @@ def bench_train(args) -> dict:
 
 
 def add_parser(sub) -> None:
-    from experiments import common
-
     t = sub.add_parser("train", help="training env-steps/s of each algo vs raw env stepping, compile time, memory")
     t.add_argument("--envs", default=None, help="comma-separated env names, NAME@PRESET for a physics preset "
                                                 "(e.g. ant@standard; default hopper,ant,humanoid, fast physics)")
@@ -366,9 +341,6 @@ def run(args, p) -> int:
         args.num_envs = [int(x) for x in args.num_envs.split(",")]
     except ValueError:
         p.error(f"--num-envs: expected comma-separated integers, got {args.num_envs!r}")
-    import envs_mjx
-    from cairl_jax.methods import METHODS
-
     unknown = [x for x in args.envs if not _valid_spec(x)]
     if unknown:
         p.error(f"--envs: unknown {unknown}; valid: {', '.join(envs_mjx.ENV_NAMES)}, each optionally "
@@ -384,11 +356,7 @@ def run(args, p) -> int:
         p.error("--num-envs, --unroll-length, --iterations, --repeats and --seeds must be >= 1")
     if args.value_gp_coef is not None and not args.value_gp_coef >= 0.0:
         p.error(f"--value-gp-coef: must be >= 0, got {args.value_gp_coef}")
-    import jax
-
     if args.shard != "none":
-        from cairl_jax import sharding
-
         m = sharding.mesh()
         try:
             for n in args.num_envs:
@@ -414,8 +382,6 @@ def add_merge_parser(sub) -> None:
 
 
 def run_merge(args, p) -> int:
-    from experiments import common
-
     try:
         results = merge_train(args.files)
     except (OSError, ValueError, KeyError) as e:
