@@ -143,15 +143,16 @@ def run_cells(cells, runs_dir: str, done=None, on_cell=None):
 
 
 def write_outputs(args, name: str, record: dict, markdown: str, curves: dict) -> str:
-    """Write <out>/<name><tag>.json (record), .md (markdown) and _curves.png (curves: {label:
-    `training_curve`}); returns the path without extension."""
+    """Write <out>/<name><tag>.json (record), .md (markdown) and, where there are curves, _curves.png
+    (curves: {label: `training_curve`}); returns the path without extension."""
     from experiments import plots  # matplotlib, only when a table is written
 
     os.makedirs(args.out, exist_ok=True)
     base = os.path.join(args.out, f"{name}{args.tag}")
     common.write_json(base + ".json", record)
     common.write_atomic(base + ".md", markdown)
-    plots.transfer_curves(curves, base + "_curves.png")
+    if curves:  # none where the runs' metrics.jsonl stayed on the machine that trained them
+        plots.transfer_curves(curves, base + "_curves.png")
     return base
 
 

@@ -530,6 +530,7 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     result["iterations_done"] = rd.done
     result["env_params"] = dict(config.env_params)  # the physics preset, where the task has one
     result["env_steps"] = rd.done * config.batch_size * args.seeds
+    result["device"], result["date"] = jax.devices()[0].device_kind, datetime.date.today().isoformat()  # where it trained
     if _is_transfer(args):  # the reference a transfer run is measured against: the expert, unadapted
         result["unadapted_expert"] = expert_in(args.env, args.eval_episodes, 20_000 + args.seed, "mean",
                                                args.physics, roles=("target",))["target"]

@@ -14,7 +14,9 @@ return in the same demos.
 The grid resumes at the cell level: the table and its JSON are rewritten after every cell (cells
 not run yet shown as "not run"), and a cell already in --out's table4<tag>.json, made with the same
 flags and with its run directory still there, is not run again. So a grid cut by a time limit
-continues where it stopped when the same command is given again.
+continues where it stopped when the same command is given again. `--from-runs RUN_DIR...` makes the
+table (and with --gymnasium its Gymnasium v4 scores) from finished run directories instead, e.g. those
+that GPU calls running the cells concurrently brought back.
 """
 from __future__ import annotations
 
@@ -26,6 +28,7 @@ import sys
 import numpy as np
 
 from experiments import aggregate, common, evaluate, grid
+from experiments.spec import RunResult
 
 TABLE4_ENVS = ("hopper", "halfcheetah", "walker2d", "ant", "humanoid")
 
@@ -57,7 +60,32 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also score every cell's policies (each seed's, mean actions) and the expert in Gymnasium's "
                         "<Task>-v4 (MuJoCo C, on the CPU), and write that table too")
     p.add_argument("--gym-episodes", type=int, default=10, help="Gymnasium episodes per seed's policy (default 10)")
+    p.add_argument("--from-runs", nargs="+", default=None, metavar="RUN_DIR",
+                   help="make the table from these finished experiments.run directories instead of training (e.g. "
+                        "the run folders that GPU calls brought back): each cell's task, method and demos come from "
+                        "its config.json, so --envs, --algos, --demos and the budget flags are not used")
     return p
+
+
+def runs_as_cells(p, run_dirs) -> dict:
+    """{(demos, env, algo): RunResult} of finished run directories (the oracle's method named `oracle`);
+    p.error (exit 2) naming a directory that is not a finished run, not a Table 4 task, or a second
+    run of a cell."""
+    cells = {}
+    oracle = dict(grid.ORACLE_METHOD)["algo"]
+    for path in run_dirs:
+        try:
+            result = RunResult.read(path)
+        except ValueError as e:
+            p.error(f"--from-runs: {e}")
+        env, algo = result.config["args"]["env"], result.config["args"]["algo"]
+        if env not in TABLE4_ENVS:
+            p.error(f"--from-runs: {path} is a run on {env!r}, not a Table 4 task ({', '.join(TABLE4_ENVS)})")
+        key = (int(result.config["demos"]), env, grid.ORACLE if algo == oracle else algo)
+        if key in cells:
+            p.error(f"--from-runs: {path} and {cells[key].run_dir} are both the cell {key}")
+        cells[key] = result
+    return cells
 
 
 def parse(argv=None):
@@ -70,6 +98,14 @@ def parse(argv=None):
     if not args.demos or min(args.demos) < 1:
         p.error(f"--demos must be integers >= 1, got {args.demos}")
     grid.check_flags(p, args, envs=TABLE4_ENVS, expert_of=lambda env: env)
+    args.collected = runs_as_cells(p, args.from_runs) if args.from_runs else None
+    if args.collected:  # the table's layout is what the runs hold
+        keys = args.collected
+        args.demos = sorted({n for n, _, _ in keys})
+        args.envs = [e for e in TABLE4_ENVS if any(k[1] == e for k in keys)]
+        known = [a.strip() for a in build_parser().get_default("algos").split(",")]
+        args.algos = [a for a in known if any(k[2] == a for k in keys)] + sorted(
+            {a for _, _, a in keys} - set(known))
     if args.gym_episodes < 1:
         p.error(f"--gym-episodes must be >= 1, got {args.gym_episodes}")
     if args.gymnasium:
@@ -93,8 +129,9 @@ def gymnasium_scores(args, results) -> dict:
     for env in sorted({e for _, e, _ in results}):
         out["expert"][env] = score(common.expert_path(env), env)
     for key, r in results.items():
-        per_seed = [score(os.path.join(r["run_dir"], common.artifact_name("policy", i, args.seeds)), key[1])
-                    for i in range(args.seeds)]
+        seeds = len(r["per_seed"])
+        per_seed = [score(os.path.join(r["run_dir"], common.artifact_name("policy", i, seeds)), key[1])
+                    for i in range(seeds)]
         out["cells"][key] = {"per_seed": [s["return_mean"] for s in per_seed],
                              "falls": sum(s["falls"] for s in per_seed), "episodes": sum(s["episodes"] for s in per_seed)}
     return out
@@ -177,20 +214,31 @@ def main(argv=None) -> int:
         write_profiles(args, results, base, memo)
         return base
 
-    done = grid.run_cells(cells, args.runs, done=previous_cells(args), on_cell=write)
-    if isinstance(done, int):
-        return done
-    results, curves = done
+    if args.collected:
+        meta["trained_on"] = ", ".join(sorted({f"{r.evaluation.get('device', 'a device not recorded')} "
+                                               f"({r.evaluation.get('date', 'no date')})" for r in args.collected.values()}))
+        results = {key: {**r.evaluation, "run_dir": r.run_dir, "flags": r.config.get("argv", [])}
+                   for key, r in args.collected.items()}
+        curves = {key: grid.training_curve(os.path.join(r["run_dir"], "metrics.jsonl"), r)
+                  for key, r in results.items() if os.path.isfile(os.path.join(r["run_dir"], "metrics.jsonl"))}
+    else:
+        done = grid.run_cells(cells, args.runs, done=previous_cells(args), on_cell=write)
+        if isinstance(done, int):
+            return done
+        results, curves = done
     gym = gymnasium_scores(args, results) if args.gymnasium else None
     base = write(results, curves, gym)
-    print(f"wrote {base}.md, .json, _curves.png" + (", _profile_d<n>.png" if aggregate.rliable_available() else ""))
+    print(f"wrote {base}.md, .json" + (", _curves.png" if curves else "")
+          + (", _profile_d<n>.png" if aggregate.rliable_available() else ""))
     return 0
 
 
 def table(args, results, meta, gym=None, memo=None) -> str:
     """The markdown table: per demos count, ours and (where the paper has the cell) the paper's."""
+    where = (f"on {meta['device']} ({meta['machine']}), {meta['date']}" if "trained_on" not in meta else
+             f"from run folders trained on {meta['trained_on']}; the table made {meta['date']}")
     lines = ["# Table 4 (imitation benchmark)", "",
-             f"`{meta['command']}` on {meta['device']} ({meta['machine']}), {meta['date']}.", "",
+             f"`{meta['command']}` {where}.", "",
              "Each method learns in the task from that many episodes of the task's own shipped expert, with the",
              "same budget. Ours: mean ± std over seeds of the per-seed mean evaluation return, and in brackets",
              "that mean over the expert's own return with its mean action in our env (20 episodes, from",
@@ -235,6 +283,9 @@ def table(args, results, meta, gym=None, memo=None) -> str:
             for algo in args.algos:
                 cells = []
                 for e in args.envs:
+                    if (n, e, algo) not in gym["cells"]:
+                        cells.append("not run")
+                        continue
                     seeds = np.asarray(gym["cells"][(n, e, algo)]["per_seed"])
                     cells.append(f"{seeds.mean():.1f} ± {seeds.std():.1f} "
                                  f"({seeds.mean() / gym['expert'][e]['return_mean']:.2f})")
@@ -242,7 +293,9 @@ def table(args, results, meta, gym=None, memo=None) -> str:
             lines.append("")
     lines += ["Budget per run: " + "; ".join(sorted({
         f"{r['iterations_done']} iterations, {r['env_steps']} env steps over all seeds" for r in results.values()})),
-        "", f"Curves: table4{args.tag}_curves.png (training episode return per iteration: mean over seeds, band = min..max).", ""]
+        "", (f"Curves: table4{args.tag}_curves.png (training episode return per iteration: mean over seeds, band = "
+             "min..max)." if any(os.path.isfile(os.path.join(r["run_dir"], "metrics.jsonl")) for r in results.values())
+             else "Curves: none (the runs' metrics.jsonl are not here)."), ""]
     return "\n".join(lines)
 
 

@@ -55,7 +55,8 @@ def fake_run(monkeypatch):
                 for seed, r in enumerate(returns):
                     f.write(json.dumps({"iteration": it, "seed": seed, "wall_s": 1.5 * it, "episode_return": r}) + "\n")
         with open(os.path.join(run_dir, "config.json"), "w") as f:
-            json.dump({"seeds": len(returns), "algo": algo}, f)
+            json.dump({"seeds": len(returns), "algo": algo, "demos": int(get("--demos", "100")), "argv": argv,
+                       "args": {"env": env, "algo": algo}}, f)
         for seed in range(len(returns)):  # each seed "learnt" the expert itself
             shutil.copy(common.expert_path(common.env_defaults(env)["source"]),
                         os.path.join(run_dir, common.artifact_name("policy", seed, len(returns))))
@@ -194,3 +195,25 @@ def test_the_update_shape_flags_reach_every_cells_config(fake_run, tmp_path):
     cell[cell.index("--name") + 1] = "parsed"
     d = common.env_defaults("hopper")
     assert "--ppo-epochs" not in cell and run.parse(cell)[1].ppo_epochs == d["ppo_epochs"]
+
+
+def test_the_table_is_made_again_from_the_run_folders_alone(fake_run, tmp_path, capsys):
+    """--from-runs: the same table from the cells' run directories, without training (e.g. those GPU calls
+    trained concurrently); a folder that is not a finished run is refused by name (exit 2)."""
+    runs, out = tmp_path / "runs", tmp_path / "out"
+    assert table4.main(["--envs", "hopper", "--algos", "gail,cairl_softplus,oracle", "--demos", "4", "--seeds", "2",
+                        "--runs", str(runs), "--out", str(out)]) == 0
+    trained = len(fake_run)
+    again = tmp_path / "again"
+    assert table4.main(["--from-runs", *sorted(str(p) for p in runs.iterdir()), "--out", str(again)]) == 0
+    assert len(fake_run) == trained  # nothing trained
+    ref, _ = common.expert_reference_return("hopper")
+    md = (again / "table4.md").read_text()
+    for row in (f"| gail | 20.0 ± 10.0 ({20 / ref:.2f}) |", f"| cairl_softplus | 60.0 ± 10.0 ({60 / ref:.2f}) |",
+                f"| oracle | 1.5 ± 0.5 ({1.5 / ref:.2f}) |"):
+        assert row in md and row in (out / "table4.md").read_text()
+    assert "## 100 expert episodes" not in md  # the layout is what the runs hold
+    with pytest.raises(SystemExit) as exc:
+        table4.main(["--from-runs", str(runs), "--out", str(tmp_path / "bad")])
+    assert exc.value.code == 2 and f"--from-runs: {runs / 'config.json'}: no such file" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
