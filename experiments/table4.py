@@ -233,6 +233,29 @@ def main(argv=None) -> int:
     return 0
 
 
+def gymnasium_lines(args, gym, n) -> list:
+    """The markdown of the Gymnasium v4 scores of the n-demo cells (`gymnasium_scores`)."""
+    lines = [f"### In Gymnasium v4 (MuJoCo C), {n} expert episodes", "",
+             f"Mean actions, {args.gym_episodes} episodes per seed's policy; in brackets over the shipped "
+             "expert's own mean-action return there.", "",
+             "| method | " + " | ".join(args.envs) + " |", "|---|" + "---|" * len(args.envs),
+             "| expert (ours, in Gymnasium) | " + " | ".join(
+                 f"{gym['expert'][e]['return_mean']:.1f} ± {gym['expert'][e]['return_std']:.1f}"
+                 for e in args.envs) + " |"]
+    for algo in args.algos:
+        cells = []
+        for e in args.envs:
+            if (n, e, algo) not in gym["cells"]:
+                cells.append("not run")
+                continue
+            seeds = np.asarray(gym["cells"][(n, e, algo)]["per_seed"])
+            cells.append(f"{seeds.mean():.1f} ± {seeds.std():.1f} "
+                         f"({seeds.mean() / gym['expert'][e]['return_mean']:.2f})")
+        lines.append(f"| {algo} | " + " | ".join(cells) + " |")
+    lines.append("")
+    return lines
+
+
 def table(args, results, meta, gym=None, memo=None) -> str:
     """The markdown table: per demos count, ours and (where the paper has the cell) the paper's."""
     where = (f"on {meta['device']} ({meta['machine']}), {meta['date']}" if "trained_on" not in meta else
@@ -273,24 +296,7 @@ def table(args, results, meta, gym=None, memo=None) -> str:
         lines.append("")
         lines += aggregate.iqm_lines(*normalised_scores(args, results, n), memo=memo)
         if gym:
-            lines += [f"### In Gymnasium v4 (MuJoCo C), {n} expert episodes", "",
-                      f"Mean actions, {args.gym_episodes} episodes per seed's policy; in brackets over the shipped "
-                      "expert's own mean-action return there.", "",
-                      "| method | " + " | ".join(args.envs) + " |", "|---|" + "---|" * len(args.envs),
-                      "| expert (ours, in Gymnasium) | " + " | ".join(
-                          f"{gym['expert'][e]['return_mean']:.1f} ± {gym['expert'][e]['return_std']:.1f}"
-                          for e in args.envs) + " |"]
-            for algo in args.algos:
-                cells = []
-                for e in args.envs:
-                    if (n, e, algo) not in gym["cells"]:
-                        cells.append("not run")
-                        continue
-                    seeds = np.asarray(gym["cells"][(n, e, algo)]["per_seed"])
-                    cells.append(f"{seeds.mean():.1f} ± {seeds.std():.1f} "
-                                 f"({seeds.mean() / gym['expert'][e]['return_mean']:.2f})")
-                lines.append(f"| {algo} | " + " | ".join(cells) + " |")
-            lines.append("")
+            lines += gymnasium_lines(args, gym, n)
     lines += ["Budget per run: " + "; ".join(sorted({
         f"{r['iterations_done']} iterations, {r['env_steps']} env steps over all seeds" for r in results.values()})),
         "", (f"Curves: table4{args.tag}_curves.png (training episode return per iteration: mean over seeds, band = "
