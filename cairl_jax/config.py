@@ -15,6 +15,8 @@ ADVANTAGE_NORMS = ("batch", "minibatch", "none")
 TARGET_POTENTIALS = ("update", "step")
 OBS_NORMS = ("policy", "pooled")
 LR_DECAYS = ("none", "policy", "all")
+REWARD_NORMS = ("none", "return")
+POLICY_STDS = ("state", "param")
 
 
 class HParams(NamedTuple):
@@ -82,6 +84,9 @@ class Config:
     vary_task_param: bool = False
     policy: str = "gmm"  # "gmm" (tanh Gaussian mixture) or "gaussian" (tanh diagonal Gaussian)
     num_modes: int = 4
+    # The policy's std: a network of the state ("state", App. D.2's separate std network) or one learned
+    # vector for all states ("param", OpenAI baselines' PPO2 policies).
+    policy_std: str = "state"
     hidden: tuple = (256, 256)
     obs_norm_decay: float = 0.99
     # What the one observation normaliser (every network's inputs) averages: the policy's rollouts
@@ -97,6 +102,10 @@ class Config:
     # the policy's alone ("policy": OpenAI baselines' PPO2 on MuJoCo, the paper's PPO) or the
     # discriminators' too ("all", so the reward also settles by the end).
     lr_decay: str = "none"
+    # The policy's reward as it is ("none"), or divided by the EMA std of the discounted return
+    # ("return", OpenAI baselines' VecNormalize on MuJoCo): the value targets stay near unit size
+    # while a learned reward's level drifts.
+    reward_norm: str = "none"
 
     @property
     def batch_size(self) -> int:
@@ -131,7 +140,8 @@ class Config:
         if not 0.0 < self.clip_eps < 1.0:
             raise ValueError(f"config field 'clip_eps' must be in (0, 1), got {self.clip_eps}")
         for name, valid in (("advantage_norm", ADVANTAGE_NORMS), ("target_potential", TARGET_POTENTIALS),
-                            ("obs_norm", OBS_NORMS), ("lr_decay", LR_DECAYS)):
+                            ("obs_norm", OBS_NORMS), ("lr_decay", LR_DECAYS),
+                            ("reward_norm", REWARD_NORMS), ("policy_std", POLICY_STDS)):
             if getattr(self, name) not in valid:
                 raise ValueError(f"config field {name!r} must be one of {', '.join(valid)}; got {getattr(self, name)!r}")
         if self.policy not in ("gmm", "gaussian"):

@@ -1,4 +1,5 @@
-"""Networks (App. D.2): 2x256 ReLU MLPs; the policy has separate mean and std networks.
+"""Networks (App. D.2): 2x256 ReLU MLPs; the policy has separate mean and std networks (or, with
+std="param", one learned log-std vector for every state, as OpenAI baselines' PPO2 policies have).
 
 Every network here takes *normalised* observations; the trainer owns the normaliser.
 A `Policy` is a value of pure functions over its parameters, so losses never see flax modules.
@@ -13,6 +14,7 @@ import jax
 import jax.numpy as jnp
 
 from cairl_jax import distributions as dist
+from cairl_jax.config import POLICY_STDS
 
 HIDDEN = (256, 256)
 
@@ -74,9 +76,29 @@ def _mean(raw):
     return dist.MEAN_MAX * jnp.tanh(raw / dist.MEAN_MAX)
 
 
-def tanh_gaussian_policy(action_size: int, hidden: Sequence[int] = HIDDEN) -> Policy:
+class StdHead(NamedTuple):
+    """The raw (pre-`_log_std`) output of a policy's std: init(key, x [1, o]) -> params;
+    apply(params, obs [..., o]) -> [..., size]."""
+
+    init: Callable
+    apply: Callable
+
+
+def std_head(kind: str, size: int, hidden: Sequence[int] = HIDDEN) -> StdHead:
+    """"state": an MLP of the state; "param": one learned vector, the same for every state (it cannot
+    collapse in the states the policy visits most while staying wide elsewhere). Both start at std 1."""
+    if kind == "state":
+        net = MLP(tuple(hidden), size, out_scale=0.01)
+        return StdHead(net.init, net.apply)
+    if kind == "param":
+        return StdHead(lambda key, x: {"raw": jnp.zeros((size,))},
+                       lambda params, obs: jnp.broadcast_to(params["raw"], obs.shape[:-1] + (size,)))
+    raise ValueError(f"policy std must be one of {', '.join(POLICY_STDS)}; got {kind!r}")
+
+
+def tanh_gaussian_policy(action_size: int, hidden: Sequence[int] = HIDDEN, std: str = "state") -> Policy:
     mean_net = MLP(tuple(hidden), action_size, out_scale=0.01)
-    std_net = MLP(tuple(hidden), action_size, out_scale=0.01)
+    std_net = std_head(std, action_size, hidden)
 
     def init(key, obs_size):
         k1, k2 = jax.random.split(key)
@@ -98,11 +120,11 @@ def tanh_gaussian_policy(action_size: int, hidden: Sequence[int] = HIDDEN) -> Po
     return Policy(init, sample, log_prob, mode)
 
 
-def tanh_gmm_policy(action_size: int, num_modes: int = 4, hidden: Sequence[int] = HIDDEN) -> Policy:
+def tanh_gmm_policy(action_size: int, num_modes: int = 4, hidden: Sequence[int] = HIDDEN, std: str = "state") -> Policy:
     """Squashed Gaussian mixture; the mean network also emits the K mixture logits."""
     k, d = num_modes, action_size
     mean_net = MLP(tuple(hidden), k * d + k, out_scale=1.0)
-    std_net = MLP(tuple(hidden), k * d, out_scale=0.01)
+    std_net = std_head(std, k * d, hidden)
 
     def init(key, obs_size):
         k1, k2 = jax.random.split(key)

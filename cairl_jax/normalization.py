@@ -1,4 +1,5 @@
-"""Running (exponential moving average) mean/variance normalisation of network inputs."""
+"""Running (exponential moving average) mean/variance normalisation of network inputs, and a reward
+scale from the spread of discounted returns."""
 from __future__ import annotations
 
 from typing import NamedTuple
@@ -47,3 +48,38 @@ def update_moments(stats: RunningStats, b_mean: jax.Array, b_var: jax.Array, dec
 
 def normalize(stats: RunningStats, x: jax.Array, clip: float = 10.0) -> jax.Array:
     return jnp.clip((x - stats.mean) * jax.lax.rsqrt(stats.var + 1e-8), -clip, clip)
+
+
+class ReturnStats(NamedTuple):
+    """A reward scale from the spread of discounted returns (OpenAI baselines' VecNormalize, whose
+    PPO2 runs on MuJoCo use it): each env's running return and the EMA of the returns' moments."""
+
+    returns: jax.Array  # [B] discounted return of each env's episode so far
+    moments: RunningStats  # [1]
+
+
+def init_returns(num_envs: int) -> ReturnStats:
+    return ReturnStats(jnp.zeros((num_envs,)), init(1))
+
+
+def scale_by_return_std(stats: ReturnStats, rewards: jax.Array, done: jax.Array, gamma: float,
+                        decay: float = 0.99, clip: float = 10.0):
+    """Rewards divided by the standard deviation of the discounted return, as VecNormalize does:
+
+        R_t = gamma R_{t-1} + r_t  (R set to 0 after an episode ends, done_t = 1)
+        r'_t = clip(r_t / sqrt(Var[R] + 1e-8), -clip, clip)
+
+    with Var[R] the EMA (`update_moments`) of the rollout's R_t moments. A common scale leaves the
+    optimal policy unchanged; it keeps the value network's targets near unit size whatever the
+    reward's level. rewards, done: [T, B] -> (scaled [T, B], new stats, inverse std []).
+    """
+    def accumulate(ret, x):
+        r, d = x
+        ret = gamma * ret + r
+        return ret * (1.0 - d), ret
+
+    last, returns = jax.lax.scan(accumulate, stats.returns, (rewards, done))
+    flat = returns.reshape(-1, 1)
+    moments = update_moments(stats.moments, jnp.mean(flat, axis=0), jnp.var(flat, axis=0), decay)
+    inv_std = jax.lax.rsqrt(moments.var[0] + 1e-8)
+    return jnp.clip(rewards * inv_std, -clip, clip), ReturnStats(last, moments), inv_std

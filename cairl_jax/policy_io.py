@@ -63,7 +63,8 @@ def load_policy(path) -> LoadedPolicy:
 
     _, _, metadata = read_policy(path)
     policy = make_policy(Config(policy=metadata["policy"], hidden=tuple(metadata["hidden"]),
-                                num_modes=int(metadata.get("num_modes", Config.num_modes))),
+                                num_modes=int(metadata.get("num_modes", Config.num_modes)),
+                                policy_std=metadata.get("policy_std", Config.policy_std)),
                          int(metadata["action_size"]))
     template = jax.eval_shape(lambda: policy.init(jax.random.PRNGKey(0), int(metadata["observation_size"])))
     params, stats, metadata = read_policy(path, template)

@@ -27,6 +27,8 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
+from cairl_jax import normalization
+
 AXIS = "devices"
 SHARD_CHOICES = ("seeds", "envs")
 
@@ -79,9 +81,10 @@ def state_shardings(shard: str | None, m: Mesh, seed_axis: bool = True):
         if not seed_axis:
             raise ValueError("shard='seeds' needs a vmapped state with a leading seed axis")
         return split(m, 0)
-    rep = replicated(m)
-    return TrainState(params=rep, opt_state=rep, estimator_state=rep, obs_stats=rep,
-                      envs=split(m, 1 if seed_axis else 0), key=rep, iteration=rep, replay=rep, task_param=rep)
+    rep, per_env = replicated(m), split(m, 1 if seed_axis else 0)
+    return TrainState(params=rep, opt_state=rep, estimator_state=rep, obs_stats=rep, envs=per_env, key=rep,
+                      iteration=rep, replay=rep, task_param=rep,
+                      return_stats=normalization.ReturnStats(returns=per_env, moments=rep))
 
 
 def _full(prefix, tree):

@@ -33,6 +33,7 @@ class TrainState(NamedTuple):
     iteration: jax.Array
     replay: Transition  # [disc_rollouts - 1, T*B] raw rows of the previous rollouts, newest first
     task_param: jax.Array  # [] the lane's task parameter: HParams.task_param, else the env's built one (0: none)
+    return_stats: normalization.ReturnStats  # the reward scale's state (Config.reward_norm "return"; else unused)
 
 
 class Trainer(NamedTuple):
@@ -68,7 +69,7 @@ class TrainStages(NamedTuple):
 
     act(state, expert, k_roll, k_exp) -> Acted
     update_reward(state, hparams, acted, k_est) -> (estimator_state, learned reward [T*B], metrics)
-    update_policy(state, hparams, acted, learned, k_upd) -> (params, opt_state, metrics)
+    update_policy(state, hparams, acted, learned, k_upd) -> (params, opt_state, return_stats, metrics)
     """
 
     act: Callable
@@ -78,8 +79,8 @@ class TrainStages(NamedTuple):
 
 def make_policy(config: Config, action_size: int) -> Policy:
     if config.policy == "gmm":
-        return tanh_gmm_policy(action_size, config.num_modes, config.hidden)
-    return tanh_gaussian_policy(action_size, config.hidden)
+        return tanh_gmm_policy(action_size, config.num_modes, config.hidden, config.policy_std)
+    return tanh_gaussian_policy(action_size, config.hidden, config.policy_std)
 
 
 def _flatten(tree):
@@ -162,7 +163,8 @@ def make_trainer(config: Config, env, method: Method) -> Trainer:
         task_param = built if hp.task_param is None else jnp.where(jnp.isnan(hp.task_param), built, hp.task_param)
         state = TrainState(params, opt_state, est_state, normalization.init(env.observation_size),
                            rollout.init_envs(env, k_env, config.num_envs, _env_param(config, task_param)), k_next,
-                           jnp.zeros((), jnp.int32), replay.init(sample, config.disc_rollouts, n_rows), task_param)
+                           jnp.zeros((), jnp.int32), replay.init(sample, config.disc_rollouts, n_rows), task_param,
+                           normalization.init_returns(config.num_envs))
         return warm_start(state, hp, expert) if config.bc_warm_start else state
 
     act = make_act(config, env, policy, n_expert_rows)
@@ -257,7 +259,9 @@ def no_reward_update(state: TrainState, hp: HParams, acted: Acted, k_est):
 
 def make_ppo_update(config: Config, policy: Policy, value_net: MLP, regulariser: Callable, log_u) -> Callable:
     """The policy stage: PPO on the learned reward plus the method's per-step regulariser (Eq. 15-19),
-    update_policy(state, hp, acted, learned [T*B], k_upd) -> (params, opt_state, metrics)."""
+    update_policy(state, hp, acted, learned [T*B], k_upd) -> (params, opt_state, return_stats, metrics).
+    With config.reward_norm "return" the policy's reward (regulariser included) and the advantage's
+    alpha shift are divided by the discounted return's std (`normalization.scale_by_return_std`)."""
     value_clip_eps = config.clip_eps if config.value_clip else None
     per_minibatch = config.advantage_norm == "minibatch"
 
@@ -265,10 +269,16 @@ def make_ppo_update(config: Config, policy: Policy, value_net: MLP, regulariser:
         params, opt = state.params, ppo.optimizer(hp.policy_lr, config.max_grad_norm)
         pol, traj = acted.policy_rows, acted.traj
         rewards, alpha_shift = regulariser(learned, pol.log_prob, hp.alpha, log_u)
+        shape = traj.reward.shape
+        rewards, return_stats = rewards.reshape(shape), state.return_stats
+        if config.reward_norm == "return":
+            done = jnp.maximum(traj.terminated, traj.truncated)
+            rewards, return_stats, inv_std = normalization.scale_by_return_std(
+                return_stats, rewards, done, config.gamma, config.obs_norm_decay)
+            alpha_shift = alpha_shift * inv_std
         values = value_net.apply(params["value"], pol.obs)[..., 0]
         next_values = value_net.apply(params["value"], pol.next_obs)[..., 0]
-        shape = traj.reward.shape
-        adv, targets = losses.gae(rewards.reshape(shape), values.reshape(shape), next_values.reshape(shape),
+        adv, targets = losses.gae(rewards, values.reshape(shape), next_values.reshape(shape),
                                   traj.terminated, traj.truncated, config.gamma, config.gae_lambda)
         adv = adv.reshape(-1)
         if not per_minibatch:
@@ -283,8 +293,8 @@ def make_ppo_update(config: Config, policy: Policy, value_net: MLP, regulariser:
 
         params, opt_state, upd_metrics = ppo.minibatch_epochs(
             loss, opt, params, state.opt_state, rows, k_upd, config.ppo_epochs, config.ppo_minibatches)
-        return params, opt_state, {"learned_reward": jnp.mean(learned), "policy_reward": jnp.mean(rewards),
-                                   **{f"ppo/{k}": v for k, v in upd_metrics.items()}}
+        return params, opt_state, return_stats, {"learned_reward": jnp.mean(learned), "policy_reward": jnp.mean(rewards),
+                                                 **{f"ppo/{k}": v for k, v in upd_metrics.items()}}
 
     return ppo_update
 
@@ -298,7 +308,7 @@ def make_bc_update(config: Config, policy: Policy) -> Callable:
         params, opt_state, upd_metrics = ppo.minibatch_epochs(
             lambda p, rows: ppo.bc_loss(p, policy, rows.obs, rows.action), opt, state.params, state.opt_state,
             acted.expert_rows, k_upd, config.ppo_epochs, config.ppo_minibatches)
-        return params, opt_state, {f"ppo/{k}": v for k, v in upd_metrics.items()}
+        return params, opt_state, state.return_stats, {f"ppo/{k}": v for k, v in upd_metrics.items()}
 
     return bc_update
 
@@ -347,14 +357,14 @@ def make_step(stages: TrainStages, hparams_at: Callable = lambda hp, iteration: 
         with jax.named_scope("update_reward"):
             est_state, learned, metrics = stages.update_reward(state, hp, acted, k_est)
         with jax.named_scope("update_policy"):
-            params, opt_state, upd_metrics = stages.update_policy(state, hp, acted, learned, k_upd)
+            params, opt_state, return_stats, upd_metrics = stages.update_policy(state, hp, acted, learned, k_upd)
         metrics.update(upd_metrics)
         metrics.update(rollout.episode_metrics(acted.traj, acted.ends))
         metrics.update({"entropy": -jnp.mean(acted.policy_rows.log_prob),
                         "expert_log_prob": jnp.mean(acted.expert_rows.log_prob),
                         "policy_lr": jnp.asarray(hp.policy_lr, jnp.float32)})
         new_state = TrainState(params, opt_state, est_state, acted.obs_stats, acted.envs, key, state.iteration + 1,
-                               acted.replay, state.task_param)
+                               acted.replay, state.task_param, return_stats)
         return new_state, metrics
 
     return step

@@ -20,7 +20,8 @@ import numpy as np
 import envs_mjx
 from envs_mjx import multigoal as mg
 from cairl_jax import normalization, sharding
-from cairl_jax.config import ADVANTAGE_NORMS, LR_DECAYS, OBS_NORMS, TARGET_POTENTIALS, Config, HParams
+from cairl_jax.config import (ADVANTAGE_NORMS, LR_DECAYS, OBS_NORMS, POLICY_STDS, REWARD_NORMS, TARGET_POTENTIALS,
+                              Config, HParams)
 from cairl_jax.demos import (DEMO_ACTIONS, Demos, bound_actions, collect_demos, collect_multigoal_demos, demo_summary,
                              describe_demos, episode_stats, load_demos, map_demos, merge_demos, save_demos)
 from cairl_jax.methods import resolve as resolve_method
@@ -203,7 +204,8 @@ def task_params(parser, args) -> dict:
 def add_training_flags(parser, transfer_params: bool = True) -> None:
     """The task parameters and the PPO / CAIRL-target choices of `Config` shared by run, sweep and
     table2: --theta and --k (unless not `transfer_params`), --env-param, --advantage-norm,
-    --value-clip, --target-potential, --timeouts-as-terminals, --obs-norm, --bc-warm-start, --lr-decay, and the
+    --value-clip, --target-potential, --timeouts-as-terminals, --obs-norm, --bc-warm-start, --lr-decay,
+    --reward-norm, --policy-std, and the
     update's shape (UPDATE_SHAPE: --ppo-epochs, --ppo-minibatches, --disc-steps, --disc-minibatch,
     --disc-rollouts; default None, the task's: `ppo_config_fields`)."""
     if transfer_params:
@@ -236,6 +238,13 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
                         help="scale the learning rates by 1 - i / --iterations at iteration i: the policy's ('policy', "
                              "as OpenAI baselines' PPO2 on MuJoCo) or the policy's and the discriminators' ('all'); "
                              "default 'none': constant. A --resume with other --iterations moves the schedule")
+    parser.add_argument("--reward-norm", default="none", choices=REWARD_NORMS,
+                        help="divide the policy's reward (its regulariser included) by the std of the discounted "
+                             "return, an EMA over rollouts ('return', OpenAI baselines' VecNormalize on MuJoCo), or "
+                             "not ('none', default)")
+    parser.add_argument("--policy-std", default="state", choices=POLICY_STDS,
+                        help="the policy's std: a network of the state ('state', default: App. D.2's std network) "
+                             "or one learned vector for every state ('param', OpenAI baselines' PPO2 policies)")
     for field in UPDATE_SHAPE:
         flags.add(parser, field, None, "per task, " + task_default_text(field))
     parser.add_argument("--env-param", action="append", default=None, metavar="NAME=VALUE",
@@ -267,7 +276,8 @@ def ppo_config_fields(args, env: str) -> dict:
     shape = {f: defaults[f] if getattr(args, f, None) is None else getattr(args, f) for f in UPDATE_SHAPE}
     return {**shape, "advantage_norm": args.advantage_norm, "value_clip": bool(args.value_clip),
             "target_potential": args.target_potential, "timeouts_as_terminals": bool(args.timeouts_as_terminals),
-            "obs_norm": args.obs_norm, "bc_warm_start": args.bc_warm_start, "lr_decay": args.lr_decay}
+            "obs_norm": args.obs_norm, "bc_warm_start": args.bc_warm_start, "lr_decay": args.lr_decay,
+            "reward_norm": args.reward_norm, "policy_std": args.policy_std}
 
 
 def task_default_text(field: str) -> str:

@@ -283,6 +283,7 @@ def _save_policy(args, env, state, reward_file, final, path, argv) -> None:
     c = args.config
     save_policy(path, state.params["policy"], state.obs_stats,
                 {"env": args.env, "env_params": dict(c.env_params), "policy": c.policy, "num_modes": c.num_modes,
+                 "policy_std": c.policy_std,
                  "hidden": list(c.hidden), "observation_size": env.observation_size, "action_size": env.action_size,
                  "reward_file": reward_file, "eval_return_mean": final["return"], "command": _command(argv),
                  "date": datetime.date.today().isoformat(), "device": _device()})

@@ -136,7 +136,7 @@ RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_le
             "disc_lr", "gp_coef", "shaping_coef", "activation_coef", "demos", "demos_file",
             "demo_actions", "keep_falls", "physics", "demo_action_bound",
             "advantage_norm", "value_clip", "target_potential", "timeouts_as_terminals", "obs_norm", "bc_warm_start", "lr_decay", "env_param",
-            "ppo_epochs", "ppo_minibatches", "disc_steps", "disc_minibatch", "disc_rollouts",
+            "reward_norm", "policy_std", "ppo_epochs", "ppo_minibatches", "disc_steps", "disc_minibatch", "disc_rollouts",
             "theta", "k", "eval_episodes", "eval_every", "chunk", "checkpoint_every",
             "no_plots", "video", "time_budget")
 # ... of which these may differ under --force: they change neither the state nor the iterations done so far.
@@ -202,7 +202,7 @@ STATE_ARGS = ("env", "algo", "seeds", "seed", "num_envs", "unroll_length", "demo
 LEGACY_ARGS = {"demo_action_bound": 1.0, "activation_coef": 0.0, "demo_actions": "sample", "keep_falls": True,
                "physics": None, "advantage_norm": "batch", "value_clip": False, "target_potential": "update",
                "timeouts_as_terminals": False, "obs_norm": "policy", "bc_warm_start": 0,
-               "lr_decay": "none", "env_param": None, "theta": None, "k": None,
+               "lr_decay": "none", "reward_norm": "none", "policy_std": "state", "env_param": None, "theta": None, "k": None,
                "ppo_epochs": 3, "ppo_minibatches": 5, "disc_steps": 15, "disc_minibatch": 512, "eval_every": 0}
 
 
@@ -764,7 +764,7 @@ def _write_artifacts(args, config, hparams, states, result, work_dir, argv) -> N
         score = {k: v for k, v in result["per_seed"][i].items() if k in ("return_mean", "success")}
         save_policy(os.path.join(work_dir, common.artifact_name("policy", i, args.seeds)), seed_state.params["policy"],
                     seed_state.obs_stats, {**common_meta, "policy": config.policy, "num_modes": config.num_modes,
-                                           "algo": args.algo, "seed_index": i,
+                                           "policy_std": config.policy_std, "algo": args.algo, "seed_index": i,
                                            **{f"eval_{k}": v for k, v in score.items()}, **made})
         # the method decides what its file holds (Method.reward_file); none for bc or PPO on the env's reward
         save_reward(os.path.join(work_dir, common.artifact_name("reward", i, args.seeds)), args.algo,

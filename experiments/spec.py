@@ -56,6 +56,8 @@ class RunSpec:
     obs_norm: str | None = None
     bc_warm_start: int | None = None
     lr_decay: str | None = None
+    reward_norm: str | None = None
+    policy_std: str | None = None
     ppo_epochs: int | None = None
     ppo_minibatches: int | None = None
     disc_steps: int | None = None

@@ -487,6 +487,9 @@ def test_env_param_and_ppo_flags_reach_the_config_or_exit_2_naming_the_item(caps
     assert dict(config.env_params) == {"goal_radius": 1.5} and config.value_clip and config.advantage_norm == "batch"
     assert config.obs_norm == "policy"
     assert run.parse(["--env", "multigoal", "--obs-norm", "pooled"])[1].obs_norm == "pooled"
+    assert (config.reward_norm, config.policy_std) == ("none", "state")
+    parsed = run.parse(["--env", "hopper", "--reward-norm", "return", "--policy-std", "param"])[1]
+    assert (parsed.reward_norm, parsed.policy_std) == ("return", "param")
     assert config.bc_warm_start == 0 and run.parse(["--env", "multigoal", "--bc-warm-start", "50"])[1].bc_warm_start == 50
     from experiments import common
     changed = run.parse(["--env", "multigoal", "--obs-norm", "pooled", "--value-clip", "--advantage-norm", "batch"])[0]

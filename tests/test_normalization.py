@@ -96,3 +96,29 @@ def test_update_mixture_weighs_both_batches_equally_whatever_their_sizes():
     ref = nz.update_moments(s, jnp.asarray(mean), jnp.asarray(var), decay=0.9)
     np.testing.assert_allclose(mixed.mean, ref.mean, rtol=1e-5)
     np.testing.assert_allclose(mixed.var, ref.var, rtol=1e-5)
+
+
+def test_scale_by_return_std_matches_a_numpy_reference():
+    """VecNormalize's reward scale: R_t = gamma R_{t-1} + r_t, reset after an episode's end; the EMA
+    of R's moments (the first update takes them as they are); r / sqrt(Var R + 1e-8), clipped; the
+    envs' running returns carry to the next rollout."""
+    rng = np.random.default_rng(0)
+    T, B, gamma = 7, 3, 0.9
+    stats = nz.init_returns(B)
+    ret, mean, var, count = np.zeros(B), np.zeros(1), np.ones(1), 0
+    for _ in range(3):
+        r = rng.normal(2.0, 1.5, (T, B))
+        done = (rng.random((T, B)) < 0.2).astype(np.float32)
+        scaled, stats, inv_std = nz.scale_by_return_std(stats, jnp.asarray(r, jnp.float32), jnp.asarray(done), gamma,
+                                                        decay=0.8, clip=0.5)
+        seen = []
+        for t in range(T):
+            ret = gamma * ret + r[t]
+            seen.append(ret.copy())
+            ret = ret * (1 - done[t])
+        mean, var, count = _np_update(mean, var, count, np.asarray(seen).reshape(-1, 1), 0.8)
+        np.testing.assert_allclose(stats.returns, ret, rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(stats.moments.var, var, rtol=1e-4)
+        np.testing.assert_allclose(inv_std, 1 / np.sqrt(var[0] + 1e-8), rtol=1e-4)
+        np.testing.assert_allclose(scaled, np.clip(r / np.sqrt(var[0] + 1e-8), -0.5, 0.5), rtol=1e-4, atol=1e-6)
+    assert np.any(np.abs(np.asarray(scaled)) == np.float32(0.5))  # the clip was reached

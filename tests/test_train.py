@@ -276,3 +276,49 @@ def test_learning_rates_decay_linearly_to_zero_at_the_last_iteration(tiny_config
         assert any(changed) if moves else not any(changed), (i, sum(changed), len(changed))
     with pytest.raises(ValueError, match="lr_decay"):
         make_trainer(Config(lr_decay="cosine"), envs_mjx.make("multigoal"), CAIRL)
+
+
+def test_param_std_is_one_learned_vector_for_every_state():
+    """policy_std="param": the sampling noise tanh^-1(a) - tanh^-1(mode) = std * eps is the same in every
+    state for one key (one vector of log-stds, starting at std 1); with the state's std network it is not."""
+    from cairl_jax.networks import tanh_gaussian_policy, tanh_gmm_policy
+
+    obs = jax.random.normal(jax.random.PRNGKey(1), (2, 5)) * 3.0
+    key = jax.random.PRNGKey(2)
+    noise = {}
+    for std in ("param", "state"):
+        policy = tanh_gaussian_policy(3, (8,), std=std)
+        params = policy.init(jax.random.PRNGKey(0), 5)
+        one_key = lambda o: policy.sample(params, o[None], key)[0][0]  # noqa: E731
+        noise[std] = [np.arctanh(np.asarray(one_key(o))) - np.arctanh(np.asarray(policy.mode(params, o[None])[0]))
+                      for o in obs]
+    np.testing.assert_allclose(noise["param"][0], noise["param"][1], rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(noise["param"][0], jax.random.normal(key, (1, 3))[0], rtol=1e-4, atol=1e-5)  # std 1
+    assert np.max(np.abs(noise["state"][0] - noise["state"][1])) > 1e-4
+    gmm = tanh_gmm_policy(2, 4, (8,), std="param").init(jax.random.PRNGKey(0), 5)
+    assert gmm["std"]["raw"].shape == (8,)
+    with pytest.raises(ValueError, match="policy_std"):
+        make_trainer(Config(policy_std="layer"), envs_mjx.make("multigoal"), CAIRL)
+
+
+def test_reward_norm_and_param_std_reach_the_train_step(tiny_config, expert):
+    """reward_norm="return" divides the policy's reward by the return std it tracks (state.return_stats:
+    updated once a step, untouched without it); policy_std="param" trains its one log-std vector."""
+    import dataclasses
+
+    env, hp = envs_mjx.make("multigoal"), HParams().as_arrays()
+    out = {}
+    for norm in ("none", "return"):
+        config = dataclasses.replace(tiny_config, reward_norm=norm, policy_std="param")
+        trainer = make_trainer(config, env, CAIRL)
+        state = trainer.init(jax.random.PRNGKey(0), hp, expert)
+        out[norm] = (state, *jax.jit(trainer.step)(state, hp, expert))
+    start, plain, plain_metrics = out["none"]
+    _, scaled, scaled_metrics = out["return"]
+    assert int(plain.return_stats.moments.count) == 0 and int(scaled.return_stats.moments.count) == 1
+    assert scaled.return_stats.returns.shape == (tiny_config.num_envs,)
+    inv_std = float(jax.lax.rsqrt(scaled.return_stats.moments.var[0] + 1e-8))
+    np.testing.assert_allclose(float(scaled_metrics["policy_reward"]), float(plain_metrics["policy_reward"]) * inv_std,
+                               rtol=1e-4)
+    assert start.params["policy"]["std"]["raw"].shape == (tiny_config.num_modes * env.action_size,)
+    assert float(jnp.max(jnp.abs(plain.params["policy"]["std"]["raw"] - start.params["policy"]["std"]["raw"]))) > 0
