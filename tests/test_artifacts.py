@@ -86,6 +86,27 @@ def test_policy_file_acts_like_the_trained_state(tiny_config, expert, tmp_path):
                                trainer.policy.log_prob(state.params["policy"], x, expert.action[:16]), rtol=1e-5)
 
 
+def test_policy_file_of_a_param_std_policy_loads_as_that_policy(tmp_path):
+    """A policy with one log-std vector (policy_std "param") is written with its kind and loads as it:
+    the same mean and sampled actions and log-densities as the network it was saved from."""
+    from cairl_jax.networks import tanh_gaussian_policy
+
+    policy = tanh_gaussian_policy(2, (8,), std="param")
+    params = policy.init(jax.random.PRNGKey(0), 3)
+    params["std"]["raw"] = jnp.array([-0.7, 0.4])  # a learned vector, not the initial zeros
+    stats = normalization.RunningStats(jnp.array([0.5, -1.0, 2.0]), jnp.array([4.0, 1.0, 0.25]), jnp.int32(3))
+    path = tmp_path / "policy.npz"
+    save_policy(path, params, stats, {"env": "multigoal", "env_params": {}, "policy": "gaussian", "hidden": [8],
+                                      "policy_std": "param", "observation_size": 3, "action_size": 2})
+    loaded = cairl_jax.load_policy(path)
+    obs = jax.random.normal(jax.random.PRNGKey(1), (5, 3))
+    x, key = normalization.normalize(stats, obs), jax.random.PRNGKey(2)
+    np.testing.assert_allclose(loaded.act(obs), policy.mode(params, x), atol=1e-6)
+    np.testing.assert_allclose(loaded.act(obs, key), policy.sample(params, x, key)[0], atol=1e-6)
+    actions = policy.sample(params, x, key)[0]
+    np.testing.assert_allclose(loaded.log_prob(obs, actions), policy.log_prob(params, x, actions), rtol=1e-5)
+
+
 def test_bad_reward_files_name_file_and_field(tiny_config, expert, tmp_path):
     config, env, _, state, _ = _state(tiny_config, expert, "gail")
     path = tmp_path / "reward.npz"
