@@ -1,0 +1,67 @@
+"""The queue of owed GPU work: what is done is not run again, what stopped runs again, and the state
+is a tracked file, so a fresh clone goes on where the last session left off."""
+import json
+import os
+import shutil
+import subprocess
+
+import pytest
+
+from experiments import gpu_queue
+
+
+@pytest.fixture()
+def queue_file(tmp_path):
+    path = tmp_path / "queue.json"
+    shutil.copy(gpu_queue.QUEUE_FILE, path)
+    return str(path)
+
+
+def test_the_shipped_queue_is_valid_and_tracked_by_git():
+    items = gpu_queue.read()
+    assert gpu_queue.next_item(items) is not None and all(i["command"] for i in items)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(gpu_queue.__file__)))
+    tracked = subprocess.run(["git", "ls-files", "--error-unmatch", os.path.relpath(gpu_queue.QUEUE_FILE, root)],
+                             cwd=root, capture_output=True)
+    assert tracked.returncode == 0, "experiments/gpu/queue.json must be committed: its state is the queue's"
+
+
+def test_done_is_not_run_again_and_stopped_or_no_machine_runs_again(queue_file, capsys):
+    first = gpu_queue.next_item(gpu_queue.read(queue_file))
+    for result in ("stopped", "no-machine"):
+        assert gpu_queue.main(["--file", queue_file, "record", first["id"], result, "--card", "NVIDIA H100"]) == 0
+        assert gpu_queue.next_item(gpu_queue.read(queue_file))["id"] == first["id"]
+    assert gpu_queue.main(["--file", queue_file, "record", first["id"], "done", "--card", "NVIDIA H200",
+                           "--date", "2026-12-24"]) == 0
+    items = gpu_queue.read(queue_file)
+    item = next(i for i in items if i["id"] == first["id"])
+    assert item["state"] == "done" and [c["result"] for c in item["calls"]][-3:] == ["stopped", "no-machine", "done"]
+    assert item["calls"][-1] == {"date": "2026-12-24", "result": "done", "card": "NVIDIA H200"}
+    after = gpu_queue.next_item(items)
+    assert after["id"] != first["id"] and after["state"] == "left"
+    capsys.readouterr()
+    assert gpu_queue.main(["--file", queue_file, "next"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(after["id"] + ":") and gpu_queue.device_command(after) in out
+    assert gpu_queue.main(["--file", queue_file, "record", first["id"], "done"]) == 2  # done once
+    assert "already done" in capsys.readouterr().err
+
+
+def test_bad_records_and_files_exit_2_and_change_nothing(queue_file, tmp_path, capsys):
+    before = open(queue_file).read()
+    item = gpu_queue.next_item(gpu_queue.read(queue_file))["id"]
+    assert gpu_queue.main(["--file", queue_file, "record", "no-such-item", "done"]) == 2
+    assert "no-such-item" in capsys.readouterr().err
+    assert gpu_queue.main(["--file", queue_file, "record", item, "blocked"]) == 2  # a reason is required
+    assert "--note" in capsys.readouterr().err
+    assert open(queue_file).read() == before
+    assert gpu_queue.main(["--file", queue_file, "record", item, "blocked", "--note", "needs a flag"]) == 0
+    assert gpu_queue.next_item(gpu_queue.read(queue_file))["id"] != item  # the queue goes on past it
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"items": [{"id": "a", "what": "", "command": "x", "state": "maybe", "calls": []}]}))
+    assert gpu_queue.main(["--file", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "bad.json" in err and "state 'maybe'" in err
+    done = tmp_path / "done.json"
+    done.write_text(json.dumps({"items": [{"id": "a", "what": "", "command": "x", "state": "done", "calls": []}]}))
+    assert gpu_queue.main(["--file", str(done), "next"]) == 1
