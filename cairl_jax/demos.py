@@ -267,6 +267,30 @@ def _multigoal_actor(env, num_goals: int) -> Actor:
     return act
 
 
+def multigoal_optimal_reward(demos: Demos, env, bandwidth: float = 0.5, max_states: int = 4000) -> Callable:
+    """Eq. 5's optimum for the scripted multi-goal expert, r*(s, a) = log pi_E(a|s) - log u, as a batched
+    function (obs [B, 2], action [B, 2]) -> [B] (`envs_mjx.multigoal.expert_log_density`).
+
+    The goal the expert heads for at s is not in the state; its posterior p(g|s) is proportional to
+    sum_{i in g} K(s - s_i), a Gaussian kernel (`bandwidth`; the expert's step noise is ~0.5 a coordinate)
+    over the demo states of the episodes that reached g (at most `max_states` of them, drawn evenly).
+    """
+    n = len(demos.episode_id)
+    rows = np.linspace(0, n - 1, min(max_states, n)).astype(np.int64)
+    states = jnp.asarray(np.asarray(demos.transitions.obs)[rows])  # [N, 2]
+    goal_of_row = np.asarray(demos.episode_goal)[np.asarray(demos.episode_id)][rows]
+    log_member = jnp.log(jnp.asarray(goal_of_row[:, None] == np.arange(env.unwrapped.num_goals)[None], jnp.float32))
+    log_u = -2.0 * np.log(2.0)  # the uniform density on [-1, 1]^2
+
+    def reward(obs, action):
+        log_k = -jnp.sum((obs[:, None, :] - states[None]) ** 2, axis=-1) / (2 * bandwidth ** 2)  # [B, N]
+        log_mass = jax.nn.logsumexp(log_k[:, :, None] + log_member[None], axis=1)  # [B, G]
+        log_post = log_mass - jax.nn.logsumexp(log_mass, axis=1, keepdims=True)
+        return mg.expert_log_density(env, obs, action, log_post) - log_u
+
+    return reward
+
+
 def episode_stats(episode_length, episode_goal, east_index: int = mg.EAST_GOAL_INDEX) -> dict:
     """Summary of episodes: episode_length [E], episode_goal [E] (-1 = no goal) -> dict of floats.
 

@@ -137,13 +137,34 @@ def expert_goal(key: jax.Array, num_goals: int) -> jax.Array:
     return jax.random.randint(key, (), 0, num_goals, dtype=jnp.int32)
 
 
+EXPERT_GAIN, EXPERT_NOISE = 1.5, 0.5  # the scripted expert's pre-tanh action: GAIN u + NOISE eps
+
+
+def _towards(goals, obs):
+    """Unit vectors from obs [..., 2] to each goal [G, 2] -> [..., G, 2] (0-safe)."""
+    delta = goals - obs[..., None, :]
+    return delta / jnp.maximum(jnp.linalg.norm(delta, axis=-1, keepdims=True), 1e-6)
+
+
 def expert_action(env: Env, key: jax.Array, obs: jax.Array, goal_index: jax.Array) -> jax.Array:
     """The stochastic goal-directed expert: obs [2], goal_index [] int -> action [2] in (-1, 1).
 
     u = (g - x) / max(||g - x||, 1e-6); action = tanh(1.5 u + 0.5 eps), eps ~ N(0, I).
     """
-    goal = env.unwrapped.goals[goal_index]
-    delta = goal - obs
-    u = delta / jnp.maximum(jnp.linalg.norm(delta), 1e-6)
-    pre = 1.5 * u + 0.5 * jax.random.normal(key, (2,), jnp.float32)
-    return jnp.tanh(pre)
+    u = _towards(env.unwrapped.goals[goal_index][None], obs)[0]
+    return jnp.tanh(EXPERT_GAIN * u + EXPERT_NOISE * jax.random.normal(key, (2,), jnp.float32))
+
+
+def expert_log_density(env: Env, obs: jax.Array, action: jax.Array, log_goal_posterior: jax.Array) -> jax.Array:
+    """log pi_E(a|s) of the scripted expert, a mixture over the goal it is heading for:
+
+        pi_E(a|s) = sum_g p(g|s) N(atanh a; 1.5 u_g(s), 0.25 I) / prod_i (1 - a_i^2)
+
+    obs [B, 2], action [B, 2] (clipped 1e-6 inside the box), log_goal_posterior [B, G] -> [B].
+    """
+    a = jnp.clip(action, -1 + 1e-6, 1 - 1e-6)
+    z = jnp.arctanh(a)[:, None, :]
+    mean = EXPERT_GAIN * _towards(env.unwrapped.goals, obs)  # [B, G, 2]
+    var = EXPERT_NOISE ** 2
+    log_n = jnp.sum(-((z - mean) ** 2) / (2 * var) - 0.5 * jnp.log(2 * jnp.pi * var), axis=-1)  # [B, G]
+    return jax.nn.logsumexp(log_goal_posterior + log_n, axis=1) - jnp.sum(jnp.log1p(-a ** 2), axis=-1)

@@ -1,13 +1,16 @@
 """Reproduce the paper's Table 2: asymmetric multi-goal, episode timesteps and right-side ratio.
 
-    python -m experiments.table2 [--seeds 10] [--iterations N] [--methods airl,cairl,...]
+    python -m experiments.table2 [--seeds 10] [--seed 0] [--iterations N] [--methods airl,cairl,...]
 
 Each method trains `--seeds` seeds as one vmapped program on CPU, then runs `--eval-episodes`
 stochastic evaluation episodes per seed. Writes docs/results/table2.md and table2.json (and the
 per-method curves into table2_curves.png). The table gives the pooled shares and each seed's goal
 shares: the paper's numbers fit seeds that each commit to one goal as well as seeds that each
-split their episodes, and only the per-seed shares tell the two apart. --tag names another pair of
-files (table2_<tag>.md/json), so variants (--advantage-norm, --env-param, ...) do not overwrite it.
+split their episodes, and only the per-seed shares tell the two apart: it also counts the seeds that
+commit to each goal, with binomial 95% (Wilson) intervals. The row PPO+r* is PPO with the KL to uniform
+on Eq. 5's optimum in closed form (`cairl_jax.demos.multigoal_optimal_reward`), what CAIRL's reward
+learns at best. --tag names another pair of files (table2_<tag>.md/json), so variants
+(--advantage-norm, --env-param, ...) do not overwrite it.
 """
 from __future__ import annotations
 
@@ -21,6 +24,10 @@ import jax
 import numpy as np
 
 from cairl_jax.config import Config
+from cairl_jax.demos import multigoal_optimal_reward
+from cairl_jax.estimators.env_reward import env_reward
+from cairl_jax.methods import Method, kl_to_uniform
+from cairl_jax.reward_io import with_learned_reward
 from experiments import common, flags
 
 ENV = "multigoal_asym"
@@ -32,6 +39,7 @@ ROWS = {
     "CAIRL+no KL": "cairl_nokl",
     "CAIRL+linear": "cairl",
     "CAIRL+softplus": "cairl_softplus",
+    "PPO+r*": "ppo_optimal_reward",  # not a row of the paper's: PPO on the closed-form optimum
 }
 PAPER = {  # Table 2 of the paper: (episode timesteps mean, std, right-side ratio)
     "Expert": (42.61, 18.51, 0.25), "AIRL": (70.11, 80.35, 0.24), "AIRL+absorb": (87.22, 108.0, 0.33),
@@ -41,6 +49,20 @@ PAPER = {  # Table 2 of the paper: (episode timesteps mean, std, right-side rati
 
 
 GOAL_LETTERS = "EWNS"  # the tasks' goal order
+
+
+def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple:
+    """The Wilson score interval of a binomial share k / n (95% at z = 1.96): (low, high)."""
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def commitment_counts(seed_goal_shares) -> dict:
+    """How many seeds commit (`committed`) to each goal letter, and how many split their episodes."""
+    letters = [committed(seed) for seed in seed_goal_shares]
+    return {**{g: letters.count(g) for g in GOAL_LETTERS}, "split": letters.count(None)}
 
 
 def committed(shares, threshold: float = 0.95):
@@ -58,6 +80,7 @@ def parse(argv=None):
     p = argparse.ArgumentParser(prog="python -m experiments.table2", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     flags.add(p, "seeds", 10, what="seeds per method, one vmapped program")
+    flags.add(p, "seed", 0, what="base random seed: seed i of a method uses split(PRNGKey(seed), seeds)[i]")
     flags.add(p, "iterations", None, "the env's, see README")
     flags.add(p, "eval_episodes", 200)
     p.add_argument("--methods", default=",".join(ROWS), help=f"comma-separated paper row names (default all: {','.join(ROWS)})")
@@ -71,9 +94,7 @@ def parse(argv=None):
     unknown = [m for m in methods if m not in ROWS]
     if unknown:
         p.error(f"--methods: unknown {unknown}; valid: {', '.join(ROWS)}")
-    for flag in ("seeds", "eval_episodes"):
-        if getattr(args, flag) < 1:
-            p.error(f"--{flag.replace('_', '-')} must be >= 1")
+    flags.check(p, args, ("seeds", "seed", "eval_episodes"))
     for flag in ("iterations", "num_envs", "unroll_length", *common.UPDATE_SHAPE):
         if getattr(args, flag) is not None and getattr(args, flag) < 1:
             p.error(f"--{flag.replace('_', '-')} must be >= 1")
@@ -101,7 +122,7 @@ def _table_lines(args, meta, rows, stem) -> list:
         "|---|---|---|---|---|---|",
     ]
     for row, s in rows.items():
-        pm, ps, pr = PAPER[row]
+        pm, ps, pr = PAPER.get(row, ("-", "-", "-"))
         lines.append(f"| {row} | {s['episode_length_mean']:.2f} ± {s['episode_length_std']:.2f} | "
                      f"{s['right_ratio']:.3f} ± {s['right_ratio_seed_std']:.3f} | {s['success']:.3f} | "
                      f"{pm} ± {ps} | {pr} |")
@@ -118,8 +139,34 @@ def _table_lines(args, meta, rows, stem) -> list:
         lines.append(f"| {row} | {'/'.join(f'{g:.2f}' for g in s['goal_shares'])} | "
                      f"{sum(committed(seed) is not None for seed in s['seed_goal_shares'])} of "
                      f"{len(s['seed_goal_shares'])} | {' '.join(seed_label(seed) for seed in s['seed_goal_shares'])} |")
+    lines += _commitment_lines(rows)
+    return lines
+
+
+def _commitment_lines(rows) -> list:
+    """Seeds that commit to each goal (>= 0.95 of their episodes), of all seeds, with Wilson 95% intervals."""
+    lines = ["", "Seeds that commit to each goal (>= 0.95 of their episodes there), with binomial 95% (Wilson) "
+             "intervals:", "", "| method | seeds | E | W | N | S | split |", "|---|---|---|---|---|---|---|"]
+    for row, s in rows.items():
+        if row == "Expert":
+            continue
+        n, counts = len(s["seed_goal_shares"]), commitment_counts(s["seed_goal_shares"])
+        cells = [f"{counts[g]} ({lo:.2f}-{hi:.2f})" for g in (*GOAL_LETTERS, "split")
+                 for lo, hi in [wilson_interval(counts[g], n)]]
+        lines.append(f"| {row} | {n} | " + " | ".join(cells) + " |")
     lines.append("")
     return lines
+
+
+def _row_functions(config: Config, args, demos):
+    """make_seed_functions for a row: the registered method, or, for PPO+r*, PPO with the KL to uniform
+    in the env whose reward is the closed-form optimum r* of the scripted expert."""
+    if config.algo != ROWS["PPO+r*"]:
+        return common.make_seed_functions(config, args.seeds, args.seed)
+    env = common.make_env(config)
+    optimum = Method(lambda c, hp: env_reward(), kl_to_uniform, "PPO on r* = log pi_E / u, with the KL to uniform")
+    return common.make_seed_functions(config, args.seeds, args.seed, method=optimum,
+                                      env=with_learned_reward(env, multigoal_optimal_reward(demos, env)))
 
 
 def main(argv=None) -> int:
@@ -140,8 +187,8 @@ def main(argv=None) -> int:
         hp = common.default_hparams(ENV)
         lengths = []
         trainer, states, wall = common.train_seeds(
-            config, hp, expert, args.seeds, 0, 25, lambda first, m: lengths.append(np.asarray(m["episode_length"])),
-            label=f"{row:15s}")
+            config, hp, expert, args.seeds, args.seed, 25, lambda first, m: lengths.append(np.asarray(m["episode_length"])),
+            label=f"{row:15s}", functions=_row_functions(config, args, demos))
         ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000), args.eval_episodes)
         rows[row] = common.multigoal_summary(ev["length"], ev["goal_index"])
         curves[row] = np.concatenate(lengths, axis=1)
@@ -155,7 +202,7 @@ def main(argv=None) -> int:
         "date": datetime.date.today().isoformat(),
         "machine": f"{jax.devices()[0].device_kind} ({jax.default_backend()}), host {platform.machine()} with "
                    f"{os.cpu_count()} cores, jax {jax.__version__}",
-        "seeds": args.seeds, "iterations": iterations, "eval_episodes_per_seed": args.eval_episodes,
+        "seeds": args.seeds, "seed": args.seed, "iterations": iterations, "eval_episodes_per_seed": args.eval_episodes,
         "num_envs": num_envs, "unroll_length": unroll, "env_params": args.task_params,
         **common.ppo_config_fields(args, ENV), "train_seconds": timings,
     }

@@ -2,6 +2,7 @@
 import json
 import os
 
+import numpy as np
 import pytest
 
 from experiments import run
@@ -517,6 +518,31 @@ def test_env_param_and_ppo_flags_reach_the_config_or_exit_2_naming_the_item(caps
         with pytest.raises(SystemExit) as e:
             run.parse(argv)
         assert e.value.code == 2 and needle in capsys.readouterr().err, argv
+
+
+def test_table2_counts_committed_seeds_with_wilson_intervals():
+    from experiments import table2
+
+    np.testing.assert_allclose(table2.wilson_interval(0, 64), (0.0, 0.0566), atol=1e-4)
+    np.testing.assert_allclose(table2.wilson_interval(32, 64), (0.381, 0.619), atol=1e-3)
+    lo, hi = table2.wilson_interval(64, 64)
+    assert hi == 1.0 and 0.94 < lo < 0.95
+    shares = [[1.0, 0, 0, 0], [0, 0.97, 0, 0.03], [0.5, 0.5, 0, 0], [0, 0, 0, 1.0], [0.99, 0, 0, 0]]
+    assert table2.commitment_counts(shares) == {"E": 2, "W": 1, "N": 0, "S": 1, "split": 1}
+
+
+def test_table2_trains_ppo_on_the_closed_form_optimum_from_a_given_seed(tmp_path):
+    """The PPO+r* row trains (PPO on r* in the env) and reports its seeds' commitments; --seed is recorded."""
+    from experiments import table2
+
+    argv = ["--methods", "PPO+r*", "--seeds", "2", "--seed", "7", "--iterations", "2", "--num-envs", "4",
+            "--unroll-length", "8", "--ppo-epochs", "1", "--ppo-minibatches", "2", "--eval-episodes", "2",
+            "--env-param", "episode_length=20", "--out", str(tmp_path), "--tag", "t"]
+    assert table2.main(argv) == 0
+    got = json.loads((tmp_path / "table2_t.json").read_text())
+    assert got["meta"]["seed"] == 7 and len(got["rows"]["PPO+r*"]["seed_goal_shares"]) == 2
+    md = (tmp_path / "table2_t.md").read_text()
+    assert "| PPO+r* | 2 |" in md and "Wilson" in md
 
 
 def test_table2_names_the_goal_each_seed_commits_to():

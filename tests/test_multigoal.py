@@ -228,3 +228,44 @@ def test_walls_and_goal_radius_are_task_parameters():
     broad = collect_multigoal_demos("multigoal", jax.random.PRNGKey(5), 64, goal_radius=2.0)
     assert broad.metadata["env_params"]["goal_radius"] == 2.0
     assert float(np.mean(broad.episode_length)) < float(np.mean(narrow.episode_length)) - 1.0
+
+
+def test_expert_log_density_is_the_tanh_gaussian_mixture_of_the_scripted_expert():
+    """For a known goal the scripted expert's density is the squashed normal N(1.5 u_g, 0.5^2) of
+    `cairl_jax.distributions`; for a posterior over goals, the mixture of those."""
+    from cairl_jax import distributions as dist
+
+    env = envs_mjx.make("multigoal_asym")
+    obs = jnp.array([[3.0, -2.0], [-10.0, 5.0], [40.0, 1.0]])
+    action = jnp.array([[0.6, -0.2], [-0.9, 0.1], [0.95, 0.0]])
+    goals = np.asarray(env.unwrapped.goals)
+    u = (goals[None] - np.asarray(obs)[:, None]) / np.linalg.norm(goals[None] - np.asarray(obs)[:, None], axis=-1,
+                                                                     keepdims=True)
+    per_goal = np.stack([dist.tanh_gaussian_log_prob(jnp.asarray(1.5 * u[:, g]), jnp.full((3, 2), np.log(0.5)), action)
+                         for g in range(len(goals))], axis=1)  # [B, G]
+    for g in range(len(goals)):
+        one_hot = jnp.log(jnp.eye(len(goals))[g])[None].repeat(3, axis=0)
+        np.testing.assert_allclose(mg.expert_log_density(env, obs, action, one_hot), per_goal[:, g], rtol=1e-4)
+    w = np.array([0.1, 0.2, 0.3, 0.4])
+    mixed = mg.expert_log_density(env, obs, action, jnp.log(jnp.asarray(w))[None].repeat(3, axis=0))
+    np.testing.assert_allclose(mixed, np.log(np.exp(per_goal) @ w), rtol=1e-4)
+
+
+def test_optimal_reward_knows_the_goal_from_the_demo_states_around_it():
+    """r* = log pi_E(a|s) - log u: next to the east goal only east-bound demo states are near, so r* is
+    the east-bound expert's log-density ratio; at the start all goals are equally likely."""
+    from cairl_jax.demos import multigoal_optimal_reward
+
+    env = envs_mjx.make("multigoal_asym")
+    demos = collect_multigoal_demos("multigoal_asym", jax.random.PRNGKey(3), 40)
+    reward = jax.jit(multigoal_optimal_reward(demos, env))
+    log_u = -2 * np.log(2.0)
+    near_east, action = jnp.array([[55.0, 0.3]]), jnp.array([[0.8, 0.05]])
+    east_only = jnp.log(jnp.eye(4)[mg.EAST_GOAL_INDEX])[None]
+    np.testing.assert_allclose(reward(near_east, action), mg.expert_log_density(env, near_east, action, east_only) - log_u,
+                               rtol=1e-3)
+    start = jnp.zeros((1, 2))
+    for a in ([0.9, 0.0], [-0.9, 0.0]):  # east- and west-bound: each one goal of four, about equally likely
+        uniform = jnp.log(jnp.full((1, 4), 0.25))
+        got, want = reward(start, jnp.array([a])), mg.expert_log_density(env, start, jnp.array([a]), uniform) - log_u
+        np.testing.assert_allclose(got, want, atol=0.5)

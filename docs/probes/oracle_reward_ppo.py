@@ -41,7 +41,7 @@ import envs_mjx
 from cairl_jax import distributions as dist
 from cairl_jax import networks
 from cairl_jax.config import Config
-from cairl_jax.demos import collect_multigoal_demos
+from cairl_jax.demos import collect_multigoal_demos, multigoal_optimal_reward
 from cairl_jax.estimators.env_reward import env_reward
 from cairl_jax.methods import METHODS, Method, kl_to_uniform
 from cairl_jax.networks import MLP
@@ -61,37 +61,11 @@ NUM_ENVS = int(os.environ.get("NUM_ENVS", "64"))
 MAX_STATES = 4000  # demo states the posterior sums over, drawn evenly (multigoal_asym's 500 demos hold ~22k)
 
 
-def oracle_reward(demos, goals):
-    """r*(obs [B, 2], action [B, 2]) -> [B] from the demo states (by goal) and goal positions [G, 2]."""
-    rows = np.linspace(0, len(demos.episode_id) - 1, min(MAX_STATES, len(demos.episode_id))).astype(np.int64)
-    states = jnp.asarray(np.asarray(demos.transitions.obs)[rows])  # [N, 2]
-    goal_of_row = np.asarray(demos.episode_goal)[np.asarray(demos.episode_id)][rows]
-    one_hot = jnp.asarray(goal_of_row[:, None] == np.arange(len(goals))[None], jnp.float32)  # [N, G]
-    log_u = dist.log_uniform_density(2)
-
-    def reward(obs, action):
-        d2 = jnp.sum((obs[:, None, :] - states[None]) ** 2, axis=-1)  # [B, N]
-        log_k = -d2 / (2 * BW**2)
-        # log sum_{i in g} K: logsumexp over rows with -inf off the goal's rows
-        log_mass = jax.scipy.special.logsumexp(log_k[:, :, None] + jnp.log(one_hot)[None], axis=1)  # [B, G]
-        log_post = log_mass - jax.scipy.special.logsumexp(log_mass, axis=1, keepdims=True)
-        a = jnp.clip(action, -1 + 1e-6, 1 - 1e-6)
-        z = jnp.arctanh(a)
-        delta = goals[None] - obs[:, None, :]  # [B, G, 2]
-        u = delta / jnp.maximum(jnp.linalg.norm(delta, axis=-1, keepdims=True), 1e-6)
-        log_n = jnp.sum(-((z[:, None, :] - 1.5 * u) ** 2) / (2 * 0.25) - 0.5 * jnp.log(2 * jnp.pi * 0.25), axis=-1)
-        log_jac = jnp.sum(jnp.log1p(-a**2), axis=-1)
-        return jax.scipy.special.logsumexp(log_post + log_n, axis=1) - log_jac - log_u
-
-    return reward
-
-
 def main():
     start = time.time()
     env = envs_mjx.make(TASK)
-    goals = jnp.asarray(env.unwrapped.goals)
     demos = collect_multigoal_demos(TASK, jax.random.PRNGKey(1), 500)
-    reward = oracle_reward(demos, goals)
+    reward = multigoal_optimal_reward(demos, env, BW, MAX_STATES)
     origin = jnp.zeros((5, 2))
     probes = jnp.tanh(1.5 * jnp.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0], [0.7071, -0.7071]]))
     print("r* at the origin for the expert's mean actions E W N S and for SE:",
