@@ -33,6 +33,7 @@ import numpy as np
 
 import envs_mjx
 from envs_mjx import multigoal as mg
+from cairl_jax.distributions import log_uniform_density
 from cairl_jax.npz_io import open_npz
 from cairl_jax.types import Transition
 
@@ -280,7 +281,7 @@ def multigoal_optimal_reward(demos: Demos, env, bandwidth: float = 0.5, max_stat
     states = jnp.asarray(np.asarray(demos.transitions.obs)[rows])  # [N, 2]
     goal_of_row = np.asarray(demos.episode_goal)[np.asarray(demos.episode_id)][rows]
     log_member = jnp.log(jnp.asarray(goal_of_row[:, None] == np.arange(env.unwrapped.num_goals)[None], jnp.float32))
-    log_u = -2.0 * np.log(2.0)  # the uniform density on [-1, 1]^2
+    log_u = log_uniform_density(2)
 
     def reward(obs, action):
         log_k = -jnp.sum((obs[:, None, :] - states[None]) ** 2, axis=-1) / (2 * bandwidth ** 2)  # [B, N]

@@ -69,7 +69,7 @@ def scale_by_return_std(stats: ReturnStats, rewards: jax.Array, done: jax.Array,
         R_t = gamma R_{t-1} + r_t  (R set to 0 after an episode ends, done_t = 1)
         r'_t = clip(r_t / sqrt(Var[R] + 1e-8), -clip, clip)
 
-    with Var[R] the EMA (`update_moments`) of the rollout's R_t moments. A common scale leaves the
+    with Var[R] the EMA (`update`) of the rollout's R_t moments. A common scale leaves the
     optimal policy unchanged; it keeps the value network's targets near unit size whatever the
     reward's level. rewards, done: [T, B] -> (scaled [T, B], new stats, inverse std []).
     """
@@ -79,7 +79,6 @@ def scale_by_return_std(stats: ReturnStats, rewards: jax.Array, done: jax.Array,
         return ret * (1.0 - d), ret
 
     last, returns = jax.lax.scan(accumulate, stats.returns, (rewards, done))
-    flat = returns.reshape(-1, 1)
-    moments = update_moments(stats.moments, jnp.mean(flat, axis=0), jnp.var(flat, axis=0), decay)
+    moments = update(stats.moments, returns[..., None], decay)
     inv_std = jax.lax.rsqrt(moments.var[0] + 1e-8)
     return jnp.clip(rewards * inv_std, -clip, clip), ReturnStats(last, moments), inv_std
