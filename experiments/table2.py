@@ -83,7 +83,9 @@ def parse(argv=None):
     flags.add(p, "seed", 0, what="base random seed: seed i of a method uses split(PRNGKey(seed), seeds)[i]")
     flags.add(p, "iterations", None, "the env's, see README")
     flags.add(p, "eval_episodes", 200)
-    p.add_argument("--methods", default=",".join(ROWS), help=f"comma-separated paper row names (default all: {','.join(ROWS)})")
+    paper_rows = [r for r in ROWS if r in PAPER]
+    p.add_argument("--methods", default=",".join(paper_rows),
+                   help=f"comma-separated row names, of {', '.join(ROWS)} (default the paper's: {','.join(paper_rows)})")
     p.add_argument("--out", default="docs/results", help="output directory (default docs/results)")
     p.add_argument("--tag", default=None, help="write table2_<tag>.md/.json/_curves.png instead of table2.*")
     flags.add(p, "num_envs", None, "the task's, 64")
