@@ -34,14 +34,16 @@ def logistic_loss(expert_logits, policy_logits, expert_weight=None, policy_weigh
     )
 
 
-def gradient_penalty(logit_fn: Callable, expert_inputs, policy_inputs, key, coef, centre: float = 0.0):
+def gradient_penalty(logit_fn: Callable, expert_inputs, policy_inputs, key, coef, centre: float = 0.0,
+                     weight=None):
     """Gradient penalty on interpolates, zero-centred (keeps the critic Lipschitz, Zhou et al. 2019)
     or, with centre=1, one-centred (WGAN-GP, Gulrajani et al. 2017):
 
         GP = coef * E_{x~mix}[ (||grad_x l(x)|| - centre)^2 ],  x = e x_E + (1 - e) x_pi,  e ~ U[0, 1] per row.
 
     logit_fn maps an input pytree with leading [B] to logits [B]; rows must not interact, so the
-    gradient of sum(l) w.r.t. the inputs is the per-row gradient. inputs: pytrees of [B, ...].
+    gradient of sum(l) w.r.t. the inputs is the per-row gradient. inputs: pytrees of [B, ...];
+    weight: [B] or None, the mean's weights (e.g. the product of the two rows' weights).
     """
     chex.assert_trees_all_equal_shapes(expert_inputs, policy_inputs)
     n = jax.tree_util.tree_leaves(expert_inputs)[0].shape[0]
@@ -51,12 +53,14 @@ def gradient_penalty(logit_fn: Callable, expert_inputs, policy_inputs, key, coef
         e = eps.reshape((n,) + (1,) * (xe.ndim - 1))
         return e * xe + (1 - e) * xp
 
-    return input_gradient_penalty(logit_fn, jax.tree_util.tree_map(mix, expert_inputs, policy_inputs), coef, centre)
+    return input_gradient_penalty(logit_fn, jax.tree_util.tree_map(mix, expert_inputs, policy_inputs), coef, centre,
+                                  weight)
 
 
-def input_gradient_penalty(fn: Callable, inputs, coef, centre: float = 0.0):
+def input_gradient_penalty(fn: Callable, inputs, coef, centre: float = 0.0, weight=None):
     """Gradient penalty at the given inputs: coef * E_x[ (||grad_x fn(x)|| - centre)^2 ] (centre 0:
-    coef * E_x[||grad_x fn(x)||^2], whose gradient is defined at a zero gradient too).
+    coef * E_x[||grad_x fn(x)||^2], whose gradient is defined at a zero gradient too); the mean is
+    under `weight` ([B]) where given.
 
     fn maps an input pytree with leading [B] to [B] outputs, rows independent. Used on the
     interpolates of `gradient_penalty`, and on policy states for the value network (App. D.2).
@@ -64,9 +68,10 @@ def input_gradient_penalty(fn: Callable, inputs, coef, centre: float = 0.0):
     n = jax.tree_util.tree_leaves(inputs)[0].shape[0]
     grads = jax.grad(lambda x: jnp.sum(fn(x)))(inputs)
     sq_norm = sum(jnp.sum(g.reshape(n, -1) ** 2, axis=-1) for g in jax.tree_util.tree_leaves(grads))
+    chex.assert_rank(sq_norm, 1)
     if isinstance(centre, (int, float)) and centre == 0:
-        return coef * jnp.mean(sq_norm)
-    return coef * jnp.mean((jnp.sqrt(sq_norm + 1e-12) - centre) ** 2)
+        return coef * weighted_mean(sq_norm, weight)
+    return coef * weighted_mean((jnp.sqrt(sq_norm + 1e-12) - centre) ** 2, weight)
 
 
 def shaping_penalty(h, h_next_target, gamma, coef, weight=None):
@@ -80,14 +85,17 @@ def shaping_penalty(h, h_next_target, gamma, coef, weight=None):
     return coef * weighted_mean((gamma * h_next_target - h) ** 2, weight)
 
 
-def activation_penalty(expert_preactivation, policy_preactivation, coef):
-    """coef * (E_E[x^2] + E_pi[x^2]) / 2 on a unit's pre-activations x: [B_E], [B_pi] -> [].
+def activation_penalty(expert_preactivation, policy_preactivation, coef, expert_weight=None, policy_weight=None):
+    """coef * (E_E[x^2] + E_pi[x^2]) / 2 on a unit's pre-activations x: [B_E], [B_pi] -> [] (each
+    mean under its rows' weights where given).
 
     Keeps a softplus reward unit off its floor: the logistic loss drives x -> -inf on rows whose
     target lies below the floor, where softplus'(x) = sigmoid(x) vanishes and the unit stops
     learning on every row.
     """
-    return coef * 0.5 * (jnp.mean(expert_preactivation ** 2) + jnp.mean(policy_preactivation ** 2))
+    chex.assert_rank([expert_preactivation, policy_preactivation], 1)
+    return coef * 0.5 * (weighted_mean(expert_preactivation ** 2, expert_weight)
+                         + weighted_mean(policy_preactivation ** 2, policy_weight))
 
 
 def target_potential(h_next, terminated):
@@ -95,6 +103,7 @@ def target_potential(h_next, terminated):
 
     h_next, terminated: [B] -> [B].
     """
+    chex.assert_equal_shape([h_next, terminated])
     return jnp.where(terminated > 0, 0.0, jax.lax.stop_gradient(h_next))
 
 

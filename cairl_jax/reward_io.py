@@ -12,7 +12,8 @@ this module), and the file's `kind` says which:
              method's name; loading imports the method, rebuilds its estimator and gives its
              training-time reward, `estimator.reward` on the batch the trainer would build.
              `reward(obs, action, next_obs=None, terminated=None, truncated=None, log_prob=None)`:
-             the inputs the reward reads (metadata "reads", found from its jaxpr) must be given.
+             the inputs the reward reads (metadata "reads", found from its jaxpr) must be given;
+             `potential(obs)` is `estimator.potential` where the method has one (metadata "potential").
     "cairl": r_theta(s, a), CAIRL's reward network (softplus-activated where the run's was);
              `potential` is its h_psi(s).
     "airl":  g(s, a), AIRL's reward term of f = g + gamma h(s') - h(s) (the policy was trained on
@@ -94,8 +95,9 @@ def method_reward_file(estimator, estimator_state, sample):
     fields = reads(estimator, estimator_state, sample)
     if "reward" in fields:
         return None
-    return RewardExport("method", _leaf_dict(estimator_state),
-                        {"softplus": False, "absorbing": False, "reads": list(fields)})
+    return RewardExport("method", _leaf_dict(estimator_state), {"softplus": False, "absorbing": False,
+                                                                "reads": list(fields),
+                                                                "potential": estimator.potential is not None})
 
 
 def save_reward(path, algo: str, estimator_state, obs_stats: normalization.RunningStats, metadata: dict,
@@ -114,13 +116,14 @@ def save_reward(path, algo: str, estimator_state, obs_stats: normalization.Runni
     method = resolve(algo)
     if method.estimator is None or method.reward_file is None:
         return False
+    given_config = config
     config = Config(env=metadata["env"]) if config is None else config
     hparams = HParams() if hparams is None else hparams
     estimator = method.estimator(config, hparams.as_arrays())
     export = method.reward_file(estimator, estimator_state, _sample(metadata))
     if export is None:
         return False
-    if export.kind == "method" and config is None:
+    if export.kind == "method" and given_config is None:
         raise ValueError(f"save_reward: a 'method' reward file of {algo!r} needs the run's config (and hparams) "
                          "to rebuild its estimator from")
     metadata = {**metadata, **export.metadata, "kind": export.kind, "algo": algo}
@@ -142,7 +145,8 @@ class LearnedReward(NamedTuple):
 
     reward(obs [B, o], action [B, d]) -> [B]   (what it is: see the module docstring, by `kind`; a
         "method" reward also takes next_obs [B, o], terminated, truncated, log_prob [B] where it reads them)
-    potential(obs [B, o]) -> [B], or None where the method has no potential (gail, fairl, method).
+    potential(obs [B, o]) -> [B], or None where the method has no potential (gail, fairl, and a
+        "method" file of an estimator whose `potential` is None).
     apply(params, obs_stats, obs, action) -> [B]: `reward` with its parameters as arguments, so that
         one compiled program serves several files of the same network (e.g. a run's seeds).
     """
@@ -243,7 +247,12 @@ def _load_method_reward(path, flat, stats, metadata) -> LearnedReward:
     def reward(obs, action, **inputs):
         return apply(state, stats, obs, action, **inputs)
 
-    return LearnedReward("method", reward, None, apply, state, stats, metadata)
+    def potential(obs):
+        zero_actions = jnp.zeros(obs.shape[:-1] + (int(metadata["action_size"]),), obs.dtype)
+        return estimator.potential(state, _batch(sample, normalization.normalize(stats, obs), zero_actions))
+
+    has_potential = metadata.get("potential", False) and estimator.potential is not None
+    return LearnedReward("method", reward, potential if has_potential else None, apply, state, stats, metadata)
 
 
 def with_learned_reward(env, reward: Callable):

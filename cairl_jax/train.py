@@ -90,8 +90,8 @@ def _flatten(tree):
 def check_method(config: Config, env, method: Method, hp: HParams = HParams(), rows: int = 8,
                  run: bool = True) -> None:
     """Checks `method` against what the train step needs: by shapes alone (`jax.eval_shape`), its
-    estimator factory returns a `RewardEstimator`, whose reward on a batch of `rows` transitions of
-    `env` is float [rows] and whose update's metrics (its losses among them) are scalars; with `run`,
+    estimator factory returns a `RewardEstimator`, whose reward (and potential, where it has one) on
+    a batch of `rows` transitions of `env` is float [rows] and whose update's metrics (its losses among them) are scalars; with `run`,
     one update on a batch of random transitions (a small program compiled and run: seconds) gives
     finite metrics. Raises ValueError naming the method (`config.algo`) and what was found."""
     if method.estimator is None:
@@ -106,15 +106,18 @@ def check_method(config: Config, env, method: Method, hp: HParams = HParams(), r
     key = jax.random.PRNGKey(0)
     try:
         state = jax.eval_shape(est.init, key, batch)
-        reward = jax.eval_shape(est.reward, state, batch)
+        outputs = {"reward": jax.eval_shape(est.reward, state, batch)}
+        if est.potential is not None:
+            outputs["potential"] = jax.eval_shape(est.potential, state, batch)
         _, metrics = jax.eval_shape(est.update, state, batch, batch, key)
     except Exception as e:  # a user's method: say where, with its own message
         raise ValueError(f"method {name!r}: its estimator fails on a batch of {rows} transitions "
                          f"({type(e).__name__}: {e})") from None
-    if not (hasattr(reward, "shape") and reward.shape == (rows,) and jnp.issubdtype(reward.dtype, jnp.floating)):
-        found = f"{reward.dtype}{list(reward.shape)}" if hasattr(reward, "shape") else type(reward).__name__
-        raise ValueError(f"method {name!r}: its reward for a batch of {rows} transitions is {found}; it must be "
-                         f"float [{rows}], one value per transition")
+    for what, out in outputs.items():
+        if not (hasattr(out, "shape") and out.shape == (rows,) and jnp.issubdtype(out.dtype, jnp.floating)):
+            found = f"{out.dtype}{list(out.shape)}" if hasattr(out, "shape") else type(out).__name__
+            raise ValueError(f"method {name!r}: its {what} for a batch of {rows} transitions is {found}; it must "
+                             f"be float [{rows}], one value per transition")
     bad = {k: list(v.shape) for k, v in dict(metrics).items() if getattr(v, "shape", ()) != ()}
     if bad:
         raise ValueError(f"method {name!r}: its update's metrics must be scalars; found shapes {bad}")

@@ -8,6 +8,7 @@ import hashlib
 import json
 import math
 import os
+import signal
 import sys
 import tempfile
 import threading
@@ -581,6 +582,31 @@ def exit_status(code: int) -> int:
     return code
 
 
+def command_status(main, argv=None) -> int:
+    """main(argv)'s exit status, for a command's `sys.exit(command_status(main))`: a SIGINT or SIGTERM
+    stops it at once with 130 or 143 and one line saying so, no traceback, whether it comes while
+    making demos, compiling, training or evaluating, once or twice (for commands that keep no
+    checkpoint; `experiments.run` and `expert` stop theirs through `rundir.RunDirectory`)."""
+    received = []
+
+    def on_signal(signum, frame):
+        received.append(signum)
+        if len(received) == 1:  # a second one while the first unwinds is only noted
+            raise KeyboardInterrupt
+
+    old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        code = main(argv)
+    except KeyboardInterrupt:
+        signum = received[0] if received else signal.SIGINT
+        print(f"\n{signal.Signals(signum).name}: stopped", file=sys.stderr, flush=True)
+        code = 128 + int(signum)
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+    return exit_status(code)
+
+
 def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed: int = 0, chunk: int = 10,
                 on_chunk=None, label: str = "", states=None, start: int = 0, after_chunk=None, after_init=None, functions=None,
                 shard: str | None = None, progress_metric: str = "episode_length", cancelled=None):
@@ -759,13 +785,17 @@ def check_output_dir(parser, flag: str, path: str) -> None:
         parser.error(f"--{flag}: cannot create or write {path} ({probe} is not a writable directory)")
 
 
-def check_output_file(parser, flag: str, path: str) -> None:
-    """parser.error (exit 2) unless a file can be written at `path` (its directory exists and is writable)."""
+def check_output_file(parser, flag: str, path: str, make_parent: bool = False) -> None:
+    """parser.error (exit 2) unless a file can be written at `path`: its directory exists and is
+    writable, or, with `make_parent` (for a writer that makes it), can be made."""
     if os.path.isdir(path):
         parser.error(f"--{flag}: {path} is a directory")
     parent = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(parent) or not _writable_dir(parent):
-        parser.error(f"--{flag}: cannot write {path} ({parent} is not a writable directory)")
+    probe = parent
+    while make_parent and not os.path.exists(probe):
+        probe = os.path.dirname(probe)
+    if not os.path.isdir(probe) or not _writable_dir(probe):
+        parser.error(f"--{flag}: cannot write {path} ({probe} is not a writable directory)")
 
 
 def available_memory() -> tuple[int, str]:

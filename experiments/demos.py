@@ -81,6 +81,7 @@ def main(argv=None) -> int:
     out = args.out or os.path.join("demos", f"{args.env}-n{args.n}.npz")
     if os.path.exists(out) and not args.overwrite:
         parser.error(f"--out: {out} exists; pass --overwrite to replace it")
+    common.check_output_file(parser, "out", out, make_parent=True)
     if args.env not in common.GOAL_TASKS:
         turned = args.env in GOAL_EXPERT_ENVS and not args.expert  # the ant expert's, steered and turned
         if turned and (args.demo_actions != "mean" or args.keep_falls):
@@ -148,4 +149,4 @@ def _expert_episodes(args, key):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(common.command_status(main))

@@ -371,4 +371,4 @@ def envs_mjx_gym_id(task: str) -> str:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(common.command_status(main))

@@ -45,7 +45,7 @@ from cairl_jax.methods import ENV_REWARD
 from cairl_jax.policy_io import save_policy
 from cairl_jax.types import zero_transitions
 from experiments import common, flags
-from experiments.rundir import RunDirectory
+from experiments.rundir import RunDirectory, RunInUse, partial_dir
 
 # PPO settings for the locomotion experts; iterations * num_envs * unroll_length env steps.
 EXPERT_ENVS = ("hopper", "walker2d", "halfcheetah", "ant", "humanoid")
@@ -139,6 +139,8 @@ def parse(argv=None):
                                         f"{args.env}-goal{args.goal}-seed{args.seed}.npz")
     if os.path.exists(args.out) and not args.overwrite:
         parser.error(f"--out: {args.out} exists; pass --overwrite to replace it")
+    common.check_output_file(parser, "out", args.out, make_parent=True)
+    common.check_output_dir(parser, "runs", args.runs)
     return args
 
 
@@ -158,10 +160,22 @@ def main(argv=None) -> int:
     args = parse(argv)
     config, hparams = expert_config(args)
     env = common.make_env(config)
-    rd = RunDirectory(os.path.join(args.runs, f"expert-{args.env}-{time.strftime('%Y%m%d-%H%M%S')}"))
+    try:
+        rd = RunDirectory(_new_run_dir(args.runs, f"expert-{args.env}-{time.strftime('%Y%m%d-%H%M%S')}"))
+    except RunInUse as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     with rd:
         code = _train_and_ship(args, argv, config, hparams, env, rd)
     return rd.exit_code if rd.exit_code is not None else code
+
+
+def _new_run_dir(runs: str, name: str) -> str:
+    """<runs>/<name>, or <runs>/<name>-<i> where a run, finished or partial, already has that name."""
+    path, i = os.path.join(runs, name), 1
+    while os.path.exists(path) or os.path.exists(partial_dir(path)):
+        path, i = os.path.join(runs, f"{name}-{i}"), i + 1
+    return path
 
 
 class _Best:

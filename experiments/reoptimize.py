@@ -346,4 +346,4 @@ def _plot(record: dict, path: str, goal_task: bool) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(common.command_status(main))

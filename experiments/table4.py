@@ -306,4 +306,4 @@ def table(args, results, meta, gym=None, memo=None) -> str:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(common.command_status(main))

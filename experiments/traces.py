@@ -189,14 +189,16 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if args.top < 1:
         p.error("--top must be >= 1")
+    if args.json:
+        from experiments import common  # common pulls in jax: only with --json (traces is stdlib-only otherwise)
+
+        common.check_output_file(p, "json", args.json)
     try:
         summary = summarise(args.dir, args.top)
     except (OSError, ValueError) as e:
         p.error(f"{args.dir}: {e}")
     print(markdown(summary))
     if args.json:
-        from experiments import common  # common pulls in jax: only with --json (traces is stdlib-only otherwise)
-
         common.write_json(args.json, summary)
     return 0
 

@@ -77,4 +77,4 @@ def _table(args, results, meta) -> str:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(common.command_status(main))

@@ -51,6 +51,8 @@ def parse(argv=None):
     if args.actions not in ("mean", "sample"):
         p.error(f"--actions: unknown mode {args.actions!r}; valid choices: mean, sample")
     common.check_physics_flag(p, args.physics)
+    if args.out is not None:
+        common.check_output_dir(p, "out", args.out)
     for env in args.envs:
         try:
             common.load_expert_policy(common.env_defaults(env)["source"])
@@ -99,4 +101,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(common.command_status(main))

@@ -271,6 +271,8 @@ def test_a_users_methods_reward_file_gives_its_training_time_reward(tiny_config,
     est = resolve(algo).estimator(config, hp.as_arrays())
     batch = jax.tree_util.tree_map(lambda x: x[:32], expert)._replace(extras={})
     est_state = est.init(jax.random.PRNGKey(3), batch)
+    # a trained state, not the initial one: one update against the same states with other actions
+    est_state, _ = jax.jit(est.update)(est_state, batch, batch._replace(action=-batch.action), jax.random.PRNGKey(4))
     stats = normalization.update(normalization.init(env.observation_size), expert.obs * 3.0 + 1.0)
     path = tmp_path / "reward.npz"
     assert save_reward(path, algo, est_state, stats, _meta(config, env), config, hp)
@@ -284,6 +286,14 @@ def test_a_users_methods_reward_file_gives_its_training_time_reward(tiny_config,
     got = jax.jit(learned.reward)(batch.obs, batch.action, **inputs)
     assert got.shape == (32,) and float(jnp.std(want)) > 0
     np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6)
+    # the potential h(s) comes back where the method learns one (the CAIRL variants do)
+    assert (est.potential is not None) == ("cairl" in algo) == learned.metadata["potential"]
+    if est.potential is not None:
+        h = jax.jit(learned.potential)(batch.obs)
+        assert h.shape == (32,) and float(jnp.std(h)) > 0
+        np.testing.assert_allclose(h, est.potential(est_state, normed), rtol=1e-5, atol=1e-6)
+    else:
+        assert learned.potential is None
     if "next_obs" in reads:
         with pytest.raises(ValueError, match="reads next_obs; pass next_obs="):
             learned.reward(batch.obs, batch.action)

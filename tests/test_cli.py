@@ -634,3 +634,51 @@ def test_multigoal_ant_results_and_plot_say_which_goals_were_reached(tmp_path):
     out = tmp_path / "trajectories.png"
     plots.trajectories(env, paths, np.array([30, 20]), str(out), "two paths")
     assert out.stat().st_size > 10_000
+
+
+def test_every_output_path_that_cannot_be_written_is_refused_before_any_work(tmp_path, capsys):
+    """expert --out/--runs, demos --out, zeroshot --out, traces --json, sweep --json: a path below a
+    file cannot be made: exit 2 naming the flag, before any demos, training or evaluation."""
+    from experiments import demos, expert, sweep, traces, zeroshot
+
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    below = afile / "x"
+    cases = [(expert.parse, ["--env", "hopper", "--out", str(below / "e.npz")], "--out: cannot write"),
+             (expert.parse, ["--env", "hopper", "--out", str(tmp_path / "e.npz"), "--runs", str(below)],
+              "--runs: cannot create or write"),
+             (demos.main, ["--env", "multigoal", "--n", "2", "--out", str(below / "d.npz")], "--out: cannot write"),
+             (zeroshot.parse, ["--out", str(below)], "--out: cannot create or write"),
+             (traces.main, [str(tmp_path), "--json", str(below / "s.json")], "--json: cannot write"),
+             (sweep.parse, ["--env", "multigoal", "--json", str(below / "s.json")], "--json: cannot write")]
+    for command, argv, message in cases:
+        with pytest.raises(SystemExit) as exc:
+            command(argv)
+        assert exc.value.code == 2 and message in capsys.readouterr().err, (command, argv)
+    assert os.listdir(tmp_path) == ["afile"]
+
+
+def test_a_command_stopped_by_a_signal_exits_130_or_143_without_a_traceback(capsys, monkeypatch):
+    """`common.command_status`: SIGINT or SIGTERM while a command works in `interruptibly` (compiling,
+    say), once or twice, ends it at once with 128 + the signal's number and one line naming it."""
+    import signal
+    import threading
+
+    from experiments import common
+
+    monkeypatch.setattr(common, "exit_status", lambda code: code)  # the worker below outlives the command
+    release = threading.Event()
+    for signum, times, code in [(signal.SIGINT, 1, 130), (signal.SIGTERM, 1, 143), (signal.SIGINT, 2, 130)]:
+        def main(argv, signum=signum, times=times):
+            def work():
+                for _ in range(times):
+                    os.kill(os.getpid(), signum)
+                release.wait(30)
+            common.interruptibly(work, status="compiling")
+            return 0
+
+        assert common.command_status(main) == code
+        err = capsys.readouterr().err
+        assert f"{signal.Signals(signum).name}: stopped" in err and "Traceback" not in err
+    release.set()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -74,3 +74,47 @@ def test_the_cycle_checker_finds_a_circle(tmp_path):
 
 def test_no_import_circle_in_experiments():
     assert import_cycle(ROOT / "experiments") == []
+
+
+def undocumented(path: pathlib.Path) -> list:
+    """Public module-level functions and classes of `path`, and public methods of its public classes,
+    without a docstring (nested helpers are private to their parent)."""
+    found = []
+    for node in ast.parse(path.read_text(), str(path)).body:
+        if not isinstance(node, (ast.FunctionDef, ast.ClassDef)) or node.name.startswith("_"):
+            continue
+        if ast.get_docstring(node) is None:
+            found.append(f"{path.name}:{node.lineno} {node.name}")
+        if isinstance(node, ast.ClassDef):
+            found += [f"{path.name}:{m.lineno} {node.name}.{m.name}" for m in node.body
+                      if isinstance(m, ast.FunctionDef) and not m.name.startswith("_") and ast.get_docstring(m) is None]
+    return found
+
+
+def test_the_docstring_checker_finds_an_undocumented_name(tmp_path):
+    (tmp_path / "m.py").write_text('def f():\n    pass\n\n\ndef _g():\n    pass\n\n\nclass C:\n    """C."""\n\n'
+                                   '    def m(self):\n        pass\n')
+    assert undocumented(tmp_path / "m.py") == ["m.py:1 f", "m.py:12 C.m"]
+
+
+def test_every_public_name_of_the_method_api_has_a_docstring():
+    files = sorted((ROOT / "cairl_jax" / "estimators").glob("*.py")) + [
+        ROOT / "cairl_jax" / name for name in ("methods.py", "losses.py", "reward_io.py")]
+    found = [x for path in files for x in undocumented(path)]
+    assert not found, "document these (formula and shapes):\n" + "\n".join(found)
+
+
+def test_the_method_examples_are_short_and_use_public_names_only():
+    """Each example of a new method is under 30 lines and reaches no private name of the library."""
+    for name in ("lsgail", "log_odds_gail", "wasserstein_critic", "cairl_least_squares_potential",
+                 "cairl_potential_penalty"):
+        path = ROOT / "examples" / f"{name}.py"
+        lines = path.read_text().splitlines()
+        assert len(lines) < 30, f"{path.name}: {len(lines)} lines"
+    for path in sorted((ROOT / "examples").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.ImportFrom) and
+                     (node.module or "").startswith("cairl_jax") else
+                     [node.attr] if isinstance(node, ast.Attribute) else [])
+            private = [n for n in names if n.startswith("_") and not n.startswith("__") and n != "_replace"]
+            assert not private, f"{path.name}:{node.lineno} uses {private}"

@@ -104,6 +104,36 @@ def test_input_gradient_penalty_quadratic_is_at_the_points():
     assert float(gp) == pytest.approx(ref, rel=1e-5)
 
 
+def test_penalties_take_their_means_under_row_weights():
+    """A weighted penalty is the weighted mean of the per-row terms, so a zero-weight row (an absorbing
+    self-loop of no termination) adds nothing: input GP (both centres), activation, and the estimators'
+    gradient penalty under the product of the paired rows' weights."""
+    from cairl_jax.estimators.base import gradient_penalty as gp_regulariser
+    from cairl_jax.estimators.base import pair_weight, with_extras
+    from cairl_jax.types import zero_transitions
+
+    x = np.random.default_rng(8).normal(size=(5, 3)).astype(np.float32)
+    w = np.array([1.0, 0.0, 2.0, 0.0, 1.0], np.float32)
+    norms = np.sqrt(np.sum((2 * x.astype(np.float64)) ** 2, axis=-1))  # fn = sum(x^2): grad 2x
+    for centre, per_row in [(0.0, norms ** 2), (1.0, (norms - 1) ** 2)]:
+        got = losses.input_gradient_penalty(lambda v: jnp.sum(v**2, axis=-1), jnp.asarray(x), 0.3, centre, jnp.asarray(w))
+        assert float(got) == pytest.approx(0.3 * np.sum(w * per_row) / np.sum(w), rel=1e-5)
+    xe, xp = np.array([1.0, -2.0, 5.0], np.float32), np.array([-6.0, 0.5], np.float32)
+    we, wp = np.array([1.0, 1.0, 0.0], np.float32), np.array([0.0, 2.0], np.float32)
+    got = losses.activation_penalty(jnp.asarray(xe), jnp.asarray(xp), 0.4, jnp.asarray(we), jnp.asarray(wp))
+    assert float(got) == pytest.approx(0.4 * 0.5 * (np.mean(xe[:2] ** 2) + 0.25), rel=1e-6)
+    rows = zero_transitions(5, 3, 1)
+    expert = with_extras(rows._replace(obs=jnp.asarray(x)), weight=jnp.asarray(w))
+    policy = rows._replace(obs=jnp.asarray(-x))
+    assert pair_weight(rows, rows) is None
+    np.testing.assert_array_equal(pair_weight(expert, policy), w)
+    reg = gp_regulariser(lambda b: b.obs, lambda params, obs: jnp.sum(obs ** 2, axis=-1), 0.3)
+    key = jax.random.PRNGKey(2)
+    e = np.asarray(jax.random.uniform(key, (5,)), np.float64)[:, None]
+    mix_norms = np.sum((2 * (e * x + (1 - e) * -x)) ** 2, axis=-1)
+    assert float(reg(None, expert, policy, key)) == pytest.approx(0.3 * np.sum(w * mix_norms) / np.sum(w), rel=1e-5)
+
+
 def test_ppo_loss_adds_the_value_gradient_penalty():
     """V(s) = s.w: the value GP is coef * ||w||^2, and the loss grows by exactly that."""
     from cairl_jax.networks import tanh_gaussian_policy

@@ -67,4 +67,7 @@ def with_absorbing_state(inner: RewardEstimator, gamma: float) -> RewardEstimato
         main, loops = _split(batch)
         return inner.reward(state, main) + batch.terminated * gamma / (1.0 - gamma) * inner.reward(state, loops)
 
-    return RewardEstimator(init, update, reward)
+    def potential(state, batch):  # of the states themselves: the absorbing indicator off
+        return inner.potential(state, _split(batch)[0])
+
+    return RewardEstimator(init, update, reward, potential=None if inner.potential is None else potential)

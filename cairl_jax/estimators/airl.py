@@ -29,21 +29,25 @@ class ShapedRewardNet(nn.Module):
     softplus: bool = False
 
     def setup(self):
+        """Two MLPs of `hidden` units, one output each: r(s, a) and h(s)."""
         self.reward_net = MLP(tuple(self.hidden), 1)
         self.potential_net = MLP(tuple(self.hidden), 1)
 
     def reward_preactivation(self, obs, action):
-        """The reward network's output before the (optional) softplus."""
+        """The reward network's output before the (optional) softplus: [B, o], [B, d] -> [B]."""
         return self.reward_net(jnp.concatenate([obs, action], axis=-1))[..., 0]
 
     def reward_and_preactivation(self, obs, action):
+        """(r(s, a), its pre-activation): obs [B, o], action [B, d] -> ([B], [B])."""
         pre = self.reward_preactivation(obs, action)
         return (jax.nn.softplus(pre) if self.softplus else pre), pre
 
     def reward(self, obs, action):
+        """r(s, a): obs [B, o], action [B, d] -> [B]."""
         return self.reward_and_preactivation(obs, action)[0]
 
     def potential(self, obs):
+        """h(s): obs [B, o] -> [B]."""
         return self.potential_net(obs)[..., 0]
 
     def __call__(self, obs, action, next_obs):
@@ -51,10 +55,12 @@ class ShapedRewardNet(nn.Module):
 
 
 def init_shaped(net: ShapedRewardNet):
+    """init(key, sample: Transition) -> the parameters of `net` (both networks)."""
     return lambda key, sample: net.init(key, sample.obs, sample.action, sample.next_obs)
 
 
 def sa_inputs(batch: Transition):
+    """(obs [B, o], action [B, d]): the inputs of an (s, a) network, for `gradient_penalty`."""
     return (batch.obs, batch.action)
 
 

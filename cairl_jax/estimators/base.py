@@ -1,10 +1,12 @@
 """Reward estimators as values of pure functions, composed the way optax composes transforms.
 
-A `RewardEstimator` is `(init, update, reward, annotate)`:
+A `RewardEstimator` is `(init, update, reward, annotate, potential)`:
     init(key, sample: Transition[B]) -> state
     update(state, expert: Transition[B], policy: Transition[B], key) -> (state, metrics)
     reward(state, batch: Transition[B]) -> [B]   (the learned reward handed to the policy)
     annotate(state, batch) -> batch              (adds `extras` read by estimators chained later)
+    potential(state, batch) -> [B], or None      (a shaping potential h(s) of batch.obs, where the
+                                                  method learns one: CAIRL's h_psi, AIRL's h)
 
 Batches carry normalised observations and `log_prob` = log pi(a|s) under the current policy
 (expert batches too), so an estimator never needs the policy itself. Everywhere the expert side
@@ -39,6 +41,7 @@ class RewardEstimator(NamedTuple):
     update: Callable
     reward: Callable
     annotate: Callable = _identity_annotate
+    potential: Callable | None = None
 
 
 class DiscriminatorState(NamedTuple):
@@ -149,14 +152,16 @@ def discriminator(parts: Discriminator, optimizer: optax.GradientTransformation,
     def annotate_fn(state, batch):
         return batch if p.annotate is None else p.annotate(state.params, batch)
 
-    return RewardEstimator(init, update, reward_fn, annotate_fn)
+    potential_of = p.networks.get("potential")
+    potential = None if potential_of is None else (lambda state, batch: potential_of(state.params, batch.obs))
+    return RewardEstimator(init, update, reward_fn, annotate_fn, potential)
 
 
 def chain(*named: tuple[str, RewardEstimator]) -> RewardEstimator:
     """Run estimators in order: each is updated, then annotates both batches for the next ones.
 
-    The reward is the last estimator's, after every earlier one has annotated the batch.
-    Metrics are prefixed with each estimator's name.
+    The reward is the last estimator's, after every earlier one has annotated the batch; the
+    potential, the last one's that has one. Metrics are prefixed with each estimator's name.
     """
     names = [n for n, _ in named]
     ests = [e for _, e in named]
@@ -190,13 +195,30 @@ def chain(*named: tuple[str, RewardEstimator]) -> RewardEstimator:
             batch = est.annotate(s, batch)
         return ests[-1].reward(states[-1], batch)
 
-    return RewardEstimator(init, update, reward, annotate)
+    last = max((i for i, e in enumerate(ests) if e.potential is not None), default=None)
+
+    def potential(states, batch):
+        for est, s in zip(ests[:last], states[:last]):
+            batch = est.annotate(s, batch)
+        return ests[last].potential(states[last], batch)
+
+    return RewardEstimator(init, update, reward, annotate, None if last is None else potential)
 
 
 def with_extras(batch: Transition, **extras) -> Transition:
     """`batch` with `extras` added to its extras dict (each [B, ...]; a name already there is replaced):
     how an estimator hands per-row values (a state logit, a potential) to those chained after it."""
     return batch._replace(extras={**batch.extras, **extras})
+
+
+def pair_weight(expert: Transition, policy: Transition):
+    """The weight [B] of an expert/policy row pair (the product of the rows' extras["weight"], 1 where a
+    side has none), or None where neither side is weighted: a penalty on their interpolates takes its
+    mean under it, so a zero-weight row (an absorbing self-loop of no termination) adds nothing."""
+    we, wp = expert.extras.get("weight"), policy.extras.get("weight")
+    if we is None and wp is None:
+        return None
+    return (1.0 if we is None else we) * (1.0 if wp is None else wp)
 
 
 def obs_action(batch: Transition) -> jax.Array:
@@ -207,10 +229,11 @@ def obs_action(batch: Transition) -> jax.Array:
 def gradient_penalty(inputs: Callable[[Transition], Any], logit_of_inputs: Callable[[Any, Any], jax.Array], coef,
                      centre: float = 0.0) -> Regulariser:
     """A regulariser: `losses.gradient_penalty` of logit_of_inputs(params, x) at expert/policy mixes of
-    x = inputs(batch), zero-centred (centre=0, the paper's) or one-centred (centre=1, WGAN-GP)."""
+    x = inputs(batch), zero-centred (centre=0, the paper's) or one-centred (centre=1, WGAN-GP), under
+    the rows' weights (`pair_weight`)."""
 
     def reg(params, expert, policy, key):
         return losses.gradient_penalty(lambda x: logit_of_inputs(params, x), inputs(expert), inputs(policy), key, coef,
-                                       centre)
+                                       centre, pair_weight(expert, policy))
 
     return reg

@@ -89,12 +89,14 @@ def reward_discriminator(*, gamma, gp_coef, shaping_coef, softplus: bool = True,
 
     def shaping(params, expert, policy, key):
         del params, key
-        penalty = lambda b: losses.shaping_penalty(b.extras[POTENTIAL], b.extras[TARGET_POTENTIAL], gamma, shaping_coef)
+        penalty = lambda b: losses.shaping_penalty(b.extras[POTENTIAL], b.extras[TARGET_POTENTIAL], gamma, shaping_coef,
+                                                   b.extras.get("weight"))
         return 0.5 * (penalty(expert) + penalty(policy))
 
     def activation(params, expert, policy, key):
         del params, key
-        return losses.activation_penalty(expert.extras[REWARD_PRE], policy.extras[REWARD_PRE], activation_coef)
+        return losses.activation_penalty(expert.extras[REWARD_PRE], policy.extras[REWARD_PRE], activation_coef,
+                                         expert.extras.get("weight"), policy.extras.get("weight"))
 
     def r_minus_h(params, x):
         obs, action = x

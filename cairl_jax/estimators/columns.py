@@ -45,4 +45,7 @@ def with_observation_columns(inner: RewardEstimator, columns: int | Sequence[int
     def annotate(state, batch):
         return batch._replace(extras=inner.annotate(state, cut(batch)).extras)
 
-    return RewardEstimator(init, update, reward, annotate)
+    def potential(state, batch):
+        return inner.potential(state, cut(batch))
+
+    return RewardEstimator(init, update, reward, annotate, None if inner.potential is None else potential)

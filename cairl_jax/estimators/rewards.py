@@ -23,6 +23,6 @@ def gail_reward(d):
 
 
 def fairl_reward(d):
-    """r = exp(d) (-d), clipped to [-FAIRL_CLIP, FAIRL_CLIP]."""
+    """FAIRL's reward of a critic's logits: r = exp(d) (-d), clipped to [-FAIRL_CLIP, FAIRL_CLIP]; [B] -> [B]."""
     d = jnp.minimum(d, jnp.log(FAIRL_CLIP) + 1.0)  # keeps exp(d) finite where the clip binds anyway
     return jnp.clip(jnp.exp(d) * (-d), -FAIRL_CLIP, FAIRL_CLIP)

@@ -18,8 +18,8 @@
 #                 [ALGOS="gail fairl airl cairl_softplus"] [SEEDS=5], one process per method (oracle: PPO on the
 #                 true reward), seeds 100-104; the policies come back in $OUT/p.tgz
 #   PART=candidates  the learner's open candidates on hopper at the full length, 5 seeds (100-104) each: CAIRL
-#                 with one log-std vector (--policy-std param), with the return-std reward scale
-#                 (--reward-norm return) and with the pooled observation normaliser
+#                 with one log-std vector (--policy-std param), with the discriminators replaying the last 10
+#                 rollouts (--disc-rollouts 10) and with the pooled observation normaliser
 #   PART=custom   RUNS="name|flags;name|flags;..." (each flags string is passed to experiments.run as is)
 # BUDGET (s, default 430) cuts each run's training (experiments.run --time-budget); ITERS (default 1500).
 # Usage on the device, after `source experiments/gpu/device_setup.sh`:
@@ -96,7 +96,7 @@ case "${PART:?set PART}" in
   candidates)  # the learner's open candidates at the default's full length, Table 4's seeds (100-104)
     C="--ppo-epochs 10 --ppo-minibatches 8 --disc-rollouts 3 --eval-every 100 --seeds 5 --seed 100"
     RUNS="hopper_cairl_paramstd|--env hopper --algo cairl_softplus $C --policy-std param;"
-    RUNS+="hopper_cairl_rewardnorm|--env hopper --algo cairl_softplus $C --reward-norm return;"
+    RUNS+="hopper_cairl_replay10|--env hopper --algo cairl_softplus $C --disc-rollouts 10;"
     RUNS+="hopper_cairl_pooled|--env hopper --algo cairl_softplus $C --obs-norm pooled"
     ;;
   custom) RUNS=${RUNS:?set RUNS} ;;
