@@ -49,7 +49,7 @@ def _resolve_methods(p, names) -> dict:
     return methods
 
 
-def parse(argv=None):
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m experiments.sweep", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default="multigoal", help=f"task; one of {', '.join(common.ENV_DEFAULTS)} (default multigoal)")
@@ -72,6 +72,11 @@ def parse(argv=None):
                    help="run over all local devices: 'seeds' splits the lanes (seeds x grid values) over them, "
                         "'envs' each lane's env batch (parameters replicated); the count must divide evenly. "
                         "Same results as one device up to reduction order (default none)")
+    return p
+
+
+def parse(argv=None):
+    p = build_parser()
     args = p.parse_args(argv)
     if args.env not in common.ENV_DEFAULTS:
         p.error(f"--env: unknown {args.env!r}; valid: {', '.join(common.ENV_DEFAULTS)}")

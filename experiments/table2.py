@@ -76,7 +76,7 @@ def seed_label(shares) -> str:
     return committed(shares) or "/".join(f"{g:.2f}" for g in shares)
 
 
-def parse(argv=None):
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m experiments.table2", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     flags.add(p, "seeds", 10, what="seeds per method, one vmapped program")
@@ -91,6 +91,11 @@ def parse(argv=None):
     flags.add(p, "num_envs", None, "the task's, 64")
     flags.add(p, "unroll_length", None, "the task's, 32; the paper's PPO: 1 x 2048")
     common.add_training_flags(p, transfer_params=False)
+    return p
+
+
+def parse(argv=None):
+    p = build_parser()
     args = p.parse_args(argv)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     unknown = [m for m in methods if m not in ROWS]

@@ -682,3 +682,20 @@ def test_a_command_stopped_by_a_signal_exits_130_or_143_without_a_traceback(caps
         assert f"{signal.Signals(signum).name}: stopped" in err and "Traceback" not in err
     release.set()
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+@pytest.mark.parametrize("command", ["run", "sweep", "table2", "table4", "transfer", "zeroshot", "evaluate",
+                                     "reoptimize", "demos", "expert"])
+def test_every_commands_help_documents_each_flag_and_its_default(command):
+    """--help of each command: every flag has a help text, and every flag that takes a value with a
+    default says what the default is (flags without one say what giving them adds)."""
+    import importlib
+
+    parser = importlib.import_module(f"experiments.{command}").build_parser()
+    text = parser.format_help()
+    for action in parser._actions:
+        assert action.help, action.option_strings
+        assert all(opt in text for opt in action.option_strings)
+        takes_value = action.option_strings and action.nargs != 0 and not action.required
+        if takes_value and action.default is not None and action.dest != "help":
+            assert "default" in action.help, (command, action.option_strings, action.help)
