@@ -55,7 +55,7 @@ import envs_mjx
 from experiments import common, flags, scoring
 from experiments.evaluate import expert_in
 from experiments.rundir import RunDirectory, RunInUse, lock_holder, partial_dir
-from experiments.spec import RunResult, RunSpec
+from experiments.spec import LEGACY_ARGS, RUN_ARGS, SAFE_OVERRIDES, STATE_ARGS, RunResult, RunSpec
 
 CHOICE_ENVS = tuple(common.ENV_DEFAULTS)
 
@@ -131,18 +131,6 @@ def _add_demo_flags(p) -> None:
     flags.add(p, "demo_action_bound", None, "0.97 on MuJoCo tasks, whose experts act at the tanh bounds; 1 on goal tasks")
 
 
-# Flags recorded in config.json["args"]; with --resume a given flag must equal its saved value.
-RUN_ARGS = ("env", "algo", "seeds", "seed", "iterations", "num_envs", "unroll_length", "alpha", "policy_lr",
-            "disc_lr", "gp_coef", "shaping_coef", "activation_coef", "demos", "demos_file",
-            "demo_actions", "keep_falls", "physics", "demo_action_bound",
-            "advantage_norm", "value_clip", "target_potential", "timeouts_as_terminals", "obs_norm", "bc_warm_start", "lr_decay", "env_param",
-            "reward_norm", "policy_std", "ppo_epochs", "ppo_minibatches", "disc_steps", "disc_minibatch", "disc_rollouts",
-            "theta", "k", "eval_episodes", "eval_every", "chunk", "checkpoint_every",
-            "no_plots", "video", "time_budget")
-# ... of which these may differ under --force: they change neither the state nor the iterations done so far.
-SAFE_OVERRIDES = ("iterations", "eval_episodes", "eval_every", "checkpoint_every", "no_plots", "video", "time_budget")
-
-
 def explicit_flags(argv) -> dict:
     """The flags actually present on the command line (dest -> value), without defaults; exits 2
     with argparse's message on an unknown or malformed flag."""
@@ -194,16 +182,6 @@ def _resume_args(parser, args, argv):
         if os.path.exists(os.path.join(parent, f".{base}.partial")):
             parser.error(f"--resume: {os.path.join(parent, f'.{base}.partial')} exists; resume that one instead")
     return args
-
-
-# Fields of the saved args that fix what a checkpoint holds; a checkpoint of another run is refused.
-STATE_ARGS = ("env", "algo", "seeds", "seed", "num_envs", "unroll_length", "demos", "demos_file", "chunk")
-# What a flag added after a run was made meant for that run (not today's default).
-LEGACY_ARGS = {"demo_action_bound": 1.0, "activation_coef": 0.0, "demo_actions": "sample", "keep_falls": True,
-               "physics": None, "advantage_norm": "batch", "value_clip": False, "target_potential": "update",
-               "timeouts_as_terminals": False, "obs_norm": "policy", "bc_warm_start": 0,
-               "lr_decay": "none", "reward_norm": "none", "policy_std": "state", "env_param": None, "theta": None, "k": None,
-               "ppo_epochs": 3, "ppo_minibatches": 5, "disc_steps": 15, "disc_minibatch": 512, "eval_every": 0}
 
 
 def _check_checkpoint_belongs(parser, ckpt_dir, saved):

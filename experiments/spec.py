@@ -22,60 +22,75 @@ from cairl_jax import load_policy, load_reward
 from experiments import common
 
 
+_NOT_LEGACY = object()
+
+
+def setting(default=None, *, recorded: bool = True, state: bool = False, safe: bool = False, legacy=_NOT_LEGACY):
+    """A RunSpec field and what a resume does with it. recorded: saved in config.json["args"], and a
+    flag given with --resume must equal it; state: it fixes what a checkpoint holds (a checkpoint of
+    another value is refused); safe: --force may change it on resume (it changes neither the state nor
+    the iterations done); legacy: what a run made before the flag existed meant (else today's default)."""
+    meta = {"recorded": recorded, "state": state, "safe": safe}
+    if legacy is not _NOT_LEGACY:
+        meta["legacy"] = legacy
+    return dataclasses.field(default=default, metadata=meta)
+
+
 @dataclasses.dataclass(frozen=True)
 class RunSpec:
     """Every setting of `python -m experiments.run`, one field per flag (`--num-envs` is `num_envs`).
 
     None: the command's default (see `python -m experiments.run --help`). `env_param` is a tuple of
-    "KEY=VALUE" strings, the repeated `--env-param` flag."""
-    env: str | None = None
-    algo: str | None = None
-    seeds: int | None = None
-    seed: int | None = None
-    iterations: int | None = None
-    num_envs: int | None = None
-    unroll_length: int | None = None
-    alpha: float | None = None
-    policy_lr: float | None = None
-    disc_lr: float | None = None
-    gp_coef: float | None = None
-    shaping_coef: float | None = None
-    activation_coef: float | None = None
-    demos: int | None = None
-    demos_file: str | None = None
-    demo_actions: str | None = None
-    keep_falls: bool = False
-    physics: str | None = None
-    demo_action_bound: float | None = None
-    theta: float | None = None
-    k: float | None = None
-    advantage_norm: str | None = None
-    value_clip: bool = False
-    target_potential: str | None = None
-    timeouts_as_terminals: bool = False
-    obs_norm: str | None = None
-    bc_warm_start: int | None = None
-    lr_decay: str | None = None
-    reward_norm: str | None = None
-    policy_std: str | None = None
-    ppo_epochs: int | None = None
-    ppo_minibatches: int | None = None
-    disc_steps: int | None = None
-    disc_minibatch: int | None = None
-    disc_rollouts: int | None = None
-    env_param: tuple | None = None
-    eval_episodes: int | None = None
-    eval_every: int | None = None
-    video: bool = False
-    time_budget: float | None = None
-    chunk: int | None = None
-    out: str | None = None
-    name: str | None = None
-    overwrite: bool = False
-    no_plots: bool = False
-    checkpoint_every: int | None = None
-    resume: str | None = None
-    force: bool = False
+    "KEY=VALUE" strings, the repeated `--env-param` flag. Each field's `setting` says how a resume
+    treats it (RUN_ARGS, STATE_ARGS, SAFE_OVERRIDES, LEGACY_ARGS below)."""
+    env: str | None = setting(state=True)
+    algo: str | None = setting(state=True)
+    seeds: int | None = setting(state=True)
+    seed: int | None = setting(state=True)
+    iterations: int | None = setting(safe=True)
+    num_envs: int | None = setting(state=True)
+    unroll_length: int | None = setting(state=True)
+    alpha: float | None = setting()
+    policy_lr: float | None = setting()
+    disc_lr: float | None = setting()
+    gp_coef: float | None = setting()
+    shaping_coef: float | None = setting()
+    activation_coef: float | None = setting(legacy=0.0)
+    demos: int | None = setting(state=True)
+    demos_file: str | None = setting(state=True)
+    demo_actions: str | None = setting(legacy='sample')
+    keep_falls: bool = setting(False, legacy=True)
+    physics: str | None = setting(legacy=None)
+    demo_action_bound: float | None = setting(legacy=1.0)
+    theta: float | None = setting(legacy=None)
+    k: float | None = setting(legacy=None)
+    advantage_norm: str | None = setting(legacy='batch')
+    value_clip: bool = setting(False, legacy=False)
+    target_potential: str | None = setting(legacy='update')
+    timeouts_as_terminals: bool = setting(False, legacy=False)
+    obs_norm: str | None = setting(legacy='policy')
+    bc_warm_start: int | None = setting(legacy=0)
+    lr_decay: str | None = setting(legacy='none')
+    reward_norm: str | None = setting(legacy='none')
+    policy_std: str | None = setting(legacy='state')
+    ppo_epochs: int | None = setting(legacy=3)
+    ppo_minibatches: int | None = setting(legacy=5)
+    disc_steps: int | None = setting(legacy=15)
+    disc_minibatch: int | None = setting(legacy=512)
+    disc_rollouts: int | None = setting()
+    env_param: tuple | None = setting(legacy=None)
+    eval_episodes: int | None = setting(safe=True)
+    eval_every: int | None = setting(safe=True, legacy=0)
+    video: bool = setting(False, safe=True)
+    time_budget: float | None = setting(safe=True)
+    chunk: int | None = setting(state=True)
+    out: str | None = setting(recorded=False)
+    name: str | None = setting(recorded=False)
+    overwrite: bool = setting(False, recorded=False)
+    no_plots: bool = setting(False, safe=True)
+    checkpoint_every: int | None = setting(safe=True)
+    resume: str | None = setting(recorded=False)
+    force: bool = setting(False, recorded=False)
 
     def argv(self) -> list:
         """The `experiments.run` command line of this spec: a flag for each field that is set."""
@@ -93,6 +108,14 @@ class RunSpec:
             else:
                 out += [flag, repr(value) if isinstance(value, float) else str(value)]
         return out
+
+
+_FIELDS = dataclasses.fields(RunSpec)
+# What `experiments.run --resume` reads from the fields' `setting`s.
+RUN_ARGS = tuple(f.name for f in _FIELDS if f.metadata["recorded"])
+STATE_ARGS = tuple(f.name for f in _FIELDS if f.metadata["state"])
+SAFE_OVERRIDES = tuple(f.name for f in _FIELDS if f.metadata["safe"])
+LEGACY_ARGS = {f.name: f.metadata["legacy"] for f in _FIELDS if "legacy" in f.metadata}
 
 
 class RunResult(NamedTuple):
