@@ -106,6 +106,9 @@ class Config:
     # ("return", OpenAI baselines' VecNormalize on MuJoCo): the value targets stay near unit size
     # while a learned reward's level drifts.
     reward_norm: str = "none"
+    # PPO's update stops early (the rest of its minibatch steps skipped) once a minibatch's approximate
+    # KL(pi_old || pi) passes 1.5 x this (Spinning Up's PPO, SB3's target_kl); 0: every step is taken.
+    ppo_target_kl: float = 0.0
 
     @property
     def batch_size(self) -> int:
@@ -137,6 +140,8 @@ class Config:
                 raise ValueError(f"config field {name!r} must be in [0, 1), got {getattr(self, name)}")
         if not self.value_gp_coef >= 0.0:
             raise ValueError(f"config field 'value_gp_coef' must be >= 0, got {self.value_gp_coef}")
+        if not self.ppo_target_kl >= 0.0:
+            raise ValueError(f"config field 'ppo_target_kl' must be >= 0 (0: off), got {self.ppo_target_kl}")
         if not 0.0 < self.clip_eps < 1.0:
             raise ValueError(f"config field 'clip_eps' must be in (0, 1), got {self.clip_eps}")
         for name, valid in (("advantage_norm", ADVANTAGE_NORMS), ("target_potential", TARGET_POTENTIALS),

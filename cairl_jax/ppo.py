@@ -80,25 +80,32 @@ def minibatch_size(n: int, num_minibatches: int) -> int:
 
 
 def minibatch_epochs(loss_fn, opt: optax.GradientTransformation, params, opt_state, rows, key,
-                     num_epochs: int, num_minibatches: int):
+                     num_epochs: int, num_minibatches: int, stop=None):
     """`num_epochs` passes over a random permutation of `rows` (pytree of [N]) in `num_minibatches`
     equal minibatches of `minibatch_size` rows (the remainder of N is dropped that epoch).
+    stop(metrics) -> bool [], or None: once true for a minibatch (its metrics at the parameters
+    before its step, e.g. PPO's approximate KL past a bound), that step and all later ones of the
+    update are skipped (computed and dropped: the scan's length is static).
     Returns (params, opt_state, metrics): the loss's metrics averaged over the steps, and
-    `grad_steps`, the number of optimiser steps taken (num_epochs * num_minibatches)."""
+    `grad_steps`, the number of optimiser steps applied (num_epochs * num_minibatches without `stop`)."""
     n = jax.tree_util.tree_leaves(rows)[0].shape[0]
     mb = minibatch_size(n, num_minibatches)
 
     def sgd_step(carry, mb_rows):
-        p, s = carry
+        p, s, stopped = carry
         grads, metrics = jax.grad(loss_fn, has_aux=True)(p, mb_rows)
-        updates, s = opt.update(grads, s, p)
-        return (optax.apply_updates(p, updates), s), metrics
+        updates, new_s = opt.update(grads, s, p)
+        new_p = optax.apply_updates(p, updates)
+        if stop is not None:
+            stopped = jnp.logical_or(stopped, stop(metrics))
+            new_p, new_s = jax.tree_util.tree_map(lambda new, old: jnp.where(stopped, old, new), (new_p, new_s), (p, s))
+        return (new_p, new_s, stopped), (metrics, 1.0 - stopped.astype(jnp.float32))
 
     def epoch(carry, k):
         perm = jax.random.permutation(k, n)[: mb * num_minibatches]
         shuffled = jax.tree_util.tree_map(lambda x: x[perm].reshape((num_minibatches, mb) + x.shape[1:]), rows)
         return jax.lax.scan(sgd_step, carry, shuffled)
 
-    (params, opt_state), metrics = jax.lax.scan(epoch, (params, opt_state), jax.random.split(key, num_epochs))
-    steps = jax.tree_util.tree_leaves(metrics)[0].size  # one stacked row per step the scans ran
-    return params, opt_state, {**jax.tree_util.tree_map(jnp.mean, metrics), "grad_steps": jnp.float32(steps)}
+    (params, opt_state, _), (metrics, applied) = jax.lax.scan(
+        epoch, (params, opt_state, jnp.zeros((), bool)), jax.random.split(key, num_epochs))
+    return params, opt_state, {**jax.tree_util.tree_map(jnp.mean, metrics), "grad_steps": jnp.sum(applied)}

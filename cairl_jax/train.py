@@ -264,9 +264,11 @@ def make_ppo_update(config: Config, policy: Policy, value_net: MLP, regulariser:
     """The policy stage: PPO on the learned reward plus the method's per-step regulariser (Eq. 15-19),
     update_policy(state, hp, acted, learned [T*B], k_upd) -> (params, opt_state, return_stats, metrics).
     With config.reward_norm "return" the policy's reward (regulariser included) and the advantage's
-    alpha shift are divided by the discounted return's std (`normalization.scale_by_return_std`)."""
+    alpha shift are divided by the discounted return's std (`normalization.scale_by_return_std`); with
+    config.ppo_target_kl the update stops early at 1.5 x that approximate KL (`ppo.minibatch_epochs`)."""
     value_clip_eps = config.clip_eps if config.value_clip else None
     per_minibatch = config.advantage_norm == "minibatch"
+    stop_at_kl = None if config.ppo_target_kl == 0 else (lambda m: m["approx_kl"] > 1.5 * config.ppo_target_kl)
 
     def ppo_update(state: TrainState, hp: HParams, acted: Acted, learned, k_upd):
         params, opt = state.params, ppo.optimizer(hp.policy_lr, config.max_grad_norm)
@@ -295,7 +297,7 @@ def make_ppo_update(config: Config, policy: Policy, value_net: MLP, regulariser:
                                 config.value_gp_coef, value_clip_eps)
 
         params, opt_state, upd_metrics = ppo.minibatch_epochs(
-            loss, opt, params, state.opt_state, rows, k_upd, config.ppo_epochs, config.ppo_minibatches)
+            loss, opt, params, state.opt_state, rows, k_upd, config.ppo_epochs, config.ppo_minibatches, stop_at_kl)
         return params, opt_state, return_stats, {"learned_reward": jnp.mean(learned), "policy_reward": jnp.mean(rewards),
                                                  **{f"ppo/{k}": v for k, v in upd_metrics.items()}}
 

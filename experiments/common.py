@@ -206,7 +206,7 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
     """The task parameters and the PPO / CAIRL-target choices of `Config` shared by run, sweep and
     table2: --theta and --k (unless not `transfer_params`), --env-param, --advantage-norm,
     --value-clip, --target-potential, --timeouts-as-terminals, --obs-norm, --bc-warm-start, --lr-decay,
-    --reward-norm, --policy-std, and the
+    --reward-norm, --policy-std, --ppo-target-kl, and the
     update's shape (UPDATE_SHAPE: --ppo-epochs, --ppo-minibatches, --disc-steps, --disc-minibatch,
     --disc-rollouts; default None, the task's: `ppo_config_fields`)."""
     if transfer_params:
@@ -246,6 +246,10 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
     parser.add_argument("--policy-std", default="state", choices=POLICY_STDS,
                         help="the policy's std: a network of the state ('state', default: App. D.2's std network) "
                              "or one learned vector for every state ('param', OpenAI baselines' PPO2 policies)")
+    parser.add_argument("--ppo-target-kl", type=flags.nonnegative_float, default=0.0, metavar="KL",
+                        help="stop each PPO update early, skipping its later minibatch steps, once a minibatch's "
+                             "approximate KL to the rollout's policy passes 1.5 x KL (Spinning Up's PPO, SB3's "
+                             "target_kl); default 0: every step is taken")
     for field in UPDATE_SHAPE:
         flags.add(parser, field, None, "per task, " + task_default_text(field))
     parser.add_argument("--env-param", action="append", default=None, metavar="NAME=VALUE",
@@ -278,7 +282,7 @@ def ppo_config_fields(args, env: str) -> dict:
     return {**shape, "advantage_norm": args.advantage_norm, "value_clip": bool(args.value_clip),
             "target_potential": args.target_potential, "timeouts_as_terminals": bool(args.timeouts_as_terminals),
             "obs_norm": args.obs_norm, "bc_warm_start": args.bc_warm_start, "lr_decay": args.lr_decay,
-            "reward_norm": args.reward_norm, "policy_std": args.policy_std}
+            "reward_norm": args.reward_norm, "policy_std": args.policy_std, "ppo_target_kl": args.ppo_target_kl}
 
 
 def task_default_text(field: str) -> str:

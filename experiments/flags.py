@@ -27,6 +27,14 @@ def finite_float(text: str) -> float:
     return value
 
 
+def nonnegative_float(text: str) -> float:
+    """argparse `type=` for float flags that may be 0 but not below: a finite number >= 0."""
+    value = finite_float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
 def nonnegative_int(text: str) -> int:
     """argparse `type=` for count flags that may be 0."""
     try:

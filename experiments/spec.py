@@ -73,6 +73,7 @@ class RunSpec:
     lr_decay: str | None = setting(legacy='none')
     reward_norm: str | None = setting(legacy='none')
     policy_std: str | None = setting(legacy='state')
+    ppo_target_kl: float | None = setting(legacy=0.0)
     ppo_epochs: int | None = setting(legacy=3)
     ppo_minibatches: int | None = setting(legacy=5)
     disc_steps: int | None = setting(legacy=15)

@@ -491,6 +491,10 @@ def test_env_param_and_ppo_flags_reach_the_config_or_exit_2_naming_the_item(caps
     assert (config.reward_norm, config.policy_std) == ("none", "state")
     parsed = run.parse(["--env", "hopper", "--reward-norm", "return", "--policy-std", "param"])[1]
     assert (parsed.reward_norm, parsed.policy_std) == ("return", "param")
+    assert config.ppo_target_kl == 0.0 and run.parse(["--env", "hopper", "--ppo-target-kl", "0.02"])[1].ppo_target_kl == 0.02
+    with pytest.raises(SystemExit) as e:
+        run.parse(["--env", "hopper", "--ppo-target-kl", "-0.01"])
+    assert e.value.code == 2 and "--ppo-target-kl: must be >= 0" in capsys.readouterr().err
     assert config.bc_warm_start == 0 and run.parse(["--env", "multigoal", "--bc-warm-start", "50"])[1].bc_warm_start == 50
     from experiments import common
     changed = run.parse(["--env", "multigoal", "--obs-norm", "pooled", "--value-clip", "--advantage-norm", "batch"])[0]

@@ -322,3 +322,39 @@ def test_reward_norm_and_param_std_reach_the_train_step(tiny_config, expert):
                                rtol=1e-4)
     assert start.params["policy"]["std"]["raw"].shape == (tiny_config.num_modes * env.action_size,)
     assert float(jnp.max(jnp.abs(plain.params["policy"]["std"]["raw"] - start.params["policy"]["std"]["raw"]))) > 0
+
+
+def test_minibatch_epochs_stops_once_its_bound_is_passed_and_counts_the_steps_it_applied():
+    """SGD (lr 0.1) on (w - 10)^2 from w = 0: w goes 0, 2, 3.6, ...; stopping once the metric w
+    (taken before each step) passes 2.5 applies two steps and skips every later one, in every epoch."""
+    import optax
+
+    from cairl_jax import ppo
+
+    def loss(w, rows):
+        return (w - 10.0) ** 2 + 0.0 * jnp.sum(rows), {"approx_kl": w}
+
+    rows, opt, w0 = jnp.zeros(8), optax.sgd(0.1), jnp.float32(0.0)
+    run = lambda stop: ppo.minibatch_epochs(loss, opt, w0, opt.init(w0), rows, jax.random.PRNGKey(0), 3, 4, stop)
+    w, _, metrics = run(lambda m: m["approx_kl"] > 2.5)
+    assert float(w) == pytest.approx(3.6, rel=1e-6) and float(metrics["grad_steps"]) == 2.0
+    w_all, _, metrics_all = run(None)
+    assert float(metrics_all["grad_steps"]) == 12.0 and float(w_all) == pytest.approx(10 - 10 * 0.8 ** 12, rel=1e-5)
+
+
+def test_the_ppo_target_kl_reaches_the_step(tiny_config, expert):
+    """With a tiny target KL the update takes its first step (the KL to the rollout's policy is 0
+    there) and skips the rest; at 0 (off) it takes all epochs x minibatches; a negative one is refused."""
+    import dataclasses
+
+    hp = HParams().as_arrays()
+    env = envs_mjx.make("multigoal")
+    state = make_trainer(tiny_config, env, CAIRL).init(jax.random.PRNGKey(0), hp, expert)
+    steps = {}
+    for target in (0.0, 1e-9):
+        config = dataclasses.replace(tiny_config, ppo_target_kl=target, ppo_epochs=2, ppo_minibatches=2)
+        _, metrics = jax.jit(make_trainer(config, env, CAIRL).step)(state, hp, expert)
+        steps[target] = float(metrics["ppo/grad_steps"])
+    assert steps == {0.0: 4.0, 1e-9: 1.0}
+    with pytest.raises(ValueError, match="ppo_target_kl"):
+        make_trainer(Config(ppo_target_kl=-0.1), env, CAIRL)
