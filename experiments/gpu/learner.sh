@@ -19,7 +19,8 @@
 #                 true reward), seeds 100-104; the policies come back in $OUT/p.tgz
 #   PART=candidates  the learner's open candidates on hopper at the full length, 5 seeds (100-104) each: CAIRL
 #                 with one log-std vector (--policy-std param), with the discriminators replaying the last 10
-#                 rollouts (--disc-rollouts 10) and with the pooled observation normaliser
+#                 rollouts (--disc-rollouts 10), with the pooled observation normaliser and with PPO's
+#                 updates stopped at a target KL of 0.02 (--ppo-target-kl 0.02)
 #   PART=custom   RUNS="name|flags;name|flags;..." (each flags string is passed to experiments.run as is)
 # BUDGET (s, default 430) cuts each run's training (experiments.run --time-budget); ITERS (default 1500).
 # Usage on the device, after `source experiments/gpu/device_setup.sh`:
@@ -97,7 +98,8 @@ case "${PART:?set PART}" in
     C="--ppo-epochs 10 --ppo-minibatches 8 --disc-rollouts 3 --eval-every 100 --seeds 5 --seed 100"
     RUNS="hopper_cairl_paramstd|--env hopper --algo cairl_softplus $C --policy-std param;"
     RUNS+="hopper_cairl_replay10|--env hopper --algo cairl_softplus $C --disc-rollouts 10;"
-    RUNS+="hopper_cairl_pooled|--env hopper --algo cairl_softplus $C --obs-norm pooled"
+    RUNS+="hopper_cairl_pooled|--env hopper --algo cairl_softplus $C --obs-norm pooled;"
+    RUNS+="hopper_cairl_targetkl0.02|--env hopper --algo cairl_softplus $C --ppo-target-kl 0.02"
     ;;
   custom) RUNS=${RUNS:?set RUNS} ;;
   *) echo "unknown PART=$PART"; exit 2 ;;
