@@ -576,10 +576,14 @@ def interruptibly(fn, *args, cancelled=None, status: str | None = None, stream=N
 
 
 def exit_status(code: int) -> int:
-    """A command's exit status, for `sys.exit(exit_status(main()))`. Where an interrupted worker of
-    `interruptibly` is still compiling or running, the process leaves with `os._exit` (output flushed):
-    finalising the interpreter under a running XLA compilation aborts it (exit 134, not `code`)."""
-    if any(t.name == WORKER_THREAD and t.is_alive() for t in threading.enumerate()):
+    """A command's exit status, for `sys.exit(exit_status(main()))`. A command stopped by a signal
+    (130, 143), or one whose interrupted `interruptibly` worker still runs, leaves with `os._exit`
+    (output flushed, further signals ignored): finalising the interpreter while XLA still compiles or
+    runs aborts it (exit 134, not `code`), and a second Ctrl-C in JAX's exit handlers prints a traceback."""
+    interrupted = code in (128 + signal.SIGINT, 128 + signal.SIGTERM)
+    if interrupted or any(t.name == WORKER_THREAD and t.is_alive() for t in threading.enumerate()):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)
@@ -589,8 +593,9 @@ def exit_status(code: int) -> int:
 def command_status(main, argv=None) -> int:
     """main(argv)'s exit status, for a command's `sys.exit(command_status(main))`: a SIGINT or SIGTERM
     stops it at once with 130 or 143 and one line saying so, no traceback, whether it comes while
-    making demos, compiling, training or evaluating, once or twice (for commands that keep no
-    checkpoint; `experiments.run` and `expert` stop theirs through `rundir.RunDirectory`)."""
+    making demos, compiling, training or evaluating, once or twice. `experiments.run` and `expert`
+    train inside `rundir.RunDirectory`, whose own handlers stop after a chunk with a checkpoint; this
+    one covers what comes before it (the set-up's checks compile too) and after."""
     received = []
 
     def on_signal(signum, frame):

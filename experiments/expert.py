@@ -307,4 +307,4 @@ def _save_expert(args, argv, config, env, states, result, done) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(common.exit_status(main()))
+    sys.exit(common.command_status(main))

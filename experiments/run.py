@@ -872,4 +872,4 @@ def _write_report(path, args, result):
 
 
 if __name__ == "__main__":
-    sys.exit(common.exit_status(main()))
+    sys.exit(common.command_status(main))

@@ -703,3 +703,37 @@ def test_every_commands_help_documents_each_flag_and_its_default(command):
         takes_value = action.option_strings and action.nargs != 0 and not action.required
         if takes_value and action.default is not None and action.dest != "help":
             assert "default" in action.help, (command, action.option_strings, action.help)
+
+
+def test_a_real_ctrl_c_while_a_sweep_compiles_or_trains_exits_130_not_an_abort(tmp_path):
+    """`python -m experiments.sweep` sent SIGINT once its train step compiles or trains: exit 130 and
+    one line, not XLA's abort (134) as the interpreter finalises under the work still running."""
+    import signal
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    argv = [sys.executable, "-m", "experiments.sweep", "--env", "multigoal", "--iterations", "100000",
+            "--num-envs", "8", "--unroll-length", "8", "--seeds", "1"]
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(argv, cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    err = []
+    reader = threading.Thread(target=lambda: err.extend(iter(lambda: proc.stderr.read(1), "")), daemon=True)
+    reader.start()
+    try:
+        deadline = time.time() + 180
+        while not any(s in "".join(err) for s in ("compiling the train step", "/100000 it")):
+            assert proc.poll() is None and time.time() < deadline, "".join(err)
+            time.sleep(0.2)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    reader.join(5)
+    text = "".join(err)
+    assert proc.returncode == 130, text
+    assert "SIGINT: stopped" in text and "Traceback" not in text and "terminate called" not in text
