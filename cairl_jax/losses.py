@@ -132,13 +132,21 @@ def gae(rewards, values, next_values, terminated, truncated, gamma, lam):
     return advantages, advantages + values
 
 
+MAX_LOG_RATIO = 20.0  # e^20 = 4.9e8: far outside any clip range, far from float32's overflow at e^88
+
+
 def ppo_clip_objective(log_prob, old_log_prob, advantages, clip_eps):
     """Clipped surrogate (Eq. 15), to be maximised; all [B] -> []:
 
         E[min(rho A, clip(rho, 1 - eps, 1 + eps) A)],  rho = pi / pi_old.
+
+    log rho is bounded to [-MAX_LOG_RATIO, MAX_LOG_RATIO] before the exp: a near-deterministic policy
+    (std e^-5) can move a row's log-density by more than 88 in one step, where exp overflows to inf
+    and min(rho A, ...) with A < 0 gives an inf gradient that the global-norm clip turns into NaN
+    parameters. Beyond the bound a row adds no gradient (it is far outside the clip range anyway).
     """
     chex.assert_equal_shape([log_prob, old_log_prob, advantages])
-    ratio = jnp.exp(log_prob - old_log_prob)
+    ratio = jnp.exp(jnp.clip(log_prob - old_log_prob, -MAX_LOG_RATIO, MAX_LOG_RATIO))
     return jnp.mean(jnp.minimum(ratio * advantages, jnp.clip(ratio, 1 - clip_eps, 1 + clip_eps) * advantages))
 
 

@@ -350,3 +350,15 @@ def test_value_loss_plain_and_ppo2_clipped():
     # the clipped term never lowers the loss, and it stops the gradient of a row that moved too far
     grad = jax.grad(lambda x: ppo.value_loss(x, t, old, 0.2))(v)
     assert float(grad[0]) == 0.0 and float(grad[1]) == pytest.approx(2 * 1.0 / 4)
+
+
+def test_ppo_clip_objective_stays_finite_where_the_ratio_would_overflow():
+    """A row whose log-density rose by 200 (exp overflows float32 past 88) with A < 0: the value and the
+    gradient stay finite, and that row adds no gradient; the other rows' gradients are as without it."""
+    old = jnp.asarray([0.0, 0.0, 0.0])
+    new = jnp.asarray([200.0, 0.05, -0.05])
+    adv = jnp.asarray([-1.0, 2.0, -3.0])
+    value, grad = jax.value_and_grad(lambda lp: losses.ppo_clip_objective(lp, old, adv, 0.2))(new)
+    assert bool(jnp.isfinite(value)) and bool(jnp.all(jnp.isfinite(grad)))
+    assert float(value) == pytest.approx((-np.exp(20.0) + 2 * np.exp(0.05) - 3 * np.exp(-0.05)) / 3, rel=1e-5)
+    np.testing.assert_allclose(grad, [0.0, 2 * np.exp(0.05) / 3, -3 * np.exp(-0.05) / 3], rtol=1e-5)
