@@ -40,7 +40,8 @@ class Trainer(NamedTuple):
     """init(key, hparams, expert) -> TrainState (after config.bc_warm_start iterations of BC, if any)
     step(state, hparams, expert) -> (state, metrics)
     run(state, hparams, expert, num_iterations) -> (state, metrics with a leading [num_iterations])
-    evaluate(state, key, num_episodes) -> dict of [E] arrays
+    evaluate(state, key, num_episodes, actions="sample") -> dict of [E] arrays (`rollout.evaluate`:
+        the policy's actions sampled, or its deterministic mean action with actions="mean")
     """
 
     init: Callable
@@ -183,9 +184,9 @@ def make_trainer(config: Config, env, method: Method) -> Trainer:
     def run(state, hp, expert, num_iterations: int):
         return jax.lax.scan(lambda s, _: step(s, hp, expert), state, None, length=num_iterations)
 
-    def evaluate(state: TrainState, key, num_episodes: int):
+    def evaluate(state: TrainState, key, num_episodes: int, actions: str = "sample"):
         return rollout.evaluate(env, policy, state.params["policy"], state.obs_stats, key, num_episodes,
-                                env.episode_length, task_param=_env_param(config, state.task_param))
+                                env.episode_length, actions, task_param=_env_param(config, state.task_param))
 
     return Trainer(init, step, run, evaluate, policy, stages)
 

@@ -671,16 +671,25 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
     return trainer, states, time.perf_counter() - t0
 
 
-def seed_evaluator(trainer):
+def eval_actions(env_name: str) -> str:
+    """How a task's runs are scored: the final policy's deterministic mean action on the MuJoCo tasks
+    (the paper's scoring, and how the experts' reference returns are measured), sampled actions on the
+    goal tasks, whose figures read which goals the stochastic policy reaches."""
+    return "sample" if env_name in GOAL_TASKS + ("multigoal_ant",) else "mean"
+
+
+def seed_evaluator(trainer, actions: str = "sample"):
     """evaluate(states, key, episodes) -> evaluation episodes for each seed of `states` (leading [S]
-    axis): dict of numpy arrays with a leading [S] axis. Compiled once per episode count."""
-    run = jax.jit(jax.vmap(trainer.evaluate, in_axes=(0, None, None)), static_argnums=2)
+    axis), `actions` "sample" or "mean": dict of numpy arrays with a leading [S] axis. Compiled once
+    per episode count."""
+    run = jax.jit(jax.vmap(lambda state, key, episodes: trainer.evaluate(state, key, episodes, actions),
+                           in_axes=(0, None, None)), static_argnums=2)
     return lambda states, key, episodes: jax.device_get(run(states, key, episodes))
 
 
-def evaluate_seeds(trainer, states, key, episodes: int):
+def evaluate_seeds(trainer, states, key, episodes: int, actions: str = "sample"):
     """Evaluation episodes for each seed: dict of numpy arrays with a leading [S] axis."""
-    return seed_evaluator(trainer)(states, key, episodes)
+    return seed_evaluator(trainer, actions)(states, key, episodes)
 
 
 NEAR_GOAL_RADII = 5.0  # "near a goal": within this many goal radii (5 m on multigoal_ant)

@@ -12,7 +12,8 @@ tasks or policy.png (frame strip of the final policy; policy.gif with --video) f
 The directory appears only when the run has finished; until then it is runs/.<name>.partial,
 locked by the process training in it. A name in use is refused (exit 2): an interrupted run's
 .partial folder is resumed or replaced with --overwrite, never deleted by a new run, and one that
-a live run holds is refused even then. --eval-every N adds mean-action evaluations during training.
+a live run holds is refused even then. --eval-every N adds evaluations during training (mean actions on the
+MuJoCo tasks, as the final one).
 
 Checkpoints (the whole vmapped training state, last 3 kept) go to <run dir>/checkpoints/ at
 iteration 0 and every --checkpoint-every chunks. Ctrl-C or SIGTERM stops after the current chunk,
@@ -96,7 +97,8 @@ def build_parser() -> argparse.ArgumentParser:
     common.add_training_flags(p)
     flags.add(p, "eval_episodes", None, "500 goal tasks, 20 MuJoCo tasks")
     p.add_argument("--eval-every", type=int, default=0, metavar="N",
-                   help="also evaluate the mean-action policy (--eval-episodes episodes a seed) at the first chunk "
+                   help="also evaluate the policy (its mean action on the MuJoCo tasks, sampled actions on the goal "
+                        "tasks, as the final evaluation; --eval-episodes episodes a seed) at the first chunk "
                         "boundary past every N iterations, into evals.jsonl; eval.json's last_quarter then says how "
                         "low it went in the last quarter of training (default 0: only the final evaluation)")
     p.add_argument("--video", action="store_true",
@@ -487,7 +489,7 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
         expert, demos = common.interruptibly(_make_expert, args, cancelled=rd.cancelled)
     # built once: the training, the evaluations during it and the final one share them
     functions = common.make_seed_functions(config, args.seeds, args.seed)
-    trainer, evaluate = functions[0], common.seed_evaluator(functions[0])
+    trainer, evaluate = functions[0], common.seed_evaluator(functions[0], common.eval_actions(args.env))
     states, wall = _train(args, config, hparams, expert, rd, {"run_config": run_config}, states, start, functions,
                           evaluate)
     code = rd.stopped_early()
@@ -505,6 +507,7 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
         result = _mujoco_results(ev, demos, wall, args.seeds, args, near)
         result["last_quarter"] = scoring.last_quarter(history, rd.done, result["expert"]["reference_return"],
                                                       _read_jsonl(rd.path(EVALS)))
+    result["eval_actions"] = common.eval_actions(args.env)  # of every evaluation in eval.json and evals.jsonl
     result["iterations_done"] = rd.done
     result["env_params"] = dict(config.env_params)  # the physics preset, where the task has one
     result["env_steps"] = rd.done * config.batch_size * args.seeds
@@ -529,9 +532,9 @@ EVALS = "evals.jsonl"
 
 
 def _evaluate_during_training(args, evaluate, path, cancelled=None):
-    """rd.after_chunk's on_finite: every args.eval_every iterations, the mean-action return of each
-    seed into `path` (one JSON row per seed), and a line saying it; `cancelled` as for
-    `common.interruptibly`."""
+    """rd.after_chunk's on_finite: every args.eval_every iterations, the return of each seed (with the
+    task's `common.eval_actions`) into `path` (one JSON row per seed), and a line saying it; `cancelled`
+    as for `common.interruptibly`."""
     def on_finite(done, states, metrics):
         first = done - next(iter(metrics.values())).shape[1]
         if not args.eval_every or done // args.eval_every == first // args.eval_every:
@@ -543,8 +546,9 @@ def _evaluate_during_training(args, evaluate, path, cancelled=None):
         with open(path, "a") as f:
             for s, (r, length) in enumerate(zip(returns, ev["length"].mean(axis=1))):
                 f.write(json.dumps({"iteration": done, "seed": s, "return_mean": common.finite_or_none(r),
-                                    "length_mean": common.finite_or_none(length)}) + "\n")
-        print(f"\n  evaluation at iteration {done}: mean-action return by seed "
+                                    "length_mean": common.finite_or_none(length),
+                                    "actions": common.eval_actions(args.env)}) + "\n")
+        print(f"\n  evaluation at iteration {done}: {common.eval_actions(args.env)}-action return by seed "
               f"{', '.join(f'{r:.1f}' for r in returns)}", file=sys.stderr)
 
     return on_finite

@@ -219,7 +219,8 @@ def main(argv=None) -> int:
         trainer = functions[0]
         _, states, wall = common.train_seeds(config, hp, expert, lanes, chunk=args.chunk,
                                              label=f"{args.env}/{algo} {lanes} lanes", functions=functions)
-        ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000), args.eval_episodes)
+        ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000), args.eval_episodes,
+                                   common.eval_actions(args.env))
         rows = []
         for i, v in enumerate(args.values):
             sl = slice(i * args.seeds, (i + 1) * args.seeds)

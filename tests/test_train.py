@@ -358,3 +358,27 @@ def test_the_ppo_target_kl_reaches_the_step(tiny_config, expert):
     assert steps == {0.0: 4.0, 1e-9: 1.0}
     with pytest.raises(ValueError, match="ppo_target_kl"):
         make_trainer(Config(ppo_target_kl=-0.1), env, CAIRL)
+
+
+def test_runs_score_the_mean_action_on_mujoco_tasks_and_sample_on_goal_tasks(tiny_config, expert):
+    """`common.eval_actions` is what run and sweep evaluate with: the mean action on the MuJoCo tasks
+    (the paper's score, as the experts' reference returns), sampled actions on the goal tasks; the
+    seeds' evaluator with "mean" gives exactly `rollout.evaluate` of the policy's mode, which differs
+    from sampling."""
+    from cairl_jax import rollout
+    from experiments import common
+
+    assert [common.eval_actions(e) for e in ("hopper", "walker2d", "slope_hopper", "crippled_ant", "humanoid")] == \
+        ["mean"] * 5
+    assert [common.eval_actions(e) for e in ("multigoal", "multigoal_asym", "multigoal_ant")] == ["sample"] * 3
+    env = envs_mjx.make("multigoal")
+    trainer = make_trainer(tiny_config, env, CAIRL)
+    state = trainer.init(jax.random.PRNGKey(0), HParams().as_arrays(), expert)
+    states = jax.tree_util.tree_map(lambda x: x[None], state)
+    key = jax.random.PRNGKey(5)
+    got = {a: common.seed_evaluator(trainer, a)(states, key, 16) for a in ("mean", "sample")}
+    want = rollout.evaluate(env, trainer.policy, state.params["policy"], state.obs_stats, key, 16, env.episode_length,
+                            "mean")
+    np.testing.assert_allclose(got["mean"]["positions"][0], want["positions"], atol=1e-4)
+    np.testing.assert_allclose(got["mean"]["return"][0], want["return"], atol=1e-6)
+    assert not np.allclose(got["mean"]["positions"][0], got["sample"]["positions"][0], atol=1e-2)
