@@ -455,8 +455,8 @@ def test_ctrl_c_during_the_final_evaluation_keeps_the_run_and_resume_finishes_it
 
     real, release = common.seed_evaluator, threading.Event()
 
-    def interrupted_evaluator(trainer):
-        evaluate = real(trainer)
+    def interrupted_evaluator(trainer, actions="sample"):
+        evaluate = real(trainer, actions)
 
         def stuck(states, key, episodes):
             os.kill(os.getpid(), signal.SIGINT)
