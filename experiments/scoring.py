@@ -1,4 +1,5 @@
-"""A run's score as the paper gives it: the final policy's mean-action return (eval.json's summary),
+"""A run's score as the paper gives it: the final policy's mean-action return (eval.json's summary;
+its `eval_actions` says how the run evaluated: runs made before it was recorded sampled their actions),
 with the last quarter of training beside it, never a best-of checkpoint.
 
 The last quarter is the iterations after 3/4 of those done. Two views of it:
@@ -86,7 +87,9 @@ def score_run(run_dir: str) -> dict:
     if os.path.exists(path):
         with open(path) as f:
             evals = [json.loads(line) for line in f if line.strip()]
-    return {"summary": ev["summary"], "per_seed": [s["return_mean"] for s in ev["per_seed"]],
+    # runs made before eval.json recorded it evaluated sampled actions (though their files said mean-action)
+    actions = ev.get("eval_actions", "sample")
+    return {"summary": ev["summary"], "per_seed": [s["return_mean"] for s in ev["per_seed"]], "actions": actions,
             "iterations": ev["iterations_done"], "train_seconds": ev["train_seconds"],
             "last_quarter": last_quarter(history, ev["iterations_done"], ev["expert"]["reference_return"], evals)}
 
@@ -96,12 +99,12 @@ def table(run_dirs) -> str:
     def pair(v, n):
         return "-" if v is None else f"{v:.1f} ({n:.3f})"
 
-    lines = ["| run | iterations | training s | final return (normalised) | per seed | last quarter: training "
-             "return | lowest evaluation |", "|---|---|---|---|---|---|---|"]
+    lines = ["| run | iterations | training s | actions | final return (normalised) | per seed | last quarter: "
+             "training return | lowest evaluation |", "|---|---|---|---|---|---|---|---|"]
     for d in run_dirs:
         s = score_run(d)
         q, f = s["last_quarter"], s["summary"]
-        lines.append(f"| {d.rstrip('/').split('/')[-1]} | {s['iterations']} | {s['train_seconds']:.0f} | "
+        lines.append(f"| {d.rstrip('/').split('/')[-1]} | {s['iterations']} | {s['train_seconds']:.0f} | {s['actions']} | "
                      f"{f['return_mean']:.1f} ± {f['return_std']:.1f} ({f['normalized_return']:.3f}) | "
                      f"{', '.join(f'{r:.0f}' for r in s['per_seed'])} | "
                      f"{pair(q['train_return_mean'], q.get('train_normalized_mean'))} | "

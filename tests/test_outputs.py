@@ -30,7 +30,11 @@ def test_a_run_folder_is_scored_from_its_files(tmp_path, capsys):
     (run / "metrics.csv").write_text("iteration,seed,episode_return\n" + "".join(
         f"{i},0,{r}\n" for i, r in zip(range(1, 5), ["nan", 10, 20, 80])))
     assert scoring.main([str(run)]) == 0
-    assert "| r | 4 | 12 | 90.0 ± 5.0 (0.900) | 90 | 80.0 (0.800) | - |" in capsys.readouterr().out
+    assert "| r | 4 | 12 | sample | 90.0 ± 5.0 (0.900) | 90 | 80.0 (0.800) | - |" in capsys.readouterr().out
+    ev = json.loads((run / "eval.json").read_text())
+    (run / "eval.json").write_text(json.dumps({**ev, "eval_actions": "mean"}))
+    assert scoring.main([str(run)]) == 0
+    assert "| r | 4 | 12 | mean | 90.0" in capsys.readouterr().out
     with pytest.raises(SystemExit) as e:
         scoring.main([str(tmp_path)])
     assert e.value.code == 2 and "no eval.json" in capsys.readouterr().err
