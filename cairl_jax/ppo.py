@@ -86,8 +86,9 @@ def minibatch_epochs(loss_fn, opt: optax.GradientTransformation, params, opt_sta
     stop(metrics) -> bool [], or None: once true for a minibatch (its metrics at the parameters
     before its step, e.g. PPO's approximate KL past a bound), that step and all later ones of the
     update are skipped (computed and dropped: the scan's length is static).
-    Returns (params, opt_state, metrics): the loss's metrics averaged over the steps, and
-    `grad_steps`, the number of optimiser steps applied (num_epochs * num_minibatches without `stop`)."""
+    Returns (params, opt_state, metrics): the loss's metrics averaged over the steps (with `stop`, the
+    applied ones and the one that stopped), and `grad_steps`, the number of optimiser steps applied
+    (num_epochs * num_minibatches without `stop`)."""
     n = jax.tree_util.tree_leaves(rows)[0].shape[0]
     mb = minibatch_size(n, num_minibatches)
 
@@ -108,4 +109,10 @@ def minibatch_epochs(loss_fn, opt: optax.GradientTransformation, params, opt_sta
 
     (params, opt_state, _), (metrics, applied) = jax.lax.scan(
         epoch, (params, opt_state, jnp.zeros((), bool)), jax.random.split(key, num_epochs))
-    return params, opt_state, {**jax.tree_util.tree_map(jnp.mean, metrics), "grad_steps": jnp.sum(applied)}
+    if stop is None:
+        mean = jnp.mean
+    else:  # over the steps applied and the one that stopped the update, not the skipped ones after it
+        flat = applied.reshape(-1)
+        seen = jnp.maximum(flat, jnp.concatenate([jnp.ones(1), flat[:-1]])).reshape(applied.shape)
+        mean = lambda m: jnp.sum(m * seen) / jnp.sum(seen)
+    return params, opt_state, {**jax.tree_util.tree_map(mean, metrics), "grad_steps": jnp.sum(applied)}

@@ -269,7 +269,8 @@ def make_ppo_update(config: Config, policy: Policy, value_net: MLP, regulariser:
     config.ppo_target_kl the update stops early at 1.5 x that approximate KL (`ppo.minibatch_epochs`)."""
     value_clip_eps = config.clip_eps if config.value_clip else None
     per_minibatch = config.advantage_norm == "minibatch"
-    stop_at_kl = None if config.ppo_target_kl == 0 else (lambda m: m["approx_kl"] > 1.5 * config.ppo_target_kl)
+    # written as "not within" so that a NaN KL stops the update too
+    stop_at_kl = None if config.ppo_target_kl == 0 else (lambda m: ~(m["approx_kl"] <= 1.5 * config.ppo_target_kl))
 
     def ppo_update(state: TrainState, hp: HParams, acted: Acted, learned, k_upd):
         params, opt = state.params, ppo.optimizer(hp.policy_lr, config.max_grad_norm)

@@ -108,19 +108,25 @@ def training_curve(history_path: str, result: dict) -> dict:
     return {"return": ret, "env_steps": np.arange(1, iterations + 1) * per_iteration, "wall_s": wall}
 
 
+def _scored_alike(prior: dict, spec) -> bool:
+    """Whether a cell's earlier result was evaluated as a run of `spec` is now (`common.eval_actions`;
+    results made before the mode was recorded sampled their actions)."""
+    return prior.get("eval_actions", "sample") == common.eval_actions(spec.env)
+
+
 def run_cells(cells, runs_dir: str, done=None, on_cell=None):
     """cells: [(key, RunSpec)] -> ({key: eval.json + run_dir, flags}, {key: `training_curve`}),
     or the non-zero exit code of the first run that failed (the later cells are not run).
 
     done: {key: result} of cells finished before (a grid's JSON): a cell whose result was made with
-    the same flags (`same_cell` on `RunSpec.argv()`) and whose run directory still holds its eval.json
-    is not run again. on_cell(results, curves): called after every cell, e.g. to rewrite the table."""
+    the same flags (`same_cell` on `RunSpec.argv()`), scored with the same action mode, and whose run
+    directory still holds its eval.json is not run again. on_cell(results, curves): called after every cell, e.g. to rewrite the table."""
     results, curves = {}, {}
     for key, spec in cells:
         flags = spec.argv()
         prior = (done or {}).get(key)
-        if prior is not None and same_cell(prior.get("flags", ()), flags) and os.path.isfile(
-                os.path.join(prior["run_dir"], "eval.json")):
+        if prior is not None and same_cell(prior.get("flags", ()), flags) and _scored_alike(prior, spec) and \
+                os.path.isfile(os.path.join(prior["run_dir"], "eval.json")):
             print(f"== {' / '.join(map(str, key))}: done before ({prior['run_dir']}), skipped", file=sys.stderr, flush=True)
             results[key] = prior
             history = os.path.join(prior["run_dir"], "metrics.jsonl")

@@ -155,9 +155,11 @@ def _resume_args(parser, args, argv):
         parser.error(f"--resume: {path} is not a run directory (no config.json)")
     try:
         with open(cfg_path) as f:
-            saved = json.load(f).get("args")
+            saved_config = json.load(f)
+        saved = saved_config.get("args")
     except (OSError, ValueError, AttributeError) as e:
         parser.error(f"--resume: cannot read {cfg_path}: {e}")
+    args.eval_actions = _saved_eval_actions(path, saved_config)
     if saved is None:
         parser.error(f"--resume: {cfg_path} records no run arguments (written before checkpoints existed)")
     differ = [k for k in RUN_ARGS if k in given and given[k] != saved.get(k)]
@@ -209,6 +211,18 @@ def _check_checkpoint_belongs(parser, ckpt_dir, saved):
                      f"{', '.join(differ)} differ from config.json: {detail}")
 
 
+def _saved_eval_actions(path: str, saved_config: dict) -> str:
+    """The evaluation mode a run in `path` was made with, which its resume keeps: config.json's, else its
+    eval.json's, else "sample" (runs made before the mode was recorded sampled their actions)."""
+    if "eval_actions" in saved_config:
+        return saved_config["eval_actions"]
+    try:
+        with open(os.path.join(path, "eval.json")) as f:
+            return json.load(f).get("eval_actions", "sample")
+    except (OSError, ValueError, AttributeError):
+        return "sample"
+
+
 def parse(argv=None):
     """Parse and validate every flag; exits with status 2 and a message before anything is built."""
     parser = build_parser()
@@ -218,6 +232,8 @@ def parse(argv=None):
     elif args.force:
         parser.error("--force only applies with --resume")
     _check_env_and_algo(parser, args)
+    if args.resume is None:
+        args.eval_actions = common.eval_actions(args.env)
     defaults = common.env_defaults(args.env)
     goal_task = args.env in common.GOAL_TASKS
     if args.resume is None and args.demos_file is not None and args.demos is not None:
@@ -481,7 +497,7 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     expert, demos, states, start = restored or (None, None, None, 0)
     rd.done = start
     run_config = {**common.config_dict(config, hparams), "seeds": args.seeds, "seed": args.seed, "demos": args.demos,
-                  "args": {k: getattr(args, k) for k in RUN_ARGS},
+                  "args": {k: getattr(args, k) for k in RUN_ARGS}, "eval_actions": args.eval_actions,
                   "argv": sys.argv[1:] if argv is None else list(argv)}
     common.write_json(rd.path("config.json"), run_config)
     rd.open_store(create=not rd.resuming)
@@ -489,7 +505,7 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
         expert, demos = common.interruptibly(_make_expert, args, cancelled=rd.cancelled)
     # built once: the training, the evaluations during it and the final one share them
     functions = common.make_seed_functions(config, args.seeds, args.seed)
-    trainer, evaluate = functions[0], common.seed_evaluator(functions[0], common.eval_actions(args.env))
+    trainer, evaluate = functions[0], common.seed_evaluator(functions[0], args.eval_actions)
     states, wall = _train(args, config, hparams, expert, rd, {"run_config": run_config}, states, start, functions,
                           evaluate)
     code = rd.stopped_early()
@@ -507,7 +523,7 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
         result = _mujoco_results(ev, demos, wall, args.seeds, args, near)
         result["last_quarter"] = scoring.last_quarter(history, rd.done, result["expert"]["reference_return"],
                                                       _read_jsonl(rd.path(EVALS)))
-    result["eval_actions"] = common.eval_actions(args.env)  # of every evaluation in eval.json and evals.jsonl
+    result["eval_actions"] = args.eval_actions  # of every evaluation in eval.json and evals.jsonl
     result["iterations_done"] = rd.done
     result["env_params"] = dict(config.env_params)  # the physics preset, where the task has one
     result["env_steps"] = rd.done * config.batch_size * args.seeds
@@ -533,7 +549,7 @@ EVALS = "evals.jsonl"
 
 def _evaluate_during_training(args, evaluate, path, cancelled=None):
     """rd.after_chunk's on_finite: every args.eval_every iterations, the return of each seed (with the
-    task's `common.eval_actions`) into `path` (one JSON row per seed), and a line saying it; `cancelled`
+    run's `args.eval_actions`) into `path` (one JSON row per seed), and a line saying it; `cancelled`
     as for `common.interruptibly`."""
     def on_finite(done, states, metrics):
         first = done - next(iter(metrics.values())).shape[1]
@@ -547,8 +563,8 @@ def _evaluate_during_training(args, evaluate, path, cancelled=None):
             for s, (r, length) in enumerate(zip(returns, ev["length"].mean(axis=1))):
                 f.write(json.dumps({"iteration": done, "seed": s, "return_mean": common.finite_or_none(r),
                                     "length_mean": common.finite_or_none(length),
-                                    "actions": common.eval_actions(args.env)}) + "\n")
-        print(f"\n  evaluation at iteration {done}: {common.eval_actions(args.env)}-action return by seed "
+                                    "actions": args.eval_actions}) + "\n")
+        print(f"\n  evaluation at iteration {done}: {args.eval_actions}-action return by seed "
               f"{', '.join(f'{r:.1f}' for r in returns)}", file=sys.stderr)
 
     return on_finite

@@ -737,3 +737,14 @@ def test_a_real_ctrl_c_while_a_sweep_compiles_or_trains_exits_130_not_an_abort(t
     text = "".join(err)
     assert proc.returncode == 130, text
     assert "SIGINT: stopped" in text and "Traceback" not in text and "terminate called" not in text
+
+
+def test_a_resumed_run_keeps_the_evaluation_mode_it_was_made_with(tmp_path):
+    """config.json's eval_actions, else eval.json's, else "sample": runs made before the mode was recorded
+    sampled their actions, and a resume must not mix mean-action evaluations into their evals.jsonl."""
+    assert run._saved_eval_actions(str(tmp_path), {"eval_actions": "mean"}) == "mean"
+    assert run._saved_eval_actions(str(tmp_path), {}) == "sample"
+    (tmp_path / "eval.json").write_text(json.dumps({"eval_actions": "mean"}))
+    assert run._saved_eval_actions(str(tmp_path), {}) == "mean"
+    args = run.parse(["--env", "hopper"])[0]
+    assert args.eval_actions == "mean" and run.parse(["--env", "multigoal"])[0].eval_actions == "sample"

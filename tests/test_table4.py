@@ -47,7 +47,7 @@ def fake_run(monkeypatch):
                           "length_mean": 10.0, "distance_mean": 0.5},
               "per_seed": [{"return_mean": r} for r in returns],
               "expert": {"env": env, "return_mean": 100.0, "return_std": 5.0},
-              "iterations_done": 2, "env_steps": 128, "train_seconds": 1.0}
+              "iterations_done": 2, "env_steps": 128, "train_seconds": 1.0, "eval_actions": "mean"}
         with open(os.path.join(run_dir, "eval.json"), "w") as f:
             json.dump(ev, f)
         with open(os.path.join(run_dir, "metrics.jsonl"), "w") as f:
@@ -151,6 +151,14 @@ def test_a_stopped_grid_continues_without_redoing_its_finished_cells(fake_run, m
     assert f"| gail | 20.0 ± 10.0 ({20 / ref:.2f}) |" in md and f"| cairl_softplus | 60.0 ± 10.0 ({60 / ref:.2f}) |" in md
     fake_run.clear()
     assert table4.main(argv[:-4] + ["--iterations", "3"] + argv[-4:]) == 0  # another budget: every cell again
+    assert [c[c.index("--algo") + 1] for c in fake_run] == ["gail", "cairl_softplus"]
+    # a cell scored with sampled actions (a run made before the mode was recorded) is not reused: run again
+    saved = json.loads((out / "table4.json").read_text())
+    for cell in saved["runs"]:
+        cell.pop("eval_actions", None)
+    (out / "table4.json").write_text(json.dumps(saved))
+    fake_run.clear()
+    assert table4.main(argv[:-4] + ["--iterations", "3"] + argv[-4:]) == 0
     assert [c[c.index("--algo") + 1] for c in fake_run] == ["gail", "cairl_softplus"]
 
 

@@ -338,6 +338,13 @@ def test_minibatch_epochs_stops_once_its_bound_is_passed_and_counts_the_steps_it
     run = lambda stop: ppo.minibatch_epochs(loss, opt, w0, opt.init(w0), rows, jax.random.PRNGKey(0), 3, 4, stop)
     w, _, metrics = run(lambda m: m["approx_kl"] > 2.5)
     assert float(w) == pytest.approx(3.6, rel=1e-6) and float(metrics["grad_steps"]) == 2.0
+    # its metrics: the two steps applied and the one that stopped (w = 0, 2, 3.6), not the skipped ones
+    assert float(metrics["approx_kl"]) == pytest.approx((0 + 2 + 3.6) / 3, rel=1e-6)
+    # train's "not within the bound" test stops at a NaN KL too (here the KL turns NaN from w = 3.6 on)
+    nan_loss = lambda w, rows: (loss(w, rows)[0], {"approx_kl": jnp.where(w > 2.5, jnp.nan, w)})
+    _, _, nan_metrics = ppo.minibatch_epochs(nan_loss, opt, w0, opt.init(w0), rows, jax.random.PRNGKey(0), 3, 4,
+                                             lambda m: ~(m["approx_kl"] <= 10.0))
+    assert float(nan_metrics["grad_steps"]) == 2.0
     w_all, _, metrics_all = run(None)
     assert float(metrics_all["grad_steps"]) == 12.0 and float(w_all) == pytest.approx(10 - 10 * 0.8 ** 12, rel=1e-5)
 
