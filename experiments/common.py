@@ -21,8 +21,7 @@ import numpy as np
 import envs_mjx
 from envs_mjx import multigoal as mg
 from cairl_jax import normalization, sharding
-from cairl_jax.config import (ADVANTAGE_NORMS, LR_DECAYS, OBS_NORMS, POLICY_STDS, REWARD_NORMS, TARGET_POTENTIALS,
-                              Config, HParams)
+from cairl_jax.config import Config, HParams
 from cairl_jax.demos import (DEMO_ACTIONS, Demos, bound_actions, collect_demos, collect_multigoal_demos, demo_summary,
                              describe_demos, episode_stats, load_demos, map_demos, merge_demos, save_demos)
 from cairl_jax.methods import resolve as resolve_method
@@ -215,41 +214,8 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
         parser.add_argument("--k", type=flags.finite_float, default=None,
                             help="crippled_ant: the front legs' joint and control ranges scaled by k, one of 0.01, "
                                  "0.25, 0.5, 0.75, 1 (the paper's; default 0.5)")
-    parser.add_argument("--advantage-norm", default="batch", choices=ADVANTAGE_NORMS,
-                        help="standardise Eq. 19's advantages over the whole rollout ('batch', default), over each "
-                             "PPO minibatch ('minibatch', as OpenAI baselines' PPO2), or not at all ('none')")
-    parser.add_argument("--value-clip", action="store_true",
-                        help="PPO2's clipped value loss, max((V - t)^2, (V_old + clip(V - V_old, -0.2, 0.2) - t)^2) "
-                             "(default: the plain squared error)")
-    parser.add_argument("--target-potential", default="update", choices=TARGET_POTENTIALS,
-                        help="CAIRL: evaluate h_bar(s') = stop_grad(h(s')) once per discriminator update ('update', "
-                             "default) or at every gradient step with the current parameters ('step', App. D.2)")
-    parser.add_argument("--timeouts-as-terminals", action="store_true",
-                        help="end an episode cut by the time limit as a true terminal (value 0, CAIRL's h_bar = 0), "
-                             "as OpenAI baselines' PPO2 does (default: a cut bootstraps)")
-    parser.add_argument("--obs-norm", default="policy", choices=OBS_NORMS,
-                        help="what the observation normaliser of every network averages: the policy's rollouts "
-                             "('policy', default) or those and the expert rows in equal parts ('pooled')")
-    parser.add_argument("--bc-warm-start", type=flags.nonnegative_int, default=0, metavar="N",
-                        help="N iterations of behavioural cloning on the demos before the first adversarial "
-                             "iteration (not in the paper; default 0: none). The policy, its observation "
-                             "normaliser and the envs carry on from them; they run inside the state's init, "
-                             "before the progress bar starts")
-    parser.add_argument("--lr-decay", default="none", choices=LR_DECAYS,
-                        help="scale the learning rates by 1 - i / --iterations at iteration i: the policy's ('policy', "
-                             "as OpenAI baselines' PPO2 on MuJoCo) or the policy's and the discriminators' ('all'); "
-                             "default 'none': constant. A --resume with other --iterations moves the schedule")
-    parser.add_argument("--reward-norm", default="none", choices=REWARD_NORMS,
-                        help="divide the policy's reward (its regulariser included) by the std of the discounted "
-                             "return, an EMA over rollouts ('return', OpenAI baselines' VecNormalize on MuJoCo), or "
-                             "not ('none', default)")
-    parser.add_argument("--policy-std", default="state", choices=POLICY_STDS,
-                        help="the policy's std: a network of the state ('state', default: App. D.2's std network) "
-                             "or one learned vector for every state ('param', OpenAI baselines' PPO2 policies)")
-    parser.add_argument("--ppo-target-kl", type=flags.nonnegative_float, default=0.0, metavar="KL",
-                        help="stop each PPO update early, skipping its later minibatch steps, once a minibatch's "
-                             "approximate KL to the rollout's policy passes 1.5 x KL (Spinning Up's PPO, SB3's "
-                             "target_kl); default 0: every step is taken")
+    for name in flags.CONFIG_FLAGS:
+        flags.add(parser, name, flags.config_default(name))
     for field in UPDATE_SHAPE:
         flags.add(parser, field, None, "per task, " + task_default_text(field))
     parser.add_argument("--env-param", action="append", default=None, metavar="NAME=VALUE",
@@ -260,17 +226,15 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
 
 
 def changed_training_flags(args) -> list:
-    """`add_training_flags`' PPO / CAIRL flags whose value in `args` is not the default, as they are
-    typed ("--bc-warm-start 200", "--value-clip"), for a run's report."""
-    defaults = argparse.ArgumentParser(add_help=False)
-    add_training_flags(defaults, transfer_params=False)
+    """`add_training_flags`' PPO / CAIRL flags (`flags.CONFIG_FLAGS`) whose value in `args` is not
+    Config's default, as they are typed ("--bc-warm-start 200", "--value-clip"), for a run's report."""
     changed = []
-    for action in defaults._actions:
-        name = action.dest
-        if name in ("env_param", "help") or name in UPDATE_SHAPE or getattr(args, name, action.default) == action.default:
+    for name in flags.CONFIG_FLAGS:
+        value = getattr(args, name, flags.config_default(name))
+        if value == flags.config_default(name):
             continue
-        flag = action.option_strings[0]
-        changed.append(flag if action.nargs == 0 else f"{flag} {getattr(args, name)}")
+        flag = "--" + name.replace("_", "-")
+        changed.append(flag if isinstance(value, bool) else f"{flag} {value}")
     return changed
 
 
@@ -279,10 +243,7 @@ def ppo_config_fields(args, env: str) -> dict:
     (UPDATE_SHAPE) where a flag was not given is task `env`'s default."""
     defaults = env_defaults(env)
     shape = {f: defaults[f] if getattr(args, f, None) is None else getattr(args, f) for f in UPDATE_SHAPE}
-    return {**shape, "advantage_norm": args.advantage_norm, "value_clip": bool(args.value_clip),
-            "target_potential": args.target_potential, "timeouts_as_terminals": bool(args.timeouts_as_terminals),
-            "obs_norm": args.obs_norm, "bc_warm_start": args.bc_warm_start, "lr_decay": args.lr_decay,
-            "reward_norm": args.reward_norm, "policy_std": args.policy_std, "ppo_target_kl": args.ppo_target_kl}
+    return {**shape, **{name: getattr(args, name) for name in flags.CONFIG_FLAGS}}
 
 
 def task_default_text(field: str) -> str:

@@ -13,6 +13,9 @@ from __future__ import annotations
 import argparse
 import math
 
+import dataclasses
+
+from cairl_jax import config as config_lib
 from cairl_jax.demos import DEMO_ACTIONS
 
 
@@ -72,7 +75,49 @@ SPECS = {
                                                                 "training, 0 < B <= 1; 1 keeps them as recorded"),
     "activation_coef": (dict(type=finite_float), "CAIRL: L2 coefficient on r_theta's pre-softplus output, which "
                                                  "keeps the softplus unit from dying at its floor; not in the paper"),
+    # The PPO / CAIRL choices that are `Config` fields of the same name: their defaults are Config's.
+    "advantage_norm": (dict(choices=config_lib.ADVANTAGE_NORMS),
+                       "standardise Eq. 19's advantages over the whole rollout ('batch'), over each PPO minibatch "
+                       "('minibatch', as OpenAI baselines' PPO2), or not at all ('none')"),
+    "value_clip": (dict(action="store_true"), "PPO2's clipped value loss, max((V - t)^2, (V_old + clip(V - V_old, "
+                                              "-0.2, 0.2) - t)^2) (default: the plain squared error)"),
+    "target_potential": (dict(choices=config_lib.TARGET_POTENTIALS),
+                         "CAIRL: evaluate h_bar(s') = stop_grad(h(s')) once per discriminator update ('update') or "
+                         "at every gradient step with the current parameters ('step', App. D.2)"),
+    "timeouts_as_terminals": (dict(action="store_true"),
+                              "end an episode cut by the time limit as a true terminal (value 0, CAIRL's h_bar = 0), "
+                              "as OpenAI baselines' PPO2 does (default: a cut bootstraps)"),
+    "obs_norm": (dict(choices=config_lib.OBS_NORMS),
+                 "what the observation normaliser of every network averages: the policy's rollouts ('policy') "
+                 "or those and the expert rows in equal parts ('pooled')"),
+    "bc_warm_start": (dict(type=nonnegative_int, metavar="N"),
+                      "N iterations of behavioural cloning on the demos before the first adversarial iteration "
+                      "(not in the paper; 0: none). The policy, its observation normaliser and the envs carry on "
+                      "from them; they run inside the state's init, before the progress bar starts"),
+    "lr_decay": (dict(choices=config_lib.LR_DECAYS),
+                 "scale the learning rates by 1 - i / --iterations at iteration i: the policy's ('policy', as "
+                 "OpenAI baselines' PPO2 on MuJoCo) or the policy's and the discriminators' ('all'); 'none': "
+                 "constant. A --resume with other --iterations moves the schedule"),
+    "reward_norm": (dict(choices=config_lib.REWARD_NORMS),
+                    "divide the policy's reward (its regulariser included) by the std of the discounted return, "
+                    "an EMA over rollouts ('return', OpenAI baselines' VecNormalize on MuJoCo), or not ('none')"),
+    "policy_std": (dict(choices=config_lib.POLICY_STDS),
+                   "the policy's std: a network of the state ('state': App. D.2's std network) or one learned "
+                   "vector for every state ('param', OpenAI baselines' PPO2 policies)"),
+    "ppo_target_kl": (dict(type=nonnegative_float, metavar="KL"),
+                      "stop each PPO update early, skipping its later minibatch steps, once a minibatch's "
+                      "approximate KL to the rollout's policy passes 1.5 x KL (Spinning Up's PPO, SB3's "
+                      "target_kl); 0: every step is taken"),
 }
+
+# The flags above that set the `Config` field of their name, with Config's default.
+CONFIG_FLAGS = ("advantage_norm", "value_clip", "target_potential", "timeouts_as_terminals", "obs_norm",
+                "bc_warm_start", "lr_decay", "reward_norm", "policy_std", "ppo_target_kl")
+
+
+def config_default(name: str):
+    """The default of `Config` field `name`: the one default of a CONFIG_FLAGS flag."""
+    return {f.name: f.default for f in dataclasses.fields(config_lib.Config)}[name]
 
 _AT_LEAST_1 = (lambda v: v >= 1, "must be >= 1")
 # name -> (what a valid value satisfies, what the message says otherwise); `check` applies them.

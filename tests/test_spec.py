@@ -43,3 +43,18 @@ def test_a_run_from_python_leaves_the_files_of_the_command_and_reads_them_back(t
         run.run(spec)
     assert failed.value.code == 2 and str(tmp_path / "py") in str(failed.value)
     assert RunResult.read(str(tmp_path / "py")) == result
+
+
+def test_config_backed_flags_take_configs_defaults_and_reach_its_fields():
+    from cairl_jax.config import Config
+    from experiments import common, flags, run
+
+    fields = {f.name: f.default for f in dataclasses.fields(Config)}
+    args = run.build_parser().parse_args([])
+    for name in flags.CONFIG_FLAGS:
+        assert getattr(args, name) == fields[name], name
+    assert common.changed_training_flags(args) == []
+    given = run.build_parser().parse_args(["--reward-norm", "return", "--bc-warm-start", "3", "--value-clip"])
+    config = common.ppo_config_fields(given, "hopper")
+    assert (config["reward_norm"], config["bc_warm_start"], config["value_clip"]) == ("return", 3, True)
+    assert Config(**config).reward_norm == "return"
