@@ -73,6 +73,12 @@ SPECS = {
                                               "dropped and more are rolled out)"),
     "demo_action_bound": (dict(type=finite_float, metavar="B"), "clip the expert's actions to [-B, B] before "
                                                                 "training, 0 < B <= 1; 1 keeps them as recorded"),
+    # The float hyperparameters that are `HParams` fields of the same name (HPARAM_FLAGS).
+    "alpha": (dict(type=finite_float), "temperature alpha: the policy's reward is alpha * r minus alpha * log(pi/u)"),
+    "policy_lr": (dict(type=finite_float), "policy/value learning rate"),
+    "disc_lr": (dict(type=finite_float), "discriminator learning rate"),
+    "gp_coef": (dict(type=finite_float), "gradient penalty eta"),
+    "shaping_coef": (dict(type=finite_float), "CAIRL shaping regulariser lambda"),
     "activation_coef": (dict(type=finite_float), "CAIRL: L2 coefficient on r_theta's pre-softplus output, which "
                                                  "keeps the softplus unit from dying at its floor; not in the paper"),
     # The PPO / CAIRL choices that are `Config` fields of the same name: their defaults are Config's.
@@ -110,6 +116,16 @@ SPECS = {
                       "target_kl); 0: every step is taken"),
 }
 
+# The flags above that set the `HParams` field of their name (a command gives each its default:
+# `hparam_default`, or the task's where it is per task).
+HPARAM_FLAGS = ("alpha", "policy_lr", "disc_lr", "gp_coef", "shaping_coef", "activation_coef")
+
+
+def hparam_default(name: str) -> float:
+    """The default of `HParams` field `name`."""
+    return config_lib.HParams._field_defaults[name]
+
+
 # The flags above that set the `Config` field of their name, with Config's default.
 CONFIG_FLAGS = ("advantage_norm", "value_clip", "target_potential", "timeouts_as_terminals", "obs_norm",
                 "bc_warm_start", "lr_decay", "reward_norm", "policy_std", "ppo_target_kl")
@@ -126,6 +142,8 @@ RULES = {
                                       "ppo_minibatches", "disc_steps", "disc_minibatch", "disc_rollouts",
                                       "eval_episodes", "chunk", "demos", "checkpoint_every")},
     "seed": (lambda v: v >= 0, "must be >= 0"),
+    **{name: (lambda v: v > 0, "must be > 0") for name in ("alpha", "policy_lr", "disc_lr")},
+    **{name: (lambda v: v >= 0, "must be >= 0") for name in ("gp_coef", "shaping_coef")},
     "demo_action_bound": (lambda v: 0 < v <= 1, "must be in (0, 1]"),
     "activation_coef": (lambda v: v >= 0, "must be >= 0"),
 }

@@ -87,11 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
     flags.add(p, "seed", 0)
     for field in ("iterations", "num_envs", "unroll_length"):
         flags.add(p, field, None, "per task, " + common.task_default_text(field))
-    p.add_argument("--alpha", type=flags.finite_float, default=None, help="temperature alpha (default: per env, Table 3)")
-    p.add_argument("--policy-lr", type=flags.finite_float, default=1e-4, help="policy/value learning rate (default 1e-4)")
-    p.add_argument("--disc-lr", type=flags.finite_float, default=4e-4, help="discriminator learning rate (default 4e-4)")
-    p.add_argument("--gp-coef", type=flags.finite_float, default=1e-4, help="gradient penalty eta (default 1e-4)")
-    p.add_argument("--shaping-coef", type=flags.finite_float, default=1e-4, help="CAIRL shaping regulariser lambda (default 1e-4)")
+    flags.add(p, "alpha", None, "per task, Table 3: " + common.task_default_text("alpha"))
+    for name in ("policy_lr", "disc_lr", "gp_coef", "shaping_coef"):
+        flags.add(p, name, flags.hparam_default(name))
     flags.add(p, "activation_coef", None, "1e-4 on MuJoCo tasks, 0 on goal tasks")
     _add_demo_flags(p)
     common.add_training_flags(p)
@@ -261,8 +259,7 @@ def parse(argv=None):
     except ValueError as e:
         parser.error(str(e))
     common.check_output_dir(parser, "out", args.out)
-    hparams = HParams(alpha=args.alpha, policy_lr=args.policy_lr, disc_lr=args.disc_lr, gp_coef=args.gp_coef,
-                      shaping_coef=args.shaping_coef, activation_coef=args.activation_coef)
+    hparams = HParams(**{name: getattr(args, name) for name in flags.HPARAM_FLAGS})
     _check_method(parser, config, hparams)
     _check_memory(parser, args, config)
     _check_demos(parser, args, goal_task)
@@ -317,17 +314,11 @@ def _check_env_and_algo(parser, args) -> None:
 def _check_ranges(parser, args) -> None:
     """Every numeric flag inside its range (exit 2 naming the flag)."""
     flags.check(parser, args, ("seeds", "iterations", "num_envs", "unroll_length", "demos", "eval_episodes", "chunk",
-                               "checkpoint_every", *common.UPDATE_SHAPE, "demo_action_bound", "activation_coef"))
+                               "checkpoint_every", *common.UPDATE_SHAPE, "demo_action_bound", *flags.HPARAM_FLAGS))
     if args.eval_every < 0:
         parser.error(f"--eval-every must be >= 0 iterations, got {args.eval_every}")
     if args.time_budget is not None and not args.time_budget > 0:
         parser.error(f"--time-budget must be > 0 seconds, got {args.time_budget}")
-    for flag in ("alpha", "policy_lr", "disc_lr"):
-        if not getattr(args, flag) > 0:
-            parser.error(f"--{flag.replace('_', '-')} must be > 0, got {getattr(args, flag)}")
-    for flag in ("gp_coef", "shaping_coef"):
-        if not getattr(args, flag) >= 0:
-            parser.error(f"--{flag.replace('_', '-')} must be >= 0, got {getattr(args, flag)}")
 
 
 def _check_memory(parser, args, config):
