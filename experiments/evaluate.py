@@ -82,10 +82,7 @@ def _split(parser, flag, value, valid, allow_none=False):
 def _writable_file(parser, flag, path, suffix):
     if not path.endswith(suffix):
         parser.error(f"--{flag}: {path!r} must end in {suffix}")
-    parent = os.path.dirname(os.path.abspath(path))
-    if os.path.isdir(path) or not os.path.isdir(parent) or not os.access(parent, os.W_OK):
-        parser.error(f"--{flag}: {parent} is not a writable directory" if not os.path.isdir(path)
-                     else f"--{flag}: {path} is a directory")
+    common.check_output_file(parser, flag, path)
 
 
 def policy_files(path: str) -> list:

@@ -187,20 +187,27 @@ def _resume_args(parser, args, argv):
 
 
 def _check_checkpoint_belongs(parser, ckpt_dir, saved):
-    """The latest checkpoint's recorded run arguments must match config.json's (e.g. not copied in
-    from a run on another env); read from its JSON metadata only, before anything is built."""
+    """The latest readable checkpoint's recorded run arguments must match config.json's (e.g. not copied
+    in from a run on another env); read from its JSON metadata only, before anything is built."""
     from cairl_jax.checkpoint import CheckpointStore  # orbax: only with --resume
 
     try:
         with CheckpointStore(ckpt_dir, create=False) as store:
-            step = store.latest_step()
-            if step is None:
-                parser.error(f"--resume: no complete checkpoint in {ckpt_dir}")
-            meta = store.read_meta(step)
-    except SystemExit:
-        raise
+            steps = store.steps()
     except Exception as e:
-        parser.error(f"--resume: cannot read the metadata of the latest checkpoint in {ckpt_dir}: {e}")
+        parser.error(f"--resume: cannot open the checkpoints in {ckpt_dir}: {e}")
+    with CheckpointStore(ckpt_dir, create=False) as store:
+        if not steps:
+            parser.error(f"--resume: no complete checkpoint in {ckpt_dir}")
+        unreadable = []
+        for step in reversed(steps):  # the newest step whose metadata reads: the one a restore starts from
+            try:
+                meta = store.read_meta(step)
+                break
+            except Exception as e:  # a damaged step: the restore passes over it too
+                unreadable.append(f"step {step}: {e}")
+        else:
+            parser.error(f"--resume: cannot read the metadata of any checkpoint in {ckpt_dir}: {'; '.join(unreadable)}")
     ck_args = (meta.get("run_config") or {}).get("args") or {}
     differ = [k for k in STATE_ARGS if k in saved and ck_args.get(k) != saved.get(k)]
     if differ:
@@ -452,6 +459,12 @@ def _check_method(parser, config, hparams) -> None:
         parser.error(str(e))
 
 
+def _refuse(message: str):
+    """Exit 2 with `message` as argparse's errors print it: a --resume refused after the flags' checks."""
+    print(f"python -m experiments.run: error: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
 def _restore(args, config, hparams, final_dir):
     """(expert, demos, states, start) from --resume's latest readable checkpoint, read where the run
     lies now (a corrupt step changes nothing on disk); a finished run becomes .partial again."""
@@ -461,17 +474,17 @@ def _restore(args, config, hparams, final_dir):
     with CheckpointStore(src_ckpt, create=False) as src:
         start = src.latest_step()
         if start is None:
-            raise SystemExit(f"--resume: no complete checkpoint in {src_ckpt}")
+            _refuse(f"--resume: no complete checkpoint in {src_ckpt}")
         if start > args.iterations:
-            raise SystemExit(f"--resume: the checkpoint is at iteration {start}, past --iterations {args.iterations}")
+            _refuse(f"--resume: the checkpoint is at iteration {start}, past --iterations {args.iterations}")
         expert, demos = _make_expert(args)
         template = common.state_template(config, hparams, expert, args.seeds, args.seed)
         try:
             states, _, start, skipped = src.restore_last_good(template)
         except CheckpointMismatch as e:  # a checkpoint of another config: say which, keep the files
-            raise SystemExit(f"--resume: cannot restore checkpoint {src_ckpt}/{start}: {e}; nothing was changed") from None
+            _refuse(f"--resume: cannot restore checkpoint {src_ckpt}/{start}: {e}; nothing was changed")
         except CheckpointError as e:
-            raise SystemExit(f"--resume: {e}; nothing was changed") from None
+            _refuse(f"--resume: {e}; nothing was changed")
         for step, why in skipped:
             print(f"warning: checkpoint {src_ckpt}/{step} cannot be read ({why}); resuming from iteration "
                   f"{start}, the last one that can (the unreadable steps are removed)", file=sys.stderr)

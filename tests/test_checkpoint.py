@@ -140,6 +140,13 @@ def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path, capfd):
         run.main(["--resume", str(foreign), "--force", "--iterations", "5"])
     assert exc.value.code == 2
     assert os.path.isdir(foreign / "checkpoints" / "4") and not (tmp_path / ".foreign.partial").exists()
+    # A checkpoint past the --iterations asked for: exit 2 naming both, the run left as it was.
+    capfd.readouterr()
+    with pytest.raises(SystemExit) as exc:
+        run.main(["--resume", str(straight), "--force", "--iterations", "2"])
+    assert exc.value.code == 2
+    assert "error: --resume: the checkpoint is at iteration 4, past --iterations 2" in capfd.readouterr().err
+    assert os.path.isfile(straight / "eval.json") and not (tmp_path / ".straight.partial").exists()
     # A corrupt step: the resume falls back to the last step that can be read, says so in one line
     # (no tensorstore specs), drops the bad step and trains on from there.
     corrupt = tmp_path / "corrupt"
@@ -147,8 +154,11 @@ def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path, capfd):
     with CheckpointStore(corrupt / "checkpoints", create=False) as store:
         steps = store.steps()
     assert steps[-1] == 4 and len(steps) >= 2
-    for step in steps[-1:]:
-        _garble(corrupt / "checkpoints" / str(step), data_only=True)
+    _garble(corrupt / "checkpoints" / "4", data_only=True)
+    for root, _, files in os.walk(corrupt / "checkpoints" / "4" / "meta"):  # its metadata unreadable too
+        for f in files:
+            with open(os.path.join(root, f), "wb") as fh:
+                fh.write(b"\xa7garbage")
     capfd.readouterr()
     assert run.main(["--resume", str(corrupt), "--force", "--iterations", "5"]) == 0
     time.sleep(1.0)  # callbacks of abandoned reads, were there any, have printed by now
@@ -166,9 +176,11 @@ def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path, capfd):
     shutil.copytree(straight, broken)
     for step in steps:
         _garble(broken / "checkpoints" / str(step))
+    capfd.readouterr()
     with pytest.raises(SystemExit) as exc:
         run.main(["--resume", str(broken), "--force", "--iterations", "5"])
-    message = str(exc.value.code)
+    assert exc.value.code == 2
+    message = next(line for line in capfd.readouterr().err.splitlines() if "error: --resume" in line)
     assert "can be read" in message and all(f"step {s}:" in message for s in steps) and "\n" not in message
     assert os.path.isdir(broken / "checkpoints" / "4") and not (tmp_path / ".broken.partial").exists()
 

@@ -641,9 +641,10 @@ def test_multigoal_ant_results_and_plot_say_which_goals_were_reached(tmp_path):
 
 
 def test_every_output_path_that_cannot_be_written_is_refused_before_any_work(tmp_path, capsys):
-    """expert --out/--runs, demos --out, zeroshot --out, traces --json, sweep --json: a path below a
-    file cannot be made: exit 2 naming the flag, before any demos, training or evaluation."""
-    from experiments import demos, expert, sweep, traces, zeroshot
+    """expert --out/--runs, demos --out, zeroshot --out, traces --json, sweep --json, evaluate --out: a
+    path below a file, or in /proc, cannot be made: exit 2 naming the flag, before any demos, training
+    or evaluation."""
+    from experiments import common, demos, evaluate, expert, sweep, traces, zeroshot
 
     afile = tmp_path / "afile"
     afile.write_text("x")
@@ -654,7 +655,9 @@ def test_every_output_path_that_cannot_be_written_is_refused_before_any_work(tmp
              (demos.main, ["--env", "multigoal", "--n", "2", "--out", str(below / "d.npz")], "--out: cannot write"),
              (zeroshot.parse, ["--out", str(below)], "--out: cannot create or write"),
              (traces.main, [str(tmp_path), "--json", str(below / "s.json")], "--json: cannot write"),
-             (sweep.parse, ["--env", "multigoal", "--json", str(below / "s.json")], "--json: cannot write")]
+             (sweep.parse, ["--env", "multigoal", "--json", str(below / "s.json")], "--json: cannot write"),
+             (evaluate.parse, [common.expert_path("hopper"), "--out", str(below / "e.json")], "--out: cannot write"),
+             (evaluate.parse, [common.expert_path("hopper"), "--out", "/proc/e.json"], "--out: cannot write")]
     for command, argv, message in cases:
         with pytest.raises(SystemExit) as exc:
             command(argv)
