@@ -838,6 +838,29 @@ def _near_row(goals: dict) -> list:
             f"{'; '.join(shares(seed) for seed in goals['seed_near_shares'])} |"]
 
 
+# A run's figures, as the report names them, in the order it lists those that were drawn.
+_FIGURES = (("learning_curves.png", "learning_curves.png"), ("trajectories.png", "trajectories.png (evaluation paths)"),
+            ("reward.png", "reward.png (the learned reward, averaged over actions)"),
+            ("policy.png", "policy.png (frames of one episode of the final policy)"), ("policy.gif", "policy.gif"))
+
+
+def _files_lines(run_dir: str, seeds: int) -> list:
+    """The report's lines on the files in `run_dir`: the figures drawn, the raw numbers, and the policy and
+    reward files by their names (`common.artifact_name`), those that were written."""
+    figures = [label for name, label in _FIGURES if os.path.exists(os.path.join(run_dir, name))]
+    learned = []
+    for kind, what in (("policy", "policy"), ("reward", "learned reward")):
+        name = common.artifact_name(kind, 0, seeds)
+        if os.path.exists(os.path.join(run_dir, name)):
+            learned.append(f"the {what}: {name}" if seeds == 1 else f"each seed's {what}: {kind}_seed<i>.npz")
+    lines = [f"Figures: {', '.join(figures)}." if figures else "Figures: none (--no-plots)."]
+    lines.append("Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json.")
+    if learned:
+        lines.append(f"What was learned: {'; '.join(learned)} (`cairl_jax.load_policy` / `load_reward`; "
+                     "`python -m experiments.evaluate` scores a policy again, also in Gymnasium).")
+    return lines + [""]
+
+
 def _write_report(path, args, result):
     s, e = result["summary"], result["expert"]
     head = [f"# {args.algo} on {args.env}", "",
@@ -861,8 +884,7 @@ def _write_report(path, args, result):
                + " / ".join(f"{g:.2f}" for g in s["near_shares"]) + "; by seed: "
                + "; ".join(" / ".join(f"{g:.2f}" for g in seed) for seed in s["seed_near_shares"]) + ".", ""]
               if "near_shares" in s else []),
-            "Figures: trajectories.png (evaluation paths), reward.png (learned reward, averaged over actions),",
-            "learning_curves.png. Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json.", ""]
+            *_files_lines(os.path.dirname(path), args.seeds)]
     else:
         d = e["demos"]
         dropped = ("" if d["falls_dropped"] in (None, 0) else
@@ -884,14 +906,7 @@ def _write_report(path, args, result):
             f"The final policy's mean-action return is the score; beside it, the {scoring.describe(result['last_quarter'])}.",
             "",
             *_goal_lines(s, e),
-            "Figures: " + ", ".join(["learning_curves.png"] + (["trajectories.png (evaluation paths, seed 0)"]
-                                                                if "goals" in s else []) + [
-                label for name, label in (("policy.png", "policy.png (frames of one episode of the final policy)"),
-                                          ("policy.gif", "policy.gif"))
-                if os.path.exists(os.path.join(os.path.dirname(path), name))]) + ".",
-            "Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json. "
-            + ("The policy: policy.npz" if args.seeds == 1 else "Each seed's policy: policy_seed<i>.npz")
-            + " (`python -m experiments.evaluate` scores it again, also in Gymnasium).", ""]
+            *_files_lines(os.path.dirname(path), args.seeds)]
     common.write_atomic(path, "\n".join(head + body))
 
 

@@ -3,7 +3,7 @@
     python -m experiments.table2 [--seeds 10] [--seed 0] [--iterations N] [--methods airl,cairl,...]
 
 Each method trains `--seeds` seeds as one vmapped program on CPU, then runs `--eval-episodes`
-stochastic evaluation episodes per seed. Writes docs/results/table2.md and table2.json (and the
+stochastic evaluation episodes per seed. Writes results/table2.md and table2.json (--out; and the
 per-method curves into table2_curves.png). The table gives the pooled shares and each seed's goal
 shares: the paper's numbers fit seeds that each commit to one goal as well as seeds that each
 split their episodes, and only the per-seed shares tell the two apart: it also counts the seeds that
@@ -86,7 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
     paper_rows = [r for r in ROWS if r in PAPER]
     p.add_argument("--methods", default=",".join(paper_rows),
                    help=f"comma-separated row names, of {', '.join(ROWS)} (default the paper's: {','.join(paper_rows)})")
-    p.add_argument("--out", default="docs/results", help="output directory (default docs/results)")
+    p.add_argument("--out", default="results", help="output directory (default results, as table4's: git-ignored; "
+                   "the tables committed in docs/results/ name their --out)")
     p.add_argument("--tag", default=None, help="write table2_<tag>.md/.json/_curves.png instead of table2.*")
     flags.add(p, "num_envs", None, "the task's, 64")
     flags.add(p, "unroll_length", None, "the task's, 32; the paper's PPO: 1 x 2048")

@@ -55,6 +55,7 @@ def test_a_users_method_runs_by_module_and_name_and_bad_ones_are_named(tmp_path,
     import cairl_jax
 
     assert (out / "policy.npz").is_file()
+    assert "Figures: none (--no-plots)." in (out / "report.md").read_text()  # it names no figure not drawn
     reward = cairl_jax.load_reward(out / "reward.npz")
     assert reward.kind == "method" and reward.metadata["algo"] == "examples.lsgail:LS_GAIL"
     assert reward.metadata["reads"] == ["obs", "action"]
@@ -172,6 +173,8 @@ def test_tiny_run_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
     assert ev["summary"]["episodes"] == 20 and len(ev["per_seed"]) == 2
     report = (out / "report.md").read_text()
     assert "Options: --value-clip." in report  # the flags that differ from the defaults, as typed
+    assert "each seed's policy: policy_seed<i>.npz; each seed's learned reward: reward_seed<i>.npz" in report
+    assert "Figures: learning_curves.png, trajectories.png (evaluation paths), reward.png" in report
     shares = ev["summary"]["seed_goal_shares"]
     assert "by seed: " + "; ".join(" / ".join(f"{g:.2f}" for g in seed) for seed in shares) + "." in report
     with pytest.raises(SystemExit) as exc:
@@ -250,7 +253,7 @@ def test_tiny_slope_hopper_run_from_the_shipped_expert_writes_its_outputs(tmp_pa
     assert q["train_return_per_seed"] == ([pytest.approx(last[0])] if last else [None])
     assert q["eval_normalized_min"] == pytest.approx(evals[1]["return_mean"] / ev["expert"]["reference_return"])
     assert "last quarter (iterations 4+)" in report
-    assert "The policy: policy.npz" in report and "policy_seed<i>" not in report  # one seed: one file
+    assert "the policy: policy.npz; the learned reward: reward.npz" in report and "_seed<i>" not in report  # one seed
 
 
 def test_help_lists_every_registered_task_with_params(capsys):
