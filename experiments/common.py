@@ -392,8 +392,9 @@ def expert_demos(source: str, key, num_episodes: int, expert_file: str | None = 
 
     def progress(done, total):
         spent = time.perf_counter() - started
-        print(f"  {done}/{total} episodes, {spent:.0f} s, ETA {spent / max(done, 1) * (total - done):.0f} s "
-              "(the first batch includes compilation)", file=sys.stderr, flush=True)
+        # "\r" and the padding: the line replaces a status line of `interruptibly`, where one is shown
+        print(f"\r  {done}/{total} episodes, {spent:.0f} s, ETA {spent / max(done, 1) * (total - done):.0f} s "
+              "(the first batch includes compilation)".ljust(STATUS_WIDTH), file=sys.stderr, flush=True)
 
     demos = collect_demos(env, act, actor_params, key, num_episodes, source,
                           # the env acted in, as built here (a goal expert's own goal was its training task's)

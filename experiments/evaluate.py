@@ -307,7 +307,9 @@ def main(argv=None) -> int:
     for physics in args.physics:
         print(f"evaluating {label} in {_where(args, physics).replace('mjx', args.env, 1)}, {'/'.join(args.actions)} "
               f"actions, {args.episodes} episodes each (one compilation)", file=sys.stderr, flush=True)
-        for path, per_mode in zip(args.policies, evaluate_mjx(args, physics, args.actions)):
+        evaluated = common.interruptibly(evaluate_mjx, args, physics, args.actions,
+                                         status="  compiling and rolling out")  # a status line: it takes a while
+        for path, per_mode in zip(args.policies, evaluated):
             for actions, ev in per_mode.items():
                 add(path, _where(args, physics), actions, ev)
     if args.gymnasium:
@@ -318,7 +320,7 @@ def main(argv=None) -> int:
                       file=sys.stderr, flush=True)
                 add(path, f"Gymnasium {gym_id}", actions, evaluate_gymnasium(args, path, actions))
     if args.video is not None:
-        render_video(args, args.physics[0], args.actions[0])
+        common.interruptibly(render_video, args, args.physics[0], args.actions[0], status="rendering the video")
     lines = [f"{label} in {args.env}, {args.episodes} episodes per row (seed {args.seed}):", ""] + table(rows)
     print("\n".join(lines))
     if args.out is not None:

@@ -108,7 +108,8 @@ def learning_curves(metrics: dict, path: str, keys=tuple(CURVE_LABELS), env_step
         curves = np.asarray(metrics[k])
         x = np.arange(1, curves.shape[1] + 1) * (env_steps_per_iteration or 1)
         for seed, seed_curve in enumerate(curves):
-            ax.plot(x, seed_curve, lw=1, label=f"seed {seed}")
+            few = np.isfinite(seed_curve).sum() < 50  # a point between gaps (no episode ended) draws no line
+            ax.plot(x, seed_curve, lw=1, marker="." if few else None, label=f"seed {seed}")
         title, ylabel = CURVE_LABELS.get(k, (k, k))
         ax.set_title(title)
         ax.set_ylabel(ylabel)

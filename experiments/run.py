@@ -506,7 +506,8 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     common.write_json(rd.path("config.json"), run_config)
     rd.open_store(create=not rd.resuming)
     if expert is None:
-        expert, demos = common.interruptibly(_make_expert, args, cancelled=rd.cancelled)
+        expert, demos = common.interruptibly(_make_expert, args, cancelled=rd.cancelled,
+                                             status="making or loading the demos")
     # built once: the training, the evaluations during it and the final one share them
     functions = common.make_seed_functions(config, args.seeds, args.seed)
     trainer, evaluate = functions[0], common.seed_evaluator(functions[0], args.eval_actions)

@@ -194,14 +194,15 @@ class RunDirectory:
 
     def stopped_early(self) -> int | None:
         """The exit code of a run stopped by a non-finite value (3) or a signal (128 + its number),
-        with the message saying what is kept; None for a run that may go on to evaluation."""
+        with the message saying what is kept (on a line of its own: the progress line before it is
+        left unended when training stops early); None for a run that may go on to evaluation."""
         if self.nonfinite is not None:
-            print(f"error: {self.nonfinite}; training stopped. The last finite checkpoint (iteration "
+            print(f"\nerror: {self.nonfinite}; training stopped. The last finite checkpoint (iteration "
                   f"{self.store.latest_step()}) is kept in {self.ckpt_dir}", file=sys.stderr)
             return NONFINITE_EXIT
         if self.signal is not None:
             hint = f".\nresume with: {self.resume_hint}" if self.resume_hint else ""
-            print(f"interrupted after iteration {self.store.latest_step()}; checkpoint in {self.ckpt_dir}{hint}",
+            print(f"\ninterrupted after iteration {self.store.latest_step()}; checkpoint in {self.ckpt_dir}{hint}",
                   file=sys.stderr)
             return 128 + self.signal
         return None

@@ -1,6 +1,7 @@
 """experiments.run as a user meets it: bad input fails early and clearly; a tiny run writes its outputs."""
 import json
 import os
+import time
 
 import numpy as np
 import pytest
@@ -130,6 +131,7 @@ def test_first_ctrl_c_while_making_demos_or_compiling_stops_at_once(tmp_path, ca
     release, finished = threading.Event(), threading.Event()
 
     def stuck_demos(args):  # runs once the handlers are installed: the Ctrl-C comes while it works
+        time.sleep(1.3)  # long enough for the phase's status line
         os.kill(os.getpid(), signal.SIGINT)
         release.wait(120)
         finished.set()
@@ -143,6 +145,7 @@ def test_first_ctrl_c_while_making_demos_or_compiling_stops_at_once(tmp_path, ca
     assert code == 130 and not finished.is_set()  # returned while the work was still in progress
     err = capsys.readouterr().err
     assert "SIGINT: stopping now" in err and "nothing was kept" in err
+    assert "making or loading the demos: 1 s" in err  # a long phase says what it is doing
     assert os.listdir(tmp_path) == []
 
 

@@ -102,6 +102,11 @@ def test_learning_curves_are_titled_and_labelled_and_the_reward_legend_covers_no
     assert all(a.get_ylabel() for a in axes) and axes[0].get_xlabel() == "env steps (one seed)"
     ticks = [t.get_text() for t in axes[0].get_xticklabels() if t.get_text()]
     assert ticks and all(len(t) <= 5 for t in ticks), ticks  # 50k, 100k: no colliding 6-digit labels
+    assert axes[0].lines[0].get_marker() in ("None", None, "")  # a full curve: lines only
+    # a curve of isolated points (episodes ended at few iterations) is drawn with markers, so it shows
+    sparse = {"episode_return": np.array([[np.nan, 3.0, np.nan, np.nan]])}
+    plots.learning_curves(sparse, str(tmp_path / "s.png"), keys=("episode_return",))
+    assert figures[1].axes[0].lines[0].get_marker() == "."
 
     # reward.png: the legend sits where no goal is
     import jax
