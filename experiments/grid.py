@@ -68,14 +68,14 @@ def check_flags(p, args, *, envs, expert_of) -> None:
     flags.check(p, args, ("seeds", "seed", "eval_episodes", "iterations", "num_envs", "unroll_length",
                           *common.UPDATE_SHAPE, "demo_action_bound", "activation_coef", "demo_actions"))
     common.check_physics_flag(p, args.physics)
+    for flag in ("runs", "out"):  # before the experts, which take seconds to load
+        if getattr(args, flag, None) is not None:
+            common.check_output_dir(p, flag, getattr(args, flag))
     for env in args.envs:
         try:
             common.load_expert_policy(expert_of(env))
         except ValueError as e:
             p.error(f"--envs {env}: {e}")
-    for flag in ("runs", "out"):
-        if getattr(args, flag, None) is not None:
-            common.check_output_dir(p, flag, getattr(args, flag))
 
 
 def cell_spec(args, env: str, algo: str, name: str, **fields) -> RunSpec:
