@@ -681,6 +681,7 @@ def test_a_command_stopped_by_a_signal_exits_130_or_143_without_a_traceback(caps
 
     monkeypatch.setattr(common, "exit_status", lambda code: code)  # the worker below outlives the command
     release = threading.Event()
+    found = signal.getsignal(signal.SIGINT)  # the default handler, or SIG_IGN in a shell's background job
     for signum, times, code in [(signal.SIGINT, 1, 130), (signal.SIGTERM, 1, 143), (signal.SIGINT, 2, 130)]:
         def main(argv, signum=signum, times=times):
             def work():
@@ -694,7 +695,7 @@ def test_a_command_stopped_by_a_signal_exits_130_or_143_without_a_traceback(caps
         err = capsys.readouterr().err
         assert f"{signal.Signals(signum).name}: stopped" in err and "Traceback" not in err
     release.set()
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is found  # put back as it was
 
 
 @pytest.mark.parametrize("command", ["run", "sweep", "table2", "table4", "transfer", "zeroshot", "evaluate",
