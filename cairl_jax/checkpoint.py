@@ -22,6 +22,8 @@ key implementation; raw uint32 keys (what `train.py` uses today) are plain array
 """
 from __future__ import annotations
 
+import contextlib
+import logging
 import os
 import shutil
 
@@ -44,6 +46,20 @@ def _to_numpy(x) -> np.ndarray:
     return np.asarray(jax.device_get(x))
 
 
+@contextlib.contextmanager
+def _quiet_orbax():
+    """Mutes orbax's absl log while it lists the steps: it logs an ERROR for every step whose metadata
+    file it cannot parse, each time it lists them, where the store reports a damaged step itself, once
+    (`restore_last_good`)."""
+    logger = logging.getLogger("absl")
+    level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
 # Steps past max_to_keep are renamed into this subdirectory (atomic), then deleted.
 TRASH_DIR = ".deleted"
 
@@ -55,7 +71,8 @@ class CheckpointStore:
         self.directory = os.path.abspath(directory)
         options = ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, enable_async_checkpointing=False,
                                                create=create, todelete_subdir=TRASH_DIR)
-        self.manager = ocp.CheckpointManager(self.directory, options=options)
+        with _quiet_orbax():
+            self.manager = ocp.CheckpointManager(self.directory, options=options)
 
     def __enter__(self):
         return self
@@ -67,10 +84,12 @@ class CheckpointStore:
         self.manager.close()
 
     def steps(self) -> list[int]:
-        return sorted(self.manager.all_steps())
+        with _quiet_orbax():
+            return sorted(self.manager.all_steps())
 
     def latest_step(self) -> int | None:
-        return self.manager.latest_step()
+        with _quiet_orbax():
+            return self.manager.latest_step()
 
     def save(self, step: int, state, meta: dict | None = None) -> None:
         """Writes `state` (all leaves copied to host) as step `step`; synchronous and atomic."""
@@ -90,7 +109,8 @@ class CheckpointStore:
 
     def read_meta(self, step: int | None = None) -> dict:
         step = self._step(step)
-        return self.manager.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore())).meta
+        with _quiet_orbax():
+            return self.manager.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore())).meta
 
     def restore(self, template, step: int | None = None):
         """(state shaped like `template`, meta) from `step` (default: the latest complete one).
@@ -117,7 +137,8 @@ class CheckpointStore:
             target[f"{i:05d}"] = np.zeros(shape, dtype)
         empty = {k: v for k, v in target.items() if v.size == 0}
         stored = {k: v for k, v in target.items() if v.size > 0}
-        flat = self.manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(stored))).state
+        with _quiet_orbax():
+            flat = self.manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(stored))).state
         flat = {**dict(flat), **empty}
         leaves = []
         for i, (t, path) in enumerate(zip(t_leaves, paths)):
@@ -181,7 +202,8 @@ class CheckpointStore:
             os.makedirs(trash, exist_ok=True)
             os.rename(os.path.join(self.directory, str(s)), os.path.join(trash, str(s)))
         self._empty_trash()
-        self.manager.reload()
+        with _quiet_orbax():
+            self.manager.reload()
         return removed
 
     def _step(self, step):

@@ -3,6 +3,7 @@ checks on --resume, the non-finite stop, and Ctrl-C keeping a resumable run dire
 lists which test backs which claim)."""
 import dataclasses
 import json
+import logging
 import os
 import shutil
 import signal
@@ -86,7 +87,7 @@ def _saved_leaves(store, step):
     return flat, store.read_meta(step)
 
 
-def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path, capfd):
+def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path, capfd, caplog):
     """`python -m experiments.run` on multigoal (CPU): --iterations 4 straight, vs --iterations 2 and
     then `--resume <that finished dir> --force --iterations 4`, write the same metrics.jsonl and
     metrics.csv (byte for byte but for the wall_s clock, which goes on across the resume), the same eval.json (but for its wall time) and a final checkpoint
@@ -154,8 +155,7 @@ def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path, capfd):
     with CheckpointStore(corrupt / "checkpoints", create=False) as store:
         steps = store.steps()
     assert steps[-1] == 4 and len(steps) >= 2
-    _garble(corrupt / "checkpoints" / "4", data_only=True)
-    for root, _, files in os.walk(corrupt / "checkpoints" / "4" / "meta"):  # its metadata unreadable too
+    for root, _, files in os.walk(corrupt / "checkpoints" / "4"):  # every file, its metadata too
         for f in files:
             with open(os.path.join(root, f), "wb") as fh:
                 fh.write(b"\xa7garbage")
@@ -167,6 +167,8 @@ def test_cli_resume_is_bitwise_identical_to_a_straight_run(tmp_path, capfd):
     assert f"{corrupt / 'checkpoints'}/4 cannot be read" in warning and f"resuming from iteration {steps[-2]}" in warning
     assert len(warning) < 400  # one line, not the specs and tracebacks orbax raises with
     assert "Event loop is closed" not in err and "Traceback" not in err, err[:2000]
+    # orbax logs an error for the step's metadata each time it lists the steps: the warning says it once
+    assert not [r.getMessage() for r in caplog.records if r.name == "absl" and r.levelno >= logging.ERROR]
     rows = [json.loads(line) for line in (corrupt / "metrics.jsonl").read_text().splitlines()]
     assert [r["iteration"] for r in rows] == list(range(1, 6))
     with CheckpointStore(corrupt / "checkpoints", create=False) as store:
