@@ -807,9 +807,9 @@ def training_memory(config: Config, seeds: int) -> int:
     return state_bytes + 4 * seeds * config.batch_size * row_bytes
 
 
-def artifact_name(kind: str, seed_index: int, seeds: int) -> str:
+def artifact_name(kind: str, seed_index, seeds: int) -> str:
     """File name of a run's `kind` ("policy" or "reward") artifact for one seed: `policy.npz` in a
-    one-seed run, `policy_seed<i>.npz` in a run of several seeds."""
+    one-seed run, `policy_seed<i>.npz` in a run of several seeds (seed_index "<i>" gives that pattern)."""
     return f"{kind}.npz" if seeds == 1 else f"{kind}_seed{seed_index}.npz"
 
 

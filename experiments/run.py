@@ -192,11 +192,11 @@ def _check_checkpoint_belongs(parser, ckpt_dir, saved):
     from cairl_jax.checkpoint import CheckpointStore  # orbax: only with --resume
 
     try:
-        with CheckpointStore(ckpt_dir, create=False) as store:
-            steps = store.steps()
+        store = CheckpointStore(ckpt_dir, create=False)
     except Exception as e:
         parser.error(f"--resume: cannot open the checkpoints in {ckpt_dir}: {e}")
-    with CheckpointStore(ckpt_dir, create=False) as store:
+    with store:
+        steps = store.steps()
         if not steps:
             parser.error(f"--resume: no complete checkpoint in {ckpt_dir}")
         unreadable = []
@@ -853,7 +853,8 @@ def _files_lines(run_dir: str, seeds: int) -> list:
     for kind, what in (("policy", "policy"), ("reward", "learned reward")):
         name = common.artifact_name(kind, 0, seeds)
         if os.path.exists(os.path.join(run_dir, name)):
-            learned.append(f"the {what}: {name}" if seeds == 1 else f"each seed's {what}: {kind}_seed<i>.npz")
+            learned.append(f"the {what}: {name}" if seeds == 1 else
+                           f"each seed's {what}: {common.artifact_name(kind, '<i>', seeds)}")
     lines = [f"Figures: {', '.join(figures)}." if figures else "Figures: none (--no-plots)."]
     lines.append("Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json.")
     if learned:
