@@ -121,6 +121,11 @@ def has_physics(name: str) -> bool:
     return "physics" in params(name)
 
 
+def physics_params(name: str, physics: str | None) -> dict:
+    """The `make` params that select preset `physics` for task `name`: {} for None or a task without presets."""
+    return {"physics": physics} if physics is not None and has_physics(name) else {}
+
+
 def _entry(name: str):
     if name not in _REGISTRY:
         raise ValueError(f"unknown env {name!r}; valid names: {', '.join(ENV_NAMES)}")
@@ -163,4 +168,4 @@ def make(name: str, **params) -> Env:
     return TimeLimit(factory(**params), length)
 
 
-__all__ = ["ENV_NAMES", "PHYSICS_PRESETS", "Env", "State", "TimeLimit", "Wrapper", "describe", "episode_length", "has_physics", "make", "params"]
+__all__ = ["ENV_NAMES", "PHYSICS_PRESETS", "Env", "State", "TimeLimit", "Wrapper", "describe", "episode_length", "has_physics", "make", "params", "physics_params"]

@@ -96,3 +96,18 @@ def save_gif(frames: np.ndarray, path: str, fps: int = 25) -> str:
     images[0].save(tmp, save_all=True, append_images=images[1:], duration=max(1, round(1000 / max(fps, 1))), loop=0)
     os.replace(tmp, path)
     return path
+
+
+def render_episode(env, act, key, png: str | None = None, gif: str | None = None, frames: int = 8) -> None:
+    """One episode of MuJoCo task `env` acting with act(key, obs [o]) -> action [d]: `frames` frames
+    spread over it, each labelled with its time step, to `png`; every 4th step to the animated `gif`.
+    Needs an OpenGL backend (this module's docstring)."""
+    qpos = rollout_qpos(env, key, env.episode_length, act)
+    moving = np.flatnonzero(np.any(np.diff(qpos, axis=0) != 0, axis=1))  # the state freezes once done
+    qpos = qpos[: (moving[-1] + 2) if moving.size else 1]
+    model = env.unwrapped.mj_model
+    if png is not None:
+        idx = np.linspace(0, len(qpos) - 1, min(frames, len(qpos))).round().astype(int)
+        save_strip(render_frames(model, qpos[idx]), png, labels=[f"t = {i}" for i in idx])
+    if gif is not None:
+        save_gif(render_frames(model, qpos[::4]), gif, fps=round(1.0 / (4 * env.unwrapped.dt)))

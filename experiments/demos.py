@@ -13,7 +13,7 @@ physics preset (--physics); episodes that end in a fall are dropped and more are
 --keep-falls. The file's metadata records the mode, the preset and every episode rolled out (its
 return, length and how it ended). The point-mass goal tasks use the scripted multi-modal expert.
 multigoal_ant by default takes a quarter of --n from the shipped ant expert steered to the east goal and
-turns those episodes onto the other three goals (Ant's four-fold symmetry; `common.turned_ant_demos`);
+turns those episodes onto the other three goals (Ant's four-fold symmetry; `experts.turned_ant_demos`);
 with --expert files it merges --n episodes evenly from uni-modal experts instead (one --expert each,
 trained with `experiments.expert --env multigoal_ant --goal G`). Either set is recorded in the
 multi-goal task itself and refused if a goal ends fewer than --min-goal-share of the episodes. The file is
@@ -31,6 +31,7 @@ import jax
 import envs_mjx
 from cairl_jax.demos import (check_goal_coverage, collect_multigoal_demos, demo_summary, describe_demos, goal_counts,
                              merge_demos, save_demos)
+from cairl_jax import experts
 from experiments import common, flags
 from experiments.expert import EXPERT_ENVS, GOAL_EXPERT_ENVS
 
@@ -89,7 +90,7 @@ def main(argv=None) -> int:
                          "in episodes that reach the goal (pass --expert files for other choices)")
         for path in args.expert or [None]:
             try:
-                common.load_expert_policy(common.env_defaults(args.env)["expert"] if turned else args.env, path)
+                experts.load_expert_policy(common.env_defaults(args.env)["expert"] if turned else args.env, path)
             except ValueError as e:
                 parser.error(f"--expert: {e}")
         try:
@@ -127,21 +128,21 @@ def _check_experts(parser, args) -> None:
 def _expert_episodes(args, key):
     """The demos of the policy file(s): one expert's, or the goal experts' merged and checked for every goal."""
     def episodes(path, part_key, n):
-        return common.expert_demos(args.env, part_key, n, path, demo_actions=args.demo_actions,
+        return experts.expert_demos(args.env, part_key, n, path, demo_actions=args.demo_actions,
                                    keep_falls=args.keep_falls, physics=args.physics)
 
     if args.env not in GOAL_EXPERT_ENVS:
         return episodes(args.expert[0] if args.expert else None, key, args.n)
     num_goals = envs_mjx.make(args.env).unwrapped.num_goals
     if not args.expert:
-        demos = common.turned_ant_demos(key, args.n, args.physics, observation=args.observation)
+        demos = experts.turned_ant_demos(key, args.n, args.physics, observation=args.observation)
         print(f"  episodes per goal: {check_goal_coverage(demos, num_goals, args.min_goal_share).tolist()}", file=sys.stderr)
         return demos
     parts = [episodes(path, jax.random.fold_in(key, i), args.n // len(args.expert)) for i, path in enumerate(args.expert)]
     for path, part in zip(args.expert, parts):
         print(f"  {path}: {describe_demos(demo_summary(part))}; episodes per goal "
               f"{goal_counts(part, num_goals).tolist()}", file=sys.stderr)
-    demos = merge_demos(parts, args.env, {**envs_mjx.params(args.env), **common.env_params(args.env, args.physics)})
+    demos = merge_demos(parts, args.env, {**envs_mjx.params(args.env), **envs_mjx.physics_params(args.env, args.physics)})
     counts = check_goal_coverage(demos, num_goals, args.min_goal_share)
     print(f"  merged: episodes per goal {counts.tolist()}, {int(demos.episode_length.size - counts.sum())} at no goal",
           file=sys.stderr)

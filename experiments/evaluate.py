@@ -30,7 +30,7 @@ import jax
 import numpy as np
 
 import envs_mjx
-from cairl_jax import rollout
+from cairl_jax import console, evaluation, experts, outputs, rollout
 from cairl_jax.policy_io import load_policy, read_policy
 from experiments import common, flags
 
@@ -88,7 +88,7 @@ def _writable_file(parser, flag, path, suffix):
 def policy_files(path: str) -> list:
     """The policy files of POLICY: itself, or a run directory's, one per seed. ValueError if neither."""
     if os.path.isdir(path):
-        return common.run_artifacts(path, "policy")
+        return outputs.run_artifacts(path, "policy")
     return [path]
 
 
@@ -138,7 +138,7 @@ def parse(argv=None):
             parser.error(f"--gymnasium: {e}")
     env = _check_sizes(parser, args, metas)
     if args.near is None and hasattr(env, "goal_radius"):  # a goal task: "near" defaults to its radius's scale
-        args.near = common.NEAR_GOAL_RADII * env.goal_radius
+        args.near = evaluation.NEAR_GOAL_RADII * env.goal_radius
     if args.out is not None:
         _writable_file(parser, "out", args.out, ".json")
     if args.video is not None:
@@ -184,7 +184,7 @@ def _task_params(parser, args, trained: dict) -> dict:
 
 
 def make_env(args, physics):
-    return envs_mjx.make(args.env, **args.task_params, **common.env_params(args.env, physics))
+    return envs_mjx.make(args.env, **args.task_params, **envs_mjx.physics_params(args.env, physics))
 
 
 def _loaded(path):
@@ -214,8 +214,8 @@ def evaluate_mjx(args, physics, modes: list) -> list:
         if "goal_index" in ev:  # a goal task: ending at a goal is a success, not a fall
             ev["fell"] = ev["terminated"] * (ev["goal_index"] < 0)
             ev["success"] = (ev["goal_index"] >= 0).astype(np.float32)
-            ev["goal_distance"] = common.closest_goal_distance(positions[..., :2], env.goals)  # obs[:2]: the xy
-            ev["near_goal"] = common.near_goal(ev["goal_distance"], args.near)
+            ev["goal_distance"] = evaluation.closest_goal_distance(positions[..., :2], env.goals)  # obs[:2]: the xy
+            ev["near_goal"] = evaluation.near_goal(ev["goal_distance"], args.near)
         else:
             ev["fell"] = ev["terminated"]
         keep = [k for k in ("return", "length", "fell", "x_position", "success", "goal_index", "goal_distance",
@@ -290,7 +290,9 @@ def render_video(args, physics, actions: str) -> None:
     loaded = _loaded(args.policies[0])
     env = make_env(args, physics)
     sample = actions == "sample"
-    common.render_episode(env, lambda k, obs: loaded.act(obs[None], k if sample else None)[0],
+    from envs_mjx import render  # mujoco rendering: only when a video is asked for
+
+    render.render_episode(env, lambda k, obs: loaded.act(obs[None], k if sample else None)[0],
                           jax.random.PRNGKey(args.seed), args.video[:-len(".gif")] + ".png", args.video)
 
 
@@ -307,7 +309,7 @@ def main(argv=None) -> int:
     for physics in args.physics:
         print(f"evaluating {label} in {_where(args, physics).replace('mjx', args.env, 1)}, {'/'.join(args.actions)} "
               f"actions, {args.episodes} episodes each (one compilation)", file=sys.stderr, flush=True)
-        evaluated = common.interruptibly(evaluate_mjx, args, physics, args.actions,
+        evaluated = console.interruptibly(evaluate_mjx, args, physics, args.actions,
                                          status="  compiling and rolling out")  # a status line: it takes a while
         for path, per_mode in zip(args.policies, evaluated):
             for actions, ev in per_mode.items():
@@ -320,7 +322,7 @@ def main(argv=None) -> int:
                       file=sys.stderr, flush=True)
                 add(path, f"Gymnasium {gym_id}", actions, evaluate_gymnasium(args, path, actions))
     if args.video is not None:
-        common.interruptibly(render_video, args, args.physics[0], args.actions[0], status="rendering the video")
+        console.interruptibly(render_video, args, args.physics[0], args.actions[0], status="rendering the video")
     lines = [f"{label} in {args.env}, {args.episodes} episodes per row (seed {args.seed}):", ""] + table(rows)
     print("\n".join(lines))
     if args.out is not None:
@@ -329,11 +331,11 @@ def main(argv=None) -> int:
         d = jax.devices()[0]
         device = (f"{d.device_kind}, jax {jax.__version__}" if d.platform != "cpu"
                   else f"CPU, {os.cpu_count()} cores ({platform.processor() or platform.machine()}), jax {jax.__version__}")
-        common.write_json(args.out, {"policy": args.policy, "policies": args.policies, "env": args.env,
+        outputs.write_json(args.out, {"policy": args.policy, "policies": args.policies, "env": args.env,
                                      "env_params": args.task_params, "episodes": args.episodes, "seed": args.seed,
                                      "command": command, "date": when, "device": device, "rows": rows})
         md = args.out[:-len(".json")] + ".md"
-        common.write_atomic(md, "\n".join([f"# {os.path.basename(os.path.normpath(args.policy))} in {args.env}", "",
+        outputs.write_atomic(md, "\n".join([f"# {os.path.basename(os.path.normpath(args.policy))} in {args.env}", "",
                                            f"`{command}` ({device}, {when})", ""] + table(rows)) + "\n")
         print(f"wrote {args.out} and {md}")
     if args.video is not None:
@@ -349,7 +351,7 @@ def expert_in(target: str, episodes: int, seed: int, actions: str = "mean", phys
     A summary holds the pooled return mean/std, episode length and distance along +x over
     `episodes` episodes (the same keys in both envs)."""
     source = common.env_defaults(target)["source"]
-    _, policy, params, stats, _ = common.load_expert_policy(source)
+    _, policy, params, stats, _ = experts.load_expert_policy(source)
     out = {}
     for role, name in [(r, n) for r, n in (("source", source), ("target", target)) if r in roles]:
         env = envs_mjx.make(name, physics=physics)

@@ -39,13 +39,13 @@ import jax
 import numpy as np
 
 import envs_mjx
-from cairl_jax import rollout
+from cairl_jax import console, multiseed, outputs, rollout
 from cairl_jax.config import Config, HParams
 from cairl_jax.methods import ENV_REWARD
 from cairl_jax.policy_io import save_policy
 from cairl_jax.types import zero_transitions
 from experiments import common, flags
-from experiments.rundir import RunDirectory, RunInUse, partial_dir
+from cairl_jax.rundir import RunDirectory, RunInUse, partial_dir
 
 # PPO settings for the locomotion experts; iterations * num_envs * unroll_length env steps.
 EXPERT_ENVS = ("hopper", "walker2d", "halfcheetah", "ant", "humanoid")
@@ -159,7 +159,7 @@ def _env_params(args) -> tuple:
 def main(argv=None) -> int:
     args = parse(argv)
     config, hparams = expert_config(args)
-    env = common.make_env(config)
+    env = multiseed.make_env(config)
     try:
         rd = RunDirectory(_new_run_dir(args.runs, f"expert-{args.env}-{time.strftime('%Y%m%d-%H%M%S')}"))
     except RunInUse as e:
@@ -194,13 +194,13 @@ class _Best:
 
 def _train_and_ship(args, argv, config, hparams, env, rd) -> int:
     """Trains in the run directory `rd`, evaluates, writes eval.json and the policy file; the exit code."""
-    from experiments import plots  # matplotlib: only when a figure is written
+    from cairl_jax import plots  # matplotlib: only when a figure is written
 
     # The trainer samples "expert" rows every step; PPO on the env reward ignores them.
     dummy = zero_transitions(2, env.observation_size, env.action_size)
-    fns = common.make_seed_functions(config, 1, args.seed, env=env, method=ENV_REWARD)
+    fns = multiseed.make_seed_functions(config, 1, args.seed, env=env, method=ENV_REWARD)
     meta = {"run_config": {**common.config_dict(config, hparams), "argv": sys.argv[1:] if argv is None else list(argv)}}
-    common.write_json(rd.path("config.json"), meta["run_config"])
+    outputs.write_json(rd.path("config.json"), meta["run_config"])
     rd.open_store()
     history, best = {}, _Best()
 
@@ -208,24 +208,24 @@ def _train_and_ship(args, argv, config, hparams, env, rd) -> int:
         for k, v in metrics.items():
             history.setdefault(k, []).append(np.asarray(v))
 
-    trainer, states, wall = common.train_seeds(
+    trainer, states, wall = multiseed.train_seeds(
         config, hparams, dummy, 1, args.seed, args.chunk, on_chunk, label=f"expert {args.env}", functions=fns, progress_metric="episode_return", cancelled=rd.cancelled,
         after_chunk=rd.after_chunk(meta, config.num_iterations, args.chunk, args.checkpoint_every, args.time_budget,
                                    on_finite=best))
     hist = {k: np.concatenate(v, axis=1) for k, v in history.items()}
     with open(rd.path("metrics.jsonl"), "w") as f:
         for i in range(hist["episode_return"].shape[1]):
-            f.write(json.dumps({"iteration": i + 1, **{k: common.finite_or_none(v[0, i]) for k, v in hist.items()}}) + "\n")
+            f.write(json.dumps({"iteration": i + 1, **{k: outputs.finite_or_none(v[0, i]) for k, v in hist.items()}}) + "\n")
     code = rd.stopped_early()
     if code is not None:
         print(f"no policy file written; the run is in {rd.work_dir}", file=sys.stderr)
         return code
     rd.stop_at_once()
-    states, result = common.interruptibly(_choose_and_evaluate, args, env, trainer, states, best, rd.done,
+    states, result = console.interruptibly(_choose_and_evaluate, args, env, trainer, states, best, rd.done,
                                           cancelled=rd.cancelled, status="evaluating")
     result.update(train_seconds=wall, env_steps=rd.done * config.batch_size,
                   env_steps_per_s=rd.done * config.batch_size / wall)
-    common.write_json(rd.path("eval.json"), result)
+    outputs.write_json(rd.path("eval.json"), result)
     if not args.no_plots:
         plots.learning_curves(hist, rd.path("learning_curves.png"))
     _save_expert(args, argv, config, env, states, result, rd.done)

@@ -15,6 +15,7 @@ import jax
 import numpy as np
 
 from cairl_jax.methods import METHODS
+from cairl_jax import experts, outputs
 from experiments import common, flags, run
 from experiments.spec import RunSpec
 
@@ -73,7 +74,7 @@ def check_flags(p, args, *, envs, expert_of) -> None:
             common.check_output_dir(p, flag, getattr(args, flag))
     for env in args.envs:
         try:
-            common.load_expert_policy(expert_of(env))
+            experts.load_expert_policy(expert_of(env))
         except ValueError as e:
             p.error(f"--envs {env}: {e}")
 
@@ -151,12 +152,12 @@ def run_cells(cells, runs_dir: str, done=None, on_cell=None):
 def write_outputs(args, name: str, record: dict, markdown: str, curves: dict) -> str:
     """Write <out>/<name><tag>.json (record), .md (markdown) and, where there are curves, _curves.png
     (curves: {label: `training_curve`}); returns the path without extension."""
-    from experiments import plots  # matplotlib, only when a table is written
+    from cairl_jax import plots  # matplotlib, only when a table is written
 
     os.makedirs(args.out, exist_ok=True)
     base = os.path.join(args.out, f"{name}{args.tag}")
-    common.write_json(base + ".json", record)
-    common.write_atomic(base + ".md", markdown)
+    outputs.write_json(base + ".json", record)
+    outputs.write_atomic(base + ".md", markdown)
     if curves:  # none where the runs' metrics.jsonl stayed on the machine that trained them
         plots.transfer_curves(curves, base + "_curves.png")
     return base

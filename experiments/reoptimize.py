@@ -36,7 +36,7 @@ import jax
 import numpy as np
 
 import envs_mjx
-from cairl_jax import methods, rollout
+from cairl_jax import methods, multiseed, outputs, rollout
 from cairl_jax.config import Config, HParams
 from cairl_jax.methods import ENV_REWARD, Method
 from cairl_jax.policy_io import load_policy, save_policy
@@ -96,8 +96,8 @@ def parse(argv=None):
     except (OSError, ValueError, KeyError, TypeError) as e:
         parser.error(f"RUN: {args.run} is not a finished run directory ({type(e).__name__}: {e})")
     try:
-        args.reward_files = common.run_artifacts(args.run, "reward")
-        args.policy_files = common.run_artifacts(args.run, "policy")
+        args.reward_files = outputs.run_artifacts(args.run, "reward")
+        args.policy_files = outputs.run_artifacts(args.run, "policy")
         rewards = [load_reward(p) for p in args.reward_files]
     except ValueError as e:
         parser.error(f"RUN: {e}")
@@ -174,7 +174,7 @@ class Programs(NamedTuple):
 
 
 def programs(args, rewards) -> Programs:
-    config, env, kind = args.config, common.make_env(args.config), rewards[0].kind
+    config, env, kind = args.config, multiseed.make_env(args.config), rewards[0].kind
     hp_run = {k: float(v) for k, v in args.hparams.items() if k in HParams._fields and v is not None}
     alpha = float(rewards[0].metadata.get("alpha", hp_run.get("alpha", 1.0)))
     hp = HParams(**{**hp_run, "alpha": alpha}).as_arrays()
@@ -217,7 +217,7 @@ def train_curve(state, step, score, chunks, steps_per_iteration, progress):
         curve.append({"iteration": done, "env_steps": done * steps_per_iteration,
                       **score(state.params["policy"], state.obs_stats),
                       # the training episodes' own return (of the learned reward, for a learner)
-                      "learned_return": common.finite_or_none(np.nanmean(np.asarray(metrics["episode_return"])))})
+                      "learned_return": outputs.finite_or_none(np.nanmean(np.asarray(metrics["episode_return"])))})
         progress(curve[-1])
     return state, curve
 
@@ -225,7 +225,7 @@ def train_curve(state, step, score, chunks, steps_per_iteration, progress):
 def main(argv=None) -> int:
     args, rewards = parse(argv)
     config, kind = args.config, rewards[0].kind
-    env = common.make_env(config)
+    env = multiseed.make_env(config)
     progs = programs(args, rewards)
     chunks = _chunks(config.num_iterations, args.evals)
     work = args.out + ".partial"
@@ -291,9 +291,9 @@ def _save_policy(args, env, state, reward_file, final, path, argv) -> None:
 
 def _write(record: dict, directory: str, goal_task: bool) -> list:
     """reoptimize.json, report.md and curves.png in `directory`; returns the report's lines."""
-    common.write_json(os.path.join(directory, "reoptimize.json"), record)
+    outputs.write_json(os.path.join(directory, "reoptimize.json"), record)
     lines = report(record)
-    common.write_atomic(os.path.join(directory, "report.md"), "\n".join(lines) + "\n")
+    outputs.write_atomic(os.path.join(directory, "report.md"), "\n".join(lines) + "\n")
     _plot(record, os.path.join(directory, "curves.png"), goal_task)
     return lines
 
@@ -337,7 +337,7 @@ def report(record: dict) -> list:
 
 
 def _plot(record: dict, path: str, goal_task: bool) -> None:
-    from experiments import plots  # matplotlib: only when the curves are drawn
+    from cairl_jax import plots  # matplotlib: only when the curves are drawn
 
     metric = "success" if goal_task else "return"
     curves = {f"{e['label']}": ([p["env_steps"] for p in e["curve"]], [p[metric] for p in e["curve"]])

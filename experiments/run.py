@@ -43,7 +43,7 @@ import time
 import jax
 import numpy as np
 
-from cairl_jax import normalization
+from cairl_jax import console, evaluation, experts, multiseed, normalization, outputs
 from cairl_jax.config import Config, HParams
 from cairl_jax.demos import demo_summary, describe_demos, load_demos
 from cairl_jax.methods import METHODS
@@ -53,9 +53,9 @@ from cairl_jax.reward_io import save_reward
 from cairl_jax.train import check_method
 
 import envs_mjx
-from experiments import common, flags, scoring
+from experiments import common, flags
 from experiments.evaluate import expert_in
-from experiments.rundir import RunDirectory, RunInUse, lock_holder, partial_dir
+from cairl_jax.rundir import RunDirectory, RunInUse, lock_holder, partial_dir
 from experiments.spec import LEGACY_ARGS, RUN_ARGS, SAFE_OVERRIDES, STATE_ARGS, RunResult, RunSpec
 
 CHOICE_ENVS = tuple(common.ENV_DEFAULTS)
@@ -260,7 +260,7 @@ def parse(argv=None):
     config = Config(env=args.env, algo=args.algo, num_envs=args.num_envs, unroll_length=args.unroll_length,
                     num_iterations=args.iterations, policy=defaults["policy"],
                     **common.ppo_config_fields(args, args.env),
-                    env_params=tuple({**common.env_params(args.env, args.physics), **args.task_params}.items()))
+                    env_params=tuple({**envs_mjx.physics_params(args.env, args.physics), **args.task_params}.items()))
     try:
         config.validate()
     except ValueError as e:
@@ -331,22 +331,22 @@ def _check_ranges(parser, args) -> None:
 def _check_memory(parser, args, config):
     """Refuses (exit 2, with the numbers) a run whose training state and rollouts, or whose demos,
     cannot fit the device: before anything is built or compiled, where it would hang or die out of memory."""
-    have, what = common.available_memory()
-    need = common.training_memory(config, args.seeds)
+    have, what = multiseed.available_memory()
+    need = multiseed.training_memory(config, args.seeds)
     if need > have:
         parser.error(f"--num-envs {args.num_envs} x --unroll-length {args.unroll_length} x --seeds {args.seeds}: "
-                     f"training needs at least {common.gib(need)}, more than {what} ({common.gib(have)}); lower them")
+                     f"training needs at least {multiseed.gib(need)}, more than {what} ({multiseed.gib(have)}); lower them")
     if args.demos_file is None:
         source = args.env if args.env in common.GOAL_TASKS else common.env_defaults(args.env)["source"]
-        env = common.make_env(config)
+        env = multiseed.make_env(config)
         demo_bytes = args.demos * envs_mjx.episode_length(source) * 4 * (2 * env.observation_size + env.action_size + 5)
         if demo_bytes > have:
             parser.error(f"--demos {args.demos}: {args.demos} episodes of up to {envs_mjx.episode_length(source)} steps "
-                         f"need up to {common.gib(demo_bytes)}, more than {what} ({common.gib(have)})")
+                         f"need up to {multiseed.gib(demo_bytes)}, more than {what} ({multiseed.gib(have)})")
 
 
 def _check_turned_demos(parser, args) -> None:
-    """multigoal_ant's default demos (`common.turned_ant_demos`): a quarter per goal, the ant expert's
+    """multigoal_ant's default demos (`experts.turned_ant_demos`): a quarter per goal, the ant expert's
     mean actions in episodes that reach the goal, recorded in the run's observation (--env-param)."""
     if args.demos % 4:
         parser.error(f"--demos {args.demos}: {args.env}'s demos are turned onto its 4 goals: need a multiple of 4")
@@ -359,7 +359,7 @@ def _check_demos(parser, args, goal_task):
     """Validates --demos-file, or that the shipped expert exists, before anything is compiled."""
     if args.demos_file is not None:
         try:
-            env = envs_mjx.make(args.env, **common.env_params(args.env, args.physics), **args.task_params)
+            env = envs_mjx.make(args.env, **envs_mjx.physics_params(args.env, args.physics), **args.task_params)
             demos = load_demos(args.demos_file, env.observation_size, env.action_size)
         except ValueError as e:
             parser.error(f"--demos-file: {e}")
@@ -369,9 +369,9 @@ def _check_demos(parser, args, goal_task):
         source = defaults.get("expert", defaults["source"])  # multigoal_ant's demos come from the ant expert
         if "expert" in defaults:
             _check_turned_demos(parser, args)
-        path = common.expert_path(source)
+        path = experts.expert_path(source)
         try:
-            common.load_expert_policy(source, path)
+            experts.load_expert_policy(source, path)
         except ValueError as e:
             parser.error(f"--env {args.env}: {e}")
         if args.physics == "standard":
@@ -454,7 +454,7 @@ def _check_method(parser, config, hparams) -> None:
     """The method's reward and metrics have the shapes the train step needs (by shapes alone, before
     anything is written or compiled); exit 2 naming the method and what was found otherwise."""
     try:
-        check_method(config, common.make_env(config), resolve_algo(config.algo), hparams)
+        check_method(config, multiseed.make_env(config), resolve_algo(config.algo), hparams)
     except ValueError as e:
         parser.error(str(e))
 
@@ -478,7 +478,7 @@ def _restore(args, config, hparams, final_dir):
         if start > args.iterations:
             _refuse(f"--resume: the checkpoint is at iteration {start}, past --iterations {args.iterations}")
         expert, demos = _make_expert(args)
-        template = common.state_template(config, hparams, expert, args.seeds, args.seed)
+        template = multiseed.state_template(config, hparams, expert, args.seeds, args.seed)
         try:
             states, _, start, skipped = src.restore_last_good(template)
         except CheckpointMismatch as e:  # a checkpoint of another config: say which, keep the files
@@ -503,14 +503,14 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     run_config = {**common.config_dict(config, hparams), "seeds": args.seeds, "seed": args.seed, "demos": args.demos,
                   "args": {k: getattr(args, k) for k in RUN_ARGS}, "eval_actions": args.eval_actions,
                   "argv": sys.argv[1:] if argv is None else list(argv)}
-    common.write_json(rd.path("config.json"), run_config)
+    outputs.write_json(rd.path("config.json"), run_config)
     rd.open_store(create=not rd.resuming)
     if expert is None:
-        expert, demos = common.interruptibly(_make_expert, args, cancelled=rd.cancelled,
+        expert, demos = console.interruptibly(_make_expert, args, cancelled=rd.cancelled,
                                              status="making or loading the demos")
     # built once: the training, the evaluations during it and the final one share them
-    functions = common.make_seed_functions(config, args.seeds, args.seed)
-    trainer, evaluate = functions[0], common.seed_evaluator(functions[0], args.eval_actions)
+    functions = multiseed.make_seed_functions(config, args.seeds, args.seed)
+    trainer, evaluate = functions[0], multiseed.seed_evaluator(functions[0], args.eval_actions)
     states, wall = _train(args, config, hparams, expert, rd, {"run_config": run_config}, states, start, functions,
                           evaluate)
     code = rd.stopped_early()
@@ -519,14 +519,14 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     rd.stop_at_once()
     history = _read_history(rd.path("metrics.jsonl"))
     _write_csv(rd.path("metrics.csv"), history)
-    ev = common.interruptibly(evaluate, states, jax.random.PRNGKey(20_000 + args.seed), args.eval_episodes,
+    ev = console.interruptibly(evaluate, states, jax.random.PRNGKey(20_000 + args.seed), args.eval_episodes,
                               cancelled=rd.cancelled, status=f"evaluating {args.eval_episodes} episodes x {args.seeds} seed(s)")
     near = _near_goals(ev, config)
     if args.env in common.GOAL_TASKS:
         result = _goal_results(ev, demos, wall, args.seeds, near)
     else:
         result = _mujoco_results(ev, demos, wall, args.seeds, args, near)
-        result["last_quarter"] = scoring.last_quarter(history, rd.done, result["expert"]["reference_return"],
+        result["last_quarter"] = evaluation.last_quarter(history, rd.done, result["expert"]["reference_return"],
                                                       _read_jsonl(rd.path(EVALS)))
     result["eval_actions"] = args.eval_actions  # of every evaluation in eval.json and evals.jsonl
     result["iterations_done"] = rd.done
@@ -536,10 +536,10 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     if _is_transfer(args):  # the reference a transfer run is measured against: the expert, unadapted
         result["unadapted_expert"] = expert_in(args.env, args.eval_episodes, 20_000 + args.seed, "mean",
                                                args.physics, roles=("target",))["target"]
-    common.write_json(rd.path("eval.json"), result)
+    outputs.write_json(rd.path("eval.json"), result)
     _write_artifacts(args, config, hparams, states, result, rd.work_dir, argv)
     if not args.no_plots:
-        common.interruptibly(_write_plots, args, config, hparams, trainer, states, ev, history, rd.work_dir,
+        console.interruptibly(_write_plots, args, config, hparams, trainer, states, ev, history, rd.work_dir,
                              cancelled=rd.cancelled, status="plotting and rendering")
     _write_report(rd.path("report.md"), args, result)
     rd.finish()
@@ -555,19 +555,19 @@ EVALS = "evals.jsonl"
 def _evaluate_during_training(args, evaluate, path, cancelled=None):
     """rd.after_chunk's on_finite: every args.eval_every iterations, the return of each seed (with the
     run's `args.eval_actions`) into `path` (one JSON row per seed), and a line saying it; `cancelled`
-    as for `common.interruptibly`."""
+    as for `console.interruptibly`."""
     def on_finite(done, states, metrics):
         first = done - next(iter(metrics.values())).shape[1]
         if not args.eval_every or done // args.eval_every == first // args.eval_every:
             return
-        ev = common.interruptibly(evaluate, states, jax.random.fold_in(jax.random.PRNGKey(30_000 + args.seed), done),
+        ev = console.interruptibly(evaluate, states, jax.random.fold_in(jax.random.PRNGKey(30_000 + args.seed), done),
                                   args.eval_episodes, cancelled=cancelled,
                                   status=f"  evaluating at iteration {done}")
         returns = ev["return"].mean(axis=1)
         with open(path, "a") as f:
             for s, (r, length) in enumerate(zip(returns, ev["length"].mean(axis=1))):
-                f.write(json.dumps({"iteration": done, "seed": s, "return_mean": common.finite_or_none(r),
-                                    "length_mean": common.finite_or_none(length),
+                f.write(json.dumps({"iteration": done, "seed": s, "return_mean": outputs.finite_or_none(r),
+                                    "length_mean": outputs.finite_or_none(length),
                                     "actions": args.eval_actions}) + "\n")
         print(f"\n  evaluation at iteration {done}: {args.eval_actions}-action return by seed "
               f"{', '.join(f'{r:.1f}' for r in returns)}", file=sys.stderr)
@@ -576,7 +576,7 @@ def _evaluate_during_training(args, evaluate, path, cancelled=None):
 
 
 def _train(args, config, hparams, expert, rd, meta, states, start, functions, evaluate):
-    """common.train_seeds (with `functions`) writing metrics.jsonl after every chunk, the evaluations
+    """multiseed.train_seeds (with `functions`) writing metrics.jsonl after every chunk, the evaluations
     of --eval-every (`evaluate`) and rd's checkpoints. Returns (final states, training seconds: those of
     the run so far, a resumed run's earlier ones included, evaluations during training not)."""
     jl_path = rd.path("metrics.jsonl")
@@ -603,12 +603,12 @@ def _train(args, config, hparams, expert, rd, meta, states, start, functions, ev
                 elapsed = wall["before"] + (now - wall["chunk_start"]) * (i + 1) / n
                 for s in range(args.seeds):
                     row = {"iteration": first + i + 1, "seed": s, "wall_s": round(elapsed, 3),
-                           **{k: common.finite_or_none(metrics[k][s, i]) for k in names}}
+                           **{k: outputs.finite_or_none(metrics[k][s, i]) for k in names}}
                     jl.write(json.dumps(row) + "\n")
             wall["before"], wall["chunk_start"] = wall["before"] + now - wall["chunk_start"], now
             jl.flush()
 
-        _, states, seconds = common.train_seeds(
+        _, states, seconds = multiseed.train_seeds(
             config, hparams, expert, args.seeds, args.seed, args.chunk, on_chunk,
             label=f"{args.env}/{args.algo} x{args.seeds}", states=states, start=start, after_chunk=after_chunk,
             after_init=None if rd.resuming else (lambda s: rd.save(0, s, meta)), cancelled=rd.cancelled,
@@ -618,13 +618,13 @@ def _train(args, config, hparams, expert, rd, meta, states, start, functions, ev
 
 def _write_plots(args, config, hparams, trainer, states, ev, history, work_dir) -> None:
     """learning_curves.png; trajectories.png and reward.png (goal tasks) or policy.png (MuJoCo tasks)."""
-    from experiments import plots  # matplotlib: only when the figures are drawn
+    from cairl_jax import plots  # matplotlib: only when the figures are drawn
 
     plots.learning_curves(history, os.path.join(work_dir, "learning_curves.png"),
                           env_steps_per_iteration=config.batch_size)
     first = jax.tree_util.tree_map(lambda x: x[0], states)
     title = f"{args.algo} on {args.env} (seed 0)"
-    env = common.make_env(config)
+    env = multiseed.make_env(config)
     if "goal_index" in ev:  # every goal task: where the episodes went (obs[:2] is the x, y position)
         plots.trajectories(env, ev["positions"][0][..., :2], ev["length"][0], os.path.join(work_dir, "trajectories.png"),
                            title)
@@ -656,7 +656,7 @@ def _print_summary(args, result, wall) -> None:
         print(f"{args.env}/{args.algo}, {args.seeds} seed(s), {wall:.1f}s: return {s['return_mean']:.1f} ± "
               f"{s['return_std']:.1f} (expert {e['reference_return']:.1f}: {e['reference']}), normalised "
               f"{s['normalized_return']:.3f}, episode length {s['length_mean']:.0f}{goals}")
-        print(scoring.describe(result["last_quarter"]))
+        print(evaluation.describe(result["last_quarter"]))
 
 
 def _make_expert(args):
@@ -675,7 +675,7 @@ def _truncate_jsonl(path, last_iteration) -> float:
     if os.path.exists(path):
         with open(path) as f:
             lines = [line for line in f if line.strip() and json.loads(line)["iteration"] <= last_iteration]
-    common.write_atomic(path, "".join(lines))
+    outputs.write_atomic(path, "".join(lines))
     return float(json.loads(lines[-1]).get("wall_s") or 0.0) if lines else 0.0
 
 
@@ -717,45 +717,45 @@ def _write_csv(path, history):
 
 def _near_goals(ev, config) -> dict:
     """Goal tasks: the share of evaluation episodes whose path passed near each goal, pooled and by seed
-    (`common.near_summary`, within NEAR_GOAL_RADII goal radii); {} for the other tasks."""
+    (`evaluation.near_summary`, within NEAR_GOAL_RADII goal radii); {} for the other tasks."""
     if "goal_index" not in ev:
         return {}
-    env = common.make_env(config)
-    return common.near_summary(ev["positions"], env.goals, common.NEAR_GOAL_RADII * env.goal_radius)
+    env = multiseed.make_env(config)
+    return evaluation.near_summary(ev["positions"], env.goals, evaluation.NEAR_GOAL_RADII * env.goal_radius)
 
 
 def _goal_results(ev, demos, wall, seeds, near) -> dict:
-    summary = {**common.multigoal_summary(ev["length"], ev["goal_index"]), **near}
-    expert = common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None])
+    summary = {**evaluation.multigoal_summary(ev["length"], ev["goal_index"]), **near}
+    expert = evaluation.multigoal_summary(demos.episode_length[None], demos.episode_goal[None])
     return {"summary": summary, "expert": expert, "train_seconds": wall,
-            "per_seed": [common.multigoal_summary(ev["length"][s:s + 1], ev["goal_index"][s:s + 1])
+            "per_seed": [evaluation.multigoal_summary(ev["length"][s:s + 1], ev["goal_index"][s:s + 1])
                          for s in range(seeds)]}
 
 
 def _mujoco_results(ev, demos, wall, seeds, args, near=None) -> dict:
     """eval.json's numbers. Normalised returns are over the expert's own mean-action return in this
     env (`common.expert_reference_return`), the demos' return only where the expert was not evaluated."""
-    expert = common.mujoco_expert_summary(demos)
+    expert = evaluation.mujoco_expert_summary(demos)
     expert["demos"] = demo_summary(demos)
     reference = None if _is_transfer(args) else common.expert_reference_return(args.env, args.physics)
     expert["reference_return"], expert["reference"] = (
         reference if reference is not None else (expert["return_mean"], "the demos' mean return"))
     ret, length = np.asarray(ev["return"]), np.asarray(ev["length"])  # [S, E]
-    summary = common.mujoco_summary(ret, length, expert["reference_return"], ev.get("x_position"))
+    summary = evaluation.mujoco_summary(ret, length, expert["reference_return"], ev.get("x_position"))
     per_seed = [{"return_mean": float(r.mean()), "return_std": float(r.std()), "length_mean": float(l.mean())}
                 for r, l in zip(ret, length)]
     if "goal_index" in ev:  # multigoal_ant: which goals the policy reaches, pooled and by seed (Fig. 3)
-        summary["goals"] = {**common.multigoal_summary(length, np.asarray(ev["goal_index"]).astype(np.int64)),
+        summary["goals"] = {**evaluation.multigoal_summary(length, np.asarray(ev["goal_index"]).astype(np.int64)),
                             **(near or {})}
-        expert["goals"] = common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None])
+        expert["goals"] = evaluation.multigoal_summary(demos.episode_length[None], demos.episode_goal[None])
     return {"summary": summary, "expert": expert, "train_seconds": wall, "per_seed": per_seed}
 
 
 def _write_artifacts(args, config, hparams, states, result, work_dir, argv) -> None:
     """What was learned, per seed, in files that load without this code's internals: the policy
     (`cairl_jax.load_policy`, the shipped experts' format) and the learned reward
-    (`cairl_jax.load_reward`; not for bc). Names: `common.artifact_name`."""
-    env = common.make_env(config)
+    (`cairl_jax.load_reward`; not for bc). Names: `outputs.artifact_name`."""
+    env = multiseed.make_env(config)
     made = {"command": "python -m experiments.run " + " ".join(sys.argv[1:] if argv is None else argv),
             "device": jax.devices()[0].device_kind, "date": datetime.date.today().isoformat(),
             "iterations": result["iterations_done"], "demos": args.demos}
@@ -765,12 +765,12 @@ def _write_artifacts(args, config, hparams, states, result, work_dir, argv) -> N
     for i in range(args.seeds):
         seed_state = jax.tree_util.tree_map(lambda x: x[i], states)
         score = {k: v for k, v in result["per_seed"][i].items() if k in ("return_mean", "success")}
-        save_policy(os.path.join(work_dir, common.artifact_name("policy", i, args.seeds)), seed_state.params["policy"],
+        save_policy(os.path.join(work_dir, outputs.artifact_name("policy", i, args.seeds)), seed_state.params["policy"],
                     seed_state.obs_stats, {**common_meta, "policy": config.policy, "num_modes": config.num_modes,
                                            "policy_std": config.policy_std, "algo": args.algo, "seed_index": i,
                                            **{f"eval_{k}": v for k, v in score.items()}, **made})
         # the method decides what its file holds (Method.reward_file); none for bc or PPO on the env's reward
-        save_reward(os.path.join(work_dir, common.artifact_name("reward", i, args.seeds)), args.algo,
+        save_reward(os.path.join(work_dir, outputs.artifact_name("reward", i, args.seeds)), args.algo,
                     seed_state.estimator_state, seed_state.obs_stats,
                     {**common_meta, "gamma": config.gamma, "alpha": float(hparams.alpha),
                      "regulariser": resolve_algo(args.algo).regulariser.__name__, "seed_index": i, **made},
@@ -787,8 +787,10 @@ def _render_policy(args, config, trainer, state, work_dir) -> None:
     def act(k, obs):
         return trainer.policy.sample(state.params["policy"], normalization.normalize(state.obs_stats, obs[None]), k)[0][0]
 
+    from envs_mjx import render  # mujoco rendering: only when the figure is drawn
+
     try:
-        common.render_episode(common.make_env(config), act, jax.random.PRNGKey(30_000 + args.seed),
+        render.render_episode(multiseed.make_env(config), act, jax.random.PRNGKey(30_000 + args.seed),
                               os.path.join(work_dir, "policy.png"),
                               os.path.join(work_dir, "policy.gif") if args.video else None)
     except Exception as e:  # no GL backend: the numbers matter more than the pictures
@@ -847,14 +849,14 @@ _FIGURES = (("learning_curves.png", "learning_curves.png"), ("trajectories.png",
 
 def _files_lines(run_dir: str, seeds: int) -> list:
     """The report's lines on the files in `run_dir`: the figures drawn, the raw numbers, and the policy and
-    reward files by their names (`common.artifact_name`), those that were written."""
+    reward files by their names (`outputs.artifact_name`), those that were written."""
     figures = [label for name, label in _FIGURES if os.path.exists(os.path.join(run_dir, name))]
     learned = []
     for kind, what in (("policy", "policy"), ("reward", "learned reward")):
-        name = common.artifact_name(kind, 0, seeds)
+        name = outputs.artifact_name(kind, 0, seeds)
         if os.path.exists(os.path.join(run_dir, name)):
             learned.append(f"the {what}: {name}" if seeds == 1 else
-                           f"each seed's {what}: {common.artifact_name(kind, '<i>', seeds)}")
+                           f"each seed's {what}: {outputs.artifact_name(kind, '<i>', seeds)}")
     lines = [f"Figures: {', '.join(figures)}." if figures else "Figures: none (--no-plots)."]
     lines.append("Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json.")
     if learned:
@@ -905,11 +907,11 @@ def _write_report(path, args, result):
                 f"{e['return_mean'] / e['reference_return']:.3f} | {e['length_mean']:.0f} |",
                 f"| {args.algo} ({args.env}) | {s['return_mean']:.1f} ± {s['return_std']:.1f} (± {s['return_seed_std']:.1f} "
                 f"over seeds) | {s['normalized_return']:.3f} | {s['length_mean']:.0f} |"]), "",
-            f"The final policy's mean-action return is the score; beside it, the {scoring.describe(result['last_quarter'])}.",
+            f"The final policy's mean-action return is the score; beside it, the {evaluation.describe(result['last_quarter'])}.",
             "",
             *_goal_lines(s, e),
             *_files_lines(os.path.dirname(path), args.seeds)]
-    common.write_atomic(path, "\n".join(head + body))
+    outputs.write_atomic(path, "\n".join(head + body))
 
 
 if __name__ == "__main__":

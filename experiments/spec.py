@@ -18,8 +18,7 @@ import json
 import os
 from typing import NamedTuple
 
-from cairl_jax import load_policy, load_reward
-from experiments import common
+from cairl_jax import load_policy, load_reward, outputs
 
 
 _NOT_LEGACY = object()
@@ -143,7 +142,7 @@ class RunResult(NamedTuple):
             with open(path) as f:
                 found[name] = json.load(f)
         seeds = int(found["config.json"].get("seeds", 1))
-        files = {kind: tuple(os.path.join(run_dir, common.artifact_name(kind, i, seeds)) for i in range(seeds))
+        files = {kind: tuple(os.path.join(run_dir, outputs.artifact_name(kind, i, seeds)) for i in range(seeds))
                  for kind in ("policy", "reward")}
         rewards = files["reward"] if all(os.path.isfile(p) for p in files["reward"]) else ()
         return cls(run_dir, found["config.json"], found["eval.json"], files["policy"], rewards)

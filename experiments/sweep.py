@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs_mjx
-from cairl_jax import sharding
+from cairl_jax import evaluation, multiseed, outputs, sharding
 from cairl_jax.config import Config, HParams
 from cairl_jax.methods import METHODS, resolve
 from cairl_jax.train import check_method
@@ -115,7 +115,7 @@ def parse(argv=None):
 
 def _check_methods(p, args) -> None:
     """Each method's shapes, before anything compiles (`check_method`); exit 2 naming it otherwise."""
-    env = envs_mjx.make(args.env, **common.env_params(args.env, args.physics))
+    env = envs_mjx.make(args.env, **envs_mjx.physics_params(args.env, args.physics))
     for name, method in args.methods.items():
         try:
             check_method(Config(env=args.env, algo=name, **common.ppo_config_fields(args, args.env)), env, method)
@@ -126,7 +126,7 @@ def _check_methods(p, args) -> None:
 def _check_task_grid(p, args, field) -> None:
     """--grid theta=... / k=...: the env has that parameter, each value is valid for it, --theta /
     --k is not also given; exits 2 naming the flag otherwise."""
-    built = envs_mjx.make(args.env, **{**common.env_params(args.env, args.physics), **args.task_params})
+    built = envs_mjx.make(args.env, **{**envs_mjx.physics_params(args.env, args.physics), **args.task_params})
     if built.task_param_name != field:
         has = {"theta": "slope_hopper, slope_walker2d", "k": "crippled_ant"}[field]
         p.error(f"--grid: {args.env} has no task parameter {field!r} to vary (it has: {built.task_param_name}); "
@@ -157,8 +157,8 @@ def _expert_summary(args, demos):
     return where it was evaluated, as experiments.run does, else the demos'; NaN for a transfer task,
     whose reward is its own; None on goal tasks."""
     if args.env in common.GOAL_TASKS:
-        return common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None]), None
-    summary = common.mujoco_expert_summary(demos)
+        return evaluation.multigoal_summary(demos.episode_length[None], demos.episode_goal[None]), None
+    summary = evaluation.mujoco_expert_summary(demos)
     if common.env_defaults(args.env)["source"] != args.env:
         summary["reference_return"], summary["reference"] = None, "none (a transfer task's own reward)"
         return summary, float("nan")
@@ -170,13 +170,13 @@ def _expert_summary(args, demos):
 def _summary_row(ev, sl, goal_task, reference):
     """(JSON row, printed text) of the lanes `sl` of an evaluation."""
     if goal_task:
-        s = common.multigoal_summary(np.asarray(ev["length"][sl]), np.asarray(ev["goal_index"][sl]))
+        s = evaluation.multigoal_summary(np.asarray(ev["length"][sl]), np.asarray(ev["goal_index"][sl]))
         return s, (f"len {s['episode_length_mean']:7.2f} ± {s['episode_length_std']:6.2f}  right "
                    f"{s['right_ratio']:.3f} ± {s['right_ratio_seed_std']:.3f}  success {s['success']:.3f}  "
                    f"goals {' '.join(f'{g:.2f}' for g in s['goal_shares'])}  by seed "
                    + " ".join("/".join(f"{g:.2f}" for g in seed) for seed in s["seed_goal_shares"]))
     x = np.asarray(ev["x_position"][sl]) if "x_position" in ev else None
-    s = common.mujoco_summary(np.asarray(ev["return"][sl]), np.asarray(ev["length"][sl]), reference, x)
+    s = evaluation.mujoco_summary(np.asarray(ev["return"][sl]), np.asarray(ev["length"][sl]), reference, x)
     s["seed_returns"] = [float(r) for r in np.asarray(ev["return"][sl]).mean(axis=1)]
     normalised = (f"normalised {s['normalized_return']:.3f}" if np.isfinite(s["normalized_return"])
                   else "not normalised (no expert return in this task)")
@@ -210,16 +210,16 @@ def main(argv=None) -> int:
     for algo in args.algo:
         config = Config(env=args.env, algo=algo, num_iterations=args.iterations, policy=defaults["policy"],
                         num_envs=args.num_envs, unroll_length=args.unroll_length, **common.ppo_config_fields(args, args.env),
-                        env_params=tuple({**common.env_params(args.env, args.physics), **args.task_params}.items()),
+                        env_params=tuple({**envs_mjx.physics_params(args.env, args.physics), **args.task_params}.items()),
                         vary_task_param=args.field == "task_param")
         # the training loop of experiments.run: jitted chunks of --chunk iterations with a progress line
         # (the trainer's state carries its keys, so the result is that of one call)
-        functions = common.make_seed_functions(config, lanes, shard=shard, method=args.methods[algo], keys=keys,
+        functions = multiseed.make_seed_functions(config, lanes, shard=shard, method=args.methods[algo], keys=keys,
                                                hp_axes=axes)
         trainer = functions[0]
-        _, states, wall = common.train_seeds(config, hp, expert, lanes, chunk=args.chunk,
+        _, states, wall = multiseed.train_seeds(config, hp, expert, lanes, chunk=args.chunk,
                                              label=f"{args.env}/{algo} {lanes} lanes", functions=functions)
-        ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000), args.eval_episodes,
+        ev = multiseed.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000), args.eval_episodes,
                                    common.eval_actions(args.env))
         rows = []
         for i, v in enumerate(args.values):
@@ -233,7 +233,7 @@ def main(argv=None) -> int:
                    "device": jax.devices()[0].device_kind, "shard": args.shard,
                    "devices_used": 1 if shard is None else sharding.num_devices(mesh), "command": "python -m experiments.sweep " + " ".join(sys.argv[1:])}
     if args.json:
-        common.write_json(args.json, out)
+        outputs.write_json(args.json, out)
     return 0
 
 

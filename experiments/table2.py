@@ -28,6 +28,7 @@ from cairl_jax.demos import multigoal_optimal_reward
 from cairl_jax.estimators.env_reward import env_reward
 from cairl_jax.methods import Method, kl_to_uniform
 from cairl_jax.reward_io import with_learned_reward
+from cairl_jax import evaluation, multiseed, outputs
 from experiments import common, flags
 
 ENV = "multigoal_asym"
@@ -170,22 +171,22 @@ def _row_functions(config: Config, args, demos):
     """make_seed_functions for a row: the registered method, or, for PPO+r*, PPO with the KL to uniform
     in the env whose reward is the closed-form optimum r* of the scripted expert."""
     if config.algo != ROWS["PPO+r*"]:
-        return common.make_seed_functions(config, args.seeds, args.seed)
-    env = common.make_env(config)
+        return multiseed.make_seed_functions(config, args.seeds, args.seed)
+    env = multiseed.make_env(config)
     optimum = Method(lambda c, hp: env_reward(), kl_to_uniform, "PPO on r* = log pi_E / u, with the KL to uniform")
-    return common.make_seed_functions(config, args.seeds, args.seed, method=optimum,
+    return multiseed.make_seed_functions(config, args.seeds, args.seed, method=optimum,
                                       env=with_learned_reward(env, multigoal_optimal_reward(demos, env)))
 
 
 def main(argv=None) -> int:
     args = parse(argv)
-    from experiments import plots  # matplotlib: only once the flags parse (not for --help)
+    from cairl_jax import plots  # matplotlib: only once the flags parse (not for --help)
 
     defaults = common.env_defaults(ENV)
     iterations = args.iterations or defaults["iterations"]
     num_envs, unroll = args.num_envs or defaults["num_envs"], args.unroll_length or defaults["unroll_length"]
     expert, demos = common.make_expert(ENV, jax.random.PRNGKey(10_000), defaults["demos"], task_params=args.task_params)
-    rows = {"Expert": common.multigoal_summary(demos.episode_length[None], demos.episode_goal[None])}
+    rows = {"Expert": evaluation.multigoal_summary(demos.episode_length[None], demos.episode_goal[None])}
     curves = {}
     timings = {}
     for row in args.methods:
@@ -194,11 +195,11 @@ def main(argv=None) -> int:
                         unroll_length=unroll, env_params=tuple(args.task_params.items()), **common.ppo_config_fields(args, ENV))
         hp = common.default_hparams(ENV)
         lengths = []
-        trainer, states, wall = common.train_seeds(
+        trainer, states, wall = multiseed.train_seeds(
             config, hp, expert, args.seeds, args.seed, 25, lambda first, m: lengths.append(np.asarray(m["episode_length"])),
             label=f"{row:15s}", functions=_row_functions(config, args, demos))
-        ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000), args.eval_episodes)
-        rows[row] = common.multigoal_summary(ev["length"], ev["goal_index"])
+        ev = multiseed.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000), args.eval_episodes)
+        rows[row] = evaluation.multigoal_summary(ev["length"], ev["goal_index"])
         curves[row] = np.concatenate(lengths, axis=1)
         timings[row] = wall
         print(f"{row}: {rows[row]['episode_length_mean']:.2f} ± {rows[row]['episode_length_std']:.2f}, "
@@ -215,9 +216,9 @@ def main(argv=None) -> int:
         **common.ppo_config_fields(args, ENV), "train_seconds": timings,
     }
     stem = "table2" if args.tag is None else f"table2_{args.tag}"
-    common.write_json(os.path.join(args.out, f"{stem}.json"), {"meta": meta, "rows": rows, "paper": PAPER})
+    outputs.write_json(os.path.join(args.out, f"{stem}.json"), {"meta": meta, "rows": rows, "paper": PAPER})
     lines = _table_lines(args, meta, rows, stem)
-    common.write_atomic(os.path.join(args.out, f"{stem}.md"), "\n".join(lines))
+    outputs.write_atomic(os.path.join(args.out, f"{stem}.md"), "\n".join(lines))
     if curves:
         plots.learning_curves({f"{r} episode length": c for r, c in curves.items()},
                               os.path.join(args.out, f"{stem}_curves.png"),

@@ -27,7 +27,8 @@ import sys
 
 import numpy as np
 
-from experiments import aggregate, common, evaluate, grid
+from cairl_jax import aggregate, experts, outputs
+from experiments import common, evaluate, grid
 from experiments.spec import RunResult
 
 TABLE4_ENVS = ("hopper", "halfcheetah", "walker2d", "ant", "humanoid")
@@ -120,17 +121,17 @@ def parse(argv=None):
 
 def gymnasium_scores(args, results) -> dict:
     """{"expert": {env: summary}, "cells": {(n, env, algo): {"per_seed": [mean return], ...}}}: mean-action
-    returns in Gymnasium v4 of each shipped expert and of each cell's per-seed policies (their policy files, `common.artifact_name`)."""
+    returns in Gymnasium v4 of each shipped expert and of each cell's per-seed policies (their policy files, `outputs.artifact_name`)."""
     def score(path, env):
         ns = argparse.Namespace(env=env, episodes=args.gym_episodes, seed=args.seed)
         return evaluate.summarize(evaluate.evaluate_gymnasium(ns, path, "mean"))
 
     out = {"expert": {}, "cells": {}}
     for env in sorted({e for _, e, _ in results}):
-        out["expert"][env] = score(common.expert_path(env), env)
+        out["expert"][env] = score(experts.expert_path(env), env)
     for key, r in results.items():
         seeds = len(r["per_seed"])
-        per_seed = [score(os.path.join(r["run_dir"], common.artifact_name("policy", i, seeds)), key[1])
+        per_seed = [score(os.path.join(r["run_dir"], outputs.artifact_name("policy", i, seeds)), key[1])
                     for i in range(seeds)]
         out["cells"][key] = {"per_seed": [s["return_mean"] for s in per_seed],
                              "falls": sum(s["falls"] for s in per_seed), "episodes": sum(s["episodes"] for s in per_seed)}

@@ -26,6 +26,7 @@ import json
 import os
 import re
 import sys
+from cairl_jax import outputs
 
 STAGES = ("act", "update_reward", "update_policy")
 # An HLO instruction: optional 'ROOT', optional '%', its name, '=', ...; a computation header: 'name (' or
@@ -199,7 +200,7 @@ def main(argv=None) -> int:
         p.error(f"{args.dir}: {e}")
     print(markdown(summary))
     if args.json:
-        common.write_json(args.json, summary)
+        outputs.write_json(args.json, summary)
     return 0
 
 

@@ -18,6 +18,7 @@ import argparse
 import os
 import sys
 
+from cairl_jax import experts, outputs
 from experiments import common, evaluate, flags, grid
 from experiments.transfer import TRANSFER_ENVS
 
@@ -55,7 +56,7 @@ def parse(argv=None):
         common.check_output_dir(p, "out", args.out)
     for env in args.envs:
         try:
-            common.load_expert_policy(common.env_defaults(env)["source"])
+            experts.load_expert_policy(common.env_defaults(env)["source"])
         except ValueError as e:
             p.error(f"--envs {env}: {e}")
     return args
@@ -93,9 +94,9 @@ def main(argv=None) -> int:
         meta = grid.meta("experiments.zeroshot", argv)
         os.makedirs(args.out, exist_ok=True)
         base = os.path.join(args.out, f"zeroshot{args.tag}")
-        common.write_json(base + ".json", {"meta": meta, "episodes": args.episodes, "seed": args.seed,
+        outputs.write_json(base + ".json", {"meta": meta, "episodes": args.episodes, "seed": args.seed,
                                            "actions": args.actions, "physics": args.physics, "rows": rows})
-        common.write_atomic(base + ".md", _table(rows, meta))
+        outputs.write_atomic(base + ".md", _table(rows, meta))
         print(f"wrote {base}.md, .json")
     return 0
 

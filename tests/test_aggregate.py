@@ -1,9 +1,9 @@
-"""experiments.aggregate: our arrangement of results for rliable, checked against closed forms."""
+"""cairl_jax.aggregate: our arrangement of results for rliable, checked against closed forms."""
 import numpy as np
 import pytest
 from scipy import stats
 
-from experiments import aggregate
+from cairl_jax import aggregate
 
 
 def test_score_matrices_keep_only_the_tasks_every_method_has():

@@ -17,7 +17,8 @@ import pytest
 
 from cairl_jax.checkpoint import CheckpointStore, find_nonfinite
 from cairl_jax.config import HParams
-from experiments import common, run, rundir
+from cairl_jax import multiseed, outputs, rundir
+from experiments import common, run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TINY_FLAGS = ["--env", "multigoal", "--algo", "cairl", "--seeds", "1", "--num-envs", "8", "--unroll-length", "8",
@@ -38,9 +39,9 @@ def test_resume_is_bitwise_identical_to_a_straight_run(tiny_config, expert, tmp_
     comes from a separately built trainer's eval_shape'd init."""
     config = dataclasses.replace(tiny_config, num_iterations=4)
     hp = HParams()
-    fns = common.make_seed_functions(config, 2, 0)
+    fns = multiseed.make_seed_functions(config, 2, 0)
     straight_metrics = []
-    _, straight, _ = common.train_seeds(config, hp, expert, 2, 0, 2, lambda f, m: straight_metrics.append(m),
+    _, straight, _ = multiseed.train_seeds(config, hp, expert, 2, 0, 2, lambda f, m: straight_metrics.append(m),
                                         functions=fns)
 
     split_metrics = []
@@ -48,15 +49,15 @@ def test_resume_is_bitwise_identical_to_a_straight_run(tiny_config, expert, tmp_
         def stop_at_2(done, states, metrics):
             store.save(done, states, {"note": "half"})
             return done == 2
-        common.train_seeds(config, hp, expert, 2, 0, 2, lambda f, m: split_metrics.append(m), after_chunk=stop_at_2,
+        multiseed.train_seeds(config, hp, expert, 2, 0, 2, lambda f, m: split_metrics.append(m), after_chunk=stop_at_2,
                            functions=fns)
         assert store.steps() == [2]
     with CheckpointStore(tmp_path / "ck", create=False) as store:  # a fresh store, trainer and template
-        template = common.state_template(config, hp, expert, 2, 0)
+        template = multiseed.state_template(config, hp, expert, 2, 0)
         restored, meta = store.restore(template)
     assert meta["step"] == 2 and meta["note"] == "half"
     assert int(restored.iteration[0]) == 2
-    _, resumed, _ = common.train_seeds(config, hp, expert, 2, 0, 2, lambda f, m: split_metrics.append(m),
+    _, resumed, _ = multiseed.train_seeds(config, hp, expert, 2, 0, 2, lambda f, m: split_metrics.append(m),
                                        states=restored, start=2, functions=fns)
     _assert_trees_equal(straight, resumed)  # every leaf: params, optimiser/estimator/env states, keys
     _assert_trees_equal(straight_metrics, split_metrics)
@@ -344,7 +345,7 @@ def _write_saved_run(tmp_path, argv):
     saved_args = {k: getattr(args, k) for k in run.RUN_ARGS}
     with CheckpointStore(os.path.join(final_dir, "checkpoints")) as store:  # a stand-in state, real metadata
         store.save(0, {"x": np.zeros(1, np.float32)}, {"run_config": {"args": saved_args}})
-    common.write_json(os.path.join(final_dir, "config.json"), {"args": saved_args})
+    outputs.write_json(os.path.join(final_dir, "config.json"), {"args": saved_args})
     return final_dir
 
 
@@ -369,7 +370,7 @@ def test_resume_with_differing_flags_names_the_fields(tmp_path, capsys):
 
 def test_nonfinite_state_stops_naming_the_leaf_and_keeps_the_last_finite_checkpoint(tmp_path, monkeypatch, capsys):
     """The params turn NaN in iteration 3: exit 3 naming the param path; checkpoint 2 stays and restores finite."""
-    real = common.make_seed_functions
+    real = multiseed.make_seed_functions
 
     def poisoned(config, seeds, base_seed=0):
         trainer, keys, init, run_fn = real(config, seeds, base_seed)
@@ -384,19 +385,19 @@ def test_nonfinite_state_stops_naming_the_leaf_and_keeps_the_last_finite_checkpo
             return states, metrics
         return trainer, keys, init, run_poisoned
 
-    monkeypatch.setattr(common, "make_seed_functions", poisoned)
+    monkeypatch.setattr(multiseed, "make_seed_functions", poisoned)
     argv = TINY_FLAGS + ["--iterations", "5", "--checkpoint-every", "1", "--out", str(tmp_path), "--name", "nan"]
     assert run.main(argv) == rundir.NONFINITE_EXIT
     err = capsys.readouterr().err
     assert "non-finite value in state leaf .params['policy']['mean']['params']['Dense_0']['bias'] after iteration 3" in err
     partial = tmp_path / ".nan.partial"
     assert partial.is_dir() and not (tmp_path / "nan").exists()
-    monkeypatch.setattr(common, "make_seed_functions", real)
+    monkeypatch.setattr(multiseed, "make_seed_functions", real)
     with CheckpointStore(partial / "checkpoints", create=False) as store:
         assert store.latest_step() == 2
         args, config, hparams, _ = run.parse(["--resume", str(partial)])
         expert, _ = common.make_expert("multigoal", jax.random.PRNGKey(10_000), 20)
-        state, meta = store.restore(common.state_template(config, hparams, expert, 1, 0))
+        state, meta = store.restore(multiseed.state_template(config, hparams, expert, 1, 0))
     assert int(state.iteration[0]) == 2 and find_nonfinite({}, state) is None
 
 
@@ -467,7 +468,7 @@ def test_ctrl_c_during_the_final_evaluation_keeps_the_run_and_resume_finishes_it
     and evaluates and writes everything."""
     import threading
 
-    real, release = common.seed_evaluator, threading.Event()
+    real, release = multiseed.seed_evaluator, threading.Event()
 
     def interrupted_evaluator(trainer, actions="sample"):
         evaluate = real(trainer, actions)
@@ -478,7 +479,7 @@ def test_ctrl_c_during_the_final_evaluation_keeps_the_run_and_resume_finishes_it
             return evaluate(states, key, episodes)
         return stuck
 
-    monkeypatch.setattr(common, "seed_evaluator", interrupted_evaluator)
+    monkeypatch.setattr(multiseed, "seed_evaluator", interrupted_evaluator)
     try:
         code = run.main([*TINY_FLAGS, "--iterations", "2", "--out", str(tmp_path), "--name", "e"])
     finally:
@@ -490,7 +491,7 @@ def test_ctrl_c_during_the_final_evaluation_keeps_the_run_and_resume_finishes_it
     assert not (tmp_path / "e").exists() and not (partial / "eval.json").exists()
     with CheckpointStore(partial / "checkpoints", create=False) as store:
         assert store.latest_step() == 2
-    monkeypatch.setattr(common, "seed_evaluator", real)
+    monkeypatch.setattr(multiseed, "seed_evaluator", real)
     assert run.main(["--resume", str(partial)]) == 0
     final = tmp_path / "e"
     assert (final / "eval.json").is_file() and not partial.exists()

@@ -6,6 +6,7 @@ import time
 import numpy as np
 import pytest
 
+from cairl_jax import console, evaluation, experts
 from experiments import run
 
 
@@ -187,14 +188,13 @@ def test_tiny_run_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
 
 
 def test_missing_shipped_expert_says_how_to_train_one(tmp_path, capsys, monkeypatch):
-    from experiments import common
 
-    monkeypatch.setattr(common, "EXPERTS_DIR", str(tmp_path / "no_experts"))
+    monkeypatch.setattr(experts, "EXPERTS_DIR", str(tmp_path / "no_experts"))
     with pytest.raises(SystemExit) as exc:
         run.main(["--env", "slope_hopper", "--out", str(tmp_path / "runs")])
     assert exc.value.code == 2
     err = capsys.readouterr().err
-    assert "hopper.npz: no expert policy for 'hopper'" in err and "python -m experiments.expert --env hopper" in err
+    assert "hopper.npz: no expert policy for 'hopper'" in err and "experts/README.md says how" in err
     assert not (tmp_path / "runs").exists()
 
 
@@ -314,7 +314,7 @@ def test_a_run_name_in_use_is_refused_and_nothing_is_deleted(tmp_path, capsys):
     lock (its process gone) does not stop anyone."""
     import subprocess
 
-    from experiments.rundir import LOCK, RunDirectory, RunInUse
+    from cairl_jax.rundir import LOCK, RunDirectory, RunInUse
 
     partial = tmp_path / ".r.partial"
     partial.mkdir()
@@ -391,16 +391,15 @@ def test_mujoco_summary_closed_form():
     """The return/length/distance summary that experiments.run and experiments.sweep print for MuJoCo tasks."""
     import numpy as np
 
-    from experiments import common
 
     ret = np.array([[1.0, 3.0], [5.0, 7.0]])  # [S=2, E=2]
-    s = common.mujoco_summary(ret, np.array([[10, 20], [30, 40]]), expert_return=8.0,
+    s = evaluation.mujoco_summary(ret, np.array([[10, 20], [30, 40]]), expert_return=8.0,
                               x_position=np.array([[0.5, 1.5], [2.5, 3.5]]))
     assert s["return_mean"] == 4.0 and s["return_std"] == pytest.approx(np.sqrt(5.0))
     assert s["return_seed_std"] == 2.0  # per-seed means 2 and 6
     assert (s["length_mean"], s["normalized_return"], s["episodes"]) == (25.0, 0.5, 4)
     assert (s["distance_mean"], s["distance_std"]) == (2.0, pytest.approx(np.sqrt(1.25)))
-    assert "distance_mean" not in common.mujoco_summary(ret, ret, 1.0)
+    assert "distance_mean" not in evaluation.mujoco_summary(ret, ret, 1.0)
 
 
 def test_multigoal_summary_closed_form():
@@ -408,11 +407,10 @@ def test_multigoal_summary_closed_form():
     goals (E, W, N, S), also when no episode reached the later ones; -1 means no goal."""
     import numpy as np
 
-    from experiments import common
 
     lengths = np.array([[4, 6, 8, 10], [2, 2, 2, 2]])
     goals = np.array([[0, 0, -1, 1], [-1, -1, -1, -1]])  # east index 0
-    s = common.multigoal_summary(lengths, goals)
+    s = evaluation.multigoal_summary(lengths, goals)
     assert s["goal_shares"] == [0.25, 0.125, 0.0, 0.0]
     assert s["seed_goal_shares"] == [[0.5, 0.25, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]]
     assert s["seed_episode_length_mean"] == [7.0, 2.0]
@@ -420,7 +418,7 @@ def test_multigoal_summary_closed_form():
     assert s["right_ratio_seed_std"] == 0.25  # per-seed right-side ratios 0.5 and 0
     assert s["episode_length_mean"] == 4.5 and s["episode_length_std"] == pytest.approx(np.std(lengths))
     with pytest.raises(ValueError, match="goal index 4"):
-        common.multigoal_summary(lengths, np.full((2, 4), 4))
+        evaluation.multigoal_summary(lengths, np.full((2, 4), 4))
 
 
 def test_sweep_lanes_train_at_the_tasks_run_defaults_and_bad_sizes_exit_2(capsys):
@@ -613,7 +611,7 @@ def test_multigoal_ant_results_and_plot_say_which_goals_were_reached(tmp_path):
 
     import envs_mjx
     from cairl_jax.config import Config
-    from experiments import plots
+    from cairl_jax import plots
     from tests.test_experts import _goal_demos
 
     goal_index = np.array([[0, 0, 1, -1], [2, 3, 3, 3]], np.float32)  # [S, E]: seed 1 mostly south
@@ -650,7 +648,7 @@ def test_every_output_path_that_cannot_be_written_is_refused_before_any_work(tmp
     """expert --out/--runs, demos --out, zeroshot --out, traces --json, sweep --json, evaluate --out: a
     path below a file, or in /proc, cannot be made: exit 2 naming the flag, before any demos, training
     or evaluation."""
-    from experiments import common, demos, evaluate, expert, sweep, traces, zeroshot
+    from experiments import demos, evaluate, expert, sweep, traces, zeroshot
 
     afile = tmp_path / "afile"
     afile.write_text("x")
@@ -662,8 +660,8 @@ def test_every_output_path_that_cannot_be_written_is_refused_before_any_work(tmp
              (zeroshot.parse, ["--out", str(below)], "--out: cannot create or write"),
              (traces.main, [str(tmp_path), "--json", str(below / "s.json")], "--json: cannot write"),
              (sweep.parse, ["--env", "multigoal", "--json", str(below / "s.json")], "--json: cannot write"),
-             (evaluate.parse, [common.expert_path("hopper"), "--out", str(below / "e.json")], "--out: cannot write"),
-             (evaluate.parse, [common.expert_path("hopper"), "--out", "/proc/e.json"], "--out: cannot write")]
+             (evaluate.parse, [experts.expert_path("hopper"), "--out", str(below / "e.json")], "--out: cannot write"),
+             (evaluate.parse, [experts.expert_path("hopper"), "--out", "/proc/e.json"], "--out: cannot write")]
     for command, argv, message in cases:
         with pytest.raises(SystemExit) as exc:
             command(argv)
@@ -688,7 +686,7 @@ def test_a_command_stopped_by_a_signal_exits_130_or_143_without_a_traceback(caps
                 for _ in range(times):
                     os.kill(os.getpid(), signum)
                 release.wait(30)
-            common.interruptibly(work, status="compiling")
+            console.interruptibly(work, status="compiling")
             return 0
 
         assert common.command_status(main) == code

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from cairl_jax.demos import FIELDS, bound_actions, FORMAT_VERSION, collect_multigoal_demos, load_demos, save_demos
+from cairl_jax import experts
 
 
 @pytest.fixture(scope="module")
@@ -200,15 +201,14 @@ def test_too_few_episodes_without_a_fall_is_refused_with_the_rate():
 
 
 def test_a_demo_file_of_another_preset_warns_naming_both(capsys):
-    from experiments import common
 
     recorded_fast = {"env_params": {"physics": "fast"}}
-    assert common.warn_physics_mismatch("d.npz", recorded_fast, "standard", "hopper")
+    assert experts.warn_physics_mismatch("d.npz", recorded_fast, "standard", "hopper")
     err = capsys.readouterr().err
     assert "d.npz was recorded under physics 'fast'" in err and "this run uses 'standard'" in err
-    assert not common.warn_physics_mismatch("d.npz", recorded_fast, None, "hopper")  # default: fast
-    assert not common.warn_physics_mismatch("d.npz", {"env_params": {}}, "fast", "hopper")  # files before presets
-    assert not common.warn_physics_mismatch("d.npz", {"env_params": {}}, None, "multigoal")  # no presets there
+    assert not experts.warn_physics_mismatch("d.npz", recorded_fast, None, "hopper")  # default: fast
+    assert not experts.warn_physics_mismatch("d.npz", {"env_params": {}}, "fast", "hopper")  # files before presets
+    assert not experts.warn_physics_mismatch("d.npz", {"env_params": {}}, None, "multigoal")  # no presets there
     assert capsys.readouterr().err == ""
 
 

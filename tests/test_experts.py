@@ -8,18 +8,18 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from cairl_jax import normalization
+from cairl_jax import evaluation, experts, multiseed, normalization
 from cairl_jax.policy_io import read_policy, save_policy
 from cairl_jax.train import make_policy
 from cairl_jax.config import Config
-from experiments import common, demos as demos_cli, expert as expert_cli
+from experiments import demos as demos_cli, expert as expert_cli
 
 SOURCES = ("hopper", "walker2d", "halfcheetah", "ant", "humanoid")
 
 
 @pytest.mark.parametrize("source", SOURCES)
 def test_shipped_expert_loads_and_gives_finite_actions_of_the_right_shape(source):
-    env, policy, params, stats, meta = common.load_expert_policy(source)
+    env, policy, params, stats, meta = experts.load_expert_policy(source)
     assert meta["env"] == source and meta["observation_size"] == env.observation_size
     for k in ("eval_return_mean", "command", "device", "date"):
         assert k in meta
@@ -83,7 +83,7 @@ def test_expert_cli_writes_a_loadable_policy_and_refuses_to_overwrite(tmp_path, 
     argv = ["--env", "hopper", "--iterations", "2", "--num-envs", "4", "--unroll-length", "4", "--ppo-minibatches", "2",
             "--chunk", "1", "--eval-episodes", "2", "--no-plots", "--out", str(out), "--runs", str(tmp_path / "runs")]
     assert expert_cli.main(argv) == 0
-    _, _, _, _, meta = common.load_expert_policy("hopper", str(out))
+    _, _, _, _, meta = experts.load_expert_policy("hopper", str(out))
     assert meta["iterations"] == 2 and meta["env_steps"] == 2 * 4 * 4 and np.isfinite(meta["eval_return_mean"])
     # both ways of acting are evaluated, with their falls, and the preset is recorded
     assert np.isfinite(meta["eval_mean_action_return_mean"]) and 0 <= meta["eval_mean_action_falls"] <= 2
@@ -116,7 +116,7 @@ def test_a_goal_expert_trains_for_its_goal_and_is_named_after_it():
     args = expert_cli.parse(["--env", "multigoal_ant", "--goal", "2", "--seed", "1"])
     assert args.out == os.path.join("experts", "multigoal_ant-goal2-seed1.npz")
     config, _ = expert_cli.expert_config(args)
-    env = common.make_env(config)
+    env = multiseed.make_env(config)
     assert dict(config.env_params) == {"physics": "fast", "goal": 2} and env.unwrapped.rewarded_goal == 2
 
 
@@ -170,44 +170,44 @@ def test_demos_cli_merges_goal_experts_evenly_and_refuses_a_missing_goal(tmp_pat
         goal = int(os.path.basename(path)[len("goal")])
         return _goal_demos([goal] * (n - 1) + [-1], path)
 
-    monkeypatch.setattr(common, "load_expert_policy", lambda *a, **k: None)
-    monkeypatch.setattr(common, "expert_demos", fake_expert_demos)
-    experts = [str(tmp_path / f"goal{g}-seed{s}.npz") for g in range(4) for s in range(2)]
+    monkeypatch.setattr(experts, "load_expert_policy", lambda *a, **k: None)
+    monkeypatch.setattr(experts, "expert_demos", fake_expert_demos)
+    expert_files = [str(tmp_path / f"goal{g}-seed{s}.npz") for g in range(4) for s in range(2)]
     out = tmp_path / "ant.npz"
     argv = ["--env", "multigoal_ant", "--n", "24", "--out", str(out)]
-    assert demos_cli.main(argv + sum([["--expert", e] for e in experts], [])) == 0
+    assert demos_cli.main(argv + sum([["--expert", e] for e in expert_files], [])) == 0
     d = load_demos(out, 10, 8)
-    assert [c[1:3] for c in calls] == [(e, 3) for e in experts] and len({c[3] for c in calls}) == 8
+    assert [c[1:3] for c in calls] == [(e, 3) for e in expert_files] and len({c[3] for c in calls}) == 8
     assert {c[0] for c in calls} == {"multigoal_ant"} and {c[4] for c in calls} == {"fast"}
     assert d.metadata["num_episodes"] == 24 and d.metadata["env_params"]["goal"] == -1
-    assert [p["source"] for p in d.metadata["parts"]] == experts
+    assert [p["source"] for p in d.metadata["parts"]] == expert_files
     np.testing.assert_array_equal(goal_counts(d, 4), [4, 4, 4, 4])
     assert "merged: episodes per goal [4, 4, 4, 4], 8 at no goal" in capsys.readouterr().err
     # No expert of goal 3: refused with the counts, nothing written.
     out2 = tmp_path / "missing.npz"
     argv2 = ["--env", "multigoal_ant", "--n", "12", "--out", str(out2)]
-    assert demos_cli.main(argv2 + sum([["--expert", e] for e in experts[:6]], [])) == 1
+    assert demos_cli.main(argv2 + sum([["--expert", e] for e in expert_files[:6]], [])) == 1
     assert "goals [3] end too few of the 12 episodes (per goal: [2, 2, 2, 0]" in capsys.readouterr().err
     assert not out2.exists()
-    for bad, message in [(["--expert", experts[0], "--expert", experts[2], "--n", "3"], "--n 3: must split evenly"),
+    for bad, message in [(["--expert", expert_files[0], "--expert", expert_files[2], "--n", "3"], "--n 3: must split evenly"),
                          (["--n", "6"], "--n 6: the turned ant expert's demos need a multiple of 4"),
                          (["--demo-actions", "sample"], "turned demos take the ant expert's mean actions"),
-                         (["--expert", experts[0], "--min-goal-share", "2"], "--min-goal-share must be in [0, 1]")]:
+                         (["--expert", expert_files[0], "--min-goal-share", "2"], "--min-goal-share must be in [0, 1]")]:
         with pytest.raises(SystemExit) as exc:
             demos_cli.main(["--env", "multigoal_ant", "--out", str(out2)] + bad)
         assert exc.value.code == 2 and message in capsys.readouterr().err
     with pytest.raises(SystemExit) as exc:
-        demos_cli.main(["--env", "hopper", "--expert", experts[0], "--expert", experts[1], "--out", str(out2)])
+        demos_cli.main(["--env", "hopper", "--expert", expert_files[0], "--expert", expert_files[1], "--out", str(out2)])
     assert exc.value.code == 2 and "hopper takes one expert file, got 2" in capsys.readouterr().err
-    # Without --expert: the ant expert steered east and turned (common.turned_ant_demos), checked the same way.
+    # Without --expert: the ant expert steered east and turned (experts.turned_ant_demos), checked the same way.
     asked = []
-    monkeypatch.setattr(common, "turned_ant_demos", lambda key, n, physics, observation: asked.append(observation)
+    monkeypatch.setattr(experts, "turned_ant_demos", lambda key, n, physics, observation: asked.append(observation)
                         or _goal_demos([0, 1, 2, 3] * (n // 4), "turned"))
     assert demos_cli.main(["--env", "multigoal_ant", "--n", "8", "--out", str(out2)]) == 0
     np.testing.assert_array_equal(goal_counts(load_demos(out2, 10, 8), 4), [2, 2, 2, 2])
     assert demos_cli.main(["--env", "multigoal_ant", "--n", "8", "--observation", "full", "--out", str(out2),
                            "--overwrite"]) == 0 and asked == ["paper", "full"]
-    for bad in (["--env", "multigoal_ant", "--expert", experts[0]], ["--env", "hopper"]):
+    for bad in (["--env", "multigoal_ant", "--expert", expert_files[0]], ["--env", "hopper"]):
         with pytest.raises(SystemExit) as exc:
             demos_cli.main(bad + ["--observation", "full", "--out", str(tmp_path / "o.npz")])
         assert exc.value.code == 2 and "--observation: only multigoal_ant's turned demos" in capsys.readouterr().err
@@ -271,14 +271,14 @@ def test_closest_goal_distance_and_near_goal_in_closed_form():
     the goal each path came nearest to where within the radius."""
     xy = np.array([[[0.0, 0.0], [0.0, 0.0]], [[0.5, 0.0], [0.0, 1.5]], [[0.9, 0.0], [0.0, 1.5]]])  # [L+1, E, 2]
     goals = np.array([[1.0, 0.0], [0.0, 2.0]])
-    distance = common.closest_goal_distance(xy, goals)
+    distance = evaluation.closest_goal_distance(xy, goals)
     np.testing.assert_allclose(distance, [[0.1, 2.0], [1.0, 0.5]], atol=1e-12)
-    np.testing.assert_array_equal(common.near_goal(distance, 0.6), [0, 1])
-    np.testing.assert_array_equal(common.near_goal(distance, 0.2), [0, -1])
+    np.testing.assert_array_equal(evaluation.near_goal(distance, 0.6), [0, 1])
+    np.testing.assert_array_equal(evaluation.near_goal(distance, 0.2), [0, -1])
     # two seeds of these paths, the second's episodes swapped; a third column (not x, y) is ignored
     positions = np.stack([xy, xy[:, ::-1]])
     positions = np.concatenate([positions, np.full(positions.shape[:-1] + (1,), 9.0)], axis=-1)
-    assert common.near_summary(positions, goals, 0.2) == {
+    assert evaluation.near_summary(positions, goals, 0.2) == {
         "near_radius": 0.2, "near_shares": [0.5, 0.0], "seed_near_shares": [[0.5, 0.0], [0.5, 0.0]]}
 
 
@@ -307,7 +307,7 @@ def test_evaluate_builds_multigoal_ant_in_the_observation_its_policy_was_trained
 
 
 def test_turned_ant_demos_hold_either_observation_and_each_quarter_reaches_its_goal():
-    """The ant expert steered east and turned (`common.turned_ant_demos`), recorded in the full
+    """The ant expert steered east and turned (`experts.turned_ant_demos`), recorded in the full
     observation (29: what the expert acts on) or the paper's (10): the same episodes, the paper's being
     the full one's first 10 columns; each turned quarter ends at its own goal, its height and unit
     orientation as the east episodes' (a quarter turn about z keeps both)."""
@@ -315,7 +315,7 @@ def test_turned_ant_demos_hold_either_observation_and_each_quarter_reaches_its_g
     from cairl_jax.demos import goal_counts
 
     key = jax.random.PRNGKey(3)
-    full, paper = (common.turned_ant_demos(key, 8, observation=o) for o in ("full", "paper"))
+    full, paper = (experts.turned_ant_demos(key, 8, observation=o) for o in ("full", "paper"))
     assert (full.transitions.obs.shape[1], paper.transitions.obs.shape[1]) == (29, 10)
     assert full.metadata["env_params"]["observation"] == "full"
     for field in ("obs", "next_obs"):
@@ -333,4 +333,4 @@ def test_turned_ant_demos_hold_either_observation_and_each_quarter_reaches_its_g
     np.testing.assert_allclose(heights, np.broadcast_to(heights[0], heights.shape), atol=1e-6)
     assert east.sum() * 4 == len(obs)
     with pytest.raises(ValueError, match="observation must be 'paper' or 'full', got 'joints'"):
-        common.turned_ant_demos(key, 8, observation="joints")
+        experts.turned_ant_demos(key, 8, observation="joints")

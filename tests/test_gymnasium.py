@@ -25,6 +25,7 @@ pytest.importorskip("gymnasium")
 import envs_mjx  # noqa: E402
 from envs_mjx import gymnasium_v4 as gv4  # noqa: E402
 from envs_mjx.base import State  # noqa: E402
+from cairl_jax import experts
 
 STEP_TASKS = [t for t in os.environ.get("CAIRL_GYM_TASKS", "halfcheetah").split(",") if t]
 
@@ -108,10 +109,9 @@ def test_standard_preset_tracks_gymnasium_step_by_step(task, steppers):
 def test_shipped_expert_mean_action_return_agrees_with_gymnasium(task, steppers):
     from cairl_jax import normalization
     from cairl_jax.networks import act
-    from experiments import common
 
     s = steppers(task)
-    _, policy, params, stats, _ = common.load_expert_policy(task)
+    _, policy, params, stats, _ = experts.load_expert_policy(task)
     mean_action = jax.jit(lambda obs: act(policy, params, normalization.normalize(stats, obs[None]), None, "mean")[0])
     episodes, length = 2, envs_mjx.episode_length(task)
     ours = []

@@ -4,6 +4,7 @@ import json
 import numpy as np
 import pytest
 
+from cairl_jax import console, evaluation, outputs
 from experiments import scoring
 
 
@@ -13,11 +14,11 @@ def test_last_quarter_closed_form():
     returns = np.array([[0, 0, 0, 0, 0, 0, 10.0, 30.0], [0, 0, 0, 0, 0, 0, np.nan, np.nan]])
     evals = [{"iteration": 4, "seed": 0, "return_mean": -99.0},
              {"iteration": 8, "seed": 0, "return_mean": 40.0}, {"iteration": 8, "seed": 1, "return_mean": 20.0}]
-    q = scoring.last_quarter({"episode_return": returns}, 8, 100.0, evals)
+    q = evaluation.last_quarter({"episode_return": returns}, 8, 100.0, evals)
     assert q["from_iteration"] == 7 and q["train_return_per_seed"] == [20.0, None] and q["train_return_mean"] == 20.0
     assert q["evaluations"] == 1 and q["eval_return_min_per_seed"] == [40.0, 20.0] and q["eval_return_min"] == 20.0
     assert q["train_normalized_mean"] == pytest.approx(0.2) and q["eval_normalized_min"] == pytest.approx(0.2)
-    assert "lowest seed-evaluation 20.0 (0.200)" in scoring.describe(q)
+    assert "lowest seed-evaluation 20.0 (0.200)" in evaluation.describe(q)
 
 
 def test_a_run_folder_is_scored_from_its_files(tmp_path, capsys):
@@ -42,10 +43,9 @@ def test_a_run_folder_is_scored_from_its_files(tmp_path, capsys):
 
 def test_json_the_project_writes_is_strict(tmp_path):
     """NaN and Infinity, Python or numpy, become null (strict parsers reject them)."""
-    from experiments import common
 
     path = tmp_path / "x.json"
-    common.write_json(str(path), {"a": float("nan"), "b": [float("inf"), 1.5], "c": np.float32("nan"),
+    outputs.write_json(str(path), {"a": float("nan"), "b": [float("inf"), 1.5], "c": np.float32("nan"),
                                   "d": np.array([1.0, np.nan]), "e": (np.int64(3), np.bool_(True)), "f": "nan"})
     text = path.read_text()
     assert "NaN" not in text and "Infinity" not in text
@@ -68,17 +68,16 @@ def test_a_long_phase_shows_its_elapsed_seconds_and_the_first_chunk_gives_an_eta
     import io
     import time
 
-    from experiments import common
 
     stream = io.StringIO()
-    assert common.interruptibly(lambda: time.sleep(1.3) or 7, status="compiling", stream=stream) == 7
+    assert console.interruptibly(lambda: time.sleep(1.3) or 7, status="compiling", stream=stream) == 7
     text = stream.getvalue()
     assert "\rcompiling: 1 s" in text and "compiling: done in 1." in text and text.endswith("\n")
     quiet = io.StringIO()
-    common.interruptibly(lambda: None, status="fast", stream=quiet)
+    console.interruptibly(lambda: None, status="fast", stream=quiet)
     assert quiet.getvalue() == ""
     bar = io.StringIO()
-    progress = common.Progress(100, "x", stream=bar, start=20)
+    progress = console.Progress(100, "x", stream=bar, start=20)
     progress.start -= 8.0  # the first chunk (iterations 21-30) took 8 s, compiling included
     progress.update(30)
     eta = float(bar.getvalue().split("ETA <= ")[1].split("s")[0])
@@ -90,7 +89,7 @@ def test_a_long_phase_shows_its_elapsed_seconds_and_the_first_chunk_gives_an_eta
 def test_learning_curves_are_titled_and_labelled_and_the_reward_legend_covers_no_goal(tmp_path, monkeypatch):
     import envs_mjx
     from cairl_jax.estimators import disc_optimizer, gail
-    from experiments import plots
+    from cairl_jax import plots
 
     figures = []
     real_save = plots._save

@@ -34,11 +34,9 @@ def test_render_episode_writes_labelled_frames_and_a_gif(tmp_path):
     their time steps, and every 4th step animated."""
     from PIL import Image
 
-    from experiments import common
-
     env = envs_mjx.make("hopper", episode_length=9)
     png, gif = tmp_path / "e.png", tmp_path / "e.gif"
-    common.render_episode(env, lambda k, obs: jax.numpy.zeros(env.action_size), jax.random.PRNGKey(0), str(png),
+    render.render_episode(env, lambda k, obs: jax.numpy.zeros(env.action_size), jax.random.PRNGKey(0), str(png),
                           str(gif), frames=4)
     import matplotlib.image
 

@@ -20,6 +20,7 @@ from cairl_jax import sharding
 from cairl_jax.config import HParams
 from cairl_jax.demos import collect_multigoal_demos
 from experiments import common
+from cairl_jax import multiseed
 
 assert jax.device_count() == 4, jax.devices()
 config = dataclasses.replace(TINY, num_iterations=2)
@@ -29,10 +30,10 @@ expert = jax.tree_util.tree_map(jnp.asarray, collect_multigoal_demos("multigoal"
 
 def train(seeds, shard, keys=None, fns=None, states=None):
     metrics = []
-    fns = fns or common.make_seed_functions(config, seeds, shard=shard)
+    fns = fns or multiseed.make_seed_functions(config, seeds, shard=shard)
     if keys is not None:
         fns = (fns[0], keys, fns[2], fns[3])
-    _, states, _ = common.train_seeds(config, hp, expert, seeds, chunk=2, functions=fns, shard=shard, states=states,
+    _, states, _ = multiseed.train_seeds(config, hp, expert, seeds, chunk=2, functions=fns, shard=shard, states=states,
                                       on_chunk=lambda first, m: metrics.append(m))
     return states, metrics[0], fns
 
@@ -83,7 +84,7 @@ assert int(again_seeds.iteration[0]) == 4
 for kwargs, field in [(dict(seeds=3, shard="seeds"), "seeds (3)"), (dict(seeds=1, shard="envs"), "num_envs (6)")]:
     cfg = dataclasses.replace(config, num_envs=6)
     try:
-        common.make_seed_functions(cfg, **kwargs)
+        multiseed.make_seed_functions(cfg, **kwargs)
     except ValueError as e:
         assert field in str(e) and "divisible by the number of devices (4)" in str(e), e
     else:

@@ -6,6 +6,7 @@ import shutil
 
 import pytest
 
+from cairl_jax import experts, outputs
 from experiments import common, run, table4, transfer
 from experiments.spec import RunResult
 
@@ -58,8 +59,8 @@ def fake_run(monkeypatch):
             json.dump({"seeds": len(returns), "algo": algo, "demos": int(get("--demos", "100")), "argv": argv,
                        "args": {"env": env, "algo": algo}}, f)
         for seed in range(len(returns)):  # each seed "learnt" the expert itself
-            shutil.copy(common.expert_path(common.env_defaults(env)["source"]),
-                        os.path.join(run_dir, common.artifact_name("policy", seed, len(returns))))
+            shutil.copy(experts.expert_path(common.env_defaults(env)["source"]),
+                        os.path.join(run_dir, outputs.artifact_name("policy", seed, len(returns))))
         return RunResult.read(run_dir)
 
     monkeypatch.setattr(run, "run", fake_run_)

@@ -9,6 +9,7 @@ import envs_mjx
 from cairl_jax.config import Config, HParams
 from cairl_jax.methods import METHODS, resolve
 from cairl_jax.train import make_train, make_trainer
+from cairl_jax import multiseed
 
 CAIRL = METHODS["cairl"]
 
@@ -383,7 +384,7 @@ def test_runs_score_the_mean_action_on_mujoco_tasks_and_sample_on_goal_tasks(tin
     state = trainer.init(jax.random.PRNGKey(0), HParams().as_arrays(), expert)
     states = jax.tree_util.tree_map(lambda x: x[None], state)
     key = jax.random.PRNGKey(5)
-    got = {a: common.seed_evaluator(trainer, a)(states, key, 16) for a in ("mean", "sample")}
+    got = {a: multiseed.seed_evaluator(trainer, a)(states, key, 16) for a in ("mean", "sample")}
     want = rollout.evaluate(env, trainer.policy, state.params["policy"], state.obs_stats, key, 16, env.episode_length,
                             "mean")
     np.testing.assert_allclose(got["mean"]["positions"][0], want["positions"], atol=1e-4)

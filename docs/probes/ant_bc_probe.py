@@ -1,4 +1,4 @@
-"""Does behavioural cloning walk the multi-goal Ant? BC on the turned demos (`common.turned_ant_demos`)
+"""Does behavioural cloning walk the multi-goal Ant? BC on the turned demos (`experts.turned_ant_demos`)
 in the paper's observation ([torso xy, joint angles], 10) or the full one (29), from all four goals'
 episodes or from the east goal's alone (`cairl_jax.demos.select_episodes`).
 
@@ -15,7 +15,8 @@ import sys
 import jax
 
 from cairl_jax.demos import save_demos, select_episodes
-from experiments import common, evaluate, run
+from cairl_jax import experts
+from experiments import evaluate, run
 
 out = sys.argv[1]
 given = sys.argv[2:6]
@@ -30,7 +31,7 @@ for obs in ("paper", "full"):
                  "--seed", str(seed), "--num-envs", str(num_envs), "--iterations", str(iterations), "--eval-episodes", "16",
                  "--out", out, "--name", name, "--overwrite", "--no-plots"]
         if goals == "east":
-            demos = common.turned_ant_demos(jax.random.PRNGKey(10_000 + seed), num_demos, observation=obs)
+            demos = experts.turned_ant_demos(jax.random.PRNGKey(10_000 + seed), num_demos, observation=obs)
             path = os.path.join(out, f"east_{obs}{suffix}.npz")
             save_demos(path, select_episodes(demos, demos.episode_goal == 0))
             flags += ["--demos-file", path]

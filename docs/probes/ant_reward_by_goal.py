@@ -14,7 +14,7 @@ import jax
 import numpy as np
 
 import cairl_jax
-from experiments import common
+from cairl_jax import experts
 
 GOALS = "E W N S".split()
 
@@ -33,7 +33,7 @@ def main():
     p.add_argument("rewards", nargs="+", metavar="LABEL=REWARD.npz")
     p.add_argument("--episodes", type=int, default=200)
     args = p.parse_args()
-    demos = common.turned_ant_demos(jax.random.PRNGKey(7), args.episodes, observation="full")
+    demos = experts.turned_ant_demos(jax.random.PRNGKey(7), args.episodes, observation="full")
     lines = ["| reward | " + " | ".join(f"{g}: r(s,a_E), r(s,a_rand), a_E wins" for g in GOALS) + " |",
              "|---|" + "---|" * 4]
     for item in args.rewards:

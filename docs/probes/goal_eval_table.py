@@ -10,17 +10,17 @@ import sys
 
 import numpy as np
 
-from experiments import common
+from cairl_jax import evaluation
 
 
 def pooled_rows(rows):
     """rows: one evaluate row per seed (same way of acting) -> the table's cells, pooled over seeds (goal
-    shares by `common.multigoal_summary`, as experiments.run reports them)."""
+    shares by `evaluation.multigoal_summary`, as experiments.run reports them)."""
     per = [r["per_episode"] for r in rows]
     stack = lambda k: np.stack([np.asarray(p[k], np.float64) for p in per])  # [S, E]
     goal, near = stack("goal_index").astype(np.int64), stack("near_goal")
     num_goals = len(per[0]["goal_distance"][0])
-    goals = common.multigoal_summary(stack("length"), goal, num_goals)
+    goals = evaluation.multigoal_summary(stack("length"), goal, num_goals)
     shares = lambda values: " ".join(f"{x:.3f}" for x in values)
     all_goals = sum(min(seed) > 0 for seed in goals["seed_goal_shares"])
     fell_not_goal = np.mean(stack("fell") * (goal < 0))

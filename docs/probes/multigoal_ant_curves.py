@@ -8,7 +8,7 @@ Usage: python -m docs.probes.multigoal_ant_curves OUT_DIR LABEL=RUN_DIR/metrics.
 """
 import sys
 import pandas as pd
-from experiments.plots import curves_against_steps
+from cairl_jax.plots import curves_against_steps
 
 runs = dict(a.split("=", 1) for a in sys.argv[2:])  # label=metrics.csv
 out = sys.argv[1]

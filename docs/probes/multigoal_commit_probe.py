@@ -29,6 +29,7 @@ from cairl_jax.config import Config
 from cairl_jax.estimators import RewardEstimator
 from cairl_jax.methods import Method, resolve
 from cairl_jax.train import make_trainer
+from cairl_jax import evaluation, multiseed
 from experiments import common
 
 MODE, N, TOTAL = sys.argv[1], int(sys.argv[2]), 150
@@ -51,8 +52,8 @@ def run(tr, states, n, h=hp):
 
 
 def report(tr, states, label):
-    ev = common.evaluate_seeds(tr, states, jax.random.PRNGKey(20_000), 200)
-    s = common.multigoal_summary(np.asarray(ev["length"]), np.asarray(ev["goal_index"]))
+    ev = multiseed.evaluate_seeds(tr, states, jax.random.PRNGKey(20_000), 200)
+    s = evaluation.multigoal_summary(np.asarray(ev["length"]), np.asarray(ev["goal_index"]))
     print(f"{label}: length {s['episode_length_mean']:.2f}, success {s['success']:.3f}, goal shares by seed",
           " ".join("/".join(f"{g:.2f}" for g in seed) for seed in s["seed_goal_shares"]), flush=True)
 

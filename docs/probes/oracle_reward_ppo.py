@@ -38,8 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs_mjx
-from cairl_jax import distributions as dist
-from cairl_jax import networks
+from cairl_jax import distributions as dist, evaluation, multiseed, networks
 from cairl_jax.config import Config
 from cairl_jax.demos import collect_multigoal_demos, multigoal_optimal_reward
 from cairl_jax.estimators.env_reward import env_reward
@@ -112,8 +111,8 @@ def main():
         if chunk:
             states = run(states, hp, expert, chunk)[0]
         done += chunk
-        ev = common.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000), 200)
-        s = common.multigoal_summary(np.asarray(ev["length"]), np.asarray(ev["goal_index"]))
+        ev = multiseed.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000), 200)
+        s = evaluation.multigoal_summary(np.asarray(ev["length"]), np.asarray(ev["goal_index"]))
         print(f"after {done} iterations: length {s['episode_length_mean']:.2f}, success {s['success']:.3f}, "
               f"right-side {s['right_ratio']:.3f}, "
               "goal shares E/W/N/S by seed", " ".join("/".join(f"{g:.2f}" for g in seed) for seed in s["seed_goal_shares"]),

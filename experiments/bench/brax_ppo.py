@@ -8,7 +8,7 @@ import time
 import jax
 import numpy as np
 
-from experiments import common
+from cairl_jax import outputs
 
 
 def _shim_device_put_replicated(jax) -> bool:
@@ -93,5 +93,5 @@ def run(args, p) -> int:
         p.error(f"--env: unknown brax env {args.env!r}; valid: {', '.join(sorted(brax_envs._envs))}")
     result = bench_brax_ppo(args)
     if args.json:
-        common.write_json(args.json, result)
+        outputs.write_json(args.json, result)
     return 0

@@ -8,7 +8,7 @@ import jax
 import numpy as np
 
 import envs_mjx
-from experiments import common
+from cairl_jax import outputs
 from experiments.bench.timing import _stepper, _valid_spec, make_bench_env
 
 
@@ -67,5 +67,5 @@ def run(args, p) -> int:
     if unknown:
         p.error(f"--envs: unknown {unknown}; valid: {', '.join(envs_mjx.ENV_NAMES)} (each optionally "
                 f"@{'/@'.join(envs_mjx.PHYSICS_PRESETS)}) or brax:NAME")
-    bench_envs(args, on_row=(lambda r: common.write_json(args.json, r)) if args.json else None)
+    bench_envs(args, on_row=(lambda r: outputs.write_json(args.json, r)) if args.json else None)
     return 0

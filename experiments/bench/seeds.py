@@ -12,6 +12,7 @@ import numpy as np
 
 from cairl_jax.config import Config
 from cairl_jax.methods import METHODS
+from cairl_jax import multiseed, outputs
 from experiments import common
 
 
@@ -22,7 +23,7 @@ def bench_seeds(args) -> dict:
     results = {"env": args.env, "algo": args.algo, "iterations_timed": args.iterations, "runs": []}
     for n_seeds in args.seeds:
         config = Config(env=args.env, algo=args.algo, policy=defaults["policy"])
-        _, keys, init, run = common.make_seed_functions(config, n_seeds, base_seed=1)
+        _, keys, init, run = multiseed.make_seed_functions(config, n_seeds, base_seed=1)
         t0 = time.perf_counter()
         states = jax.block_until_ready(init(keys, hp, expert))
         states, _ = run(states, hp, expert, args.iterations)
@@ -51,7 +52,7 @@ def bench_seeds(args) -> dict:
     if args.full_run:
         config = Config(env=args.env, algo=args.algo, policy=defaults["policy"], num_iterations=defaults["iterations"])
         t0 = time.perf_counter()
-        common.train_seeds(config, common.default_hparams(args.env), expert, 1, 0, 25, label="full run")
+        multiseed.train_seeds(config, common.default_hparams(args.env), expert, 1, 0, 25, label="full run")
         results["full_run"] = {"iterations": defaults["iterations"], "wall_s_incl_compile": time.perf_counter() - t0}
         print(f"one full default run ({defaults['iterations']} iterations, 1 seed): "
               f"{results['full_run']['wall_s_incl_compile']:.1f} s including compilation")
@@ -86,5 +87,5 @@ def run(args, p) -> int:
         p.error("--seeds, --iterations and --repeats must be >= 1")
     results = bench_seeds(args)
     if args.json:
-        common.write_json(args.json, results)
+        outputs.write_json(args.json, results)
     return 0

@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs_mjx
-from cairl_jax import normalization, rollout, sharding
+from cairl_jax import multiseed, normalization, outputs, rollout, sharding
 from cairl_jax.config import Config, HParams
 from cairl_jax.methods import METHODS
 from cairl_jax.train import make_policy, make_trainer
@@ -194,7 +194,7 @@ def _bench_train_row(env, env_name: str, n: int, n_seeds: int, algo: str, raw: f
     """One timed training configuration: AOT compile, a first call, then `repeats` steady calls."""
     shard = None if args.shard == "none" else args.shard
     config = _train_config(env_name, algo, n, args)
-    trainer, seed_keys, init, run = common.make_seed_functions(config, n_seeds, shard=shard, env=env,
+    trainer, seed_keys, init, run = multiseed.make_seed_functions(config, n_seeds, shard=shard, env=env,
                                                                devices=None if mesh is None else list(mesh.devices.flat))
     t0 = time.perf_counter()
     box = {"states": jax.block_until_ready(init(seed_keys, hp, expert))}
@@ -217,7 +217,7 @@ def _bench_train_row(env, env_name: str, n: int, n_seeds: int, algo: str, raw: f
         with jax.profiler.trace(trace_dir):
             call()
         # the program's HLO, whose op metadata maps the trace's op names to the stages' named scopes
-        common.write_atomic(os.path.join(trace_dir, "program.hlo.txt"), compiled.as_text())
+        outputs.write_atomic(os.path.join(trace_dir, "program.hlo.txt"), compiled.as_text())
     steps = n_seeds * config.batch_size * args.iterations
     sps = steps / wall
     return {"env": env_name, "num_envs": n, "algo": algo, "seeds": n_seeds, "shard": args.shard,
@@ -261,8 +261,8 @@ def bench_train(args) -> dict:
     def save():
         if args.out:
             os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-            common.write_json(args.out + ".json", results)
-            common.write_atomic(args.out + ".md", train_markdown(results))
+            outputs.write_json(args.out + ".json", results)
+            outputs.write_atomic(args.out + ".md", train_markdown(results))
 
     for env_name in args.envs:
         env = make_bench_env(env_name)
@@ -387,7 +387,7 @@ def run_merge(args, p) -> int:
     except (OSError, ValueError, KeyError) as e:
         p.error(f"merge: {e}")
     out = os.path.splitext(args.out)[0] if args.out.endswith((".json", ".md")) else args.out
-    common.write_json(out + ".json", results)
-    common.write_atomic(out + ".md", train_markdown(results))
+    outputs.write_json(out + ".json", results)
+    outputs.write_atomic(out + ".md", train_markdown(results))
     print(train_markdown(results))
     return 0

@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 
-from experiments import plots
+from cairl_jax import plots
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 PANELS = {"slope_hopper, 300 it, 5 seeds": ["slope_hopper_cairl_softplus_5seeds", "slope_hopper_gail_5seeds",

@@ -136,7 +136,7 @@ def curves_against_steps(curves: dict, path: str, ylabel: str, title: str, xlabe
 
 def transfer_curves(curves: dict, path: str):
     """curves: "env / algo" -> {"return": [S, N] training episode returns, "env_steps": [N],
-    "wall_s": [N]} (`experiments.grid.training_curve`). One column per env, against env steps (top)
+    "wall_s": [N]} (a grid's training curves). One column per env, against env steps (top)
     and wall time (bottom); one line per algo: the mean over seeds, shaded between the seeds' min
     and max. A curve without "wall_s" (in every run) drops the bottom row."""
     envs = sorted({k.split(" / ")[0] for k in curves})

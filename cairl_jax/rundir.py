@@ -1,21 +1,21 @@
-"""A run directory while it is made, shared by every command that trains (`experiments.run`,
-`experiments.expert`): where it lives, how a signal stops it, when it checkpoints, and what is kept
+"""A run directory while it is made, shared by every command that trains (a learner's run, an
+expert's): where it lives, how a signal stops it, when it checkpoints, and what is kept
 when it fails.
 
     with RunDirectory(final_dir, resume_hint) as rd:
         rd.open_store()
-        ... common.train_seeds(..., after_chunk=rd.after_chunk(...), cancelled=rd.cancelled)
+        ... multiseed.train_seeds(..., after_chunk=rd.after_chunk(...), cancelled=rd.cancelled)
         code = rd.stopped_early()   # a signal or a NaN: the checkpoint is kept, nothing evaluated
         if code is not None: return code
         rd.stop_at_once()    # evaluating and writing: a signal stops at once
-        ... common.interruptibly(evaluate, ..., cancelled=rd.cancelled)
+        ... console.interruptibly(evaluate, ..., cancelled=rd.cancelled)
         rd.finish()          # <out>/.<name>.partial -> <out>/<name>
     if rd.exit_code is not None: return rd.exit_code
 
 Until `finish()` the files are in `<out>/.<name>.partial`. SIGINT / SIGTERM stop after the current
 chunk, with a checkpoint; while nothing has trained yet (demos, compilation), after training
 (`stop_at_once`: evaluation, rendering, writing) or at a second signal they stop at once (`cancelled()`
-is what `common.interruptibly` polls, and `finish` refuses to rename a cancelled run). Leaving with an exception
+is what `console.interruptibly` polls, and `finish` refuses to rename a cancelled run). Leaving with an exception
 removes the directory if no checkpoint was saved, else keeps it and prints how to resume; a
 KeyboardInterrupt leaves the `with` block with `exit_code` 128 + the signal's number.
 """
@@ -71,7 +71,7 @@ class RunDirectory:
         self.started = time.perf_counter()  # --time-budget counts from here (demos and compilation included)
         self.store = None
         self.signal = None        # the first SIGINT / SIGTERM received
-        self.abort = False        # stop at once (raised by `common.interruptibly`'s wait)
+        self.abort = False        # stop at once (raised by `console.interruptibly`'s wait)
         self.trained = False      # a chunk has finished in this process: compilation is over
         self.at_once = False      # training is over: a signal stops at once
         self.saved = resuming     # a checkpoint exists that is worth keeping the directory for
@@ -168,7 +168,7 @@ class RunDirectory:
 
     def after_chunk(self, meta: dict, num_iterations: int, chunk: int, checkpoint_every: int,
                     time_budget: float | None, on_finite=None):
-        """`common.train_seeds`'s after_chunk: stops on a non-finite metric or state (that state is not
+        """`multiseed.train_seeds`'s after_chunk: stops on a non-finite metric or state (that state is not
         saved: the last finite checkpoint stays), on a signal or past `time_budget` seconds; checkpoints
         every `checkpoint_every` chunks, at the end and whenever it stops. on_finite(done, states,
         metrics), if given, sees every accepted chunk first."""
