@@ -1,6 +1,7 @@
-"""What evaluation episodes say, as the paper reads them: the goal tasks' goal shares and near-goal
-passes, the MuJoCo tasks' return against the expert's, and the last quarter of training beside the
-final score (never a best-of checkpoint).
+"""Evaluation episodes, rolled out (`policy_episodes`) and read as the paper reads them: the goal tasks'
+goal shares, near-goal passes and the goal each seed commits to (Table 2's reading, with Wilson
+intervals); the MuJoCo tasks' return against the expert's; and the last quarter of training beside
+the final score (never a best-of checkpoint).
 
 The last quarter is the iterations after 3/4 of those done, seen two ways: the training return
 (each seed's mean `episode_return` over the episodes that ended in it, sampled actions), and the
@@ -9,8 +10,10 @@ minimum: whether the learner *stays* at its level).
 """
 from __future__ import annotations
 
+import jax
 import numpy as np
 
+from cairl_jax import rollout
 from cairl_jax.demos import episode_stats
 from envs_mjx import multigoal as mg
 
@@ -131,3 +134,77 @@ def describe(quarter: dict) -> str:
         text += (f"; {quarter['evaluations']} mean-action evaluations, lowest seed-evaluation "
                  f"{num('eval_return_min')}")
     return text
+
+
+def policy_episodes(env, policies, episodes: int, key, modes=("mean",), near_radius: float | None = None) -> list:
+    """[{mode: {name: [E] numpy array}}] for each of `policies` (`cairl_jax.load_policy`'s LoadedPolicy, all
+    of one architecture): `episodes` episodes per action mode ("mean" or "sample") in `env`, every mode
+    in one compiled program (a [modes x E] batch; see `networks.act`), compiled once for all policies.
+    Names: return, length, fell (a true terminal that is not a goal), x_position (MuJoCo tasks); on goal
+    tasks also success, goal_index, goal_distance [E, G] and near_goal (`near_goal` within `near_radius`)."""
+    e = episodes
+    use_mean = np.repeat([m == "mean" for m in modes], e)
+    run = jax.jit(lambda p, s, k: rollout.evaluate(env, policies[0].policy, p, s, k, e * len(modes),
+                                                   env.episode_length, use_mean))
+    out = []
+    for loaded in policies:
+        ev = jax.device_get(run(loaded.params, loaded.obs_stats, key))
+        positions = ev.pop("positions")
+        ev = {k: np.asarray(v) for k, v in ev.items()}
+        if "goal_index" in ev:  # a goal task: ending at a goal is a success, not a fall
+            ev["fell"] = ev["terminated"] * (ev["goal_index"] < 0)
+            ev["success"] = (ev["goal_index"] >= 0).astype(np.float32)
+            ev["goal_distance"] = closest_goal_distance(positions[..., :2], env.goals)  # obs[:2]: the xy
+            ev["near_goal"] = near_goal(ev["goal_distance"], near_radius)
+        else:
+            ev["fell"] = ev["terminated"]
+        keep = [k for k in ("return", "length", "fell", "x_position", "success", "goal_index", "goal_distance",
+                            "near_goal") if k in ev]
+        out.append({m: {k: ev[k][i * e:(i + 1) * e] for k in keep} for i, m in enumerate(modes)})
+    return out
+
+
+def episode_summary(ev: dict, near_radius: float | None = None) -> dict:
+    """Episodes ({name: [E]}, as `policy_episodes` or `gymnasium_v4.run_episodes` give them) -> return mean
+    and std, length, falls and their rate, the count; the distance along +x, the success rate and the
+    near-goal shares (`near_radius`) where the episodes have them."""
+    out = {"return_mean": float(np.mean(ev["return"])), "return_std": float(np.std(ev["return"])),
+           "length_mean": float(np.mean(ev["length"])), "falls": int(np.sum(ev["fell"] > 0)),
+           "fall_rate": float(np.mean(ev["fell"] > 0)), "episodes": int(np.size(ev["return"]))}
+    if "x_position" in ev:
+        out["distance_mean"] = float(np.mean(ev["x_position"]))
+    if "success" in ev:
+        out["success"] = float(np.mean(ev["success"]))
+    if "near_goal" in ev:
+        goals = np.shape(ev["goal_distance"])[1]
+        out["near_radius"] = float(near_radius)
+        out["near_shares"] = [float(np.mean(ev["near_goal"] == g)) for g in range(goals)]
+    return out
+
+
+GOAL_LETTERS = "EWNS"  # the tasks' goal order
+
+
+def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple:
+    """The Wilson score interval of a binomial share k / n (95% at z = 1.96): (low, high)."""
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def commitment_counts(seed_goal_shares) -> dict:
+    """How many seeds commit (`committed`) to each goal letter, and how many split their episodes."""
+    letters = [committed(seed) for seed in seed_goal_shares]
+    return {**{g: letters.count(g) for g in GOAL_LETTERS}, "split": letters.count(None)}
+
+
+def committed(shares, threshold: float = 0.95):
+    """The goal letter a seed sends >= `threshold` of its episodes to, else None."""
+    best = max(range(len(shares)), key=lambda g: shares[g])
+    return GOAL_LETTERS[best] if shares[best] >= threshold else None
+
+
+def seed_label(shares) -> str:
+    """One seed's goal shares: its goal's letter if it commits to one, else E/W/N/S shares."""
+    return committed(shares) or "/".join(f"{g:.2f}" for g in shares)

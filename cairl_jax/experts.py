@@ -17,9 +17,9 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs_mjx
-from cairl_jax import console, normalization
+from cairl_jax import console, evaluation, normalization, rollout, tasks
 from cairl_jax.config import Config
-from cairl_jax.demos import (DEMO_ACTIONS, Demos, collect_demos, demo_summary, describe_demos, load_demos, map_demos,
+from cairl_jax.demos import (DEMO_ACTIONS, Demos, bound_actions, collect_demos, collect_multigoal_demos, demo_summary, describe_demos, load_demos, map_demos,
                              merge_demos, save_demos)
 from cairl_jax.networks import act as policy_act
 from cairl_jax.policy_io import read_policy
@@ -192,3 +192,51 @@ def turned_ant_demos(key, num_episodes: int, physics: str | None = None, expert_
     save_demos(cached, demos)
     print("  " + describe_demos(demo_summary(demos)), file=sys.stderr, flush=True)
     return demos
+
+
+def expert_in_envs(source: str, envs: dict, episodes: int, seed: int, actions: str = "mean",
+                   physics: str = "fast") -> dict:
+    """{role: summary} of task `source`'s shipped expert acting in each env of `envs` ({role: task name},
+    e.g. {"source": "hopper", "target": "slope_hopper"}: the expert unadapted in a transfer task) under
+    `physics`, with its mean or sampled `actions`: `evaluation.episode_summary` of `episodes` episodes
+    (every true terminal before the limit a fall) with the distance's std, the env, actions and physics."""
+    _, policy, params, stats, _ = load_expert_policy(source)
+    out = {}
+    for role, name in envs.items():
+        env = envs_mjx.make(name, physics=physics)
+        # One program per env: resets and the scan compile together instead of running op by op.
+        evaluate = jax.jit(lambda p, s, k, env=env: rollout.evaluate(env, policy, p, s, k, episodes,
+                                                                     env.episode_length, actions))
+        ev = jax.device_get(evaluate(params, stats, jax.random.PRNGKey(seed)))
+        out[role] = {"env": name, **evaluation.episode_summary({**ev, "fell": np.asarray(ev["terminated"])}),
+                     "distance_std": float(np.std(ev["x_position"])), "actions": actions, "physics": physics}
+    return out
+
+
+def task_demos(env_name: str, key, num_episodes: int, demos_file: str | None = None,
+               action_bound: float | None = None, demo_actions: str = "mean", keep_falls: bool = False,
+               physics: str | None = None, task_params: dict | None = None):
+    """Expert demos for training in `env_name`: (Transition [N] as device arrays, Demos).
+
+    demos_file: a demo .npz to use instead (validated against the env's sizes; a file recorded under
+    another physics preset than `physics` is used with a warning naming both). Otherwise goal tasks
+    use the scripted expert, and the others the shipped expert of their source task acting with
+    `demo_actions`, its falls dropped unless `keep_falls`, under `physics` (`expert_demos`, cached on disk).
+    task_params: goal tasks, the `envs_mjx.make` params the scripted expert acts under (episode_length,
+    goal_radius, walls).
+    action_bound: the training Transition's actions are clipped to +-action_bound
+    (`demos.bound_actions`; default: the env's "demo_action_bound"). Demos keeps the recorded actions.
+    """
+    if demos_file is not None:
+        env = envs_mjx.make(env_name, **envs_mjx.physics_params(env_name, physics), **task_params or {})
+        demos = load_demos(demos_file, env.observation_size, env.action_size)
+        warn_physics_mismatch(demos_file, demos.metadata, physics, env_name)
+    elif env_name in tasks.GOAL_TASKS:
+        demos = collect_multigoal_demos(env_name, key, num_episodes, **(task_params or {}))
+    elif "expert" in tasks.env_defaults(env_name):  # multigoal_ant: another task's expert, steered and turned
+        demos = turned_ant_demos(key, num_episodes, physics, observation=(task_params or {}).get("observation", "paper"))
+    else:
+        demos = expert_demos(tasks.env_defaults(env_name)["source"], key, num_episodes, demo_actions=demo_actions,
+                             keep_falls=keep_falls, physics=physics)
+    bound = tasks.env_defaults(env_name)["demo_action_bound"] if action_bound is None else action_bound
+    return bound_actions(jax.tree_util.tree_map(jnp.asarray, demos.transitions), bound), demos

@@ -1,7 +1,8 @@
-"""What runs write: strict JSON (no NaN or Infinity), files replaced atomically, and the names of a
-run directory's per-seed policy and reward files."""
+"""What runs write: strict JSON (no NaN or Infinity), files replaced atomically, the names of a run
+directory's per-seed policy and reward files, and its metrics (metrics.jsonl: a row per iteration and seed)."""
 from __future__ import annotations
 
+import csv
 import json
 import math
 import os
@@ -65,3 +66,53 @@ def write_json(path: str, obj) -> None:
 def finite_or_none(x):
     x = float(x)
     return x if math.isfinite(x) else None
+
+
+def truncate_jsonl(path, last_iteration) -> float:
+    """Drops the rows of a run's JSON-lines file (metrics.jsonl, evals.jsonl) after `last_iteration` (written
+    after the checkpoint the run resumes from);
+    returns the wall_s of the last row kept (0 if none), where the resumed run's clock goes on."""
+    lines = []
+    if os.path.exists(path):
+        with open(path) as f:
+            lines = [line for line in f if line.strip() and json.loads(line)["iteration"] <= last_iteration]
+    write_atomic(path, "".join(lines))
+    return float(json.loads(lines[-1]).get("wall_s") or 0.0) if lines else 0.0
+
+
+def read_jsonl(path) -> list:
+    """The rows of a JSON-lines file; [] where there is none."""
+    if not os.path.exists(path):
+        return []
+    with open(path) as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
+def read_metrics(path):
+    """metrics.jsonl -> {name: [S, iterations] float array} (NaN where a value was not finite)."""
+    with open(path) as f:
+        rows = [json.loads(line) for line in f if line.strip()]
+    names = sorted(k for k in rows[0] if k not in ("iteration", "seed")) if rows else []
+    seeds = max(r["seed"] for r in rows) + 1 if rows else 0
+    iters = max(r["iteration"] for r in rows) if rows else 0
+    history = {k: np.full((seeds, iters), np.nan, np.float32) for k in names}
+    for r in rows:
+        for k in names:
+            if r[k] is not None:
+                history[k][r["seed"], r["iteration"] - 1] = r[k]
+    return history
+
+
+def write_metrics_csv(path, history):
+    """history ({name: [S, iterations]}, as `read_metrics` gives it) -> a CSV of one row per iteration and
+    seed, written atomically: iteration, seed, then the names in order."""
+    names = sorted(history)
+    seeds, iters = next(iter(history.values())).shape[:2]
+    tmp = path + ".tmp"
+    with open(tmp, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["iteration", "seed", *names])
+        for i in range(iters):
+            for s in range(seeds):
+                w.writerow([i + 1, s, *(f"{float(history[k][s, i]):.6g}" for k in names)])
+    os.replace(tmp, path)

@@ -82,3 +82,25 @@ def run_episodes(task: str, ours, act: Callable[[np.ndarray, int, int], np.ndarr
     finally:
         env.close()
     return out
+
+
+def policy_episodes(task: str, policy, episodes: int, seed: int = 0, actions: str = "mean",
+                    on_episode: Callable[[int, int], None] | None = None) -> dict:
+    """`run_episodes` of a policy trained in our env (`cairl_jax.load_policy`'s LoadedPolicy, or anything
+    with its act(obs [B, o], key or None) -> [B, d]) in Gymnasium's `<Task>-v4`: its mean action
+    (`actions="mean"`) or actions sampled with step t of episode i's key fold_in(fold_in(PRNGKey(seed), i), t).
+    Our observation is that of the standard preset, Gymnasium v4's model."""
+    import jax
+
+    import envs_mjx
+
+    ours = envs_mjx.make(task, physics="standard").unwrapped
+    base = jax.random.PRNGKey(seed)
+
+    @jax.jit
+    def act(obs, episode, t):
+        key = jax.random.fold_in(jax.random.fold_in(base, episode), t)
+        return policy.act(obs[None], None if actions == "mean" else key)[0]
+
+    return run_episodes(task, ours, lambda obs, i, t: np.asarray(act(obs, i, t)), episodes, seed, on_episode)
+

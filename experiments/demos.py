@@ -31,11 +31,11 @@ import jax
 import envs_mjx
 from cairl_jax.demos import (check_goal_coverage, collect_multigoal_demos, demo_summary, describe_demos, goal_counts,
                              merge_demos, save_demos)
-from cairl_jax import experts
+from cairl_jax import experts, tasks
 from experiments import common, flags
 from experiments.expert import EXPERT_ENVS, GOAL_EXPERT_ENVS
 
-CHOICES = EXPERT_ENVS + GOAL_EXPERT_ENVS + common.GOAL_TASKS
+CHOICES = EXPERT_ENVS + GOAL_EXPERT_ENVS + tasks.GOAL_TASKS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -70,27 +70,27 @@ def main(argv=None) -> int:
         parser.error(f"--env: no expert for {args.env!r}; valid choices: {', '.join(CHOICES)}")
     if args.n < 1:
         parser.error(f"--n must be >= 1, got {args.n}")
-    if args.expert is not None and args.env in common.GOAL_TASKS:
+    if args.expert is not None and args.env in tasks.GOAL_TASKS:
         parser.error(f"--expert: {args.env} uses the scripted expert, not a policy file")
     _check_experts(parser, args)
     if args.observation != "paper" and (args.env not in GOAL_EXPERT_ENVS or args.expert):
         parser.error(f"--observation: only {', '.join(GOAL_EXPERT_ENVS)}'s turned demos (without --expert) take it")
     flags.check(parser, args, ("demo_actions",))
     common.check_physics_flag(parser, args.physics)
-    if args.env in common.GOAL_TASKS and (args.physics != "fast" or args.demo_actions != "mean"):
+    if args.env in tasks.GOAL_TASKS and (args.physics != "fast" or args.demo_actions != "mean"):
         parser.error(f"--physics/--demo-actions: {args.env} uses the scripted expert of a point mass (no presets, no modes)")
     out = args.out or os.path.join("demos", f"{args.env}-n{args.n}.npz")
     if os.path.exists(out) and not args.overwrite:
         parser.error(f"--out: {out} exists; pass --overwrite to replace it")
     common.check_output_file(parser, "out", out, make_parent=True)
-    if args.env not in common.GOAL_TASKS:
+    if args.env not in tasks.GOAL_TASKS:
         turned = args.env in GOAL_EXPERT_ENVS and not args.expert  # the ant expert's, steered and turned
         if turned and (args.demo_actions != "mean" or args.keep_falls):
             parser.error(f"--demo-actions/--keep-falls: {args.env}'s turned demos take the ant expert's mean actions "
                          "in episodes that reach the goal (pass --expert files for other choices)")
         for path in args.expert or [None]:
             try:
-                experts.load_expert_policy(common.env_defaults(args.env)["expert"] if turned else args.env, path)
+                experts.load_expert_policy(tasks.env_defaults(args.env)["expert"] if turned else args.env, path)
             except ValueError as e:
                 parser.error(f"--expert: {e}")
         try:
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
         except ValueError as e:
             parser.error(f"--physics: {e}")
     key = jax.random.PRNGKey(args.seed)
-    if args.env in common.GOAL_TASKS:
+    if args.env in tasks.GOAL_TASKS:
         demos = collect_multigoal_demos(args.env, key, args.n)
     else:
         try:

@@ -30,7 +30,7 @@ import jax
 import numpy as np
 
 import envs_mjx
-from cairl_jax import console, evaluation, experts, outputs, rollout
+from cairl_jax import console, evaluation, outputs
 from cairl_jax.policy_io import load_policy, read_policy
 from experiments import common, flags
 
@@ -197,72 +197,23 @@ def _where(args, physics) -> str:
 
 
 def evaluate_mjx(args, physics, modes: list) -> list:
-    """[{mode: {name: [E] numpy array}}] per policy file: args.episodes episodes per action mode in our
-    env under `physics`, all modes in one compiled program (a [modes x E] batch; see `networks.act`),
-    compiled once for all files."""
-    env = make_env(args, physics)
-    policies = [_loaded(path) for path in args.policies]
-    e = args.episodes
-    use_mean = np.repeat([m == "mean" for m in modes], e)
-    run = jax.jit(lambda p, s, k: rollout.evaluate(env, policies[0].policy, p, s, k, e * len(modes),
-                                                   env.episode_length, use_mean))
-    out = []
-    for loaded in policies:
-        ev = jax.device_get(run(loaded.params, loaded.obs_stats, jax.random.PRNGKey(args.seed)))
-        positions = ev.pop("positions")
-        ev = {k: np.asarray(v) for k, v in ev.items()}
-        if "goal_index" in ev:  # a goal task: ending at a goal is a success, not a fall
-            ev["fell"] = ev["terminated"] * (ev["goal_index"] < 0)
-            ev["success"] = (ev["goal_index"] >= 0).astype(np.float32)
-            ev["goal_distance"] = evaluation.closest_goal_distance(positions[..., :2], env.goals)  # obs[:2]: the xy
-            ev["near_goal"] = evaluation.near_goal(ev["goal_distance"], args.near)
-        else:
-            ev["fell"] = ev["terminated"]
-        keep = [k for k in ("return", "length", "fell", "x_position", "success", "goal_index", "goal_distance",
-                            "near_goal") if k in ev]
-        out.append({m: {k: ev[k][i * e:(i + 1) * e] for k in keep} for i, m in enumerate(modes)})
-    return out
+    """`evaluation.policy_episodes` of every policy file in our env under `physics`, one compilation."""
+    return evaluation.policy_episodes(make_env(args, physics), [_loaded(path) for path in args.policies], args.episodes,
+                                      jax.random.PRNGKey(args.seed), modes, args.near)
 
 
 def evaluate_gymnasium(args, path, actions: str) -> dict:
     """[E] numpy arrays of args.episodes episodes of the policy file `path` in Gymnasium's <Task>-v4."""
     from envs_mjx import gymnasium_v4  # gymnasium: only for a Gymnasium evaluation
 
-    loaded = _loaded(path)
-    env = envs_mjx.make(args.env, physics="standard")
-    base = jax.random.PRNGKey(args.seed)
-
-    @jax.jit
-    def act(obs, episode, t):  # the step's key is fold_in(fold_in(seed key, episode), t)
-        k = jax.random.fold_in(jax.random.fold_in(base, episode), t)
-        return loaded.act(obs[None], None if actions == "mean" else k)[0]
-
     started = datetime.datetime.now()
-
-    def step(obs, episode, t):
-        return np.asarray(act(obs, episode, t))
 
     def progress(done, total):
         spent = (datetime.datetime.now() - started).total_seconds()
         print(f"\r  gymnasium/{actions}: {done}/{total} episodes, {spent:.0f} s, ETA {spent / done * (total - done):.0f} s",
               end="" if done < total else "\n", file=sys.stderr, flush=True)
 
-    return gymnasium_v4.run_episodes(args.env, env.unwrapped, step, args.episodes, args.seed, progress)
-
-
-def summarize(ev: dict, near_radius: float | None = None) -> dict:
-    out = {"return_mean": float(np.mean(ev["return"])), "return_std": float(np.std(ev["return"])),
-           "length_mean": float(np.mean(ev["length"])), "falls": int(np.sum(ev["fell"] > 0)),
-           "fall_rate": float(np.mean(ev["fell"] > 0)), "episodes": int(np.size(ev["return"]))}
-    if "x_position" in ev:
-        out["distance_mean"] = float(np.mean(ev["x_position"]))
-    if "success" in ev:
-        out["success"] = float(np.mean(ev["success"]))
-    if "near_goal" in ev:
-        goals = np.shape(ev["goal_distance"])[1]
-        out["near_radius"] = float(near_radius)
-        out["near_shares"] = [float(np.mean(ev["near_goal"] == g)) for g in range(goals)]
-    return out
+    return gymnasium_v4.policy_episodes(args.env, _loaded(path), args.episodes, args.seed, actions, progress)
 
 
 def table(rows: list) -> list:
@@ -301,7 +252,7 @@ def main(argv=None) -> int:
     rows = []
 
     def add(path, where, actions, ev):
-        rows.append({"policy": path, "where": where, "actions": actions, "summary": summarize(ev, args.near),
+        rows.append({"policy": path, "where": where, "actions": actions, "summary": evaluation.episode_summary(ev, args.near),
                      "per_episode": {k: np.asarray(v).tolist() for k, v in ev.items()}})
         print(table(rows)[-1], file=sys.stderr, flush=True)
 
@@ -341,28 +292,6 @@ def main(argv=None) -> int:
     if args.video is not None:
         print(f"wrote {args.video} and {args.video[:-len('.gif')]}.png")
     return 0
-
-
-def expert_in(target: str, episodes: int, seed: int, actions: str = "mean", physics: str = "fast",
-              roles=("source", "target")) -> dict:
-    """{"source": summary, "target": summary} of the source expert of `target` acting in both envs
-    (or those of `roles`) under `physics`, with its mean or sampled `actions`.
-
-    A summary holds the pooled return mean/std, episode length and distance along +x over
-    `episodes` episodes (the same keys in both envs)."""
-    source = common.env_defaults(target)["source"]
-    _, policy, params, stats, _ = experts.load_expert_policy(source)
-    out = {}
-    for role, name in [(r, n) for r, n in (("source", source), ("target", target)) if r in roles]:
-        env = envs_mjx.make(name, physics=physics)
-        # One program per env: resets and the scan compile together instead of running op by op.
-        evaluate = jax.jit(lambda p, s, k, env=env: rollout.evaluate(env, policy, p, s, k, episodes,
-                                                                     env.episode_length, actions))
-        ev = jax.device_get(evaluate(params, stats, jax.random.PRNGKey(seed)))
-        # a locomotion task has no goal: every true terminal before the limit is a fall
-        out[role] = {"env": name, **summarize({**ev, "fell": np.asarray(ev["terminated"])}),
-                     "distance_std": float(np.std(ev["x_position"])), "actions": actions, "physics": physics}
-    return out
 
 
 def envs_mjx_gym_id(task: str) -> str:

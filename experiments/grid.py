@@ -15,7 +15,7 @@ import jax
 import numpy as np
 
 from cairl_jax.methods import METHODS
-from cairl_jax import experts, outputs
+from cairl_jax import experts, outputs, tasks
 from experiments import common, flags, run
 from experiments.spec import RunSpec
 
@@ -25,7 +25,7 @@ ORACLE = "oracle"
 ORACLE_METHOD = (("algo", "cairl_jax.methods:ENV_REWARD"), ("alpha", 0.1))
 
 # Flags of a grid command passed through unchanged to every run when given.
-PASSED_FLAGS = ("iterations", "num_envs", "unroll_length", *common.UPDATE_SHAPE, "demo_action_bound", "activation_coef",
+PASSED_FLAGS = ("iterations", "num_envs", "unroll_length", *tasks.UPDATE_SHAPE, "demo_action_bound", "activation_coef",
                 "physics", "demo_actions", "keep_falls")
 
 
@@ -41,7 +41,7 @@ def add_flags(p, *, envs, envs_default: str, algos_default: str, seeds_default: 
     flags.add(p, "iterations", None, "the env's, see README", what="iterations per run")
     flags.add(p, "num_envs", None, "the env's")
     flags.add(p, "unroll_length", None, "the env's")
-    for field in common.UPDATE_SHAPE:
+    for field in tasks.UPDATE_SHAPE:
         flags.add(p, field, None, "per task, " + common.task_default_text(field))
     passed = "passed to every run: "
     flags.add(p, "demo_action_bound", None, "the run's, 0.97 on MuJoCo tasks", what=passed + flags.SPECS["demo_action_bound"][1])
@@ -67,7 +67,7 @@ def check_flags(p, args, *, envs, expert_of) -> None:
     if bad or not args.algos:
         p.error(f"--algos: unknown {bad}; valid: {', '.join(METHODS)}, {ORACLE}")
     flags.check(p, args, ("seeds", "seed", "eval_episodes", "iterations", "num_envs", "unroll_length",
-                          *common.UPDATE_SHAPE, "demo_action_bound", "activation_coef", "demo_actions"))
+                          *tasks.UPDATE_SHAPE, "demo_action_bound", "activation_coef", "demo_actions"))
     common.check_physics_flag(p, args.physics)
     for flag in ("runs", "out"):  # before the experts, which take seconds to load
         if getattr(args, flag, None) is not None:
@@ -101,7 +101,7 @@ def training_curve(history_path: str, result: dict) -> dict:
     """A cell's learning curve: {"return": [S, T] training episode returns, "env_steps": [T] env
     steps of one seed after each iteration, "wall_s": [T] training seconds (compile included; NaN in
     runs made before wall_s was recorded)}."""
-    history = run._read_history(history_path)
+    history = outputs.read_metrics(history_path)
     ret = history["episode_return"]
     seeds, iterations = ret.shape
     per_iteration = result["env_steps"] / max(1, result["iterations_done"] * seeds)
@@ -110,9 +110,9 @@ def training_curve(history_path: str, result: dict) -> dict:
 
 
 def _scored_alike(prior: dict, spec) -> bool:
-    """Whether a cell's earlier result was evaluated as a run of `spec` is now (`common.eval_actions`;
+    """Whether a cell's earlier result was evaluated as a run of `spec` is now (`tasks.eval_actions`;
     results made before the mode was recorded sampled their actions)."""
-    return prior.get("eval_actions", "sample") == common.eval_actions(spec.env)
+    return prior.get("eval_actions", "sample") == tasks.eval_actions(spec.env)
 
 
 def run_cells(cells, runs_dir: str, done=None, on_cell=None):

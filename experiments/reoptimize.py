@@ -30,33 +30,16 @@ import os
 import shutil
 import sys
 import time
-from typing import Callable, NamedTuple
 
 import jax
 import numpy as np
 
 import envs_mjx
-from cairl_jax import methods, multiseed, outputs, rollout
-from cairl_jax.config import Config, HParams
-from cairl_jax.methods import ENV_REWARD, Method
+from cairl_jax import multiseed, outputs, reoptimize, tasks
+from cairl_jax.config import Config
 from cairl_jax.policy_io import load_policy, save_policy
-from cairl_jax.reward_io import load_reward, with_learned_reward
-from cairl_jax.train import make_trainer
-from cairl_jax.types import zero_transitions
+from cairl_jax.reward_io import load_reward
 from experiments import common, flags
-
-# The per-step regulariser the re-optimising learner adds to each kind of learned reward; a "method"
-# file's is its method's own (`regulariser_of`).
-REGULARISERS = {"cairl": methods.kl_to_uniform, "airl": methods.entropy_bonus, "gail": methods.entropy_bonus,
-                "fairl": methods.entropy_bonus}
-
-
-def regulariser_of(reward) -> Callable:
-    """The regulariser a re-optimising learner adds to the loaded reward `reward` (a LearnedReward)."""
-    if reward.kind in REGULARISERS:
-        return REGULARISERS[reward.kind]
-    return methods.resolve(reward.metadata["algo"]).regulariser
-ORACLE_REWARD_SCALE = 0.1  # experiments.expert's default --reward-scale
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -155,79 +138,12 @@ def _env_params(parser, args, run_config) -> dict:
     return env_params
 
 
-def _chunks(iterations: int, evals: int) -> list:
-    """Iterations per chunk: `evals` chunks as even as they go (at most two sizes: two compilations)."""
-    base, extra = divmod(iterations, evals)
-    return [base + 1] * extra + [base] * (evals - extra)
-
-
-class Programs(NamedTuple):
-    """The compiled pieces of a re-optimisation: the learner on a reward file's parameters (rp, rs),
-    PPO on the true reward, and the evaluation in the true env (its score dict per policy)."""
-
-    init_learner: Callable  # (rp, rs, key) -> TrainState
-    run_learner: Callable  # (rp, rs, state, n) -> (state, metrics [n])
-    init_oracle: Callable  # key -> TrainState
-    run_oracle: Callable  # (state, n) -> (state, metrics [n])
-    score: Callable  # (policy params, obs stats) -> {"return", "length", and "success" or "distance"}
-    alpha: float
-
-
-def programs(args, rewards) -> Programs:
-    config, env, kind = args.config, multiseed.make_env(args.config), rewards[0].kind
-    hp_run = {k: float(v) for k, v in args.hparams.items() if k in HParams._fields and v is not None}
-    alpha = float(rewards[0].metadata.get("alpha", hp_run.get("alpha", 1.0)))
-    hp = HParams(**{**hp_run, "alpha": alpha}).as_arrays()
-    hp_oracle = HParams(**{**hp_run, "alpha": ORACLE_REWARD_SCALE}).as_arrays()
-    # The trainer samples "expert" rows every step; PPO on a fixed reward ignores them.
-    dummy = zero_transitions(2, env.observation_size, env.action_size)
-    apply = rewards[0].apply
-
-    def learner(reward_params, reward_stats):  # the reward's parameters are arguments: one program for every file
-        wrapped = with_learned_reward(env, lambda o, a: apply(reward_params, reward_stats, o, a))
-        return make_trainer(config, wrapped, Method(ENV_REWARD.estimator, regulariser_of(rewards[0])))
-
-    oracle = make_trainer(config, env, ENV_REWARD)
-    eval_key = jax.random.PRNGKey(20_000 + args.seed)
-    evaluate = jax.jit(lambda p, s: rollout.evaluate(env, oracle.policy, p, s, eval_key, args.eval_episodes,
-                                                     env.episode_length, "sample"))
-
-    def score(policy_params, obs_stats) -> dict:
-        ev = jax.device_get(evaluate(policy_params, obs_stats))
-        out = {"return": float(np.mean(ev["return"])), "length": float(np.mean(ev["length"]))}
-        if "goal_index" in ev:
-            out["success"] = float(np.mean(np.asarray(ev["goal_index"]) >= 0))
-        if "x_position" in ev:
-            out["distance"] = float(np.mean(ev["x_position"]))
-        return out
-
-    return Programs(jax.jit(lambda rp, rs, key: learner(rp, rs).init(key, hp, dummy)),
-                    jax.jit(lambda rp, rs, st, n: learner(rp, rs).run(st, hp, dummy, n), static_argnums=3),
-                    jax.jit(lambda key: oracle.init(key, hp_oracle, dummy)),
-                    jax.jit(lambda st, n: oracle.run(st, hp_oracle, dummy, n), static_argnums=1), score, alpha)
-
-
-def train_curve(state, step, score, chunks, steps_per_iteration, progress):
-    """Trains `state` with step(state, n) over `chunks`, scoring the policy before and after each
-    chunk: (final state, [{"iteration", "env_steps", score..., "learned_return"}])."""
-    curve = [{"iteration": 0, "env_steps": 0, **score(state.params["policy"], state.obs_stats)}]
-    for n in chunks:
-        state, metrics = step(state, n)
-        done = curve[-1]["iteration"] + n
-        curve.append({"iteration": done, "env_steps": done * steps_per_iteration,
-                      **score(state.params["policy"], state.obs_stats),
-                      # the training episodes' own return (of the learned reward, for a learner)
-                      "learned_return": outputs.finite_or_none(np.nanmean(np.asarray(metrics["episode_return"])))})
-        progress(curve[-1])
-    return state, curve
-
-
 def main(argv=None) -> int:
     args, rewards = parse(argv)
     config, kind = args.config, rewards[0].kind
     env = multiseed.make_env(config)
-    progs = programs(args, rewards)
-    chunks = _chunks(config.num_iterations, args.evals)
+    progs = reoptimize.programs(config, args.hparams, rewards, args.eval_episodes, args.seed)
+    chunks = reoptimize.even_chunks(config.num_iterations, args.evals)
     work = args.out + ".partial"
     shutil.rmtree(work, ignore_errors=True)
     os.makedirs(work)
@@ -251,7 +167,7 @@ def main(argv=None) -> int:
                       f"{spent:.0f} s, ETA {spent / finished * (config.num_iterations * len(jobs) - finished):.0f} s",
                       end="", file=sys.stderr, flush=True)
 
-            state, curve = train_curve(state, step, progs.score, chunks, config.batch_size, progress)
+            state, curve = reoptimize.train_curve(state, step, progs.score, chunks, config.batch_size, progress)
             print(file=sys.stderr)
             entry = {"label": label, "final": curve[-1], "curve": curve}
             if i is None:
@@ -263,11 +179,11 @@ def main(argv=None) -> int:
         results["imitation"] = {"policy_files": args.policy_files, "per_seed": [
             progs.score(p.params, p.obs_stats) for p in map(load_policy, args.policy_files)]}
         record = {"run": args.run, "env": args.env, "env_params": dict(config.env_params), "kind": kind,
-                  "algo": rewards[0].metadata["algo"], "regulariser": regulariser_of(rewards[0]).__name__, "alpha": progs.alpha,
+                  "algo": rewards[0].metadata["algo"], "regulariser": reoptimize.regulariser_of(rewards[0]).__name__, "alpha": progs.alpha,
                   "iterations": config.num_iterations, "env_steps": config.num_iterations * config.batch_size,
                   "eval_episodes": args.eval_episodes, "command": _command(argv), "device": _device(),
                   "date": datetime.date.today().isoformat(), "seconds": time.perf_counter() - started, **results}
-        lines = _write(record, work, args.env in common.GOAL_TASKS)
+        lines = _write(record, work, args.env in tasks.GOAL_TASKS)
         if os.path.exists(args.out):
             shutil.rmtree(args.out)
         os.replace(work, args.out)
@@ -331,7 +247,7 @@ def report(record: dict) -> list:
              row(f"PPO on its learned reward ({record['kind']}, {record['regulariser']} regulariser, "
                  f"alpha {record['alpha']:g})", [e["final"] for e in record["learned"]])]
     if record["oracle"] is not None:
-        lines.append(row(f"PPO on the true reward (x{ORACLE_REWARD_SCALE:g})", [record["oracle"]["final"]]))
+        lines.append(row(f"PPO on the true reward (x{reoptimize.ORACLE_REWARD_SCALE:g})", [record["oracle"]["final"]]))
     lines += ["", "Curves of the true return against env steps: curves.png; numbers: reoptimize.json."]
     return lines
 

@@ -33,7 +33,6 @@ iteration; the last finite checkpoint is kept. A failure before the first checkp
 from __future__ import annotations
 
 import argparse
-import csv
 import datetime
 import json
 import os
@@ -43,7 +42,7 @@ import time
 import jax
 import numpy as np
 
-from cairl_jax import console, evaluation, experts, multiseed, normalization, outputs
+from cairl_jax import console, evaluation, experts, multiseed, normalization, outputs, tasks
 from cairl_jax.config import Config, HParams
 from cairl_jax.demos import demo_summary, describe_demos, load_demos
 from cairl_jax.methods import METHODS
@@ -54,11 +53,10 @@ from cairl_jax.train import check_method
 
 import envs_mjx
 from experiments import common, flags
-from experiments.evaluate import expert_in
 from cairl_jax.rundir import RunDirectory, RunInUse, lock_holder, partial_dir
 from experiments.spec import LEGACY_ARGS, RUN_ARGS, SAFE_OVERRIDES, STATE_ARGS, RunResult, RunSpec
 
-CHOICE_ENVS = tuple(common.ENV_DEFAULTS)
+CHOICE_ENVS = tuple(tasks.ENV_DEFAULTS)
 
 
 def env_table() -> str:
@@ -67,8 +65,8 @@ def env_table() -> str:
     for name in envs_mjx.ENV_NAMES:
         ps = ", ".join(f"{k}={v}" for k, v in envs_mjx.params(name).items())
         mark = "" if name in CHOICE_ENVS else "  [no expert demos yet: not trainable by this command]"
-        if name in CHOICE_ENVS and name not in common.GOAL_TASKS:
-            d = common.env_defaults(name)
+        if name in CHOICE_ENVS and name not in tasks.GOAL_TASKS:
+            d = tasks.env_defaults(name)
             mark = f"  [demos from {d.get('expert', d['source'])}]"
         lines.append(f"  {name:16s} {envs_mjx.describe(name)} ({ps}){mark}")
     return "\n".join(lines)
@@ -238,13 +236,13 @@ def parse(argv=None):
         parser.error("--force only applies with --resume")
     _check_env_and_algo(parser, args)
     if args.resume is None:
-        args.eval_actions = common.eval_actions(args.env)
-    defaults = common.env_defaults(args.env)
-    goal_task = args.env in common.GOAL_TASKS
+        args.eval_actions = tasks.eval_actions(args.env)
+    defaults = tasks.env_defaults(args.env)
+    goal_task = args.env in tasks.GOAL_TASKS
     if args.resume is None and args.demos_file is not None and args.demos is not None:
         parser.error("--demos and --demos-file exclude each other (the file's episodes are all used)")
     for flag in ("iterations", "alpha", "demos", "num_envs", "unroll_length", "demo_action_bound", "activation_coef",
-                 *common.UPDATE_SHAPE):
+                 *tasks.UPDATE_SHAPE):
         if getattr(args, flag) is None:
             setattr(args, flag, defaults[flag])
     if args.eval_episodes is None:
@@ -307,7 +305,7 @@ def _check_env_and_algo(parser, args) -> None:
     if args.env not in CHOICE_ENVS:
         parser.error(f"--env: unknown env {args.env!r}; valid choices: {', '.join(CHOICE_ENVS)}")
     if args.algo is None:
-        args.algo = common.env_defaults(args.env)["algo"]
+        args.algo = tasks.env_defaults(args.env)["algo"]
     if args.algo not in METHODS:
         if ":" not in args.algo:
             parser.error(f"--algo: unknown algo {args.algo!r}; valid choices: {', '.join(METHODS)}, or "
@@ -321,7 +319,7 @@ def _check_env_and_algo(parser, args) -> None:
 def _check_ranges(parser, args) -> None:
     """Every numeric flag inside its range (exit 2 naming the flag)."""
     flags.check(parser, args, ("seeds", "iterations", "num_envs", "unroll_length", "demos", "eval_episodes", "chunk",
-                               "checkpoint_every", *common.UPDATE_SHAPE, "demo_action_bound", *flags.HPARAM_FLAGS))
+                               "checkpoint_every", *tasks.UPDATE_SHAPE, "demo_action_bound", *flags.HPARAM_FLAGS))
     if args.eval_every < 0:
         parser.error(f"--eval-every must be >= 0 iterations, got {args.eval_every}")
     if args.time_budget is not None and not args.time_budget > 0:
@@ -337,7 +335,7 @@ def _check_memory(parser, args, config):
         parser.error(f"--num-envs {args.num_envs} x --unroll-length {args.unroll_length} x --seeds {args.seeds}: "
                      f"training needs at least {multiseed.gib(need)}, more than {what} ({multiseed.gib(have)}); lower them")
     if args.demos_file is None:
-        source = args.env if args.env in common.GOAL_TASKS else common.env_defaults(args.env)["source"]
+        source = args.env if args.env in tasks.GOAL_TASKS else tasks.env_defaults(args.env)["source"]
         env = multiseed.make_env(config)
         demo_bytes = args.demos * envs_mjx.episode_length(source) * 4 * (2 * env.observation_size + env.action_size + 5)
         if demo_bytes > have:
@@ -365,7 +363,7 @@ def _check_demos(parser, args, goal_task):
             parser.error(f"--demos-file: {e}")
         args.demos = int(demos.metadata["num_episodes"])
     elif not goal_task:
-        defaults = common.env_defaults(args.env)
+        defaults = tasks.env_defaults(args.env)
         source = defaults.get("expert", defaults["source"])  # multigoal_ant's demos come from the ant expert
         if "expert" in defaults:
             _check_turned_demos(parser, args)
@@ -517,25 +515,26 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     if code is not None:
         return code
     rd.stop_at_once()
-    history = _read_history(rd.path("metrics.jsonl"))
-    _write_csv(rd.path("metrics.csv"), history)
+    history = outputs.read_metrics(rd.path("metrics.jsonl"))
+    outputs.write_metrics_csv(rd.path("metrics.csv"), history)
     ev = console.interruptibly(evaluate, states, jax.random.PRNGKey(20_000 + args.seed), args.eval_episodes,
                               cancelled=rd.cancelled, status=f"evaluating {args.eval_episodes} episodes x {args.seeds} seed(s)")
     near = _near_goals(ev, config)
-    if args.env in common.GOAL_TASKS:
+    if args.env in tasks.GOAL_TASKS:
         result = _goal_results(ev, demos, wall, args.seeds, near)
     else:
         result = _mujoco_results(ev, demos, wall, args.seeds, args, near)
         result["last_quarter"] = evaluation.last_quarter(history, rd.done, result["expert"]["reference_return"],
-                                                      _read_jsonl(rd.path(EVALS)))
+                                                      outputs.read_jsonl(rd.path(EVALS)))
     result["eval_actions"] = args.eval_actions  # of every evaluation in eval.json and evals.jsonl
     result["iterations_done"] = rd.done
     result["env_params"] = dict(config.env_params)  # the physics preset, where the task has one
     result["env_steps"] = rd.done * config.batch_size * args.seeds
     result["device"], result["date"] = jax.devices()[0].device_kind, datetime.date.today().isoformat()  # where it trained
     if _is_transfer(args):  # the reference a transfer run is measured against: the expert, unadapted
-        result["unadapted_expert"] = expert_in(args.env, args.eval_episodes, 20_000 + args.seed, "mean",
-                                               args.physics, roles=("target",))["target"]
+        source = tasks.env_defaults(args.env)["source"]
+        result["unadapted_expert"] = experts.expert_in_envs(source, {"target": args.env}, args.eval_episodes,
+                                                            20_000 + args.seed, "mean", args.physics)["target"]
     outputs.write_json(rd.path("eval.json"), result)
     _write_artifacts(args, config, hparams, states, result, rd.work_dir, argv)
     if not args.no_plots:
@@ -582,8 +581,8 @@ def _train(args, config, hparams, expert, rd, meta, states, start, functions, ev
     jl_path = rd.path("metrics.jsonl")
     wall = {"before": 0.0, "chunk_start": time.perf_counter()}  # wall_s: training seconds, compile included
     if rd.resuming:
-        wall["before"] = _truncate_jsonl(jl_path, start)
-        _truncate_jsonl(rd.path(EVALS), start)
+        wall["before"] = outputs.truncate_jsonl(jl_path, start)
+        outputs.truncate_jsonl(rd.path(EVALS), start)
     trained_before = wall["before"]  # a resumed run's seconds before this process
     evaluate_now = _evaluate_during_training(args, evaluate, rd.path(EVALS), rd.cancelled)
 
@@ -628,7 +627,7 @@ def _write_plots(args, config, hparams, trainer, states, ev, history, work_dir) 
     if "goal_index" in ev:  # every goal task: where the episodes went (obs[:2] is the x, y position)
         plots.trajectories(env, ev["positions"][0][..., :2], ev["length"][0], os.path.join(work_dir, "trajectories.png"),
                            title)
-    if args.env not in common.GOAL_TASKS:
+    if args.env not in tasks.GOAL_TASKS:
         _render_policy(args, config, trainer, first, work_dir)
         return
     if first.estimator_state is not None:
@@ -639,7 +638,7 @@ def _write_plots(args, config, hparams, trainer, states, ev, history, work_dir) 
 
 def _print_summary(args, result, wall) -> None:
     s, e = result["summary"], result["expert"]
-    if args.env in common.GOAL_TASKS:
+    if args.env in tasks.GOAL_TASKS:
         print(f"{args.env}/{args.algo}, {args.seeds} seed(s), {wall:.1f}s: episode length "
               f"{s['episode_length_mean']:.2f} ± {s['episode_length_std']:.2f} (expert {e['episode_length_mean']:.2f} "
               f"± {e['episode_length_std']:.2f}), right-side ratio {s['right_ratio']:.3f} "
@@ -661,58 +660,11 @@ def _print_summary(args, result, wall) -> None:
 
 def _make_expert(args):
     """(training Transition, Demos) for the run's flags; prints what the demos hold."""
-    expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000 + args.seed), args.demos, args.demos_file,
+    expert, demos = experts.task_demos(args.env, jax.random.PRNGKey(10_000 + args.seed), args.demos, args.demos_file,
                                        args.demo_action_bound, args.demo_actions, args.keep_falls, args.physics,
                                        task_params=args.task_params)
     print("demos: " + describe_demos(demo_summary(demos)), file=sys.stderr, flush=True)
     return expert, demos
-
-
-def _truncate_jsonl(path, last_iteration) -> float:
-    """Drops metrics rows after `last_iteration` (written after the checkpoint the run resumes from);
-    returns the wall_s of the last row kept (0 if none), where the resumed run's clock goes on."""
-    lines = []
-    if os.path.exists(path):
-        with open(path) as f:
-            lines = [line for line in f if line.strip() and json.loads(line)["iteration"] <= last_iteration]
-    outputs.write_atomic(path, "".join(lines))
-    return float(json.loads(lines[-1]).get("wall_s") or 0.0) if lines else 0.0
-
-
-def _read_jsonl(path) -> list:
-    """The rows of a JSON-lines file; [] where there is none."""
-    if not os.path.exists(path):
-        return []
-    with open(path) as f:
-        return [json.loads(line) for line in f if line.strip()]
-
-
-def _read_history(path):
-    """metrics.jsonl -> {name: [S, iterations] float array} (NaN where a value was not finite)."""
-    with open(path) as f:
-        rows = [json.loads(line) for line in f if line.strip()]
-    names = sorted(k for k in rows[0] if k not in ("iteration", "seed")) if rows else []
-    seeds = max(r["seed"] for r in rows) + 1 if rows else 0
-    iters = max(r["iteration"] for r in rows) if rows else 0
-    history = {k: np.full((seeds, iters), np.nan, np.float32) for k in names}
-    for r in rows:
-        for k in names:
-            if r[k] is not None:
-                history[k][r["seed"], r["iteration"] - 1] = r[k]
-    return history
-
-
-def _write_csv(path, history):
-    names = sorted(history)
-    seeds, iters = next(iter(history.values())).shape[:2]
-    tmp = path + ".tmp"
-    with open(tmp, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["iteration", "seed", *names])
-        for i in range(iters):
-            for s in range(seeds):
-                w.writerow([i + 1, s, *(f"{float(history[k][s, i]):.6g}" for k in names)])
-    os.replace(tmp, path)
 
 
 def _near_goals(ev, config) -> dict:
@@ -801,7 +753,7 @@ def _render_policy(args, config, trainer, state, work_dir) -> None:
 
 def _is_transfer(args) -> bool:
     """Whether the run's task is another than the one its demos come from (slope_*, crippled_ant)."""
-    return args.env not in common.GOAL_TASKS and common.env_defaults(args.env)["source"] != args.env
+    return args.env not in tasks.GOAL_TASKS and tasks.env_defaults(args.env)["source"] != args.env
 
 
 def _transfer_table(args, result) -> list:
@@ -874,7 +826,7 @@ def _write_report(path, args, result):
     changed = common.changed_training_flags(args)
     if changed:
         head += [f"Options: {', '.join(changed)}.", ""]
-    if args.env in common.GOAL_TASKS:
+    if args.env in tasks.GOAL_TASKS:
         body = [
             "| | episode length | right-side ratio | success | goal shares |", "|---|---|---|---|---|",
             f"| expert | {e['episode_length_mean']:.2f} ± {e['episode_length_std']:.2f} | {e['right_ratio']:.3f} | "

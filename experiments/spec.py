@@ -7,7 +7,7 @@
     result.evaluation["return_mean"], result.policy(0).act(obs), result.reward(0)
 
 A field left at None (False for a switch) takes `python -m experiments.run`'s default, the task's
-own where the setting is per task (`experiments.common.ENV_DEFAULTS`): the command's parser holds
+own where the setting is per task (`cairl_jax.tasks.ENV_DEFAULTS`): the command's parser holds
 every default and every check, so a spec and the flags it stands for are one run, validated once.
 `RunSpec.argv()` is that command line.
 """

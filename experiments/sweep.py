@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs_mjx
-from cairl_jax import evaluation, multiseed, outputs, sharding
+from cairl_jax import evaluation, experts, multiseed, outputs, sharding, tasks
 from cairl_jax.config import Config, HParams
 from cairl_jax.methods import METHODS, resolve
 from cairl_jax.train import check_method
@@ -52,7 +52,7 @@ def _resolve_methods(p, names) -> dict:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m experiments.sweep", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--env", default="multigoal", help=f"task; one of {', '.join(common.ENV_DEFAULTS)} (default multigoal)")
+    p.add_argument("--env", default="multigoal", help=f"task; one of {', '.join(tasks.ENV_DEFAULTS)} (default multigoal)")
     p.add_argument("--algo", default="cairl", help=f"comma-separated methods from: {', '.join(a for a in METHODS if a != 'bc')}, "
                    "or package.module:name of a cairl_jax.methods.Method (as experiments.run takes) (default cairl)")
     flags.add(p, "seeds", 4, what="seeds per grid value, all lanes one vmapped program")
@@ -78,19 +78,19 @@ def build_parser() -> argparse.ArgumentParser:
 def parse(argv=None):
     p = build_parser()
     args = p.parse_args(argv)
-    if args.env not in common.ENV_DEFAULTS:
-        p.error(f"--env: unknown {args.env!r}; valid: {', '.join(common.ENV_DEFAULTS)}")
+    if args.env not in tasks.ENV_DEFAULTS:
+        p.error(f"--env: unknown {args.env!r}; valid: {', '.join(tasks.ENV_DEFAULTS)}")
     args.algo = [a.strip() for a in args.algo.split(",") if a.strip()]
     args.methods = _resolve_methods(p, args.algo)
     common.check_physics_flag(p, args.physics, args.env)
     args.task_params = common.task_params(p, args)
     if args.json is not None:  # before training, not after it
         common.check_output_file(p, "json", args.json)
-    defaults = common.env_defaults(args.env)
+    defaults = tasks.env_defaults(args.env)
     for flag in ("iterations", "num_envs", "unroll_length"):
         if getattr(args, flag) is None:
             setattr(args, flag, defaults[flag])
-    shape = [f for f in common.UPDATE_SHAPE if getattr(args, f) is not None]
+    shape = [f for f in tasks.UPDATE_SHAPE if getattr(args, f) is not None]
     for flag in ("seeds", "eval_episodes", "iterations", "num_envs", "unroll_length", "chunk", *shape):
         if getattr(args, flag) < 1:
             p.error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
@@ -143,7 +143,7 @@ def _check_task_grid(p, args, field) -> None:
 def _lanes(args):
     """(hparams, their vmap axes, keys) of the lanes: every (grid value, seed) pair, value-major; the
     seeds' keys are the same for every value."""
-    base = common.default_hparams(args.env)
+    base = tasks.default_hparams(args.env)
     keys = jnp.tile(jax.random.split(jax.random.PRNGKey(0), args.seeds), (len(args.values), 1))
     if not args.field:
         return base.as_arrays(), None, keys
@@ -156,10 +156,10 @@ def _expert_summary(args, demos):
     """(the expert's summary, the return a MuJoCo lane is normalised by): the expert's own mean-action
     return where it was evaluated, as experiments.run does, else the demos'; NaN for a transfer task,
     whose reward is its own; None on goal tasks."""
-    if args.env in common.GOAL_TASKS:
+    if args.env in tasks.GOAL_TASKS:
         return evaluation.multigoal_summary(demos.episode_length[None], demos.episode_goal[None]), None
     summary = evaluation.mujoco_expert_summary(demos)
-    if common.env_defaults(args.env)["source"] != args.env:
+    if tasks.env_defaults(args.env)["source"] != args.env:
         summary["reference_return"], summary["reference"] = None, "none (a transfer task's own reward)"
         return summary, float("nan")
     summary["reference_return"], summary["reference"] = (
@@ -187,12 +187,12 @@ def _summary_row(ev, sl, goal_task, reference):
 
 def main(argv=None) -> int:
     args = parse(argv)
-    defaults = common.env_defaults(args.env)
-    expert, demos = common.make_expert(args.env, jax.random.PRNGKey(10_000), defaults["demos"], physics=args.physics,
+    defaults = tasks.env_defaults(args.env)
+    expert, demos = experts.task_demos(args.env, jax.random.PRNGKey(10_000), defaults["demos"], physics=args.physics,
                                        task_params=args.task_params)
     lanes = len(args.values) * args.seeds
     hp, axes, keys = _lanes(args)
-    goal_task = args.env in common.GOAL_TASKS
+    goal_task = args.env in tasks.GOAL_TASKS
     expert_summary, reference = _expert_summary(args, demos)
     out = {"env": args.env, "iterations": args.iterations, "num_envs": args.num_envs, "unroll_length": args.unroll_length,
            "seeds": args.seeds, "field": args.label, "physics": args.physics, "env_params": args.task_params,
@@ -220,7 +220,7 @@ def main(argv=None) -> int:
         _, states, wall = multiseed.train_seeds(config, hp, expert, lanes, chunk=args.chunk,
                                              label=f"{args.env}/{algo} {lanes} lanes", functions=functions)
         ev = multiseed.evaluate_seeds(trainer, states, jax.random.PRNGKey(20_000), args.eval_episodes,
-                                   common.eval_actions(args.env))
+                                   tasks.eval_actions(args.env))
         rows = []
         for i, v in enumerate(args.values):
             sl = slice(i * args.seeds, (i + 1) * args.seeds)

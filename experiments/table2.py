@@ -28,7 +28,7 @@ from cairl_jax.demos import multigoal_optimal_reward
 from cairl_jax.estimators.env_reward import env_reward
 from cairl_jax.methods import Method, kl_to_uniform
 from cairl_jax.reward_io import with_learned_reward
-from cairl_jax import evaluation, multiseed, outputs
+from cairl_jax import evaluation, experts, multiseed, outputs, tasks
 from experiments import common, flags
 
 ENV = "multigoal_asym"
@@ -47,34 +47,6 @@ PAPER = {  # Table 2 of the paper: (episode timesteps mean, std, right-side rati
     "AIRL+softplus": (52.33, 52.08, 0.31), "CAIRL+no KL": (40.9, 19.3, 0.23),
     "CAIRL+linear": (41.07, 17.47, 0.24), "CAIRL+softplus": (42.05, 19.46, 0.25),
 }
-
-
-GOAL_LETTERS = "EWNS"  # the tasks' goal order
-
-
-def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple:
-    """The Wilson score interval of a binomial share k / n (95% at z = 1.96): (low, high)."""
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
-def commitment_counts(seed_goal_shares) -> dict:
-    """How many seeds commit (`committed`) to each goal letter, and how many split their episodes."""
-    letters = [committed(seed) for seed in seed_goal_shares]
-    return {**{g: letters.count(g) for g in GOAL_LETTERS}, "split": letters.count(None)}
-
-
-def committed(shares, threshold: float = 0.95):
-    """The goal letter a seed sends >= `threshold` of its episodes to, else None."""
-    best = max(range(len(shares)), key=lambda g: shares[g])
-    return GOAL_LETTERS[best] if shares[best] >= threshold else None
-
-
-def seed_label(shares) -> str:
-    """One seed's goal shares: its goal's letter if it commits to one, else E/W/N/S shares."""
-    return committed(shares) or "/".join(f"{g:.2f}" for g in shares)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -104,7 +76,7 @@ def parse(argv=None):
     if unknown:
         p.error(f"--methods: unknown {unknown}; valid: {', '.join(ROWS)}")
     flags.check(p, args, ("seeds", "seed", "eval_episodes"))
-    for flag in ("iterations", "num_envs", "unroll_length", *common.UPDATE_SHAPE):
+    for flag in ("iterations", "num_envs", "unroll_length", *tasks.UPDATE_SHAPE):
         if getattr(args, flag) is not None and getattr(args, flag) < 1:
             p.error(f"--{flag.replace('_', '-')} must be >= 1")
     if args.tag is not None and not args.tag.replace("_", "").replace("-", "").isalnum():
@@ -146,8 +118,8 @@ def _table_lines(args, meta, rows, stem) -> list:
         if row == "Expert":
             continue
         lines.append(f"| {row} | {'/'.join(f'{g:.2f}' for g in s['goal_shares'])} | "
-                     f"{sum(committed(seed) is not None for seed in s['seed_goal_shares'])} of "
-                     f"{len(s['seed_goal_shares'])} | {' '.join(seed_label(seed) for seed in s['seed_goal_shares'])} |")
+                     f"{sum(evaluation.committed(seed) is not None for seed in s['seed_goal_shares'])} of "
+                     f"{len(s['seed_goal_shares'])} | {' '.join(evaluation.seed_label(seed) for seed in s['seed_goal_shares'])} |")
     lines += _commitment_lines(rows)
     return lines
 
@@ -159,9 +131,9 @@ def _commitment_lines(rows) -> list:
     for row, s in rows.items():
         if row == "Expert":
             continue
-        n, counts = len(s["seed_goal_shares"]), commitment_counts(s["seed_goal_shares"])
-        cells = [f"{counts[g]} ({lo:.2f}-{hi:.2f})" for g in (*GOAL_LETTERS, "split")
-                 for lo, hi in [wilson_interval(counts[g], n)]]
+        n, counts = len(s["seed_goal_shares"]), evaluation.commitment_counts(s["seed_goal_shares"])
+        cells = [f"{counts[g]} ({lo:.2f}-{hi:.2f})" for g in (*evaluation.GOAL_LETTERS, "split")
+                 for lo, hi in [evaluation.wilson_interval(counts[g], n)]]
         lines.append(f"| {row} | {n} | " + " | ".join(cells) + " |")
     lines.append("")
     return lines
@@ -182,10 +154,10 @@ def main(argv=None) -> int:
     args = parse(argv)
     from cairl_jax import plots  # matplotlib: only once the flags parse (not for --help)
 
-    defaults = common.env_defaults(ENV)
+    defaults = tasks.env_defaults(ENV)
     iterations = args.iterations or defaults["iterations"]
     num_envs, unroll = args.num_envs or defaults["num_envs"], args.unroll_length or defaults["unroll_length"]
-    expert, demos = common.make_expert(ENV, jax.random.PRNGKey(10_000), defaults["demos"], task_params=args.task_params)
+    expert, demos = experts.task_demos(ENV, jax.random.PRNGKey(10_000), defaults["demos"], task_params=args.task_params)
     rows = {"Expert": evaluation.multigoal_summary(demos.episode_length[None], demos.episode_goal[None])}
     curves = {}
     timings = {}
@@ -193,7 +165,7 @@ def main(argv=None) -> int:
         algo = ROWS[row]
         config = Config(env=ENV, algo=algo, num_iterations=iterations, policy=defaults["policy"], num_envs=num_envs,
                         unroll_length=unroll, env_params=tuple(args.task_params.items()), **common.ppo_config_fields(args, ENV))
-        hp = common.default_hparams(ENV)
+        hp = tasks.default_hparams(ENV)
         lengths = []
         trainer, states, wall = multiseed.train_seeds(
             config, hp, expert, args.seeds, args.seed, 25, lambda first, m: lengths.append(np.asarray(m["episode_length"])),

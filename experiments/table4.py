@@ -27,7 +27,7 @@ import sys
 
 import numpy as np
 
-from cairl_jax import aggregate, experts, outputs
+from cairl_jax import aggregate, evaluation, experts, outputs
 from experiments import common, evaluate, grid
 from experiments.spec import RunResult
 
@@ -124,7 +124,7 @@ def gymnasium_scores(args, results) -> dict:
     returns in Gymnasium v4 of each shipped expert and of each cell's per-seed policies (their policy files, `outputs.artifact_name`)."""
     def score(path, env):
         ns = argparse.Namespace(env=env, episodes=args.gym_episodes, seed=args.seed)
-        return evaluate.summarize(evaluate.evaluate_gymnasium(ns, path, "mean"))
+        return evaluation.episode_summary(evaluate.evaluate_gymnasium(ns, path, "mean"))
 
     out = {"expert": {}, "cells": {}}
     for env in sorted({e for _, e, _ in results}):

@@ -26,7 +26,6 @@ import json
 import os
 import re
 import sys
-from cairl_jax import outputs
 
 STAGES = ("act", "update_reward", "update_policy")
 # An HLO instruction: optional 'ROOT', optional '%', its name, '=', ...; a computation header: 'name (' or
@@ -191,7 +190,8 @@ def main(argv=None) -> int:
     if args.top < 1:
         p.error("--top must be >= 1")
     if args.json:
-        from experiments import common  # common pulls in jax: only with --json (traces is stdlib-only otherwise)
+        from cairl_jax import outputs  # cairl_jax pulls in jax: only with --json (traces is stdlib-only otherwise)
+        from experiments import common
 
         common.check_output_file(p, "json", args.json)
     try:

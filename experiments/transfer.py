@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from cairl_jax import tasks
 from experiments import common, grid
 
 TRANSFER_ENVS = ("slope_hopper", "slope_walker2d", "crippled_ant")
@@ -30,7 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
 def parse(argv=None):
     p = build_parser()
     args = p.parse_args(argv)
-    grid.check_flags(p, args, envs=TRANSFER_ENVS, expert_of=lambda env: common.env_defaults(env)["source"])
+    grid.check_flags(p, args, envs=TRANSFER_ENVS, expert_of=lambda env: tasks.env_defaults(env)["source"])
     return args
 
 

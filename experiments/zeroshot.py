@@ -18,8 +18,8 @@ import argparse
 import os
 import sys
 
-from cairl_jax import experts, outputs
-from experiments import common, evaluate, flags, grid
+from cairl_jax import experts, outputs, tasks
+from experiments import common, flags, grid
 from experiments.transfer import TRANSFER_ENVS
 
 
@@ -56,7 +56,7 @@ def parse(argv=None):
         common.check_output_dir(p, "out", args.out)
     for env in args.envs:
         try:
-            experts.load_expert_policy(common.env_defaults(env)["source"])
+            experts.load_expert_policy(tasks.env_defaults(env)["source"])
         except ValueError as e:
             p.error(f"--envs {env}: {e}")
     return args
@@ -84,10 +84,12 @@ def main(argv=None) -> int:
     args = parse(argv)
     rows = {}
     for target in args.envs:
-        rows[target] = r = evaluate.expert_in(target, args.episodes, args.seed, args.actions, args.physics)
+        source = tasks.env_defaults(target)["source"]
+        rows[target] = r = experts.expert_in_envs(source, {"source": source, "target": target}, args.episodes,
+                                                  args.seed, args.actions, args.physics)
         for role in ("source", "target"):
             s = r[role]
-            print(f"{target}: {common.env_defaults(target)['source']} expert in {s['env']:<15} return "
+            print(f"{target}: {tasks.env_defaults(target)['source']} expert in {s['env']:<15} return "
                   f"{s['return_mean']:8.1f} ± {s['return_std']:7.1f}  length {s['length_mean']:5.0f}  "
                   f"distance {s['distance_mean']:6.2f}", flush=True)
     if args.out is not None:

@@ -17,8 +17,8 @@ import pytest
 
 from cairl_jax.checkpoint import CheckpointStore, find_nonfinite
 from cairl_jax.config import HParams
-from cairl_jax import multiseed, outputs, rundir
-from experiments import common, run
+from cairl_jax import experts, multiseed, outputs, rundir
+from experiments import run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TINY_FLAGS = ["--env", "multigoal", "--algo", "cairl", "--seeds", "1", "--num-envs", "8", "--unroll-length", "8",
@@ -396,7 +396,7 @@ def test_nonfinite_state_stops_naming_the_leaf_and_keeps_the_last_finite_checkpo
     with CheckpointStore(partial / "checkpoints", create=False) as store:
         assert store.latest_step() == 2
         args, config, hparams, _ = run.parse(["--resume", str(partial)])
-        expert, _ = common.make_expert("multigoal", jax.random.PRNGKey(10_000), 20)
+        expert, _ = experts.task_demos("multigoal", jax.random.PRNGKey(10_000), 20)
         state, meta = store.restore(multiseed.state_template(config, hparams, expert, 1, 0))
     assert int(state.iteration[0]) == 2 and find_nonfinite({}, state) is None
 

@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from cairl_jax import console, evaluation, experts
+from cairl_jax import console, evaluation, experts, tasks
 from experiments import run
 
 
@@ -357,13 +357,13 @@ def test_training_shape_defaults_per_task_are_what_help_says_and_reach_the_confi
 
     # the method checks' trial update compiles per task; they are tested on their own
     monkeypatch.setattr(train, "check_method", functools.partial(train.check_method, run=False))
-    fields = ("iterations", "num_envs", "unroll_length", *common.UPDATE_SHAPE)
+    fields = ("iterations", "num_envs", "unroll_length", *tasks.UPDATE_SHAPE)
     helps = {a.dest: a.help for a in run.build_parser()._actions}
     for field in fields:
         assert "per task, " + common.task_default_text(field) in helps[field], field
-    for env in common.ENV_DEFAULTS:
+    for env in tasks.ENV_DEFAULTS:
         args, config, _, _ = run.parse(["--env", env, "--out", str(tmp_path)])
-        d = common.env_defaults(env)
+        d = tasks.env_defaults(env)
         assert {f: getattr(args, f) for f in fields} == {f: d[f] for f in fields}, env
         assert config.num_iterations == d["iterations"]
         assert {f: getattr(config, f) for f in fields[1:]} == {f: d[f] for f in fields[1:]}, env
@@ -371,8 +371,8 @@ def test_training_shape_defaults_per_task_are_what_help_says_and_reach_the_confi
                                     "--disc-minibatch", "5", "--disc-rollouts", "2", "--out", str(tmp_path)])
     assert (config.ppo_epochs, config.ppo_minibatches, config.disc_steps, config.disc_minibatch,
             config.disc_rollouts) == (2, 3, 4, 5, 2)
-    assert set(common.UPDATE_SHAPE) <= set(run.RUN_ARGS)
-    assert {f: run.LEGACY_ARGS[f] for f in common.UPDATE_SHAPE[:4]} == dict(
+    assert set(tasks.UPDATE_SHAPE) <= set(run.RUN_ARGS)
+    assert {f: run.LEGACY_ARGS[f] for f in tasks.UPDATE_SHAPE[:4]} == dict(
         ppo_epochs=3, ppo_minibatches=5, disc_steps=15, disc_minibatch=512)
 
 
@@ -423,11 +423,11 @@ def test_multigoal_summary_closed_form():
 
 def test_sweep_lanes_train_at_the_tasks_run_defaults_and_bad_sizes_exit_2(capsys):
     """A sweep lane uses experiments.run's per-task envs / unroll / iterations unless a flag overrides."""
-    from experiments import common, sweep
+    from experiments import sweep
 
     for env in ("crippled_ant", "multigoal_asym", "slope_walker2d"):
         args = sweep.parse(["--env", env])
-        d = common.env_defaults(env)
+        d = tasks.env_defaults(env)
         assert (args.num_envs, args.unroll_length, args.iterations) == (d["num_envs"], d["unroll_length"], d["iterations"])
     args = sweep.parse(["--env", "crippled_ant", "--num-envs", "64", "--unroll-length", "8", "--iterations", "3"])
     assert (args.num_envs, args.unroll_length, args.iterations) == (64, 8, 3)
@@ -529,14 +529,12 @@ def test_env_param_and_ppo_flags_reach_the_config_or_exit_2_naming_the_item(caps
 
 
 def test_table2_counts_committed_seeds_with_wilson_intervals():
-    from experiments import table2
-
-    np.testing.assert_allclose(table2.wilson_interval(0, 64), (0.0, 0.0566), atol=1e-4)
-    np.testing.assert_allclose(table2.wilson_interval(32, 64), (0.381, 0.619), atol=1e-3)
-    lo, hi = table2.wilson_interval(64, 64)
+    np.testing.assert_allclose(evaluation.wilson_interval(0, 64), (0.0, 0.0566), atol=1e-4)
+    np.testing.assert_allclose(evaluation.wilson_interval(32, 64), (0.381, 0.619), atol=1e-3)
+    lo, hi = evaluation.wilson_interval(64, 64)
     assert hi == 1.0 and 0.94 < lo < 0.95
     shares = [[1.0, 0, 0, 0], [0, 0.97, 0, 0.03], [0.5, 0.5, 0, 0], [0, 0, 0, 1.0], [0.99, 0, 0, 0]]
-    assert table2.commitment_counts(shares) == {"E": 2, "W": 1, "N": 0, "S": 1, "split": 1}
+    assert evaluation.commitment_counts(shares) == {"E": 2, "W": 1, "N": 0, "S": 1, "split": 1}
 
 
 def test_table2_trains_ppo_on_the_closed_form_optimum_from_a_given_seed(tmp_path):
@@ -554,10 +552,8 @@ def test_table2_trains_ppo_on_the_closed_form_optimum_from_a_given_seed(tmp_path
 
 
 def test_table2_names_the_goal_each_seed_commits_to():
-    from experiments import table2
-
-    assert table2.committed([0.0, 0.97, 0.0, 0.01]) == "W" and table2.committed([0.5, 0.5, 0, 0]) is None
-    assert table2.seed_label([0, 0, 0, 1.0]) == "S" and table2.seed_label([0.5, 0.25, 0, 0]) == "0.50/0.25/0.00/0.00"
+    assert evaluation.committed([0.0, 0.97, 0.0, 0.01]) == "W" and evaluation.committed([0.5, 0.5, 0, 0]) is None
+    assert evaluation.seed_label([0, 0, 0, 1.0]) == "S" and evaluation.seed_label([0.5, 0.25, 0, 0]) == "0.50/0.25/0.00/0.00"
 
 
 def test_sweep_in_chunks_equals_one_chunk_and_shows_progress(tmp_path, capsys):

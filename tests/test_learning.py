@@ -2,6 +2,7 @@
 import jax
 import numpy as np
 
+from cairl_jax import tasks
 import envs_mjx
 from cairl_jax.config import Config, HParams
 from cairl_jax.demos import collect_multigoal_demos
@@ -35,12 +36,12 @@ def test_hopper_at_its_default_setting_improves_its_true_return(tmp_path):
     rises from the first iterations to the last (on the full default it climbs to the expert's)."""
     import json
 
-    from experiments import common, run
+    from experiments import run
 
     assert run.main(["--env", "hopper", "--iterations", "20", "--chunk", "20", "--demos", "3", "--eval-episodes", "2",
                      "--no-plots", "--out", str(tmp_path), "--name", "h"]) == 0
     config = json.loads((tmp_path / "h" / "config.json").read_text())["config"]
-    d = common.env_defaults("hopper")
+    d = tasks.env_defaults("hopper")
     assert {k: config[k] for k in ("num_envs", "ppo_epochs", "ppo_minibatches", "disc_rollouts")} == {
         k: d[k] for k in ("num_envs", "ppo_epochs", "ppo_minibatches", "disc_rollouts")}
     rows = [json.loads(line) for line in (tmp_path / "h" / "metrics.jsonl").read_text().splitlines()]

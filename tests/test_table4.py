@@ -6,7 +6,7 @@ import shutil
 
 import pytest
 
-from cairl_jax import experts, outputs
+from cairl_jax import experts, outputs, tasks
 from experiments import common, run, table4, transfer
 from experiments.spec import RunResult
 
@@ -59,7 +59,7 @@ def fake_run(monkeypatch):
             json.dump({"seeds": len(returns), "algo": algo, "demos": int(get("--demos", "100")), "argv": argv,
                        "args": {"env": env, "algo": algo}}, f)
         for seed in range(len(returns)):  # each seed "learnt" the expert itself
-            shutil.copy(experts.expert_path(common.env_defaults(env)["source"]),
+            shutil.copy(experts.expert_path(tasks.env_defaults(env)["source"]),
                         os.path.join(run_dir, outputs.artifact_name("policy", seed, len(returns))))
         return RunResult.read(run_dir)
 
@@ -202,7 +202,7 @@ def test_the_update_shape_flags_reach_every_cells_config(fake_run, tmp_path):
     assert table4.main(argv) == 0 and len(fake_run) == 2
     cell = fake_run[-1]
     cell[cell.index("--name") + 1] = "parsed"
-    d = common.env_defaults("hopper")
+    d = tasks.env_defaults("hopper")
     assert "--ppo-epochs" not in cell and run.parse(cell)[1].ppo_epochs == d["ppo_epochs"]
 
 

@@ -9,7 +9,7 @@ import envs_mjx
 from cairl_jax.config import Config, HParams
 from cairl_jax.methods import METHODS, resolve
 from cairl_jax.train import make_train, make_trainer
-from cairl_jax import multiseed
+from cairl_jax import multiseed, tasks
 
 CAIRL = METHODS["cairl"]
 
@@ -369,16 +369,15 @@ def test_the_ppo_target_kl_reaches_the_step(tiny_config, expert):
 
 
 def test_runs_score_the_mean_action_on_mujoco_tasks_and_sample_on_goal_tasks(tiny_config, expert):
-    """`common.eval_actions` is what run and sweep evaluate with: the mean action on the MuJoCo tasks
+    """`tasks.eval_actions` is what run and sweep evaluate with: the mean action on the MuJoCo tasks
     (the paper's score, as the experts' reference returns), sampled actions on the goal tasks; the
     seeds' evaluator with "mean" gives exactly `rollout.evaluate` of the policy's mode, which differs
     from sampling."""
     from cairl_jax import rollout
-    from experiments import common
 
-    assert [common.eval_actions(e) for e in ("hopper", "walker2d", "slope_hopper", "crippled_ant", "humanoid")] == \
+    assert [tasks.eval_actions(e) for e in ("hopper", "walker2d", "slope_hopper", "crippled_ant", "humanoid")] == \
         ["mean"] * 5
-    assert [common.eval_actions(e) for e in ("multigoal", "multigoal_asym", "multigoal_ant")] == ["sample"] * 3
+    assert [tasks.eval_actions(e) for e in ("multigoal", "multigoal_asym", "multigoal_ant")] == ["sample"] * 3
     env = envs_mjx.make("multigoal")
     trainer = make_trainer(tiny_config, env, CAIRL)
     state = trainer.init(jax.random.PRNGKey(0), HParams().as_arrays(), expert)

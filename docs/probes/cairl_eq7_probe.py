@@ -8,33 +8,32 @@ unless OVERRIDES set num_envs / unroll_length (any Config or HParams field, plus
 The expert's actions are clipped to +-action_bound as in experiments.run (default 0.97 on MuJoCo tasks);
 The 2026-12-12 probes and the "1 (no clip)" row of method_notes ran unclipped: pass {"action_bound": 1}.
 They also ran on demos drawn before collect_demos used per-episode keys, so fresh demos give other numbers,
-and before HParams.activation_coef existed: the hyperparameters are the task's defaults (common.default_hparams,
+and before HParams.activation_coef existed: the hyperparameters are the task's defaults (tasks.default_hparams,
 activation_coef 1e-4 on MuJoCo tasks), so add {"activation_coef": 0} to reproduce those rows.
 Used for docs/method_notes.md ("CAIRL on slope_hopper"); not part of the library.
 """
 import sys, time, json
 import jax, jax.numpy as jnp, numpy as np
 import envs_mjx
-from cairl_jax import normalization, rollout
+from cairl_jax import experts, normalization, rollout, tasks
 from cairl_jax.config import Config, HParams
 from cairl_jax.train import make_trainer, _flatten
 from cairl_jax.methods import METHODS
 from cairl_jax.estimators.cairl import STATE_LOGIT, ShapedRewardNet
-from experiments import common
 
 algo = sys.argv[1]; iters = int(sys.argv[2]); chunk = int(sys.argv[3])
 over = json.loads(sys.argv[4]) if len(sys.argv) > 4 else {}
 cfg_over = {k: v for k, v in over.items() if k in Config.__dataclass_fields__}
 hp_over = {k: v for k, v in over.items() if k in HParams._fields}
 env_name = over.get("env", "slope_hopper")
-d = common.env_defaults(env_name)
+d = tasks.env_defaults(env_name)
 env = envs_mjx.make(env_name)
 # action_bound: as experiments.run --demo-action-bound (default: the env's, 0.97 on MuJoCo tasks).
-expert, _ = common.make_expert(env_name, jax.random.PRNGKey(0), over.get("demos", 1000),
+expert, _ = experts.task_demos(env_name, jax.random.PRNGKey(0), over.get("demos", 1000),
                                action_bound=over.get("action_bound"))
 config = Config(**{"env": env_name, "algo": algo, "policy": "gaussian", "num_envs": 128, "unroll_length": 32,
                    "num_iterations": iters, **cfg_over})
-hp = common.default_hparams(env_name, **hp_over).as_arrays()
+hp = tasks.default_hparams(env_name, **hp_over).as_arrays()
 tr = make_trainer(config, env, METHODS[algo])
 state = jax.jit(tr.init)(jax.random.PRNGKey(1), hp, expert)
 run = jax.jit(tr.run, static_argnums=3)

@@ -29,15 +29,14 @@ from cairl_jax.config import Config
 from cairl_jax.estimators import RewardEstimator
 from cairl_jax.methods import Method, resolve
 from cairl_jax.train import make_trainer
-from cairl_jax import evaluation, multiseed
-from experiments import common
+from cairl_jax import evaluation, experts, multiseed, tasks
 
 MODE, N, TOTAL = sys.argv[1], int(sys.argv[2]), 150
 SEEDS = int(sys.argv[3]) if MODE == "warmup" and len(sys.argv) > 3 else 4
 config = Config(env="multigoal", algo="cairl", num_envs=64, unroll_length=32, num_iterations=TOTAL, policy="gmm")
 env = envs_mjx.make("multigoal")
-expert, _ = common.make_expert("multigoal", jax.random.PRNGKey(1), 500)
-hp = common.default_hparams("multigoal").as_arrays()
+expert, _ = experts.task_demos("multigoal", jax.random.PRNGKey(1), 500)
+hp = tasks.default_hparams("multigoal").as_arrays()
 algo = resolve(os.environ.get("ALGO", "cairl"))
 trainer = make_trainer(config, env, algo)
 

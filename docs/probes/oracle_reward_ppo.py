@@ -38,7 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs_mjx
-from cairl_jax import distributions as dist, evaluation, multiseed, networks
+from cairl_jax import distributions as dist, evaluation, multiseed, networks, tasks
 from cairl_jax.config import Config
 from cairl_jax.demos import collect_multigoal_demos, multigoal_optimal_reward
 from cairl_jax.estimators.env_reward import env_reward
@@ -46,7 +46,6 @@ from cairl_jax.methods import METHODS, Method, kl_to_uniform
 from cairl_jax.networks import MLP
 from cairl_jax.reward_io import with_learned_reward
 from cairl_jax.train import make_trainer
-from experiments import common
 
 SEEDS = int(sys.argv[1]) if len(sys.argv) > 1 else 4
 ITERATIONS = int(sys.argv[2]) if len(sys.argv) > 2 else 150
@@ -78,7 +77,7 @@ def main():
         trainer = make_trainer(config, with_learned_reward(env, reward), oracle)
     else:
         sys.exit(f"REWARD must be 'oracle' or 'cairl', got {REWARD!r}")
-    hp = common.default_hparams(TASK).as_arrays()
+    hp = tasks.default_hparams(TASK).as_arrays()
     expert = jax.tree_util.tree_map(jnp.asarray, demos.transitions)
     states = jax.jit(jax.vmap(trainer.init, in_axes=(0, None, None)))(jax.random.split(jax.random.PRNGKey(0), SEEDS),
                                                                        hp, expert)

@@ -3,10 +3,9 @@
 Usage (repo root, venv active, JAX_PLATFORMS=cpu): python docs/probes/value_gp_cost.py. Used for docs/performance.md, change 2."""
 import time, jax, numpy as np
 from cairl_jax.config import Config, HParams
-from cairl_jax import multiseed
-from experiments import common
+from cairl_jax import experts, multiseed
 
-expert, _ = common.make_expert("hopper", jax.random.PRNGKey(0), 20)
+expert, _ = experts.task_demos("hopper", jax.random.PRNGKey(0), 20)
 res = {}
 for rep in range(3):
     for coef in (0.0, 1e-4):

@@ -12,14 +12,13 @@ import numpy as np
 
 from cairl_jax.config import Config
 from cairl_jax.methods import METHODS
-from cairl_jax import multiseed, outputs
-from experiments import common
+from cairl_jax import experts, multiseed, outputs, tasks
 
 
 def bench_seeds(args) -> dict:
-    defaults = common.env_defaults(args.env)
-    expert, _ = common.make_expert(args.env, jax.random.PRNGKey(0), defaults["demos"])
-    hp = common.default_hparams(args.env).as_arrays()
+    defaults = tasks.env_defaults(args.env)
+    expert, _ = experts.task_demos(args.env, jax.random.PRNGKey(0), defaults["demos"])
+    hp = tasks.default_hparams(args.env).as_arrays()
     results = {"env": args.env, "algo": args.algo, "iterations_timed": args.iterations, "runs": []}
     for n_seeds in args.seeds:
         config = Config(env=args.env, algo=args.algo, policy=defaults["policy"])
@@ -52,7 +51,7 @@ def bench_seeds(args) -> dict:
     if args.full_run:
         config = Config(env=args.env, algo=args.algo, policy=defaults["policy"], num_iterations=defaults["iterations"])
         t0 = time.perf_counter()
-        multiseed.train_seeds(config, common.default_hparams(args.env), expert, 1, 0, 25, label="full run")
+        multiseed.train_seeds(config, tasks.default_hparams(args.env), expert, 1, 0, 25, label="full run")
         results["full_run"] = {"iterations": defaults["iterations"], "wall_s_incl_compile": time.perf_counter() - t0}
         print(f"one full default run ({defaults['iterations']} iterations, 1 seed): "
               f"{results['full_run']['wall_s_incl_compile']:.1f} s including compilation")
@@ -75,8 +74,8 @@ def add_parser(sub) -> None:
 
 
 def run(args, p) -> int:
-    if args.env not in common.ENV_DEFAULTS:
-        p.error(f"--env: unknown {args.env!r}; valid: {', '.join(common.ENV_DEFAULTS)}")
+    if args.env not in tasks.ENV_DEFAULTS:
+        p.error(f"--env: unknown {args.env!r}; valid: {', '.join(tasks.ENV_DEFAULTS)}")
     if args.algo not in METHODS:
         p.error(f"--algo: unknown {args.algo!r}; valid: {', '.join(METHODS)}")
     try:

@@ -13,11 +13,11 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs_mjx
-from cairl_jax import multiseed, normalization, outputs, rollout, sharding
+from cairl_jax import multiseed, normalization, outputs, rollout, sharding, tasks
 from cairl_jax.config import Config, HParams
 from cairl_jax.methods import METHODS
 from cairl_jax.train import make_policy, make_trainer
-from experiments import common, flags
+from experiments import flags
 from experiments.bench.timing import (_fmt, _memory, _program_memory, _slug, _stepper, _time_calls, _valid_spec,
                                         dummy_expert, make_bench_env, split_env_spec)
 
@@ -269,7 +269,7 @@ def bench_train(args) -> dict:
         expert = dummy_expert(jax.random.PRNGKey(0), env.observation_size, env.action_size)
         # alpha does not change the work done; activation_coef adds a term to the reward discriminator's loss
         task = split_env_spec(env_name)[0]
-        hp = (common.default_hparams(task) if task in common.ENV_DEFAULTS else HParams()).as_arrays()
+        hp = (tasks.default_hparams(task) if task in tasks.ENV_DEFAULTS else HParams()).as_arrays()
         for n in args.num_envs:
             for n_seeds in args.seeds:
                 raw = _bench_raw(env, env_name, n, n_seeds, steps, mesh, args.repeats, results)
