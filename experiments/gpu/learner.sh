@@ -86,7 +86,7 @@ case "${PART:?set PART}" in
   t4)  # the task's own default shape, not SHAPE's: each run's flags below override it
     C="--ppo-epochs 10 --ppo-minibatches 8 --disc-rollouts 3 --eval-every 100 --seeds ${SEEDS:-5} --seed 100"
     # the task's default length (halfcheetah 900) unless ITERS says otherwise
-    C+=" --iterations ${ITERS:-$(python3 -c "from experiments.common import env_defaults; print(env_defaults('${ENV:?set ENV}')['iterations'])")}"
+    C+=" --iterations ${ITERS:-$(python3 -c "from cairl_jax.tasks import env_defaults; print(env_defaults('${ENV:?set ENV}')['iterations'])")}"
     RUNS=""
     for a in ${ALGOS:-gail fairl airl cairl_softplus}; do
       algo=$a; [ "$a" = oracle ] && algo="cairl_jax.methods:ENV_REWARD --alpha 0.1"
