@@ -65,12 +65,12 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
     a true return value stops training early. functions: make_seed_functions(config, seeds, base_seed)
     to reuse (and not recompile) across calls; build them with the same `shard`.
     shard: None | "seeds" | "envs", multi-device layout over all local devices (see
-    make_seed_functions); given `states` are moved to it first. The default runs as before.
+    make_seed_functions); given `states` are moved to it first.
     progress_metric: the metric shown on the progress line. cancelled: () -> bool, polled while init
     and each chunk run (see `interruptibly`); when true, KeyboardInterrupt is raised at once.
     Returns (trainer, final states with a leading [S] axis, wall seconds).
     """
-    if functions is None:  # (without shard=, as before, when there is none: tests patch make_seed_functions)
+    if functions is None:  # shard= only where given: a caller may pass a make_seed_functions of its own
         functions = (make_seed_functions(config, seeds, base_seed) if shard is None
                      else make_seed_functions(config, seeds, base_seed, shard=shard))
     trainer, keys, init, run = functions

@@ -14,7 +14,11 @@ from __future__ import annotations
 import types
 from typing import Callable
 
+import jax
+import jax.numpy as jnp
 import numpy as np
+
+import envs_mjx
 
 # our task -> Gymnasium's env id
 GYM_IDS = types.MappingProxyType(
@@ -45,8 +49,6 @@ def observation(ours, gym_env) -> np.ndarray:
     ours: our task's `Locomotion` (e.g. `envs_mjx.make(task, physics="standard").unwrapped`; the
     standard preset reads the height as Gymnasium does, from the rootz joint's value).
     """
-    import jax.numpy as jnp
-
     data = gym_env.unwrapped.data
     return np.asarray(ours.observe(jnp.asarray(data.qpos, jnp.float32), jnp.asarray(data.qvel, jnp.float32)))
 
@@ -90,10 +92,6 @@ def policy_episodes(task: str, policy, episodes: int, seed: int = 0, actions: st
     with its act(obs [B, o], key or None) -> [B, d]) in Gymnasium's `<Task>-v4`: its mean action
     (`actions="mean"`) or actions sampled with step t of episode i's key fold_in(fold_in(PRNGKey(seed), i), t).
     Our observation is that of the standard preset, Gymnasium v4's model."""
-    import jax
-
-    import envs_mjx
-
     ours = envs_mjx.make(task, physics="standard").unwrapped
     base = jax.random.PRNGKey(seed)
 

@@ -65,3 +65,25 @@ def test_bad_records_and_files_exit_2_and_change_nothing(queue_file, tmp_path, c
     done = tmp_path / "done.json"
     done.write_text(json.dumps({"items": [{"id": "a", "what": "", "command": "x", "state": "done", "calls": []}]}))
     assert gpu_queue.main(["--file", str(done), "next"]) == 1
+
+
+def test_the_gpu_scripts_name_only_modules_and_names_that_exist():
+    """No test runs the GPU scripts here, and a renamed module breaks them only on the device: every
+    `from M import N` and `python -m M` in experiments/gpu/*.sh must resolve."""
+    import glob
+    import importlib
+    import re
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(gpu_queue.__file__)))
+    found = 0
+    for path in glob.glob(os.path.join(root, "experiments", "gpu", "*.sh")):
+        text = open(path).read()
+        for module, names in re.findall(r"from ((?:cairl_jax|envs_mjx|experiments)[\w.]*) import ([\w, ]+)", text):
+            mod = importlib.import_module(module)
+            for name in (n.strip() for n in names.split(",")):
+                assert hasattr(mod, name), f"{path}: {module} has no {name}"
+                found += 1
+        for module in re.findall(r"python3? -m ((?:cairl_jax|envs_mjx|experiments)[\w.]*)", text):
+            assert importlib.util.find_spec(module) is not None, f"{path}: no module {module}"
+            found += 1
+    assert found > 10  # the scripts were read
