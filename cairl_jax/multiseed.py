@@ -70,7 +70,7 @@ def train_seeds(config: Config, hparams: HParams, expert, seeds: int, base_seed:
     and each chunk run (see `interruptibly`); when true, KeyboardInterrupt is raised at once.
     Returns (trainer, final states with a leading [S] axis, wall seconds).
     """
-    if functions is None:  # shard= only where given: a caller may pass a make_seed_functions of its own
+    if functions is None:  # shard= only where given: a stand-in make_seed_functions need not take it
         functions = (make_seed_functions(config, seeds, base_seed) if shard is None
                      else make_seed_functions(config, seeds, base_seed, shard=shard))
     trainer, keys, init, run = functions
