@@ -87,20 +87,13 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
     update's shape (tasks.UPDATE_SHAPE: --ppo-epochs, --ppo-minibatches, --disc-steps, --disc-minibatch,
     --disc-rollouts; default None, the task's: `ppo_config_fields`)."""
     if transfer_params:
-        parser.add_argument("--theta", type=flags.finite_float, default=None, metavar="DEG",
-                            help="slope_hopper / slope_walker2d: the floor's tilt in degrees, in [1, 15] (default 5)")
-        parser.add_argument("--k", type=flags.finite_float, default=None,
-                            help="crippled_ant: the front legs' joint and control ranges scaled by k, one of 0.01, "
-                                 "0.25, 0.5, 0.75, 1 (the paper's; default 0.5)")
+        flags.add(parser, "theta", None, "5")
+        flags.add(parser, "k", None, "0.5")
     for name in flags.CONFIG_FLAGS:
         flags.add(parser, name, flags.config_default(name))
     for field in tasks.UPDATE_SHAPE:
         flags.add(parser, field, None, "per task, " + task_default_text(field))
-    parser.add_argument("--env-param", action="append", default=None, metavar="NAME=VALUE",
-                        help="a task parameter of envs_mjx.make, repeatable, e.g. episode_length=100, "
-                             "goal_radius=2, walls=false (the multi-goal tasks), observation=full "
-                             "(multigoal_ant: the whole state, not the paper's [torso xy, joint angles]); "
-                             "the demos use it too")
+    flags.add(parser, "env_param", None, "none")
 
 
 def changed_training_flags(args) -> list:

@@ -73,6 +73,35 @@ SPECS = {
                                               "dropped and more are rolled out)"),
     "demo_action_bound": (dict(type=finite_float, metavar="B"), "clip the expert's actions to [-B, B] before "
                                                                 "training, 0 < B <= 1; 1 keeps them as recorded"),
+    "demos": (dict(type=int), "expert episodes to use"),
+    "demos_file": (dict(metavar="PATH"), "a demo .npz (format of `python -m experiments.demos`) instead of the "
+                                         "shipped expert's"),
+    "theta": (dict(type=finite_float, metavar="DEG"), "slope_hopper / slope_walker2d: the floor's tilt in degrees, "
+                                                      "in [1, 15]"),
+    "k": (dict(type=finite_float), "crippled_ant: the front legs' joint and control ranges scaled by k, one of 0.01, "
+                                   "0.25, 0.5, 0.75, 1 (the paper's)"),
+    "env_param": (dict(action="append", metavar="NAME=VALUE"),
+                  "a task parameter of envs_mjx.make, repeatable, e.g. episode_length=100, goal_radius=2, walls=false "
+                  "(the multi-goal tasks), observation=full (multigoal_ant: the whole state, not the paper's [torso "
+                  "xy, joint angles]); the demos use it too"),
+    "eval_every": (dict(type=int, metavar="N"),
+                   "also evaluate the policy (its mean action on the MuJoCo tasks, sampled actions on the goal tasks, "
+                   "as the final evaluation; --eval-episodes episodes a seed) at the first chunk boundary past every N "
+                   "iterations, into evals.jsonl; eval.json's last_quarter then says how low it went in the last "
+                   "quarter of training"),
+    "video": (dict(action="store_true"), "MuJoCo tasks: also write policy.gif, an animation of one episode of the "
+                                         "final policy"),
+    "time_budget": (dict(type=finite_float, metavar="SECONDS"),
+                    "stop training at the first chunk boundary after SECONDS of wall time (compile included), then "
+                    "evaluate and finish as usual; eval.json records the iterations done"),
+    "out": (dict(), "parent directory of run directories"),
+    "name": (dict(), "run directory name"),
+    "overwrite": (dict(action="store_true"), "replace an existing run directory of the same name"),
+    "no_plots": (dict(action="store_true"), "skip the PNG figures"),
+    "checkpoint_every": (dict(type=int), "save a checkpoint every K chunks, in <run dir>/checkpoints/ (last 3 kept)"),
+    "resume": (dict(metavar="PATH"), "continue the run in PATH (a .partial or finished run directory) from its "
+                                     "latest checkpoint"),
+    "force": (dict(action="store_true"), "with --resume, let the safe flags differ from the saved config"),
     # The float hyperparameters that are `HParams` fields of the same name (HPARAM_FLAGS).
     "alpha": (dict(type=finite_float), "temperature alpha: the policy's reward is alpha * r minus alpha * log(pi/u)"),
     "policy_lr": (dict(type=finite_float), "policy/value learning rate"),

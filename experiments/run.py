@@ -33,6 +33,7 @@ iteration; the last finite checkpoint is kept. A failure before the first checkp
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import json
 import os
@@ -73,6 +74,8 @@ def env_table() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command's flags, one per RunSpec field in its order: spelling and meaning from `flags.SPECS`,
+    the default (and how --help shows it) from the field's `setting`."""
     p = argparse.ArgumentParser(
         prog="python -m experiments.run", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=env_table())
@@ -81,52 +84,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--algo", default=None, help=f"method (default: cairl on goal tasks, cairl_softplus -- the "
                    f"paper's r_theta -- on MuJoCo tasks); one of: {algos}; or a method of your own as "
                    "package.module:name of a cairl_jax.methods.Method, e.g. examples.lsgail:LS_GAIL")
-    flags.add(p, "seeds", 1)
-    flags.add(p, "seed", 0)
-    for field in ("iterations", "num_envs", "unroll_length"):
-        flags.add(p, field, None, "per task, " + common.task_default_text(field))
-    flags.add(p, "alpha", None, "per task, Table 3: " + common.task_default_text("alpha"))
-    for name in ("policy_lr", "disc_lr", "gp_coef", "shaping_coef"):
-        flags.add(p, name, flags.hparam_default(name))
-    flags.add(p, "activation_coef", None, "1e-4 on MuJoCo tasks, 0 on goal tasks")
-    _add_demo_flags(p)
-    common.add_training_flags(p)
-    flags.add(p, "eval_episodes", None, "500 goal tasks, 20 MuJoCo tasks")
-    p.add_argument("--eval-every", type=int, default=0, metavar="N",
-                   help="also evaluate the policy (its mean action on the MuJoCo tasks, sampled actions on the goal "
-                        "tasks, as the final evaluation; --eval-episodes episodes a seed) at the first chunk "
-                        "boundary past every N iterations, into evals.jsonl; eval.json's last_quarter then says how "
-                        "low it went in the last quarter of training (default 0: only the final evaluation)")
-    p.add_argument("--video", action="store_true",
-                   help="MuJoCo tasks: also write policy.gif, an animation of one episode of the final policy")
-    p.add_argument("--time-budget", type=flags.finite_float, default=None, metavar="SECONDS",
-                   help="stop training at the first chunk boundary after SECONDS of wall time (compile included), "
-                        "then evaluate and finish as usual; eval.json records the iterations done (default: none)")
-    flags.add(p, "chunk", 10)
-    p.add_argument("--out", default="runs", help="parent directory of run directories (default runs)")
-    p.add_argument("--name", default=None, help="run directory name (default <env>-<algo>-<timestamp>)")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing run directory of the same name")
-    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
-    p.add_argument("--checkpoint-every", type=int, default=5,
-                   help="save a checkpoint every K chunks, in <run dir>/checkpoints/ (default 5; last 3 kept)")
-    p.add_argument("--resume", default=None, metavar="PATH",
-                   help="continue the run in PATH (a .partial or finished run directory) from its latest checkpoint")
-    p.add_argument("--force", action="store_true",
-                   help="with --resume, let the safe flags differ from the saved config: " + ", ".join(
-                       "--" + f.replace("_", "-") for f in SAFE_OVERRIDES))
+    safe = ", ".join("--" + f.replace("_", "-") for f in SAFE_OVERRIDES)
+    for field in dataclasses.fields(RunSpec):
+        if field.name in ("env", "algo"):
+            continue
+        what = flags.SPECS[field.name][1] + ": " + safe if field.name == "force" else None
+        flags.add(p, field.name, field.metadata["flag"], field.metadata["text"], what=what)
     return p
-
-
-def _add_demo_flags(p) -> None:
-    """Where the demonstrations come from and how the expert acts in them."""
-    p.add_argument("--demos", type=int, default=None,
-                   help="expert episodes to use (default: 500 goal tasks, 100 imitation, 1000 transfer tasks)")
-    p.add_argument("--demos-file", default=None, metavar="PATH",
-                   help="a demo .npz (format of `python -m experiments.demos`) instead of the shipped expert's")
-    flags.add(p, "demo_actions", "mean")
-    flags.add(p, "keep_falls", False)
-    flags.add(p, "physics", None, "fast; demos are generated under the same one")
-    flags.add(p, "demo_action_bound", None, "0.97 on MuJoCo tasks, whose experts act at the tanh bounds; 1 on goal tasks")
 
 
 def explicit_flags(argv) -> dict:

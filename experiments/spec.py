@@ -7,8 +7,9 @@
     result.evaluation["return_mean"], result.policy(0).act(obs), result.reward(0)
 
 A field left at None (False for a switch) takes `python -m experiments.run`'s default, the task's
-own where the setting is per task (`cairl_jax.tasks.ENV_DEFAULTS`): the command's parser holds
-every default and every check, so a spec and the flags it stands for are one run, validated once.
+own where the setting is per task (`cairl_jax.tasks.ENV_DEFAULTS`). The command's parser is made from
+these fields (each field's `setting` holds the flag's default; `flags.SPECS` its spelling and meaning)
+and holds every check, so a spec and the flags it stands for are one run, validated once.
 `RunSpec.argv()` is that command line.
 """
 from __future__ import annotations
@@ -19,17 +20,22 @@ import os
 from typing import NamedTuple
 
 from cairl_jax import load_policy, load_reward, outputs
+from experiments import common, flags
 
 
 _NOT_LEGACY = object()
 
 
-def setting(default=None, *, recorded: bool = True, state: bool = False, safe: bool = False, legacy=_NOT_LEGACY):
-    """A RunSpec field and what a resume does with it. recorded: saved in config.json["args"], and a
-    flag given with --resume must equal it; state: it fixes what a checkpoint holds (a checkpoint of
-    another value is refused); safe: --force may change it on resume (it changes neither the state nor
-    the iterations done); legacy: what a run made before the flag existed meant (else today's default)."""
-    meta = {"recorded": recorded, "state": state, "safe": safe}
+def setting(default=None, *, flag=None, text: str | None = None, recorded: bool = True, state: bool = False,
+            safe: bool = False, legacy=_NOT_LEGACY):
+    """A RunSpec field: its flag and what a resume does with it. flag: the command's default (the parser
+    is made from the fields: `experiments.run.build_parser`; the flag's spelling and meaning are
+    `flags.SPECS`'), text: that default as --help shows it (default: the value). recorded: saved in
+    config.json["args"], and a flag given with --resume must equal it; state: it fixes what a checkpoint
+    holds (a checkpoint of another value is refused); safe: --force may change it on resume (it changes
+    neither the state nor the iterations done); legacy: what a run made before the flag existed meant
+    (else today's default)."""
+    meta = {"flag": flag, "text": text, "recorded": recorded, "state": state, "safe": safe}
     if legacy is not _NOT_LEGACY:
         meta["legacy"] = legacy
     return dataclasses.field(default=default, metadata=meta)
@@ -44,52 +50,53 @@ class RunSpec:
     treats it (RUN_ARGS, STATE_ARGS, SAFE_OVERRIDES, LEGACY_ARGS below)."""
     env: str | None = setting(state=True)
     algo: str | None = setting(state=True)
-    seeds: int | None = setting(state=True)
-    seed: int | None = setting(state=True)
-    iterations: int | None = setting(safe=True)
-    num_envs: int | None = setting(state=True)
-    unroll_length: int | None = setting(state=True)
-    alpha: float | None = setting()
-    policy_lr: float | None = setting()
-    disc_lr: float | None = setting()
-    gp_coef: float | None = setting()
-    shaping_coef: float | None = setting()
-    activation_coef: float | None = setting(legacy=0.0)
-    demos: int | None = setting(state=True)
-    demos_file: str | None = setting(state=True)
-    demo_actions: str | None = setting(legacy='sample')
+    seeds: int | None = setting(state=True, flag=1)
+    seed: int | None = setting(state=True, flag=0)
+    iterations: int | None = setting(safe=True, text="per task, " + common.task_default_text("iterations"))
+    num_envs: int | None = setting(state=True, text="per task, " + common.task_default_text("num_envs"))
+    unroll_length: int | None = setting(state=True, text="per task, " + common.task_default_text("unroll_length"))
+    alpha: float | None = setting(text="per task, Table 3: " + common.task_default_text("alpha"))
+    policy_lr: float | None = setting(flag=flags.hparam_default("policy_lr"))
+    disc_lr: float | None = setting(flag=flags.hparam_default("disc_lr"))
+    gp_coef: float | None = setting(flag=flags.hparam_default("gp_coef"))
+    shaping_coef: float | None = setting(flag=flags.hparam_default("shaping_coef"))
+    activation_coef: float | None = setting(legacy=0.0, text="1e-4 on MuJoCo tasks, 0 on goal tasks")
+    demos: int | None = setting(state=True, text="500 goal tasks, 100 imitation, 1000 transfer tasks")
+    demos_file: str | None = setting(state=True, text="none")
+    demo_actions: str | None = setting(legacy='sample', flag="mean")
     keep_falls: bool = setting(False, legacy=True)
-    physics: str | None = setting(legacy=None)
-    demo_action_bound: float | None = setting(legacy=1.0)
-    theta: float | None = setting(legacy=None)
-    k: float | None = setting(legacy=None)
-    advantage_norm: str | None = setting(legacy='batch')
+    physics: str | None = setting(legacy=None, text="fast; demos are generated under the same one")
+    demo_action_bound: float | None = setting(
+        legacy=1.0, text="0.97 on MuJoCo tasks, whose experts act at the tanh bounds; 1 on goal tasks")
+    theta: float | None = setting(legacy=None, text="5")
+    k: float | None = setting(legacy=None, text="0.5")
+    advantage_norm: str | None = setting(legacy='batch', flag=flags.config_default("advantage_norm"))
     value_clip: bool = setting(False, legacy=False)
-    target_potential: str | None = setting(legacy='update')
+    target_potential: str | None = setting(legacy='update', flag=flags.config_default("target_potential"))
     timeouts_as_terminals: bool = setting(False, legacy=False)
-    obs_norm: str | None = setting(legacy='policy')
-    bc_warm_start: int | None = setting(legacy=0)
-    lr_decay: str | None = setting(legacy='none')
-    reward_norm: str | None = setting(legacy='none')
-    policy_std: str | None = setting(legacy='state')
-    ppo_target_kl: float | None = setting(legacy=0.0)
-    ppo_epochs: int | None = setting(legacy=3)
-    ppo_minibatches: int | None = setting(legacy=5)
-    disc_steps: int | None = setting(legacy=15)
-    disc_minibatch: int | None = setting(legacy=512)
-    disc_rollouts: int | None = setting()
-    env_param: tuple | None = setting(legacy=None)
-    eval_episodes: int | None = setting(safe=True)
-    eval_every: int | None = setting(safe=True, legacy=0)
+    obs_norm: str | None = setting(legacy='policy', flag=flags.config_default("obs_norm"))
+    bc_warm_start: int | None = setting(legacy=0, flag=flags.config_default("bc_warm_start"))
+    lr_decay: str | None = setting(legacy='none', flag=flags.config_default("lr_decay"))
+    reward_norm: str | None = setting(legacy='none', flag=flags.config_default("reward_norm"))
+    policy_std: str | None = setting(legacy='state', flag=flags.config_default("policy_std"))
+    ppo_target_kl: float | None = setting(legacy=0.0, flag=flags.config_default("ppo_target_kl"))
+    ppo_epochs: int | None = setting(legacy=3, text="per task, " + common.task_default_text("ppo_epochs"))
+    ppo_minibatches: int | None = setting(legacy=5, text="per task, " + common.task_default_text("ppo_minibatches"))
+    disc_steps: int | None = setting(legacy=15, text="per task, " + common.task_default_text("disc_steps"))
+    disc_minibatch: int | None = setting(legacy=512, text="per task, " + common.task_default_text("disc_minibatch"))
+    disc_rollouts: int | None = setting(text="per task, " + common.task_default_text("disc_rollouts"))
+    env_param: tuple | None = setting(legacy=None, text="none")
+    eval_episodes: int | None = setting(safe=True, text="500 goal tasks, 20 MuJoCo tasks")
+    eval_every: int | None = setting(safe=True, legacy=0, flag=0, text="0: only the final evaluation")
     video: bool = setting(False, safe=True)
-    time_budget: float | None = setting(safe=True)
-    chunk: int | None = setting(state=True)
-    out: str | None = setting(recorded=False)
-    name: str | None = setting(recorded=False)
+    time_budget: float | None = setting(safe=True, text="none")
+    chunk: int | None = setting(state=True, flag=10)
+    out: str | None = setting(recorded=False, flag="runs")
+    name: str | None = setting(recorded=False, text="<env>-<algo>-<timestamp>")
     overwrite: bool = setting(False, recorded=False)
     no_plots: bool = setting(False, safe=True)
-    checkpoint_every: int | None = setting(safe=True)
-    resume: str | None = setting(recorded=False)
+    checkpoint_every: int | None = setting(safe=True, flag=5)
+    resume: str | None = setting(recorded=False, text="none")
     force: bool = setting(False, recorded=False)
 
     def argv(self) -> list:
