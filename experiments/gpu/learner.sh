@@ -108,11 +108,26 @@ IFS=';' read -ra specs <<< "$RUNS"
 n=${#specs[@]}
 frac=$(python3 -c "print(round(0.9 / $n, 3))")
 pids=()
+# A cell that an earlier call on this warm machine left in $O/runs goes on from its checkpoint: a finished
+# run cut by BUDGET trains on to its length, an interrupted one (.partial) resumes, a complete one is skipped.
+# A warm machine keeps /tmp for 30 s after a call: sent again at once, the same command finishes its cells.
+left_iterations() {  # prints how many iterations the finished run in $1 has still to train (0: complete)
+  python3 -c "import json,sys; d=sys.argv[1]; e=json.load(open(d+'/eval.json')); c=json.load(open(d+'/config.json'))
+print(c['args']['iterations'] - e['iterations_done'])" "$1"
+}
 for spec in "${specs[@]}"; do
   name=${spec%%|*}; flags=${spec#*|}
-  # shellcheck disable=SC2086
-  XLA_PYTHON_CLIENT_MEM_FRACTION=$frac timeout "${RUN_TIMEOUT:-560}" python3 -m experiments.run $SHAPE $flags \
-      --eval-episodes 20 --out "$O/runs" --name "$name" --overwrite > "$O/$name.log" 2>&1 &
+  if [ -f "$O/runs/$name/eval.json" ]; then
+    if [ "$(left_iterations "$O/runs/$name")" -le 0 ]; then echo "$name: complete, skipped"; continue; fi
+    how=(--resume "$O/runs/$name" --force --time-budget "${BUDGET:-430}")
+  elif [ -d "$O/runs/.$name.partial/checkpoints" ]; then
+    how=(--resume "$O/runs/.$name.partial" --force --time-budget "${BUDGET:-430}")
+  else
+    # shellcheck disable=SC2206
+    how=($SHAPE $flags --eval-episodes 20 --out "$O/runs" --name "$name" --overwrite)
+  fi
+  XLA_PYTHON_CLIENT_MEM_FRACTION=$frac timeout "${RUN_TIMEOUT:-560}" python3 -m experiments.run "${how[@]}" \
+      >> "$O/$name.log" 2>&1 &
   pids+=($!)
 done
 wait "${pids[@]}"
