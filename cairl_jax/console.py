@@ -2,6 +2,8 @@
 (a compilation, a chunk of training) that a Ctrl-C ends at once."""
 from __future__ import annotations
 
+import os
+import signal
 import sys
 import threading
 import time
@@ -84,3 +86,44 @@ def interruptibly(fn, *args, cancelled=None, status: str | None = None, stream=N
     if "error" in box:
         raise box["error"]
     return box["out"]
+
+
+def exit_status(code: int) -> int:
+    """A command's exit status, for `sys.exit(exit_status(main()))`. A command stopped by a signal
+    (130, 143), or one whose interrupted `interruptibly` worker still runs, leaves with `os._exit`
+    (output flushed, further signals ignored): finalising the interpreter while XLA still compiles or
+    runs aborts it (exit 134, not `code`), and a second Ctrl-C in JAX's exit handlers prints a traceback."""
+    interrupted = code in (128 + signal.SIGINT, 128 + signal.SIGTERM)
+    if interrupted or any(t.name == WORKER_THREAD and t.is_alive() for t in threading.enumerate()):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
+
+
+def command_status(main, argv=None) -> int:
+    """main(argv)'s exit status, for a command's `sys.exit(command_status(main))`: a SIGINT or SIGTERM
+    stops it at once with 130 or 143 and one line saying so, no traceback, whether it comes while
+    making demos, compiling, training or evaluating, once or twice. Commands that
+    train inside `rundir.RunDirectory`, whose own handlers stop after a chunk with a checkpoint; this
+    one covers what comes before it (the set-up's checks compile too) and after."""
+    received = []
+
+    def on_signal(signum, frame):
+        received.append(signum)
+        if len(received) == 1:  # a second one while the first unwinds is only noted
+            raise KeyboardInterrupt
+
+    old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        code = main(argv)
+    except KeyboardInterrupt:
+        signum = received[0] if received else signal.SIGINT
+        print(f"\n{signal.Signals(signum).name}: stopped", file=sys.stderr, flush=True)
+        code = 128 + int(signum)
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+    return exit_status(code)

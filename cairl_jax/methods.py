@@ -137,5 +137,15 @@ def resolve(name: str) -> Method:
     return value
 
 
+def resolve_adversarial(name: str) -> Method:
+    """`resolve(name)`, refusing a method that learns no reward (behavioural cloning: no PPO loop, so
+    nothing to train as lanes of one adversarial program); ValueError naming it otherwise."""
+    method = resolve(name)
+    if method.estimator is None:
+        adversarial = ", ".join(m for m, v in METHODS.items() if v.estimator is not None)
+        raise ValueError(f"{name!r} learns no reward (behavioural cloning), so it has no sweep; valid: {adversarial}")
+    return method
+
+
 __all__ = ["ENV_REWARD", "METHODS", "Method", "cairl_from_parts", "cairl_parts", "entropy_bonus", "kl_to_uniform",
-           "no_regulariser", "resolve"]
+           "no_regulariser", "resolve", "resolve_adversarial"]

@@ -46,9 +46,23 @@ def make_seed_functions(config: Config, seeds: int, base_seed: int = 0, shard: s
     return trainer, keys, init, run
 
 
-def state_template(config: Config, hparams: HParams, expert, seeds: int, base_seed: int = 0):
-    """The vmapped TrainState's shapes and dtypes (jax.eval_shape of init; nothing is computed)."""
-    trainer, keys, init, _ = make_seed_functions(config, seeds, base_seed)
+def lanes(hparams: HParams, seeds: int, base_seed: int = 0, field: str | None = None, values=()):
+    """(lane hparams, their vmap axes, lane keys [L]) of `seeds` seeds x `values` of the HParams `field`,
+    value-major (L = seeds x len(values)): the seeds' keys split(PRNGKey(base_seed), seeds) are the
+    same for every value. Without a field: the hparams' arrays, no axes (shared), the seeds' keys."""
+    keys = jax.random.split(jax.random.PRNGKey(base_seed), seeds)
+    if field is None:
+        return hparams.as_arrays(), None, keys
+    lane_values = jnp.repeat(jnp.asarray(values, jnp.float32), seeds)
+    axes = HParams(*[0 if f == field else None for f in HParams._fields])
+    return hparams.as_arrays()._replace(**{field: lane_values}), axes, jnp.tile(keys, (len(values), 1))
+
+
+def state_template(config: Config, hparams: HParams, expert, seeds: int, base_seed: int = 0, keys=None,
+                   hp_axes=None):
+    """The vmapped TrainState's shapes and dtypes (jax.eval_shape of init; nothing is computed); keys
+    and hp_axes as for `make_seed_functions` (hparams: the lanes' own where hp_axes says so)."""
+    trainer, keys, init, _ = make_seed_functions(config, seeds, base_seed, keys=keys, hp_axes=hp_axes)
     return jax.eval_shape(init, keys, hparams.as_arrays(), expert)
 
 

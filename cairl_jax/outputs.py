@@ -3,6 +3,7 @@ directory's per-seed policy and reward files, and its metrics (metrics.jsonl: a 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import os
@@ -116,3 +117,10 @@ def write_metrics_csv(path, history):
             for s in range(seeds):
                 w.writerow([i + 1, s, *(f"{float(history[k][s, i]):.6g}" for k in names)])
     os.replace(tmp, path)
+
+
+def config_dict(config, hparams) -> dict:
+    """config.json's "config" (a Config as a dict) and "hparams" (None for a NaN, e.g. task_param: the env
+    as built, so that the file is standard JSON)."""
+    return {"config": dataclasses.asdict(config),
+            "hparams": {k: None if v is None else finite_or_none(v) for k, v in hparams._asdict().items()}}

@@ -3,17 +3,14 @@ the experts' reference returns, exit statuses and output checks."""
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
-import signal
-import sys
 import tempfile
-import threading
+from typing import NamedTuple
 
 import envs_mjx
-from cairl_jax import console, outputs, tasks
-from cairl_jax.config import Config, HParams
+from cairl_jax import tasks
+from cairl_jax.config import HParams
 from experiments import flags
 
 
@@ -58,11 +55,17 @@ def parse_env_params(parser, env_name: str, items) -> dict:
     return out
 
 
+# The transfer tasks' parameters (flags of their own), and what --grid may vary: an HParams float or
+# one of them (its value as data, HParams.task_param).
+TASK_FIELDS = ("theta", "k")
+GRID_FIELDS = tuple(f for f in HParams._fields if f != "task_param") + TASK_FIELDS
+
+
 def task_params(parser, args) -> dict:
     """The task parameters `add_training_flags`' flags give for args.env (--theta, --k, then each
     --env-param), checked by building the env once; parser.error (exit 2) naming the flag otherwise."""
     params = {}
-    for name in ("theta", "k"):
+    for name in TASK_FIELDS:
         value = getattr(args, name, None)
         if value is not None:
             if name not in envs_mjx.params(args.env):
@@ -77,6 +80,49 @@ def task_params(parser, args) -> dict:
             flags = ", ".join(f"--{k}" if k in ("theta", "k") else f"--env-param {k}" for k in params)
             parser.error(f"{flags}: {e}")
     return params
+
+
+class Grid(NamedTuple):
+    """--grid FIELD=V1,V2,...: `field` as written, `hparam` the HParams field it sets ("task_param" for
+    theta / k), `values` in order. The empty grid (no --grid) has field None and no values."""
+
+    field: str | None = None
+    hparam: str | None = None
+    values: tuple = ()
+
+    def lanes(self, seeds: int) -> int:
+        return seeds * max(len(self.values), 1)
+
+
+def parse_grid(parser, args) -> Grid:
+    """args.grid as a `Grid` for args.env (task parameters built once per value, args.task_params and
+    args.physics read); parser.error (exit 2) naming --grid otherwise."""
+    if not args.grid:
+        return Grid()
+    field, _, text = args.grid.partition("=")
+    if field not in GRID_FIELDS:
+        parser.error(f"--grid: unknown field {field!r}; valid: {', '.join(GRID_FIELDS)}")
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        parser.error(f"--grid: values must be comma-separated floats, got {text!r}")
+    if not values or any(not (0 <= v < float("inf")) for v in values):
+        parser.error(f"--grid: need at least one value, each finite and non-negative, got {text!r}")
+    if field not in TASK_FIELDS:
+        return Grid(field, field, values)
+    built = envs_mjx.make(args.env, **{**envs_mjx.physics_params(args.env, args.physics), **args.task_params})
+    if built.task_param_name != field:
+        has = {"theta": "slope_hopper, slope_walker2d", "k": "crippled_ant"}[field]
+        parser.error(f"--grid: {args.env} has no task parameter {field!r} to vary (it has: {built.task_param_name}); "
+                     f"{field} belongs to {has}")
+    if getattr(args, field, None) is not None:
+        parser.error(f"--grid {field}=... and --{field} exclude each other (the grid sets {field} per lane)")
+    for v in values:
+        try:
+            envs_mjx.make(args.env, **{field: v})
+        except ValueError as e:
+            parser.error(f"--grid {field}={v:g}: {e}")
+    return Grid(field, "task_param", values)
 
 
 def add_training_flags(parser, transfer_params: bool = True) -> None:
@@ -148,52 +194,6 @@ def expert_reference_return(task: str, physics: str | None = None):
             s = row["summary"]
             return float(s["return_mean"]), f"{d['policy']} with mean actions, {s['episodes']} episodes ({where}, {d['date']})"
     return None
-
-
-def exit_status(code: int) -> int:
-    """A command's exit status, for `sys.exit(exit_status(main()))`. A command stopped by a signal
-    (130, 143), or one whose interrupted `interruptibly` worker still runs, leaves with `os._exit`
-    (output flushed, further signals ignored): finalising the interpreter while XLA still compiles or
-    runs aborts it (exit 134, not `code`), and a second Ctrl-C in JAX's exit handlers prints a traceback."""
-    interrupted = code in (128 + signal.SIGINT, 128 + signal.SIGTERM)
-    if interrupted or any(t.name == console.WORKER_THREAD and t.is_alive() for t in threading.enumerate()):
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, signal.SIG_IGN)
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
-    return code
-
-
-def command_status(main, argv=None) -> int:
-    """main(argv)'s exit status, for a command's `sys.exit(command_status(main))`: a SIGINT or SIGTERM
-    stops it at once with 130 or 143 and one line saying so, no traceback, whether it comes while
-    making demos, compiling, training or evaluating, once or twice. `experiments.run` and `expert`
-    train inside `rundir.RunDirectory`, whose own handlers stop after a chunk with a checkpoint; this
-    one covers what comes before it (the set-up's checks compile too) and after."""
-    received = []
-
-    def on_signal(signum, frame):
-        received.append(signum)
-        if len(received) == 1:  # a second one while the first unwinds is only noted
-            raise KeyboardInterrupt
-
-    old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        code = main(argv)
-    except KeyboardInterrupt:
-        signum = received[0] if received else signal.SIGINT
-        print(f"\n{signal.Signals(signum).name}: stopped", file=sys.stderr, flush=True)
-        code = 128 + int(signum)
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
-    return exit_status(code)
-
-
-def config_dict(config: Config, hparams: HParams) -> dict:
-    # None for a NaN (task_param: the env as built), so that the file is standard JSON
-    return {"config": dataclasses.asdict(config), "hparams": {k: None if v is None else outputs.finite_or_none(v) for k, v in hparams._asdict().items()}}
 
 
 def _writable_dir(path: str) -> bool:

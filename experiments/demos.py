@@ -31,7 +31,7 @@ import jax
 import envs_mjx
 from cairl_jax.demos import (check_goal_coverage, collect_multigoal_demos, demo_summary, describe_demos, goal_counts,
                              merge_demos, save_demos)
-from cairl_jax import experts, tasks
+from cairl_jax import console, experts, tasks
 from experiments import common, flags
 from experiments.expert import EXPERT_ENVS, GOAL_EXPERT_ENVS
 
@@ -150,4 +150,4 @@ def _expert_episodes(args, key):
 
 
 if __name__ == "__main__":
-    sys.exit(common.command_status(main))
+    sys.exit(console.command_status(main))

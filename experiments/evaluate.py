@@ -35,7 +35,6 @@ from cairl_jax.policy_io import load_policy, read_policy
 from experiments import common, flags
 
 ACTIONS = ("mean", "sample")
-TASK_PARAMS = ("theta", "k")  # the transfer tasks' parameters, flags of their own
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -152,7 +151,7 @@ def _check_sizes(parser, args, metas):
     try:
         make_env(args, None)
     except ValueError as e:
-        given = [f"--{n}" for n in TASK_PARAMS if getattr(args, n) is not None]
+        given = [f"--{n}" for n in common.TASK_FIELDS if getattr(args, n) is not None]
         parser.error(f"{'/'.join(given) or '--env'}: {e}")
     for physics in [p for p in args.physics if p is not None] + (["standard"] if args.gymnasium else []) or [None]:
         try:
@@ -170,7 +169,7 @@ def _task_params(parser, args, trained: dict) -> dict:
     """theta / k for args.env: the flag's value, else the policy's own (`trained`), else the task's;
     multigoal_ant's goal and observation: the policy's own."""
     task_params, out = envs_mjx.params(args.env), {}
-    for name in TASK_PARAMS:
+    for name in common.TASK_FIELDS:
         value = getattr(args, name)
         if value is not None and name not in task_params:
             parser.error(f"--{name}: {args.env} has no parameter {name!r}; its parameters: {', '.join(task_params)}")
@@ -301,4 +300,4 @@ def envs_mjx_gym_id(task: str) -> str:
 
 
 if __name__ == "__main__":
-    sys.exit(common.command_status(main))
+    sys.exit(console.command_status(main))

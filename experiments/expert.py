@@ -199,7 +199,7 @@ def _train_and_ship(args, argv, config, hparams, env, rd) -> int:
     # The trainer samples "expert" rows every step; PPO on the env reward ignores them.
     dummy = zero_transitions(2, env.observation_size, env.action_size)
     fns = multiseed.make_seed_functions(config, 1, args.seed, env=env, method=ENV_REWARD)
-    meta = {"run_config": {**common.config_dict(config, hparams), "argv": sys.argv[1:] if argv is None else list(argv)}}
+    meta = {"run_config": {**outputs.config_dict(config, hparams), "argv": sys.argv[1:] if argv is None else list(argv)}}
     outputs.write_json(rd.path("config.json"), meta["run_config"])
     rd.open_store()
     history, best = {}, _Best()
@@ -307,4 +307,4 @@ def _save_expert(args, argv, config, env, states, result, done) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(common.command_status(main))
+    sys.exit(console.command_status(main))

@@ -94,6 +94,15 @@ SPECS = {
     "time_budget": (dict(type=finite_float, metavar="SECONDS"),
                     "stop training at the first chunk boundary after SECONDS of wall time (compile included), then "
                     "evaluate and finish as usual; eval.json records the iterations done"),
+    "grid": (dict(metavar="FIELD=V1,V2,..."),
+             "vary one float hyperparameter (an HParams field, e.g. alpha=0.1,1,10) or the task's parameter (theta on "
+             "slope_hopper / slope_walker2d, k on crippled_ant: each lane in its own env) over lanes of the one "
+             "program: every value with every seed (the seeds' keys are the same for each value); eval.json's "
+             "grid holds a summary per value"),
+    "shard": (dict(choices=("none", "seeds", "envs")),
+              "run over all local devices: 'seeds' splits the lanes (seeds x grid values) over them, 'envs' each "
+              "lane's env batch (parameters replicated); the count must divide evenly. Same results as one device "
+              "up to reduction order"),
     "out": (dict(), "parent directory of run directories"),
     "name": (dict(), "run directory name"),
     "overwrite": (dict(action="store_true"), "replace an existing run directory of the same name"),

@@ -35,7 +35,7 @@ import jax
 import numpy as np
 
 import envs_mjx
-from cairl_jax import multiseed, outputs, reoptimize, tasks
+from cairl_jax import console, multiseed, outputs, reoptimize, tasks
 from cairl_jax.config import Config
 from cairl_jax.policy_io import load_policy, save_policy
 from cairl_jax.reward_io import load_reward
@@ -262,4 +262,4 @@ def _plot(record: dict, path: str, goal_task: bool) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(common.command_status(main))
+    sys.exit(console.command_status(main))

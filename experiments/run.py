@@ -41,15 +41,12 @@ import sys
 import time
 
 import jax
-import numpy as np
 
-from cairl_jax import console, evaluation, experts, multiseed, normalization, outputs, tasks
+from cairl_jax import console, evaluation, experts, multiseed, outputs, report, sharding, tasks
 from cairl_jax.config import Config, HParams
 from cairl_jax.demos import demo_summary, describe_demos, load_demos
 from cairl_jax.methods import METHODS
 from cairl_jax.methods import resolve as resolve_algo
-from cairl_jax.policy_io import save_policy
-from cairl_jax.reward_io import save_reward
 from cairl_jax.train import check_method
 
 import envs_mjx
@@ -219,10 +216,13 @@ def parse(argv=None):
         parser.error(f"--video: {args.env} is not a MuJoCo task (its figures are trajectories.png and reward.png)")
     _check_ranges(parser, args)
     args.task_params = common.task_params(parser, args)
+    args.grid_spec = common.parse_grid(parser, args)
+    args.lanes = args.grid_spec.lanes(args.seeds)
     config = Config(env=args.env, algo=args.algo, num_envs=args.num_envs, unroll_length=args.unroll_length,
                     num_iterations=args.iterations, policy=defaults["policy"],
                     **common.ppo_config_fields(args, args.env),
-                    env_params=tuple({**envs_mjx.physics_params(args.env, args.physics), **args.task_params}.items()))
+                    env_params=tuple({**envs_mjx.physics_params(args.env, args.physics), **args.task_params}.items()),
+                    vary_task_param=args.grid_spec.hparam == "task_param")
     try:
         config.validate()
     except ValueError as e:
@@ -231,6 +231,7 @@ def parse(argv=None):
     hparams = HParams(**{name: getattr(args, name) for name in flags.HPARAM_FLAGS})
     _check_method(parser, config, hparams)
     _check_memory(parser, args, config)
+    _check_shard(parser, args, config)
     _check_demos(parser, args, goal_task)
     name = args.name or f"{args.env}-{args.algo.replace(':', '.')}-{time.strftime('%Y%m%d-%H%M%S')}"
     if os.sep in name or name.startswith("."):
@@ -294,9 +295,10 @@ def _check_memory(parser, args, config):
     """Refuses (exit 2, with the numbers) a run whose training state and rollouts, or whose demos,
     cannot fit the device: before anything is built or compiled, where it would hang or die out of memory."""
     have, what = multiseed.available_memory()
-    need = multiseed.training_memory(config, args.seeds)
+    need = multiseed.training_memory(config, args.lanes)
     if need > have:
-        parser.error(f"--num-envs {args.num_envs} x --unroll-length {args.unroll_length} x --seeds {args.seeds}: "
+        lanes = f"--seeds {args.seeds}" + (f" x {len(args.grid_spec.values)} --grid values" if args.grid else "")
+        parser.error(f"--num-envs {args.num_envs} x --unroll-length {args.unroll_length} x {lanes}: "
                      f"training needs at least {multiseed.gib(need)}, more than {what} ({multiseed.gib(have)}); lower them")
     if args.demos_file is None:
         source = args.env if args.env in tasks.GOAL_TASKS else tasks.env_defaults(args.env)["source"]
@@ -305,6 +307,16 @@ def _check_memory(parser, args, config):
         if demo_bytes > have:
             parser.error(f"--demos {args.demos}: {args.demos} episodes of up to {envs_mjx.episode_length(source)} steps "
                          f"need up to {multiseed.gib(demo_bytes)}, more than {what} ({multiseed.gib(have)})")
+
+
+def _check_shard(parser, args, config) -> None:
+    """--shard's axis (the lanes, or each lane's envs) divides evenly over the local devices."""
+    args.shard_axis = None if args.shard in (None, "none") else args.shard
+    if args.shard_axis is not None:
+        try:
+            sharding.check_divisible(args.shard_axis, sharding.mesh(), seeds=args.lanes, num_envs=config.num_envs)
+        except ValueError as e:
+            parser.error(f"--shard {args.shard}: {e} (seeds here are the lanes: --seeds x grid values)")
 
 
 def _check_turned_demos(parser, args) -> None:
@@ -440,7 +452,8 @@ def _restore(args, config, hparams, final_dir):
         if start > args.iterations:
             _refuse(f"--resume: the checkpoint is at iteration {start}, past --iterations {args.iterations}")
         expert, demos = _make_expert(args)
-        template = multiseed.state_template(config, hparams, expert, args.seeds, args.seed)
+        lane_hp, axes, keys = _lanes(args, hparams)
+        template = multiseed.state_template(config, lane_hp, expert, args.lanes, args.seed, keys, axes)
         try:
             states, _, start, skipped = src.restore_last_good(template)
         except CheckpointMismatch as e:  # a checkpoint of another config: say which, keep the files
@@ -462,7 +475,8 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     """Trains inside the run directory `rd`, then evaluates and writes every output; the exit code."""
     expert, demos, states, start = restored or (None, None, None, 0)
     rd.done = start
-    run_config = {**common.config_dict(config, hparams), "seeds": args.seeds, "seed": args.seed, "demos": args.demos,
+    run_config = {**outputs.config_dict(config, hparams), "seeds": args.seeds, "lanes": args.lanes, "seed": args.seed,
+                  "demos": args.demos,
                   "args": {k: getattr(args, k) for k in RUN_ARGS}, "eval_actions": args.eval_actions,
                   "argv": sys.argv[1:] if argv is None else list(argv)}
     outputs.write_json(rd.path("config.json"), run_config)
@@ -471,9 +485,11 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
         expert, demos = console.interruptibly(_make_expert, args, cancelled=rd.cancelled,
                                              status="making or loading the demos")
     # built once: the training, the evaluations during it and the final one share them
-    functions = multiseed.make_seed_functions(config, args.seeds, args.seed)
+    lane_hp, axes, keys = _lanes(args, hparams)
+    functions = multiseed.make_seed_functions(config, args.lanes, args.seed, shard=args.shard_axis, keys=keys,
+                                              hp_axes=axes)
     trainer, evaluate = functions[0], multiseed.seed_evaluator(functions[0], args.eval_actions)
-    states, wall = _train(args, config, hparams, expert, rd, {"run_config": run_config}, states, start, functions,
+    states, wall = _train(args, config, lane_hp, expert, rd, {"run_config": run_config}, states, start, functions,
                           evaluate)
     code = rd.stopped_early()
     if code is not None:
@@ -482,33 +498,48 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     history = outputs.read_metrics(rd.path("metrics.jsonl"))
     outputs.write_metrics_csv(rd.path("metrics.csv"), history)
     ev = console.interruptibly(evaluate, states, jax.random.PRNGKey(20_000 + args.seed), args.eval_episodes,
-                              cancelled=rd.cancelled, status=f"evaluating {args.eval_episodes} episodes x {args.seeds} seed(s)")
-    near = _near_goals(ev, config)
+                              cancelled=rd.cancelled, status=f"evaluating {args.eval_episodes} episodes x {args.lanes} seed(s)")
+    facts = _facts(args)
+    result = _results(args, config, facts, ev, demos, wall, history, rd)
+    outputs.write_json(rd.path("eval.json"), result)
+    _write_artifacts(args, config, hparams, states, result, rd.work_dir, argv)
+    if not args.no_plots:
+        console.interruptibly(report.write_figures, rd.work_dir, config, _lane_hparams(args, hparams, 0), trainer,
+                              states, ev, history, 30_000 + args.seed, args.video, cancelled=rd.cancelled,
+                              status="plotting and rendering")
+    report.write_report(rd.path("report.md"), facts, result)
+    rd.finish()
+    print(report.summary_line(facts, result, wall))
+    for row in result.get("grid", ()):
+        print(f"  {args.grid_spec.field}={row['value']:g}: {report.grid_row_text(row, args.env in tasks.GOAL_TASKS)}")
+    print(f"wrote {rd.final_dir}")
+    return 0
+
+
+def _results(args, config, facts, ev, demos, wall, history, rd) -> dict:
+    """eval.json: the final evaluation's numbers (`report`), with the last quarter on MuJoCo tasks, the
+    unadapted expert on a transfer task, a row per value of a grid, and where and how long it trained."""
+    near = report.near_goals(ev, config)
     if args.env in tasks.GOAL_TASKS:
-        result = _goal_results(ev, demos, wall, args.seeds, near)
+        result = report.goal_results(ev, demos, wall, args.lanes, near)
     else:
-        result = _mujoco_results(ev, demos, wall, args.seeds, args, near)
+        result = report.mujoco_results(ev, demos, wall, _reference(args), near)
         result["last_quarter"] = evaluation.last_quarter(history, rd.done, result["expert"]["reference_return"],
                                                       outputs.read_jsonl(rd.path(EVALS)))
     result["eval_actions"] = args.eval_actions  # of every evaluation in eval.json and evals.jsonl
     result["iterations_done"] = rd.done
     result["env_params"] = dict(config.env_params)  # the physics preset, where the task has one
-    result["env_steps"] = rd.done * config.batch_size * args.seeds
+    result["env_steps"] = rd.done * config.batch_size * args.lanes
     result["device"], result["date"] = jax.devices()[0].device_kind, datetime.date.today().isoformat()  # where it trained
-    if _is_transfer(args):  # the reference a transfer run is measured against: the expert, unadapted
+    if report.is_transfer(args.env):  # the reference a transfer run is measured against: the expert, unadapted
         source = tasks.env_defaults(args.env)["source"]
         result["unadapted_expert"] = experts.expert_in_envs(source, {"target": args.env}, args.eval_episodes,
                                                             20_000 + args.seed, "mean", args.physics)["target"]
-    outputs.write_json(rd.path("eval.json"), result)
-    _write_artifacts(args, config, hparams, states, result, rd.work_dir, argv)
-    if not args.no_plots:
-        console.interruptibly(_write_plots, args, config, hparams, trainer, states, ev, history, rd.work_dir,
-                             cancelled=rd.cancelled, status="plotting and rendering")
-    _write_report(rd.path("report.md"), args, result)
-    rd.finish()
-    _print_summary(args, result, wall)
-    print(f"wrote {rd.final_dir}")
-    return 0
+    if args.grid:
+        result["grid_field"] = args.grid_spec.field
+        result["grid"] = report.grid_rows(ev, facts, None if report.is_transfer(args.env)
+                                          else result["expert"].get("reference_return"))
+    return result
 
 
 # The evaluations during training (--eval-every): a row per evaluation and seed.
@@ -564,7 +595,7 @@ def _train(args, config, hparams, expert, rd, meta, states, start, functions, ev
             now = time.perf_counter()
             for i in range(n):  # a chunk's seconds spread evenly over its iterations
                 elapsed = wall["before"] + (now - wall["chunk_start"]) * (i + 1) / n
-                for s in range(args.seeds):
+                for s in range(args.lanes):
                     row = {"iteration": first + i + 1, "seed": s, "wall_s": round(elapsed, 3),
                            **{k: outputs.finite_or_none(metrics[k][s, i]) for k in names}}
                     jl.write(json.dumps(row) + "\n")
@@ -572,54 +603,12 @@ def _train(args, config, hparams, expert, rd, meta, states, start, functions, ev
             jl.flush()
 
         _, states, seconds = multiseed.train_seeds(
-            config, hparams, expert, args.seeds, args.seed, args.chunk, on_chunk,
-            label=f"{args.env}/{args.algo} x{args.seeds}", states=states, start=start, after_chunk=after_chunk,
+            config, hparams, expert, args.lanes, args.seed, args.chunk, on_chunk,
+            label=f"{args.env}/{args.algo} " + (f"{args.lanes} lanes" if args.grid else f"x{args.seeds}"),
+            states=states, start=start, after_chunk=after_chunk, shard=args.shard_axis,
             after_init=None if rd.resuming else (lambda s: rd.save(0, s, meta)), cancelled=rd.cancelled,
             functions=functions)
     return states, trained_before + seconds - wall.get("evaluating", 0.0)
-
-
-def _write_plots(args, config, hparams, trainer, states, ev, history, work_dir) -> None:
-    """learning_curves.png; trajectories.png and reward.png (goal tasks) or policy.png (MuJoCo tasks)."""
-    from cairl_jax import plots  # matplotlib: only when the figures are drawn
-
-    plots.learning_curves(history, os.path.join(work_dir, "learning_curves.png"),
-                          env_steps_per_iteration=config.batch_size)
-    first = jax.tree_util.tree_map(lambda x: x[0], states)
-    title = f"{args.algo} on {args.env} (seed 0)"
-    env = multiseed.make_env(config)
-    if "goal_index" in ev:  # every goal task: where the episodes went (obs[:2] is the x, y position)
-        plots.trajectories(env, ev["positions"][0][..., :2], ev["length"][0], os.path.join(work_dir, "trajectories.png"),
-                           title)
-    if args.env not in tasks.GOAL_TASKS:
-        _render_policy(args, config, trainer, first, work_dir)
-        return
-    if first.estimator_state is not None:
-        est = resolve_algo(args.algo).estimator(config, hparams.as_arrays())
-        plots.reward_field(env, est, first.estimator_state, trainer.policy, first.params["policy"],
-                           first.obs_stats, os.path.join(work_dir, "reward.png"), f"learned reward: {title}")
-
-
-def _print_summary(args, result, wall) -> None:
-    s, e = result["summary"], result["expert"]
-    if args.env in tasks.GOAL_TASKS:
-        print(f"{args.env}/{args.algo}, {args.seeds} seed(s), {wall:.1f}s: episode length "
-              f"{s['episode_length_mean']:.2f} ± {s['episode_length_std']:.2f} (expert {e['episode_length_mean']:.2f} "
-              f"± {e['episode_length_std']:.2f}), right-side ratio {s['right_ratio']:.3f} "
-              f"(expert {e['right_ratio']:.3f}), success {s['success']:.3f}")
-    elif _is_transfer(args):
-        u = result["unadapted_expert"]
-        print(f"{args.env}/{args.algo}, {args.seeds} seed(s), {wall:.1f}s: return {s['return_mean']:.1f} ± "
-              f"{s['return_std']:.1f}, distance {s['distance_mean']:.2f} (the {e['env']} expert unadapted: return "
-              f"{u['return_mean']:.1f}, distance {u['distance_mean']:.2f}), episode length {s['length_mean']:.0f}")
-    else:
-        goals = "" if "goals" not in s else (
-            f"; goal shares E W N S {' '.join(f'{g:.2f}' for g in s['goals']['goal_shares'])} (expert "
-            f"{' '.join(f'{g:.2f}' for g in e['goals']['goal_shares'])})")
-        print(f"{args.env}/{args.algo}, {args.seeds} seed(s), {wall:.1f}s: return {s['return_mean']:.1f} ± "
-              f"{s['return_std']:.1f} (expert {e['reference_return']:.1f}: {e['reference']}), normalised "
-              f"{s['normalized_return']:.3f}, episode length {s['length_mean']:.0f}{goals}")
-        print(evaluation.describe(result["last_quarter"]))
 
 
 def _make_expert(args):
@@ -631,204 +620,37 @@ def _make_expert(args):
     return expert, demos
 
 
-def _near_goals(ev, config) -> dict:
-    """Goal tasks: the share of evaluation episodes whose path passed near each goal, pooled and by seed
-    (`evaluation.near_summary`, within NEAR_GOAL_RADII goal radii); {} for the other tasks."""
-    if "goal_index" not in ev:
-        return {}
-    env = multiseed.make_env(config)
-    return evaluation.near_summary(ev["positions"], env.goals, evaluation.NEAR_GOAL_RADII * env.goal_radius)
+def _lanes(args, hparams):
+    """(lane hparams, vmap axes, keys) of the run's seeds x its --grid values (`multiseed.lanes`)."""
+    return multiseed.lanes(hparams, args.seeds, args.seed, args.grid_spec.hparam, args.grid_spec.values)
 
 
-def _goal_results(ev, demos, wall, seeds, near) -> dict:
-    summary = {**evaluation.multigoal_summary(ev["length"], ev["goal_index"]), **near}
-    expert = evaluation.multigoal_summary(demos.episode_length[None], demos.episode_goal[None])
-    return {"summary": summary, "expert": expert, "train_seconds": wall,
-            "per_seed": [evaluation.multigoal_summary(ev["length"][s:s + 1], ev["goal_index"][s:s + 1])
-                         for s in range(seeds)]}
+def _lane_hparams(args, hparams, lane: int) -> HParams:
+    """Lane `lane`'s own HParams: the run's, with its --grid value set (lanes are value-major)."""
+    if args.grid_spec.hparam is None:
+        return hparams
+    return hparams._replace(**{args.grid_spec.hparam: args.grid_spec.values[lane // args.seeds]})
 
 
-def _mujoco_results(ev, demos, wall, seeds, args, near=None) -> dict:
-    """eval.json's numbers. Normalised returns are over the expert's own mean-action return in this
-    env (`common.expert_reference_return`), the demos' return only where the expert was not evaluated."""
-    expert = evaluation.mujoco_expert_summary(demos)
-    expert["demos"] = demo_summary(demos)
-    reference = None if _is_transfer(args) else common.expert_reference_return(args.env, args.physics)
-    expert["reference_return"], expert["reference"] = (
-        reference if reference is not None else (expert["return_mean"], "the demos' mean return"))
-    ret, length = np.asarray(ev["return"]), np.asarray(ev["length"])  # [S, E]
-    summary = evaluation.mujoco_summary(ret, length, expert["reference_return"], ev.get("x_position"))
-    per_seed = [{"return_mean": float(r.mean()), "return_std": float(r.std()), "length_mean": float(l.mean())}
-                for r, l in zip(ret, length)]
-    if "goal_index" in ev:  # multigoal_ant: which goals the policy reaches, pooled and by seed (Fig. 3)
-        summary["goals"] = {**evaluation.multigoal_summary(length, np.asarray(ev["goal_index"]).astype(np.int64)),
-                            **(near or {})}
-        expert["goals"] = evaluation.multigoal_summary(demos.episode_length[None], demos.episode_goal[None])
-    return {"summary": summary, "expert": expert, "train_seconds": wall, "per_seed": per_seed}
+def _reference(args):
+    """(return, where from) that eval.json normalises by: the expert's own mean-action return in this env
+    (`common.expert_reference_return`); None (the demos' return) on a transfer task, whose reward is its own."""
+    return None if report.is_transfer(args.env) else common.expert_reference_return(args.env, args.physics)
+
+
+def _facts(args) -> report.RunFacts:
+    return report.RunFacts(args.env, args.algo, args.seeds, args.num_envs, args.unroll_length, args.eval_episodes,
+                           args.physics, args.demo_action_bound, tuple(common.changed_training_flags(args)),
+                           args.grid_spec.field, args.grid_spec.values, "python -m experiments.evaluate")
 
 
 def _write_artifacts(args, config, hparams, states, result, work_dir, argv) -> None:
-    """What was learned, per seed, in files that load without this code's internals: the policy
-    (`cairl_jax.load_policy`, the shipped experts' format) and the learned reward
-    (`cairl_jax.load_reward`; not for bc). Names: `outputs.artifact_name`."""
-    env = multiseed.make_env(config)
-    made = {"command": "python -m experiments.run " + " ".join(sys.argv[1:] if argv is None else argv),
-            "device": jax.devices()[0].device_kind, "date": datetime.date.today().isoformat(),
-            "iterations": result["iterations_done"], "demos": args.demos}
-    common_meta = {"env": args.env, "env_params": {**envs_mjx.params(args.env), **dict(config.env_params)},
-                   "hidden": list(config.hidden), "observation_size": env.observation_size,
-                   "action_size": env.action_size}
-    for i in range(args.seeds):
-        seed_state = jax.tree_util.tree_map(lambda x: x[i], states)
-        score = {k: v for k, v in result["per_seed"][i].items() if k in ("return_mean", "success")}
-        save_policy(os.path.join(work_dir, outputs.artifact_name("policy", i, args.seeds)), seed_state.params["policy"],
-                    seed_state.obs_stats, {**common_meta, "policy": config.policy, "num_modes": config.num_modes,
-                                           "policy_std": config.policy_std, "algo": args.algo, "seed_index": i,
-                                           **{f"eval_{k}": v for k, v in score.items()}, **made})
-        # the method decides what its file holds (Method.reward_file); none for bc or PPO on the env's reward
-        save_reward(os.path.join(work_dir, outputs.artifact_name("reward", i, args.seeds)), args.algo,
-                    seed_state.estimator_state, seed_state.obs_stats,
-                    {**common_meta, "gamma": config.gamma, "alpha": float(hparams.alpha),
-                     "regulariser": resolve_algo(args.algo).regulariser.__name__, "seed_index": i, **made},
-                    config, hparams)
-
-
-def _render_policy(args, config, trainer, state, work_dir) -> None:
-    """policy.png (8 frames of one episode of the final policy, seed 0, labelled with their time
-    steps); policy.gif with --video.
-
-    Rendering needs an OpenGL backend; on a headless machine `experiments.choose_gl_backend` has
-    picked one (egl with an NVIDIA GPU, else osmesa) unless MUJOCO_GL was set. If none works the
-    run still finishes, with a warning."""
-    def act(k, obs):
-        return trainer.policy.sample(state.params["policy"], normalization.normalize(state.obs_stats, obs[None]), k)[0][0]
-
-    from envs_mjx import render  # mujoco rendering: only when the figure is drawn
-
-    try:
-        render.render_episode(multiseed.make_env(config), act, jax.random.PRNGKey(30_000 + args.seed),
-                              os.path.join(work_dir, "policy.png"),
-                              os.path.join(work_dir, "policy.gif") if args.video else None)
-    except Exception as e:  # no GL backend: the numbers matter more than the pictures
-        print(f"warning: could not render the policy ({type(e).__name__}: {e}); "
-              f"MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r}: install libosmesa6 or set MUJOCO_GL=egl / osmesa",
-              file=sys.stderr)
-
-
-def _is_transfer(args) -> bool:
-    """Whether the run's task is another than the one its demos come from (slope_*, crippled_ant)."""
-    return args.env not in tasks.GOAL_TASKS and tasks.env_defaults(args.env)["source"] != args.env
-
-
-def _transfer_table(args, result) -> list:
-    """A transfer task pays its own reward (the x velocity), not the source task's: its returns are
-    compared with the source expert acting unadapted in the same task, and distances beside them."""
-    s, u, e = result["summary"], result["unadapted_expert"], result["expert"]
-    return [f"The task's reward is its own (x velocity), unlike the demos' {e['env']}: returns are compared "
-            f"with the {e['env']} expert acting unadapted in {args.env} (mean actions, {u['episodes']} episodes), "
-            "not with the demos' return.", "",
-            "| | return | distance (x) | episode length |", "|---|---|---|---|",
-            f"| {e['env']} expert, unadapted ({args.env}) | {u['return_mean']:.1f} ± {u['return_std']:.1f} | "
-            f"{u['distance_mean']:.2f} ± {u['distance_std']:.2f} | {u['length_mean']:.0f} |",
-            f"| {args.algo} ({args.env}) | {s['return_mean']:.1f} ± {s['return_std']:.1f} (± {s['return_seed_std']:.1f} "
-            f"over seeds) | {s['distance_mean']:.2f} ± {s['distance_std']:.2f} | {s['length_mean']:.0f} |",
-            "", f"Return relative to the unadapted expert: {s['return_mean'] / u['return_mean']:.3f}; distance "
-            f"relative to it: {s['distance_mean'] / u['distance_mean']:.3f}. An oracle (PPO on the task's reward) "
-            "is in docs/results/transfer*.md where it was run."]
-
-
-def _goal_lines(s, e) -> list:
-    """report.md's goal table for a MuJoCo goal task (multigoal_ant): shares pooled and by seed."""
-    if "goals" not in s:
-        return []
-    shares = lambda g: " / ".join(f"{x:.2f}" for x in g)
-    return ["| goals reached (E / W / N / S) | pooled | by seed |", "|---|---|---|",
-            f"| demos | {shares(e['goals']['goal_shares'])} | |",
-            f"| learner | {shares(s['goals']['goal_shares'])} | "
-            f"{'; '.join(shares(seed) for seed in s['goals']['seed_goal_shares'])} |"] + _near_row(s["goals"]) + [""]
-
-
-def _near_row(goals: dict) -> list:
-    """The goal table's row of paths passing near each goal (`_near_goals`), where it was measured."""
-    if "near_shares" not in goals:
-        return []
-    shares = lambda g: " / ".join(f"{x:.2f}" for x in g)
-    return [f"| learner, paths within {goals['near_radius']:g} of a goal | {shares(goals['near_shares'])} | "
-            f"{'; '.join(shares(seed) for seed in goals['seed_near_shares'])} |"]
-
-
-# A run's figures, as the report names them, in the order it lists those that were drawn.
-_FIGURES = (("learning_curves.png", "learning_curves.png"), ("trajectories.png", "trajectories.png (evaluation paths)"),
-            ("reward.png", "reward.png (the learned reward, averaged over actions)"),
-            ("policy.png", "policy.png (frames of one episode of the final policy)"), ("policy.gif", "policy.gif"))
-
-
-def _files_lines(run_dir: str, seeds: int) -> list:
-    """The report's lines on the files in `run_dir`: the figures drawn, the raw numbers, and the policy and
-    reward files by their names (`outputs.artifact_name`), those that were written."""
-    figures = [label for name, label in _FIGURES if os.path.exists(os.path.join(run_dir, name))]
-    learned = []
-    for kind, what in (("policy", "policy"), ("reward", "learned reward")):
-        name = outputs.artifact_name(kind, 0, seeds)
-        if os.path.exists(os.path.join(run_dir, name)):
-            learned.append(f"the {what}: {name}" if seeds == 1 else
-                           f"each seed's {what}: {outputs.artifact_name(kind, '<i>', seeds)}")
-    lines = [f"Figures: {', '.join(figures)}." if figures else "Figures: none (--no-plots)."]
-    lines.append("Raw numbers: metrics.jsonl / metrics.csv (per iteration and seed), eval.json.")
-    if learned:
-        lines.append(f"What was learned: {'; '.join(learned)} (`cairl_jax.load_policy` / `load_reward`; "
-                     "`python -m experiments.evaluate` scores a policy again, also in Gymnasium).")
-    return lines + [""]
-
-
-def _write_report(path, args, result):
-    s, e = result["summary"], result["expert"]
-    head = [f"# {args.algo} on {args.env}", "",
-            f"{args.seeds} seed(s), {result['iterations_done']} iterations of {args.num_envs} envs x {args.unroll_length} steps, "
-            f"{result['train_seconds']:.1f} s of training (compile included), {args.eval_episodes} evaluation "
-            f"episodes per seed.", ""]
-    changed = common.changed_training_flags(args)
-    if changed:
-        head += [f"Options: {', '.join(changed)}.", ""]
-    if args.env in tasks.GOAL_TASKS:
-        body = [
-            "| | episode length | right-side ratio | success | goal shares |", "|---|---|---|---|---|",
-            f"| expert | {e['episode_length_mean']:.2f} ± {e['episode_length_std']:.2f} | {e['right_ratio']:.3f} | "
-            f"{e['success']:.3f} | {', '.join(f'{g:.2f}' for g in e['goal_shares'])} |",
-            f"| {args.algo} | {s['episode_length_mean']:.2f} ± {s['episode_length_std']:.2f} | {s['right_ratio']:.3f} "
-            f"(± {s['right_ratio_seed_std']:.3f} over seeds) | {s['success']:.3f} | "
-            f"{', '.join(f'{g:.2f}' for g in s['goal_shares'])} |", "",
-            "Goal shares (E / W / N / S) by seed: "
-            + "; ".join(" / ".join(f"{g:.2f}" for g in seed) for seed in s["seed_goal_shares"]) + ".", "",
-            *([f"Episodes whose path passed within {s['near_radius']:g} of each goal (E / W / N / S), pooled: "
-               + " / ".join(f"{g:.2f}" for g in s["near_shares"]) + "; by seed: "
-               + "; ".join(" / ".join(f"{g:.2f}" for g in seed) for seed in s["seed_near_shares"]) + ".", ""]
-              if "near_shares" in s else []),
-            *_files_lines(os.path.dirname(path), args.seeds)]
-    else:
-        d = e["demos"]
-        dropped = ("" if d["falls_dropped"] in (None, 0) else
-                   f" ({d['falls_dropped']} more were rolled out and dropped because they fell)")
-        body = [
-            f"Physics: {args.physics or 'fast'}.", "",
-            f"Demonstrations: {e['episodes']} episodes from {e['env']}, the expert acting with "
-            f"{d['demo_actions']} actions{dropped}: return {d['return_mean']:.1f} ± {d['return_std']:.1f}, "
-            f"length {d['length_mean']:.0f} ± {d['length_std']:.0f}, {d['falls']} of {d['episodes']} ending in a fall"
-            + (f"; actions clipped to ±{args.demo_action_bound:g} for training." if args.demo_action_bound < 1 else "."),
-            "",
-            *(_transfer_table(args, result) if _is_transfer(args) else [
-                "| | return | normalised by the expert | episode length |", "|---|---|---|---|",
-                f"| expert ({e['reference']}) | {e['reference_return']:.1f} | 1.000 | |",
-                f"| demos ({e['env']}) | {e['return_mean']:.1f} ± {e['return_std']:.1f} | "
-                f"{e['return_mean'] / e['reference_return']:.3f} | {e['length_mean']:.0f} |",
-                f"| {args.algo} ({args.env}) | {s['return_mean']:.1f} ± {s['return_std']:.1f} (± {s['return_seed_std']:.1f} "
-                f"over seeds) | {s['normalized_return']:.3f} | {s['length_mean']:.0f} |"]), "",
-            f"The final policy's mean-action return is the score; beside it, the {evaluation.describe(result['last_quarter'])}.",
-            "",
-            *_goal_lines(s, e),
-            *_files_lines(os.path.dirname(path), args.seeds)]
-    outputs.write_atomic(path, "\n".join(head + body))
+    """Each lane's policy and learned reward (`report.save_learned`), a grid lane's value in its metadata."""
+    meta = {"command": "python -m experiments.run " + " ".join(sys.argv[1:] if argv is None else argv),
+            "demos": args.demos}
+    report.save_learned(work_dir, config, [_lane_hparams(args, hparams, i) for i in range(args.lanes)], states,
+                        result, meta, _facts(args))
 
 
 if __name__ == "__main__":
-    sys.exit(common.command_status(main))
+    sys.exit(console.command_status(main))

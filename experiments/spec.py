@@ -86,6 +86,8 @@ class RunSpec:
     disc_minibatch: int | None = setting(legacy=512, text="per task, " + common.task_default_text("disc_minibatch"))
     disc_rollouts: int | None = setting(text="per task, " + common.task_default_text("disc_rollouts"))
     env_param: tuple | None = setting(legacy=None, text="none")
+    grid: str | None = setting(state=True, legacy=None, text="none: the seeds alone")
+    shard: str | None = setting(legacy="none", flag="none")
     eval_episodes: int | None = setting(safe=True, text="500 goal tasks, 20 MuJoCo tasks")
     eval_every: int | None = setting(safe=True, legacy=0, flag=0, text="0: only the final evaluation")
     video: bool = setting(False, safe=True)
@@ -130,8 +132,9 @@ class RunResult(NamedTuple):
 
     run_dir: its path; config: config.json (the resolved settings, `args` among them); evaluation:
     eval.json (the final mean-action evaluation, per seed and pooled, with `last_quarter` on MuJoCo
-    tasks); policy_files / reward_files: one per seed (no reward file for methods without a learned
-    reward, e.g. bc or PPO on the task's reward)."""
+    tasks, and `grid`: a summary per value of a --grid run); policy_files / reward_files: one per seed,
+    per lane of a grid (value-major; no reward file for methods without a learned reward, e.g. bc or
+    PPO on the task's reward)."""
     run_dir: str
     config: dict
     evaluation: dict
@@ -148,7 +151,7 @@ class RunResult(NamedTuple):
                 raise ValueError(f"{path}: no such file (not a finished experiments.run directory)")
             with open(path) as f:
                 found[name] = json.load(f)
-        seeds = int(found["config.json"].get("seeds", 1))
+        seeds = int(found["config.json"].get("lanes", found["config.json"].get("seeds", 1)))  # a grid's seeds x values
         files = {kind: tuple(os.path.join(run_dir, outputs.artifact_name(kind, i, seeds)) for i in range(seeds))
                  for kind in ("policy", "reward")}
         rewards = files["reward"] if all(os.path.isfile(p) for p in files["reward"]) else ()

@@ -28,7 +28,7 @@ from cairl_jax.demos import multigoal_optimal_reward
 from cairl_jax.estimators.env_reward import env_reward
 from cairl_jax.methods import Method, kl_to_uniform
 from cairl_jax.reward_io import with_learned_reward
-from cairl_jax import evaluation, experts, multiseed, outputs, tasks
+from cairl_jax import console, evaluation, experts, multiseed, outputs, tasks
 from experiments import common, flags
 
 ENV = "multigoal_asym"
@@ -200,4 +200,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(common.command_status(main))
+    sys.exit(console.command_status(main))

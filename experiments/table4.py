@@ -27,7 +27,7 @@ import sys
 
 import numpy as np
 
-from cairl_jax import aggregate, evaluation, experts, outputs
+from cairl_jax import aggregate, console, evaluation, experts, outputs
 from experiments import common, evaluate, grid
 from experiments.spec import RunResult
 
@@ -307,4 +307,4 @@ def table(args, results, meta, gym=None, memo=None) -> str:
 
 
 if __name__ == "__main__":
-    sys.exit(common.command_status(main))
+    sys.exit(console.command_status(main))

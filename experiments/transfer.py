@@ -14,8 +14,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from cairl_jax import tasks
-from experiments import common, grid
+from cairl_jax import console, tasks
+from experiments import grid
 
 TRANSFER_ENVS = ("slope_hopper", "slope_walker2d", "crippled_ant")
 
@@ -78,4 +78,4 @@ def _table(args, results, meta) -> str:
 
 
 if __name__ == "__main__":
-    sys.exit(common.command_status(main))
+    sys.exit(console.command_status(main))

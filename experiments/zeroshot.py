@@ -18,7 +18,7 @@ import argparse
 import os
 import sys
 
-from cairl_jax import experts, outputs, tasks
+from cairl_jax import console, experts, outputs, tasks
 from experiments import common, flags, grid
 from experiments.transfer import TRANSFER_ENVS
 
@@ -104,4 +104,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(common.command_status(main))
+    sys.exit(console.command_status(main))

@@ -372,8 +372,8 @@ def test_nonfinite_state_stops_naming_the_leaf_and_keeps_the_last_finite_checkpo
     """The params turn NaN in iteration 3: exit 3 naming the param path; checkpoint 2 stays and restores finite."""
     real = multiseed.make_seed_functions
 
-    def poisoned(config, seeds, base_seed=0):
-        trainer, keys, init, run_fn = real(config, seeds, base_seed)
+    def poisoned(config, seeds, base_seed=0, **layout):
+        trainer, keys, init, run_fn = real(config, seeds, base_seed, **layout)
 
         def run_poisoned(states, hp, expert, n):
             states, metrics = run_fn(states, hp, expert, n)

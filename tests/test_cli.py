@@ -567,7 +567,8 @@ def test_sweep_in_chunks_equals_one_chunk_and_shows_progress(tmp_path, capsys):
              "--unroll-length", "4", "--eval-episodes", "2"]
     results = []
     for chunk in ("1", "2"):
-        assert sweep.main(flags + ["--chunk", chunk, "--json", str(tmp_path / f"c{chunk}.json")]) == 0
+        assert sweep.main(flags + ["--chunk", chunk, "--json", str(tmp_path / f"c{chunk}.json"), "--out", str(tmp_path),
+                                   "--name", f"c{chunk}"]) == 0
         r = json.loads((tmp_path / f"c{chunk}.json").read_text())["results"]["cairl"]
         r.pop("wall_s_incl_compile")
         results.append(r)
@@ -585,16 +586,19 @@ def test_imitation_runs_are_normalised_by_the_experts_own_return_not_the_demos()
     import jax
     import numpy as np
 
+    from cairl_jax import report
     from cairl_jax.demos import collect_multigoal_demos
     from experiments import common, run
 
     demos = collect_multigoal_demos("multigoal", jax.random.PRNGKey(0), 4)  # any demos: their return is not the scale
     ev = {"return": np.full((2, 3), 1000.0), "length": np.full((2, 3), 100.0)}
     ref, where = common.expert_reference_return("hopper", "fast")
-    result = run._mujoco_results(ev, demos, 1.0, 2, argparse.Namespace(env="hopper", physics="fast"))
+    reference = run._reference(argparse.Namespace(env="hopper", physics="fast"))
+    result = report.mujoco_results(ev, demos, 1.0, reference)
     assert result["expert"]["reference_return"] == ref and "mean actions" in result["expert"]["reference"]
     assert result["summary"]["normalized_return"] == pytest.approx(1000.0 / ref)
-    transfer = run._mujoco_results(ev, demos, 1.0, 2, argparse.Namespace(env="slope_hopper", physics="fast"))
+    transfer = report.mujoco_results(ev, demos, 1.0, run._reference(argparse.Namespace(env="slope_hopper",
+                                                                                     physics="fast")))
     assert transfer["expert"]["reference"] == "the demos' mean return"
 
 
@@ -607,7 +611,7 @@ def test_multigoal_ant_results_and_plot_say_which_goals_were_reached(tmp_path):
 
     import envs_mjx
     from cairl_jax.config import Config
-    from cairl_jax import plots
+    from cairl_jax import plots, report
     from tests.test_experts import _goal_demos
 
     goal_index = np.array([[0, 0, 1, -1], [2, 3, 3, 3]], np.float32)  # [S, E]: seed 1 mostly south
@@ -618,20 +622,20 @@ def test_multigoal_ant_results_and_plot_say_which_goals_were_reached(tmp_path):
     # straight paths from the start to these ends, [S, E] x (x, y): within 5 m of E, E, W, none; N, S, S, none
     ends = np.array([[[30, 0], [27, 0], [-30, 0], [0, 0]], [[0, 30], [0, -30], [0, -30], [0, -20]]], np.float32)
     ev["positions"] = np.linspace(0.0, 1.0, 31)[None, :, None, None] * ends[:, None]  # [S, L+1, E, 2]
-    near = run._near_goals(ev, Config(env="multigoal_ant"))
+    near = report.near_goals(ev, Config(env="multigoal_ant"))
     assert near == {"near_radius": 5.0, "near_shares": [0.25, 0.125, 0.125, 0.25],
                     "seed_near_shares": [[0.5, 0.25, 0.0, 0.0], [0.0, 0.0, 0.25, 0.5]]}
-    assert run._near_goals({"return": ev["return"]}, Config(env="multigoal_ant")) == {}
-    result = run._mujoco_results(ev, demos, 1.0, 2, args, near)
+    assert report.near_goals({"return": ev["return"]}, Config(env="multigoal_ant")) == {}
+    result = report.mujoco_results(ev, demos, 1.0, run._reference(args), near)
     goals = result["summary"]["goals"]
     assert goals["goal_shares"] == [0.25, 0.125, 0.125, 0.375] and goals["success"] == 0.875
     assert goals["seed_goal_shares"] == [[0.5, 0.25, 0.0, 0.0], [0.0, 0.0, 0.25, 0.75]]
     assert result["expert"]["goals"]["goal_shares"] == [0.25] * 4
-    table = "\n".join(run._goal_lines(result["summary"], result["expert"]))
+    table = "\n".join(report.goal_lines(result["summary"], result["expert"]))
     assert "| learner | 0.25 / 0.12 / 0.12 / 0.38 | 0.50 / 0.25 / 0.00 / 0.00; 0.00 / 0.00 / 0.25 / 0.75 |" in table
     assert ("| learner, paths within 5 of a goal | 0.25 / 0.12 / 0.12 / 0.25 | 0.50 / 0.25 / 0.00 / 0.00; "
             "0.00 / 0.00 / 0.25 / 0.50 |") in table
-    assert run._goal_lines({}, {}) == []
+    assert report.goal_lines({}, {}) == []
     env = envs_mjx.make("multigoal_ant")
     t = np.linspace(0.0, 1.0, 31)[:, None]
     paths = np.stack([t * np.array([30.0, 0.0]), t * np.array([0.0, -30.0])], axis=1)  # [L+1, E, 2]
@@ -666,14 +670,12 @@ def test_every_output_path_that_cannot_be_written_is_refused_before_any_work(tmp
 
 
 def test_a_command_stopped_by_a_signal_exits_130_or_143_without_a_traceback(capsys, monkeypatch):
-    """`common.command_status`: SIGINT or SIGTERM while a command works in `interruptibly` (compiling,
+    """`console.command_status`: SIGINT or SIGTERM while a command works in `interruptibly` (compiling,
     say), once or twice, ends it at once with 128 + the signal's number and one line naming it."""
     import signal
     import threading
 
-    from experiments import common
-
-    monkeypatch.setattr(common, "exit_status", lambda code: code)  # the worker below outlives the command
+    monkeypatch.setattr(console, "exit_status", lambda code: code)  # the worker below outlives the command
     release = threading.Event()
     found = signal.getsignal(signal.SIGINT)  # the default handler, or SIG_IGN in a shell's background job
     for signum, times, code in [(signal.SIGINT, 1, 130), (signal.SIGTERM, 1, 143), (signal.SIGINT, 2, 130)]:
@@ -685,7 +687,7 @@ def test_a_command_stopped_by_a_signal_exits_130_or_143_without_a_traceback(caps
             console.interruptibly(work, status="compiling")
             return 0
 
-        assert common.command_status(main) == code
+        assert console.command_status(main) == code
         err = capsys.readouterr().err
         assert f"{signal.Signals(signum).name}: stopped" in err and "Traceback" not in err
     release.set()
@@ -720,7 +722,7 @@ def test_a_real_ctrl_c_while_a_sweep_compiles_or_trains_exits_130_not_an_abort(t
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     argv = [sys.executable, "-m", "experiments.sweep", "--env", "multigoal", "--iterations", "100000",
-            "--num-envs", "8", "--unroll-length", "8", "--seeds", "1"]
+            "--num-envs", "8", "--unroll-length", "8", "--seeds", "1", "--out", str(tmp_path)]
     env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(argv, cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     err = []

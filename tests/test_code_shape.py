@@ -118,3 +118,12 @@ def test_the_method_examples_are_short_and_use_public_names_only():
                      [node.attr] if isinstance(node, ast.Attribute) else [])
             private = [n for n in names if n.startswith("_") and not n.startswith("__") and n != "_replace"]
             assert not private, f"{path.name}:{node.lineno} uses {private}"
+
+
+def test_the_experiments_layer_is_at_most_35_percent_of_the_code():
+    """The commands stay a thin layer over the library: experiments/ holds at most 35% of the non-test
+    Python lines (cairl_jax, envs_mjx, experiments, examples, docs' scripts)."""
+    lines = {d: sum(len(p.read_text().splitlines()) for p in (ROOT / d).rglob("*.py"))
+             for d in ("cairl_jax", "envs_mjx", "experiments", "examples", "docs")}
+    share = lines["experiments"] / sum(lines.values())
+    assert share <= 0.35, f"experiments/ is {share:.1%} of {sum(lines.values())} lines: {lines}"

@@ -3,6 +3,7 @@ import dataclasses
 import json
 
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
 from experiments import run
@@ -58,3 +59,27 @@ def test_config_backed_flags_take_configs_defaults_and_reach_its_fields():
     config = common.ppo_config_fields(given, "hopper")
     assert (config["reward_norm"], config["bc_warm_start"], config["value_clip"]) == ("return", 3, True)
     assert Config(**config).reward_norm == "return"
+
+
+def test_a_grid_run_trains_each_value_as_its_own_run_would_in_one_program(tmp_path):
+    """RunSpec(grid="alpha=...") trains seeds x values lanes (value-major) of one program: lane i's
+    training is that of a plain run at its value with the same seed, eval.json holds a row per value,
+    and each lane's files carry its own value."""
+    from cairl_jax import outputs
+
+    tiny = dict(env="multigoal", algo="cairl", num_envs=4, unroll_length=4, demos=20, eval_episodes=2, chunk=1,
+                no_plots=True, iterations=2, out=str(tmp_path))
+    grid = run.run(RunSpec(seeds=1, grid="alpha=0.5,2", name="grid", **tiny))
+    run.run(RunSpec(seeds=1, alpha=2.0, name="alpha2", **tiny))
+    assert [row["value"] for row in grid.evaluation["grid"]] == [0.5, 2.0]
+    assert len(grid.policy_files) == len(grid.reward_files) == 2 and grid.config["lanes"] == 2
+    assert [grid.reward(i).metadata["alpha"] for i in range(2)] == [0.5, 2.0]
+    assert grid.policy(1).metadata["grid"] == {"alpha": 2.0}
+    lanes = outputs.read_metrics(str(tmp_path / "grid" / "metrics.jsonl"))
+    alone = outputs.read_metrics(str(tmp_path / "alpha2" / "metrics.jsonl"))
+    for key in ("ppo/value_loss", "state/loss", "reward/loss"):
+        name = next(k for k in alone if k.endswith(key))
+        assert lanes[name].shape == (2, 2) and alone[name].shape == (1, 2)
+        np.testing.assert_allclose(lanes[name][1], alone[name][0], rtol=1e-4, err_msg=name)
+        assert not np.allclose(lanes[name][0], lanes[name][1]), name  # the other value trains otherwise
+    assert "| 0.5 |" in (tmp_path / "grid" / "report.md").read_text()
