@@ -14,6 +14,8 @@ import jax
 import numpy as np
 from flax import traverse_util
 
+from cairl_jax.normalization import RunningStats
+
 PARAM_PREFIX = "param/"
 # The observation normaliser the networks were trained behind (cairl_jax.normalization.RunningStats).
 OBS_STATS_FIELDS = ("obs_mean", "obs_var", "obs_count")
@@ -28,8 +30,6 @@ def obs_stats_fields(stats) -> dict:
 
 def obs_stats_from_fields(path, fields: dict, observation_size: int):
     """The fields read back as a RunningStats, after checking their shapes against `observation_size`."""
-    from cairl_jax.normalization import RunningStats
-
     for k in ("obs_mean", "obs_var"):
         if fields[k].shape != (observation_size,):
             raise ValueError(f"{path}: field {k!r} has shape {fields[k].shape}, expected ({observation_size},)")

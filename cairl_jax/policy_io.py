@@ -18,6 +18,8 @@ from typing import Callable, NamedTuple
 import jax
 
 from cairl_jax import normalization, npz_io
+from cairl_jax.config import Config
+from cairl_jax.train import make_policy
 
 FORMAT_VERSION = 1
 REQUIRED_METADATA = ("env", "env_params", "policy", "hidden", "observation_size", "action_size")
@@ -47,7 +49,6 @@ class LoadedPolicy(NamedTuple):
     log_prob(obs [B, o], action [B, d]) -> [B].
     Both are batched and jittable; `policy`, `params` and `obs_stats` are the parts they close over.
     """
-
     act: Callable
     log_prob: Callable
     policy: object  # cairl_jax.networks.Policy
@@ -58,9 +59,6 @@ class LoadedPolicy(NamedTuple):
 
 def load_policy(path) -> LoadedPolicy:
     """The policy file at `path` (validated against the network its metadata names) as functions."""
-    from cairl_jax.config import Config
-    from cairl_jax.train import make_policy
-
     _, _, metadata = read_policy(path)
     policy = make_policy(Config(policy=metadata["policy"], hidden=tuple(metadata["hidden"]),
                                 num_modes=int(metadata.get("num_modes", Config.num_modes)),

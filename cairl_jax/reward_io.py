@@ -35,7 +35,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from cairl_jax import normalization, npz_io
+from cairl_jax.config import Config, HParams
+from cairl_jax.estimators.airl import ShapedRewardNet
+from cairl_jax.estimators.rewards import fairl_reward, gail_reward
+from cairl_jax.networks import scalar_mlp
 from cairl_jax.types import Transition, zero_transitions
+from envs_mjx.base import Wrapper
 
 FORMAT_VERSION = 1
 KINDS = ("method", "cairl", "airl", "gail", "fairl")
@@ -48,7 +53,6 @@ OPTIONAL_INPUTS = ("next_obs", "terminated", "truncated", "log_prob")
 class RewardExport(NamedTuple):
     """What an exporter puts in a reward file: its kind, the parameters (a pytree of arrays) and
     metadata of its own (merged over the run's)."""
-
     kind: str
     params: dict
     metadata: dict
@@ -110,8 +114,7 @@ def save_reward(path, algo: str, estimator_state, obs_stats: normalization.Runni
     and what the exporter adds are filled in. config and hparams (the run's) are what a "method"
     file rebuilds the estimator from; they are recorded in it and required for one.
     """
-    from cairl_jax.config import Config, HParams
-    from cairl_jax.methods import resolve
+    from cairl_jax.methods import resolve  # here: cairl_jax.methods imports this module
 
     method = resolve(algo)
     if method.estimator is None or method.reward_file is None:
@@ -150,7 +153,6 @@ class LearnedReward(NamedTuple):
     apply(params, obs_stats, obs, action) -> [B]: `reward` with its parameters as arguments, so that
         one compiled program serves several files of the same network (e.g. a run's seeds).
     """
-
     kind: str
     reward: Callable
     potential: Callable | None
@@ -162,10 +164,6 @@ class LearnedReward(NamedTuple):
 
 def _networks(metadata):
     """(init(key, obs, action) -> params, reward_fn(params, x, a), potential_fn(params, x) | None)."""
-    from cairl_jax.estimators.airl import ShapedRewardNet
-    from cairl_jax.estimators.rewards import fairl_reward, gail_reward
-    from cairl_jax.networks import scalar_mlp
-
     hidden = tuple(int(h) for h in metadata["hidden"])
     if metadata["kind"] in ("cairl", "airl"):
         net = ShapedRewardNet(hidden, bool(metadata["softplus"]))
@@ -212,8 +210,7 @@ def load_reward(path) -> LearnedReward:
 def _load_method_reward(path, flat, stats, metadata) -> LearnedReward:
     """A "method" file: its method imported and its estimator rebuilt from the recorded Config and
     HParams, the state restored into it; reward/apply as `estimator.reward` on raw inputs."""
-    from cairl_jax.config import Config, HParams
-    from cairl_jax.methods import resolve
+    from cairl_jax.methods import resolve  # here: cairl_jax.methods imports this module
 
     for key in ("config", "hparams", "reads"):
         if key not in metadata:
@@ -260,8 +257,6 @@ def with_learned_reward(env, reward: Callable):
     `LearnedReward.reward`) of the step's state and action; the env's own reward stays in
     `metrics["true_reward"]`. Training on it re-optimises a frozen reward;
     evaluate in `env` itself for the true return."""
-    from envs_mjx.base import Wrapper
-
     class LearnedRewardEnv(Wrapper):
         def step(self, state, action):
             ns = self.env.step(state, action)

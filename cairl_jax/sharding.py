@@ -28,6 +28,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
 from cairl_jax import normalization
+from cairl_jax.train import TrainState
 
 AXIS = "devices"
 SHARD_CHOICES = ("seeds", "envs")
@@ -72,8 +73,6 @@ def state_shardings(shard: str | None, m: Mesh, seed_axis: bool = True):
     """A pytree *prefix* of shardings for a TrainState (vmapped if `seed_axis`) under layout `shard`,
     usable as `in_shardings`/`out_shardings` of jit or with `jax.device_put` (via `place`).
     None for shard=None (leave placement to JAX)."""
-    from cairl_jax.train import TrainState
-
     check_shard(shard)
     if shard is None:
         return None
