@@ -10,10 +10,12 @@ minimum: whether the learner *stays* at its level).
 """
 from __future__ import annotations
 
+import os
+
 import jax
 import numpy as np
 
-from cairl_jax import rollout
+from cairl_jax import outputs, rollout
 from cairl_jax.demos import episode_stats
 from envs_mjx import multigoal as mg
 
@@ -84,6 +86,53 @@ def mujoco_summary(returns: np.ndarray, lengths: np.ndarray, expert_return: floa
     if x_position is not None:  # each episode starts near x = 0: the distance travelled, Fig. 5's measure
         out.update(distance_mean=float(np.mean(x_position)), distance_std=float(np.std(x_position)))
     return out
+
+
+def training_curve(history_path: str, result: dict) -> dict:
+    """A run's learning curve from its metrics.jsonl: {"return": [S, T] training episode returns,
+    "env_steps": [T] env steps of one seed after each iteration, "wall_s": [T] training seconds (compile
+    included; NaN in runs made before wall_s was recorded)}; result: its eval.json."""
+    history = outputs.read_metrics(history_path)
+    ret = history["episode_return"]
+    seeds, iterations = ret.shape
+    per_iteration = result["env_steps"] / max(1, result["iterations_done"] * seeds)
+    wall = history["wall_s"][0] if "wall_s" in history else np.full(iterations, np.nan)
+    return {"return": ret, "env_steps": np.arange(1, iterations + 1) * per_iteration, "wall_s": wall}
+
+
+def run_curves(results: dict) -> tuple:
+    """({key: curve}, what the curves show) of finished runs ({key: eval.json + "run_dir"}): their
+    mean-action evaluations during training (evals.jsonl, the score a table reports;
+    `evaluation_curve`) where every run kept them, else their training returns (`training_curve`)
+    where metrics.jsonl is there."""
+    has = lambda r, name: os.path.isfile(os.path.join(r["run_dir"], name))
+    if results and all(has(r, "evals.jsonl") for r in results.values()):
+        curves = {}
+        for key, r in results.items():
+            seeds, done = len(r["per_seed"]), max(1, r["iterations_done"])
+            rows = outputs.read_jsonl(os.path.join(r["run_dir"], "evals.jsonl"))
+            curves[key] = evaluation_curve(rows, seeds, r["env_steps"] / (done * seeds), r["train_seconds"] / done)
+        return curves, EVALS_YLABEL
+    return ({key: training_curve(os.path.join(r["run_dir"], "metrics.jsonl"), r)
+             for key, r in results.items() if has(r, "metrics.jsonl")}, "training episode return")
+
+
+EVALS_YLABEL = "mean-action evaluation return"
+
+
+def evaluation_curve(rows: list, seeds: int, env_steps_per_iteration: float, seconds_per_iteration: float) -> dict:
+    """The evaluations during training (evals.jsonl's rows: iteration, seed, return_mean) as a learning
+    curve: {"return": [S, K] each seed's return at the K evaluations, "env_steps": [K] one seed's env
+    steps there, "wall_s": [K] training seconds there, the run's spread evenly over its iterations
+    (compile included)}; NaN where a seed's evaluation is missing or was not finite."""
+    iterations = sorted({r["iteration"] for r in rows})
+    column = {it: i for i, it in enumerate(iterations)}
+    returns = np.full((seeds, len(iterations)), np.nan)
+    for r in rows:
+        if r.get("return_mean") is not None and r["seed"] < seeds:
+            returns[r["seed"], column[r["iteration"]]] = r["return_mean"]
+    its = np.asarray(iterations, np.float64)
+    return {"return": returns, "env_steps": its * env_steps_per_iteration, "wall_s": its * seconds_per_iteration}
 
 
 def last_quarter(history: dict, iterations_done: int, reference: float | None, evals=()) -> dict:

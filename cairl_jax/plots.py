@@ -134,10 +134,10 @@ def curves_against_steps(curves: dict, path: str, ylabel: str, title: str, xlabe
     _save(fig, path)
 
 
-def transfer_curves(curves: dict, path: str):
-    """curves: "env / algo" -> {"return": [S, N] training episode returns, "env_steps": [N],
-    "wall_s": [N]} (a grid's training curves). One column per env, against env steps (top)
-    and wall time (bottom); one line per algo: the mean over seeds, shaded between the seeds' min
+def transfer_curves(curves: dict, path: str, ylabel: str = "training episode return"):
+    """curves: "env / algo" -> {"return": [S, N] training episode returns (or what `ylabel` says),
+    "env_steps": [N], "wall_s": [N]} (a grid's training curves). One column per env, against env steps
+    (top) and wall time (bottom); one line per algo: the mean over seeds, shaded between the seeds' min
     and max. A curve without "wall_s" (in every run) drops the bottom row."""
     envs = sorted({k.split(" / ")[0] for k in curves})
     xaxes = [(key, label) for key, label in (("env_steps", "env steps (one seed)"),
@@ -157,7 +157,7 @@ def transfer_curves(curves: dict, path: str):
                     ax.fill_between(x, np.nanmin(ret, axis=0), np.nanmax(ret, axis=0), alpha=0.2)
             ax.set_title(env)
             ax.set_xlabel(xlabel)
-            ax.set_ylabel("training episode return")
+            ax.set_ylabel(ylabel)
             ax.legend(fontsize=8)
     _save(fig, path)
 

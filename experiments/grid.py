@@ -12,10 +12,9 @@ import platform
 import sys
 
 import jax
-import numpy as np
 
 from cairl_jax.methods import METHODS
-from cairl_jax import experts, outputs, tasks
+from cairl_jax import evaluation, experts, outputs, tasks
 from experiments import common, flags, run
 from experiments.spec import RunSpec
 
@@ -97,18 +96,6 @@ def same_cell(flags_a, flags_b) -> bool:
     return settings(flags_a) == settings(flags_b)
 
 
-def training_curve(history_path: str, result: dict) -> dict:
-    """A cell's learning curve: {"return": [S, T] training episode returns, "env_steps": [T] env
-    steps of one seed after each iteration, "wall_s": [T] training seconds (compile included; NaN in
-    runs made before wall_s was recorded)}."""
-    history = outputs.read_metrics(history_path)
-    ret = history["episode_return"]
-    seeds, iterations = ret.shape
-    per_iteration = result["env_steps"] / max(1, result["iterations_done"] * seeds)
-    wall = history["wall_s"][0] if "wall_s" in history else np.full(iterations, np.nan)
-    return {"return": ret, "env_steps": np.arange(1, iterations + 1) * per_iteration, "wall_s": wall}
-
-
 def _scored_alike(prior: dict, spec) -> bool:
     """Whether a cell's earlier result was evaluated as a run of `spec` is now (`tasks.eval_actions`;
     results made before the mode was recorded sampled their actions)."""
@@ -132,7 +119,7 @@ def run_cells(cells, runs_dir: str, done=None, on_cell=None):
             results[key] = prior
             history = os.path.join(prior["run_dir"], "metrics.jsonl")
             if os.path.isfile(history):
-                curves[key] = training_curve(history, prior)
+                curves[key] = evaluation.training_curve(history, prior)
             if on_cell is not None:
                 on_cell(results, curves)
             continue
@@ -143,15 +130,17 @@ def run_cells(cells, runs_dir: str, done=None, on_cell=None):
             print(f"error: the run {' / '.join(map(str, key))} exited {e.code}; stopping", file=sys.stderr)
             return e.code
         results[key] = {**result.evaluation, "run_dir": result.run_dir, "flags": flags}
-        curves[key] = training_curve(os.path.join(result.run_dir, "metrics.jsonl"), results[key])
+        curves[key] = evaluation.training_curve(os.path.join(result.run_dir, "metrics.jsonl"), results[key])
         if on_cell is not None:
             on_cell(results, curves)
     return results, curves
 
 
-def write_outputs(args, name: str, record: dict, markdown: str, curves: dict) -> str:
+def write_outputs(args, name: str, record: dict, markdown: str, curves: dict,
+                  ylabel: str = "training episode return") -> str:
     """Write <out>/<name><tag>.json (record), .md (markdown) and, where there are curves, _curves.png
-    (curves: {label: `training_curve`}); returns the path without extension."""
+    (curves: {label: `training_curve`}, or evaluation curves as `ylabel` says); returns the path without
+    extension."""
     from cairl_jax import plots  # matplotlib, only when a table is written
 
     os.makedirs(args.out, exist_ok=True)
@@ -159,7 +148,7 @@ def write_outputs(args, name: str, record: dict, markdown: str, curves: dict) ->
     outputs.write_json(base + ".json", record)
     outputs.write_atomic(base + ".md", markdown)
     if curves:  # none where the runs' metrics.jsonl stayed on the machine that trained them
-        plots.transfer_curves(curves, base + "_curves.png")
+        plots.transfer_curves(curves, base + "_curves.png", ylabel)
     return base
 
 

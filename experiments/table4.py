@@ -204,6 +204,7 @@ def main(argv=None) -> int:
     meta = grid.meta("experiments.table4", argv)
 
     memo = {}  # the bootstrap aggregates of score sets already computed (the table is rewritten per cell)
+    ylabel = {"y": "training episode return"}  # what the curves show: trained cells' training returns
 
     def write(results, curves, gym=None):  # after every cell: the table so far, cells not run shown as such
         record = {"meta": meta, "paper": {str(n): rows for n, rows in PAPER.items()},
@@ -211,7 +212,7 @@ def main(argv=None) -> int:
                             **({"gymnasium": gym["cells"][(n, e, a)]} if gym else {})} for (n, e, a), r in results.items()],
                   **({"gymnasium_expert": gym["expert"]} if gym else {})}
         base = grid.write_outputs(args, "table4", record, table(args, results, meta, gym, memo),
-                                  {f"{e} / {a} / {n} demos": c for (n, e, a), c in curves.items()})
+                                  {f"{e} / {a} / {n} demos": c for (n, e, a), c in curves.items()}, ylabel["y"])
         write_profiles(args, results, base, memo)
         return base
 
@@ -220,8 +221,7 @@ def main(argv=None) -> int:
                                                f"({r.evaluation.get('date', 'no date')})" for r in args.collected.values()}))
         results = {key: {**r.evaluation, "run_dir": r.run_dir, "flags": r.config.get("argv", [])}
                    for key, r in args.collected.items()}
-        curves = {key: grid.training_curve(os.path.join(r["run_dir"], "metrics.jsonl"), r)
-                  for key, r in results.items() if os.path.isfile(os.path.join(r["run_dir"], "metrics.jsonl"))}
+        curves, ylabel["y"] = evaluation.run_curves(results)
     else:
         done = grid.run_cells(cells, args.runs, done=previous_cells(args), on_cell=write)
         if isinstance(done, int):

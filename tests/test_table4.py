@@ -4,9 +4,10 @@ import json
 import os
 import shutil
 
+import numpy as np
 import pytest
 
-from cairl_jax import experts, outputs, tasks
+from cairl_jax import evaluation, experts, outputs, tasks
 from experiments import common, run, table4, transfer
 from experiments.spec import RunResult
 
@@ -176,13 +177,11 @@ def test_the_oracle_row_is_ppo_on_the_true_reward_at_the_same_budget(fake_run, t
 
 
 def test_a_cells_curve_is_against_env_steps_of_one_seed_and_wall_time(fake_run, tmp_path):
-    from experiments import grid
-
     table4.main(["--envs", "hopper", "--algos", "gail", "--demos", "4", "--seeds", "2", "--iterations", "2",
                  "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")])
     (run_dir,) = [d for d in (tmp_path / "runs").iterdir()]
     ev = json.loads((run_dir / "eval.json").read_text())  # 128 env steps over 2 iterations x 2 seeds
-    curve = grid.training_curve(str(run_dir / "metrics.jsonl"), ev)
+    curve = evaluation.training_curve(str(run_dir / "metrics.jsonl"), ev)
     assert curve["return"].tolist() == [[10.0, 10.0], [30.0, 30.0]]
     assert curve["env_steps"].tolist() == [32.0, 64.0] and curve["wall_s"].tolist() == [1.5, 3.0]
     assert (tmp_path / "out" / "table4_curves.png").stat().st_size > 1000
@@ -226,3 +225,25 @@ def test_the_table_is_made_again_from_the_run_folders_alone(fake_run, tmp_path, 
         table4.main(["--from-runs", str(runs), "--out", str(tmp_path / "bad")])
     assert exc.value.code == 2 and f"--from-runs: {runs / 'config.json'}: no such file" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
+
+
+def test_run_folders_with_their_evaluations_give_curves_of_the_score_against_steps_and_time(fake_run, tmp_path):
+    """--from-runs where every cell kept evals.jsonl (its mean-action evaluations during training, what the
+    table scores): the curves are those, one seed's env steps and the training seconds spread evenly over
+    the iterations on the x axes."""
+    runs = tmp_path / "runs"
+    assert table4.main(["--envs", "hopper", "--algos", "gail", "--demos", "4", "--seeds", "2", "--runs", str(runs),
+                        "--out", str(tmp_path / "out")]) == 0
+    (run_dir,) = runs.iterdir()
+    (run_dir / "metrics.jsonl").unlink()  # as the cells kept in the repository: no training metrics
+    rows = [{"iteration": 1, "seed": 0, "return_mean": 5.0}, {"iteration": 1, "seed": 1, "return_mean": None},
+            {"iteration": 2, "seed": 0, "return_mean": 7.0}, {"iteration": 2, "seed": 1, "return_mean": 9.0}]
+    (run_dir / "evals.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    result = {**json.loads((run_dir / "eval.json").read_text()), "run_dir": str(run_dir)}
+    curves, ylabel = evaluation.run_curves({(4, "hopper", "gail"): result})
+    curve = curves[(4, "hopper", "gail")]  # 128 env steps over 2 iterations x 2 seeds, 1 s of training
+    np.testing.assert_array_equal(curve["return"], [[5.0, 7.0], [np.nan, 9.0]])
+    assert curve["env_steps"].tolist() == [32.0, 64.0] and curve["wall_s"].tolist() == [0.5, 1.0]
+    assert ylabel == evaluation.EVALS_YLABEL
+    assert table4.main(["--from-runs", str(run_dir), "--out", str(tmp_path / "again")]) == 0
+    assert (tmp_path / "again" / "table4_curves.png").stat().st_size > 1000
