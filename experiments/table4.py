@@ -300,10 +300,20 @@ def table(args, results, meta, gym=None, memo=None) -> str:
             lines += gymnasium_lines(args, gym, n)
     lines += ["Budget per run: " + "; ".join(sorted({
         f"{r['iterations_done']} iterations, {r['env_steps']} env steps over all seeds" for r in results.values()})),
-        "", (f"Curves: table4{args.tag}_curves.png (training episode return per iteration: mean over seeds, band = "
-             "min..max)." if any(os.path.isfile(os.path.join(r["run_dir"], "metrics.jsonl")) for r in results.values())
-             else "Curves: none (the runs' metrics.jsonl are not here)."), ""]
+        "", _curves_line(args, results), ""]
     return "\n".join(lines)
+
+
+def _curves_line(args, results) -> str:
+    """What the table's _curves.png shows (`evaluation.run_curves` chooses), or that there is none."""
+    has = lambda name: [os.path.isfile(os.path.join(r["run_dir"], name)) for r in results.values()]
+    if results and all(has("evals.jsonl")):
+        what = "the mean-action evaluations during training against one seed's env steps and the training seconds"
+    elif any(has("metrics.jsonl")):
+        what = "training episode return per iteration"
+    else:
+        return "Curves: none (the runs' metrics.jsonl and evals.jsonl are not here)."
+    return f"Curves: table4{args.tag}_curves.png ({what}: mean over seeds, band = min..max)."
 
 
 if __name__ == "__main__":

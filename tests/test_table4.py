@@ -247,3 +247,5 @@ def test_run_folders_with_their_evaluations_give_curves_of_the_score_against_ste
     assert ylabel == evaluation.EVALS_YLABEL
     assert table4.main(["--from-runs", str(run_dir), "--out", str(tmp_path / "again")]) == 0
     assert (tmp_path / "again" / "table4_curves.png").stat().st_size > 1000
+    assert "Curves: table4_curves.png (the mean-action evaluations during training" in (
+        tmp_path / "again" / "table4.md").read_text()

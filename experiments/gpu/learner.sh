@@ -93,6 +93,11 @@ case "${PART:?set PART}" in
       RUNS+="${ENV:?set ENV}_${a}_d${DEMOS:-4}_t4|--env $ENV --algo $algo $C;"
     done
     RUNS=${RUNS%;}
+    # One process draws the cells' demos (into the demo cache) before they start: four processes that each drew
+    # their own, with the same key, got four demo sets on halfcheetah (returns 3708-3766 on one H100).
+    python3 -c "import jax, sys; from cairl_jax import experts, tasks
+experts.expert_demos(tasks.env_defaults(sys.argv[1])['source'], jax.random.PRNGKey(10_000 + 100), int(sys.argv[2]),
+                     demo_actions='mean', physics='fast')" "$ENV" "${DEMOS:-4}"
     ;;
   candidates)  # the learner's open candidates at the default's full length, Table 4's seeds (100-104)
     C="--ppo-epochs 10 --ppo-minibatches 8 --disc-rollouts 3 --eval-every 100 --seeds 5 --seed 100"
