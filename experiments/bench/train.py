@@ -31,7 +31,8 @@ def train_markdown(results: dict) -> str:
              f"{meta['device']} x{meta['devices_used']} ({meta['platform']}), jax {meta['jax']}, mujoco {meta['mujoco']}, "
              f"mujoco-mjx {meta['mujoco_mjx']}, {meta['date']}. shard={meta['shard']}, seeds={','.join(map(str, seeds))}, "
              f"unroll_length={meta['unroll_length']}, {meta['iterations']} iterations per timed call, median of "
-             f"{meta['repeats']} calls; policy gaussian, 2x256 networks, default PPO/discriminator settings, "
+             f"{meta['repeats']} calls; policy gaussian, 2x256 networks, Config's PPO/discriminator shape (3 x 5 PPO steps, "
+             "one discriminator rollout: not the tasks' default shapes), "
              f"dummy expert of random numbers."
              + "".join(f" {label}: {meta[k]}." for k, label in (("value_gp_coef", "value_gp_coef"),
                                                                ("xla_flags", "XLA_FLAGS"),
