@@ -114,10 +114,12 @@ def run_curves(results: dict) -> tuple:
             curves[key] = evaluation_curve(rows, seeds, r["env_steps"] / (done * seeds), r["train_seconds"] / done)
         return curves, EVALS_YLABEL
     return ({key: training_curve(os.path.join(r["run_dir"], "metrics.jsonl"), r)
-             for key, r in results.items() if has(r, "metrics.jsonl")}, "training episode return")
+             for key, r in results.items() if has(r, "metrics.jsonl")}, TRAINING_YLABEL)
 
 
+# What a curve's values are: `evaluation_curve`'s, or `training_curve`'s.
 EVALS_YLABEL = "mean-action evaluation return"
+TRAINING_YLABEL = "training episode return"
 
 
 def evaluation_curve(rows: list, seeds: int, env_steps_per_iteration: float, seconds_per_iteration: float) -> dict:

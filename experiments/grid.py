@@ -137,7 +137,7 @@ def run_cells(cells, runs_dir: str, done=None, on_cell=None):
 
 
 def write_outputs(args, name: str, record: dict, markdown: str, curves: dict,
-                  ylabel: str = "training episode return") -> str:
+                  ylabel: str = evaluation.TRAINING_YLABEL) -> str:
     """Write <out>/<name><tag>.json (record), .md (markdown) and, where there are curves, _curves.png
     (curves: {label: `training_curve`}, or evaluation curves as `ylabel` says); returns the path without
     extension."""

@@ -502,7 +502,7 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     facts = _facts(args)
     result = _results(args, config, facts, ev, demos, wall, history, rd)
     outputs.write_json(rd.path("eval.json"), result)
-    _write_artifacts(args, config, hparams, states, result, rd.work_dir, argv)
+    _write_artifacts(args, config, hparams, states, result, rd.work_dir, argv, facts)
     if not args.no_plots:
         console.interruptibly(report.write_figures, rd.work_dir, config, _lane_hparams(args, hparams, 0), trainer,
                               states, ev, history, 30_000 + args.seed, args.video, cancelled=rd.cancelled,
@@ -644,12 +644,12 @@ def _facts(args) -> report.RunFacts:
                            args.grid_spec.field, args.grid_spec.values, "python -m experiments.evaluate")
 
 
-def _write_artifacts(args, config, hparams, states, result, work_dir, argv) -> None:
+def _write_artifacts(args, config, hparams, states, result, work_dir, argv, facts) -> None:
     """Each lane's policy and learned reward (`report.save_learned`), a grid lane's value in its metadata."""
     meta = {"command": "python -m experiments.run " + " ".join(sys.argv[1:] if argv is None else argv),
             "demos": args.demos}
     report.save_learned(work_dir, config, [_lane_hparams(args, hparams, i) for i in range(args.lanes)], states,
-                        result, meta, _facts(args))
+                        result, meta, facts)
 
 
 if __name__ == "__main__":

@@ -204,15 +204,16 @@ def main(argv=None) -> int:
     meta = grid.meta("experiments.table4", argv)
 
     memo = {}  # the bootstrap aggregates of score sets already computed (the table is rewritten per cell)
-    ylabel = {"y": "training episode return"}  # what the curves show: trained cells' training returns
 
-    def write(results, curves, gym=None):  # after every cell: the table so far, cells not run shown as such
+    # after every cell: the table so far, cells not run shown as such; ylabel: what the curves are
+    def write(results, curves, gym=None, ylabel=evaluation.TRAINING_YLABEL):
         record = {"meta": meta, "paper": {str(n): rows for n, rows in PAPER.items()},
                   "runs": [{"demos": n, "env": e, "algo": a, **r,
                             **({"gymnasium": gym["cells"][(n, e, a)]} if gym else {})} for (n, e, a), r in results.items()],
                   **({"gymnasium_expert": gym["expert"]} if gym else {})}
-        base = grid.write_outputs(args, "table4", record, table(args, results, meta, gym, memo),
-                                  {f"{e} / {a} / {n} demos": c for (n, e, a), c in curves.items()}, ylabel["y"])
+        markdown = table(args, results, meta, gym, memo, ylabel if curves else None)
+        base = grid.write_outputs(args, "table4", record, markdown,
+                                  {f"{e} / {a} / {n} demos": c for (n, e, a), c in curves.items()}, ylabel)
         write_profiles(args, results, base, memo)
         return base
 
@@ -221,14 +222,15 @@ def main(argv=None) -> int:
                                                f"({r.evaluation.get('date', 'no date')})" for r in args.collected.values()}))
         results = {key: {**r.evaluation, "run_dir": r.run_dir, "flags": r.config.get("argv", [])}
                    for key, r in args.collected.items()}
-        curves, ylabel["y"] = evaluation.run_curves(results)
+        curves, ylabel = evaluation.run_curves(results)
     else:
+        ylabel = evaluation.TRAINING_YLABEL
         done = grid.run_cells(cells, args.runs, done=previous_cells(args), on_cell=write)
         if isinstance(done, int):
             return done
         results, curves = done
     gym = gymnasium_scores(args, results) if args.gymnasium else None
-    base = write(results, curves, gym)
+    base = write(results, curves, gym, ylabel)
     print(f"wrote {base}.md, .json" + (", _curves.png" if curves else "")
           + (", _profile_d<n>.png" if aggregate.rliable_available() else ""))
     return 0
@@ -257,7 +259,7 @@ def gymnasium_lines(args, gym, n) -> list:
     return lines
 
 
-def table(args, results, meta, gym=None, memo=None) -> str:
+def table(args, results, meta, gym=None, memo=None, curves_shown=None) -> str:
     """The markdown table: per demos count, ours and (where the paper has the cell) the paper's."""
     where = (f"on {meta['device']} ({meta['machine']}), {meta['date']}" if "trained_on" not in meta else
              f"from run folders trained on {meta['trained_on']}; the table made {meta['date']}")
@@ -300,19 +302,17 @@ def table(args, results, meta, gym=None, memo=None) -> str:
             lines += gymnasium_lines(args, gym, n)
     lines += ["Budget per run: " + "; ".join(sorted({
         f"{r['iterations_done']} iterations, {r['env_steps']} env steps over all seeds" for r in results.values()})),
-        "", _curves_line(args, results), ""]
+        "", _curves_line(args, curves_shown), ""]
     return "\n".join(lines)
 
 
-def _curves_line(args, results) -> str:
-    """What the table's _curves.png shows (`evaluation.run_curves` chooses), or that there is none."""
-    has = lambda name: [os.path.isfile(os.path.join(r["run_dir"], name)) for r in results.values()]
-    if results and all(has("evals.jsonl")):
-        what = "the mean-action evaluations during training against one seed's env steps and the training seconds"
-    elif any(has("metrics.jsonl")):
-        what = "training episode return per iteration"
-    else:
+def _curves_line(args, shown: str | None) -> str:
+    """The table's line on its _curves.png: what its curves are (`shown`, a curve's ylabel), or that there
+    are none."""
+    if shown is None:
         return "Curves: none (the runs' metrics.jsonl and evals.jsonl are not here)."
+    what = ("the mean-action evaluations during training against one seed's env steps and the training seconds"
+            if shown == evaluation.EVALS_YLABEL else "training episode return per iteration")
     return f"Curves: table4{args.tag}_curves.png ({what}: mean over seeds, band = min..max)."
 
 

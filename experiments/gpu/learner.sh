@@ -84,7 +84,8 @@ case "${PART:?set PART}" in
     RUNS+="hopper_airl_full|--env hopper --algo airl --seeds 3 $C"
     ;;
   t4)  # the task's own default shape, not SHAPE's: each run's flags below override it
-    C="--ppo-epochs 10 --ppo-minibatches 8 --disc-rollouts 3 --eval-every 100 --seeds ${SEEDS:-5} --seed 100"
+    T4_SEED=100  # Table 4's seeds are 100-104
+    C="--ppo-epochs 10 --ppo-minibatches 8 --disc-rollouts 3 --eval-every 100 --seeds ${SEEDS:-5} --seed $T4_SEED"
     # the task's default length (halfcheetah 900) unless ITERS says otherwise
     C+=" --iterations ${ITERS:-$(python3 -c "from cairl_jax.tasks import env_defaults; print(env_defaults('${ENV:?set ENV}')['iterations'])")}"
     RUNS=""
@@ -93,11 +94,12 @@ case "${PART:?set PART}" in
       RUNS+="${ENV:?set ENV}_${a}_d${DEMOS:-4}_t4|--env $ENV --algo $algo $C;"
     done
     RUNS=${RUNS%;}
-    # One process draws the cells' demos (into the demo cache) before they start: four processes that each drew
-    # their own, with the same key, got four demo sets on halfcheetah (returns 3708-3766 on one H100).
+    # One process draws the cells' demos (into the demo cache, with experiments.run's key 10_000 + seed) before
+    # they start: four processes that each drew their own, with the same key, got four demo sets on halfcheetah
+    # (returns 3708-3766 on one H100).
     python3 -c "import jax, sys; from cairl_jax import experts, tasks
-experts.expert_demos(tasks.env_defaults(sys.argv[1])['source'], jax.random.PRNGKey(10_000 + 100), int(sys.argv[2]),
-                     demo_actions='mean', physics='fast')" "$ENV" "${DEMOS:-4}"
+experts.expert_demos(tasks.env_defaults(sys.argv[1])['source'], jax.random.PRNGKey(10_000 + int(sys.argv[3])),
+                     int(sys.argv[2]), demo_actions='mean', physics='fast')" "$ENV" "${DEMOS:-4}" "$T4_SEED"
     ;;
   candidates)  # the learner's open candidates at the default's full length, Table 4's seeds (100-104)
     C="--ppo-epochs 10 --ppo-minibatches 8 --disc-rollouts 3 --eval-every 100 --seeds 5 --seed 100"
