@@ -4,7 +4,19 @@ import json
 
 import pytest
 
+from cairl_jax import tasks
 from experiments import bench
+from experiments.bench.train import _train_config
+
+
+def test_bench_train_times_the_tasks_own_update_shape():
+    """A task trains at its own PPO and discriminator shape (hopper: 10 x 8 PPO steps, three discriminator
+    rollouts), not Config's 3 x 5 and one; bench train times that shape at its N and unroll length."""
+    args = type("Args", (), {"unroll_length": 16, "iterations": 2, "value_gp_coef": None})()
+    config = _train_config("hopper@standard", "cairl", 8, args)
+    assert (config.ppo_epochs, config.ppo_minibatches, config.disc_rollouts) == (10, 8, 3)
+    assert (config.env, config.num_envs, config.unroll_length, config.num_iterations) == ("hopper", 8, 16, 2)
+    assert dict(config.env_params) == {"physics": "standard"}
 
 
 def test_bench_train_quick_writes_json_and_markdown(tmp_path, capsys):
@@ -48,7 +60,8 @@ def test_bench_train_quick_writes_json_and_markdown(tmp_path, capsys):
         assert meta[key], key
     assert "--quick" in meta["command"]
     md = (tmp_path / "bench.md").read_text()
-    assert "| multigoal | 8 | cairl |" in md and meta["device"] in md
+    assert row["update_shape"] == {k: tasks.env_defaults("multigoal")[k] for k in tasks.UPDATE_SHAPE}
+    assert "| multigoal | 8 | cairl | 3 x 5, 1 | 1 |" in md and meta["device"] in md
     assert "Acting stage alone" in md and f"| multigoal | 8 | {acting['env_steps_per_s']:,.0f} |" in md
     assert f"| multigoal | 8 | cairl | {stages['act_ms']:.1f} | {stages['update_reward_ms']:.1f} |" in md
     assert "| multigoal | 8 | cairl |" in capsys.readouterr().out
@@ -58,7 +71,7 @@ def test_bench_train_quick_writes_json_and_markdown(tmp_path, capsys):
     merged = json.loads((tmp_path / "all.json").read_text())
     assert len(merged["rows"]) == 2 and len(merged["meta"]["commands"]) == 2 and len(merged["rollout"]) == 2
     assert len(merged["stages"]) == 2
-    assert (tmp_path / "all.md").read_text().count("| multigoal | 8 | cairl | 1 |") == 2  # seeds column: the main table
+    assert (tmp_path / "all.md").read_text().count("| multigoal | 8 | cairl | 3 x 5, 1 | 1 |") == 2  # the main table
 
 
 def test_device_put_replicated_shim_stacks_one_copy_per_device():

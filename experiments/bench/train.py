@@ -31,9 +31,7 @@ def train_markdown(results: dict) -> str:
              f"{meta['device']} x{meta['devices_used']} ({meta['platform']}), jax {meta['jax']}, mujoco {meta['mujoco']}, "
              f"mujoco-mjx {meta['mujoco_mjx']}, {meta['date']}. shard={meta['shard']}, seeds={','.join(map(str, seeds))}, "
              f"unroll_length={meta['unroll_length']}, {meta['iterations']} iterations per timed call, median of "
-             f"{meta['repeats']} calls; policy gaussian, 2x256 networks, Config's PPO/discriminator shape (3 x 5 PPO steps, "
-             "one discriminator rollout: not the tasks' default shapes), "
-             f"dummy expert of random numbers."
+             f"{meta['repeats']} calls; policy gaussian, 2x256 networks, dummy expert of random numbers."
              + "".join(f" {label}: {meta[k]}." for k, label in (("value_gp_coef", "value_gp_coef"),
                                                                ("xla_flags", "XLA_FLAGS"),
                                                                ("matmul_precision", "matmul precision"))
@@ -45,13 +43,18 @@ def train_markdown(results: dict) -> str:
              "program memory: XLA's arguments + outputs + temporaries of the train program, per device.", "",
              f"Seeds: vmapped seeds of N envs each; 'vs first seeds' is the total train steps/s over that of "
              f"{seeds[0]} seed(s) with the same env, N and algo.", "",
-             "| env | N | algo | seeds | train env-steps/s | raw env-steps/s | train/raw | vs first seeds | compile s "
-             "| peak mem GiB | program mem GiB |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "Update: PPO epochs x minibatches, and the rollouts the discriminators draw from (the task's own "
+             "shape; records without it were measured at Config's).", "",
+             "| env | N | algo | update | seeds | train env-steps/s | raw env-steps/s | train/raw | vs first seeds "
+             "| compile s | peak mem GiB | program mem GiB |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    config_shape = {k: getattr(Config(), k) for k in tasks.UPDATE_SHAPE}
     gib = lambda b: None if b is None else b / 2 ** 30
     for r in results["rows"]:
         prog = (r.get("program_memory") or {}).get("total_bytes")
-        lines.append(f"| {r['env']} | {r['num_envs']} | {r['algo']} | {r['seeds']} | {r['train_env_steps_per_s']:,.0f} | "
+        u = r.get("update_shape", config_shape)
+        lines.append(f"| {r['env']} | {r['num_envs']} | {r['algo']} | {u['ppo_epochs']} x {u['ppo_minibatches']}, "
+                     f"{u['disc_rollouts']} | {r['seeds']} | {r['train_env_steps_per_s']:,.0f} | "
                      f"{r['raw_env_steps_per_s']:,.0f} | {r['ratio_to_raw']:.2f} | "
                      f"{_fmt(r.get('throughput_ratio_to_first_seeds'), '.2f')} | {r['compile_s']:.1f} | "
                      f"{_fmt(gib(r['peak_bytes_in_use']), '.2f')} | {_fmt(gib(prog), '.2f')} |")
@@ -152,12 +155,14 @@ def _bench_rollout(env, env_name: str, n: int, steps: int, unroll_length: int, r
 
 
 def _train_config(env_name: str, algo: str, n: int, args):
-    """The Config that `bench train` times: N envs, --unroll-length, --iterations, a Gaussian policy,
-    and --value-gp-coef where given. env_name may carry '@PRESET'."""
+    """The Config that `bench train` times: N envs, --unroll-length, --iterations, a Gaussian policy, the
+    task's own update shape (`tasks.UPDATE_SHAPE`: PPO epochs x minibatches, the discriminators' steps and
+    rollouts, as its runs train), and --value-gp-coef where given. env_name may carry '@PRESET'."""
     extra = {} if args.value_gp_coef is None else {"value_gp_coef": args.value_gp_coef}
     name, params = split_env_spec(env_name)
-    return Config(env=name, algo=algo, num_envs=n, unroll_length=args.unroll_length,
-                  num_iterations=args.iterations, policy="gaussian", env_params=tuple(params.items()), **extra)
+    shape = {k: tasks.env_defaults(name)[k] for k in tasks.UPDATE_SHAPE} if name in tasks.ENV_DEFAULTS else {}
+    return Config(env=name, algo=algo, num_envs=n, unroll_length=args.unroll_length, num_iterations=args.iterations,
+                  policy="gaussian", env_params=tuple(params.items()), **shape, **extra)
 
 
 def _bench_stages(env, env_name: str, n: int, algo: str, hp, expert, args, results: dict) -> dict:
@@ -223,6 +228,7 @@ def _bench_train_row(env, env_name: str, n: int, n_seeds: int, algo: str, raw: f
     sps = steps / wall
     return {"env": env_name, "num_envs": n, "algo": algo, "seeds": n_seeds, "shard": args.shard,
             "unroll_length": args.unroll_length, "iterations": args.iterations, "env_steps_per_call": steps,
+            "update_shape": {k: getattr(config, k) for k in tasks.UPDATE_SHAPE},
             "wall_s": wall, "all_s": all_s, "train_env_steps_per_s": sps, "raw_env_steps_per_s": raw,
             "ratio_to_raw": sps / raw, "compile_s": first_call - wall, "aot_compile_s": aot_compile,
             "first_call_s": first_call, "init_first_call_s": init_first, **_memory(device),
