@@ -21,7 +21,8 @@
 #                 with one log-std vector (--policy-std param), with the discriminators replaying the last 10
 #                 rollouts (--disc-rollouts 10), with the pooled observation normaliser and with PPO's
 #                 updates stopped at a target KL of 0.02 (--ppo-target-kl 0.02)
-#   PART=custom   RUNS="name|flags;name|flags;..." (each flags string is passed to experiments.run as is)
+#   PART=custom   RUNS="name|flags;name|flags;..." (each flags string is passed to experiments.run as is); with ENV
+#                 (DEMOS, T4_SEED: the runs' --seed, default 100) that task's demos are drawn once before they start
 # BUDGET (s, default 430) cuts each run's training (experiments.run --time-budget); ITERS (default 1500).
 # Usage on the device, after `source experiments/gpu/device_setup.sh`:
 #   PART=hopper OUT_DIR=/tmp/o bash experiments/gpu/learner.sh   (writes $OUT/o.tgz: tar xzf o.tgz here)
@@ -84,7 +85,7 @@ case "${PART:?set PART}" in
     RUNS+="hopper_airl_full|--env hopper --algo airl --seeds 3 $C"
     ;;
   t4)  # the task's own default shape, not SHAPE's: each run's flags below override it
-    T4_SEED=100  # Table 4's seeds are 100-104
+    T4_SEED=${T4_SEED:-100}  # Table 4's seeds are 100-104
     C="--ppo-epochs 10 --ppo-minibatches 8 --disc-rollouts 3 --eval-every 100 --seeds ${SEEDS:-5} --seed $T4_SEED"
     # the task's default length (halfcheetah 900) unless ITERS says otherwise
     C+=" --iterations ${ITERS:-$(python3 -c "from cairl_jax.tasks import env_defaults; print(env_defaults('${ENV:?set ENV}')['iterations'])")}"
@@ -94,12 +95,6 @@ case "${PART:?set PART}" in
       RUNS+="${ENV:?set ENV}_${a}_d${DEMOS:-4}_t4|--env $ENV --algo $algo $C;"
     done
     RUNS=${RUNS%;}
-    # One process draws the cells' demos (into the demo cache, with experiments.run's key 10_000 + seed) before
-    # they start: four processes that each drew their own, with the same key, got four demo sets on halfcheetah
-    # (returns 3708-3766 on one H100).
-    python3 -c "import jax, sys; from cairl_jax import experts, tasks
-experts.expert_demos(tasks.env_defaults(sys.argv[1])['source'], jax.random.PRNGKey(10_000 + int(sys.argv[3])),
-                     int(sys.argv[2]), demo_actions='mean', physics='fast')" "$ENV" "${DEMOS:-4}" "$T4_SEED"
     ;;
   candidates)  # the learner's open candidates at the default's full length, Table 4's seeds (100-104)
     C="--ppo-epochs 10 --ppo-minibatches 8 --disc-rollouts 3 --eval-every 100 --seeds 5 --seed 100"
@@ -108,9 +103,17 @@ experts.expert_demos(tasks.env_defaults(sys.argv[1])['source'], jax.random.PRNGK
     RUNS+="hopper_cairl_pooled|--env hopper --algo cairl_softplus $C --obs-norm pooled;"
     RUNS+="hopper_cairl_targetkl0.02|--env hopper --algo cairl_softplus $C --ppo-target-kl 0.02"
     ;;
-  custom) RUNS=${RUNS:?set RUNS} ;;
+  custom) RUNS=${RUNS:?set RUNS} ;;  # with ENV (and DEMOS, T4_SEED: the runs' --seed), its demos are drawn first
   *) echo "unknown PART=$PART"; exit 2 ;;
 esac
+# One process draws the cells' demos (into the demo cache, with experiments.run's key 10_000 + seed) before
+# they start: four processes that each drew their own, with the same key, got four demo sets on halfcheetah
+# (returns 3708-3766 on one H100).
+if [ -n "${ENV:-}" ]; then
+  python3 -c "import jax, sys; from cairl_jax import experts, tasks
+experts.expert_demos(tasks.env_defaults(sys.argv[1])['source'], jax.random.PRNGKey(10_000 + int(sys.argv[3])),
+                     int(sys.argv[2]), demo_actions='mean', physics='fast')" "$ENV" "${DEMOS:-4}" "${T4_SEED:-100}"
+fi
 IFS=';' read -ra specs <<< "$RUNS"
 n=${#specs[@]}
 frac=$(python3 -c "print(round(0.9 / $n, 3))")
