@@ -81,7 +81,9 @@ def test_the_gpu_scripts_name_only_modules_and_names_that_exist():
         for module, names in re.findall(r"from ((?:cairl_jax|envs_mjx|experiments)[\w.]*) import ([\w, ]+)", text):
             mod = importlib.import_module(module)
             for name in (n.strip() for n in names.split(",")):
-                assert hasattr(mod, name), f"{path}: {module} has no {name}"
+                # a submodule is an attribute of its package only once imported
+                assert hasattr(mod, name) or importlib.util.find_spec(f"{module}.{name}") is not None, \
+                    f"{path}: {module} has no {name}"
                 found += 1
         for module in re.findall(r"python3? -m ((?:cairl_jax|envs_mjx|experiments)[\w.]*)", text):
             assert importlib.util.find_spec(module) is not None, f"{path}: no module {module}"
