@@ -2,10 +2,10 @@
 # Copies the small files of finished experiments.run folders here, with metrics.csv cut to the columns docs/results/learner.md
 # reads, as means over blocks of 10 iterations per seed (4 significant digits; the full file is 10-30 MB a run). A row's
 # "iteration" is its block's first; NaN values (no episode ended in an iteration) are left out of a block's mean:
-#   bash docs/results/learner_cpu/keep.sh RUN_DIR...
+#   [COLS=iteration,seed,wall_s,COLUMN,...] bash docs/results/learner_cpu/keep.sh RUN_DIR...
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
-cols="iteration,seed,wall_s,episode_return,episode_length,entropy,learned_reward,policy_reward,ppo/value_loss,expert_log_prob,est/reward/expert_potential,est/reward/policy_potential,est/state/policy_acc,est/state/expert_acc,est/reward/expert_reward_preactivation"
+cols="${COLS:-iteration,seed,wall_s,episode_return,episode_length,entropy,learned_reward,policy_reward,ppo/value_loss,expert_log_prob,est/reward/expert_potential,est/reward/policy_potential,est/state/policy_acc,est/state/expert_acc,est/reward/expert_reward_preactivation}"
 for run in "$@"; do
   dest="$here/$(basename "$run")"
   mkdir -p "$dest"
