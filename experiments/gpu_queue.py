@@ -4,11 +4,12 @@ fresh clone knows where to go on).
 
     python -m experiments.gpu_queue                  # the queue as a table
     python -m experiments.gpu_queue next             # the next item's device command, to run as is
-    python -m experiments.gpu_queue record ID RESULT --card "NVIDIA H200" [--note TEXT] [--date YYYY-MM-DD]
+    python -m experiments.gpu_queue record ID RESULT --card "NVIDIA H200" [--wall-s S] [--note TEXT] [--date YYYY-MM-DD]
 
 RESULT is what the call did: `done` (the item ran to its end; it is not run again), `stopped` (it ran
 but was cut or taken back: it stays next), `no-machine` (no device came: it stays next) or `blocked`
 (it cannot run for a reason other than availability, given in --note; the queue goes on past it).
+--wall-s is the call's own seconds on the device (the run's wall_s); the table sums them per item and in all.
 """
 from __future__ import annotations
 
@@ -74,7 +75,7 @@ def device_command(item: dict) -> str:
 
 
 def record(items: list, item_id: str, result: str, card: str | None = None, date: str | None = None,
-           note: str | None = None) -> list:
+           note: str | None = None, wall_s: float | None = None) -> list:
     """`items` with one call of `item_id` added and its state moved by RESULTS[result]. Raises ValueError
     for an unknown id or result, a done item recorded again, or `blocked` without a note."""
     by_id = {item["id"]: item for item in items}
@@ -84,22 +85,27 @@ def record(items: list, item_id: str, result: str, card: str | None = None, date
         raise ValueError(f"result {result!r} is not one of {', '.join(RESULTS)}")
     if result == "blocked" and not note:
         raise ValueError("a blocked item needs --note saying why it cannot run")
+    if wall_s is not None and not 0 <= wall_s < float("inf"):
+        raise ValueError(f"--wall-s must be a number of seconds >= 0; got {wall_s}")
     item = by_id[item_id]
     if item["state"] == "done":
         raise ValueError(f"queue item {item_id!r} is already done")
     call = {"date": date or datetime.date.today().isoformat(), "result": result}
-    call.update({k: v for k, v in (("card", card), ("note", note)) if v})
+    call.update({k: v for k, v in (("card", card), ("note", note), ("wall_s", wall_s)) if v})
     updated = {**item, "state": RESULTS[result], "calls": [*item["calls"], call]}
     return [updated if it["id"] == item_id else it for it in items]
 
 
 def table(items: list) -> str:
-    """The queue as a Markdown table: order, id, state, the calls made (date, card, result), what."""
-    lines = ["| # | id | state | calls | what |", "|---|---|---|---|---|"]
+    """The queue as a Markdown table: order, id, state, the calls made (date, card, result), the seconds
+    they ran on the device (where recorded), what; then the recorded seconds in all."""
+    lines = ["| # | id | state | calls | device s | what |", "|---|---|---|---|---|---|"]
     for i, item in enumerate(items, 1):
         calls = "; ".join(" ".join(str(c[k]) for k in ("date", "card", "result") if c.get(k)) for c in item["calls"])
-        lines.append(f"| {i} | `{item['id']}` | {item['state']} | {calls or '-'} | {item['what']} |")
-    return "\n".join(lines)
+        wall = sum(c.get("wall_s", 0.0) for c in item["calls"])
+        lines.append(f"| {i} | `{item['id']}` | {item['state']} | {calls or '-'} | {wall:.0f} | {item['what']} |")
+    timed = [c["wall_s"] for item in items for c in item["calls"] if "wall_s" in c]
+    return "\n".join(lines) + f"\n\nDevice seconds recorded: {sum(timed):.0f} over {len(timed)} calls."
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -115,6 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--card", default=None, help="the card it ran on, e.g. 'NVIDIA H200' (from gpu.txt)")
     rec.add_argument("--date", default=None, help="the call's date, YYYY-MM-DD (default today)")
     rec.add_argument("--note", default=None, help="what came back or went wrong; required for 'blocked'")
+    rec.add_argument("--wall-s", type=float, default=None, metavar="S", help="the call's seconds on the device (its wall_s)")
     return p
 
 
@@ -123,7 +130,7 @@ def main(argv=None) -> int:
     try:
         items = read(args.file)
         if args.action == "record":
-            write(record(items, args.id, args.result, args.card, args.date, args.note), args.file)
+            write(record(items, args.id, args.result, args.card, args.date, args.note, args.wall_s), args.file)
             print(f"recorded {args.result} for {args.id}")
         elif args.action == "next":
             item = next_item(items)

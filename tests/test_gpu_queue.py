@@ -89,3 +89,22 @@ def test_the_gpu_scripts_name_only_modules_and_names_that_exist():
             assert importlib.util.find_spec(module) is not None, f"{path}: no module {module}"
             found += 1
     assert found > 10  # the scripts were read
+
+
+def test_a_calls_device_seconds_are_kept_and_summed_per_item_and_in_all(queue_file, capsys):
+    item = gpu_queue.next_item(gpu_queue.read(queue_file))["id"]
+    before = gpu_queue.table(gpu_queue.read(queue_file))
+    total = float(before.rsplit("Device seconds recorded: ", 1)[1].split()[0])
+    for result, wall in (("stopped", 100.4), ("done", 250.2)):
+        assert gpu_queue.main(["--file", queue_file, "record", item, result, "--wall-s", str(wall)]) == 0
+    calls = next(i for i in gpu_queue.read(queue_file) if i["id"] == item)["calls"]
+    assert [c["wall_s"] for c in calls[-2:]] == [100.4, 250.2]
+    capsys.readouterr()
+    assert gpu_queue.main(["--file", queue_file]) == 0
+    out = capsys.readouterr().out
+    row = next(line for line in out.splitlines() if f"`{item}`" in line)
+    earlier = sum(c.get("wall_s", 0.0) for c in calls[:-2])
+    assert row.split(" | ")[4] == f"{earlier + 350.6:.0f}"
+    assert f"Device seconds recorded: {total + 350.6:.0f} over " in out
+    assert gpu_queue.main(["--file", queue_file, "record", item, "done", "--wall-s", "-1"]) == 2
+    assert "--wall-s" in capsys.readouterr().err
