@@ -14,6 +14,7 @@ from matplotlib.ticker import EngFormatter, MaxNLocator  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cairl_jax import normalization  # noqa: E402
+from cairl_jax.evaluation import TRAINING_YLABEL  # noqa: E402
 from cairl_jax.types import Transition  # noqa: E402
 from envs_mjx.multigoal import energy  # noqa: E402
 
@@ -134,7 +135,7 @@ def curves_against_steps(curves: dict, path: str, ylabel: str, title: str, xlabe
     _save(fig, path)
 
 
-def transfer_curves(curves: dict, path: str, ylabel: str = "training episode return"):
+def transfer_curves(curves: dict, path: str, ylabel: str = TRAINING_YLABEL):
     """curves: "env / algo" -> {"return": [S, N] training episode returns (or what `ylabel` says),
     "env_steps": [N], "wall_s": [N]} (a grid's training curves). One column per env, against env steps
     (top) and wall time (bottom); one line per algo: the mean over seeds, shaded between the seeds' min

@@ -91,7 +91,9 @@ def record(items: list, item_id: str, result: str, card: str | None = None, date
     if item["state"] == "done":
         raise ValueError(f"queue item {item_id!r} is already done")
     call = {"date": date or datetime.date.today().isoformat(), "result": result}
-    call.update({k: v for k, v in (("card", card), ("note", note), ("wall_s", wall_s)) if v})
+    call.update({k: v for k, v in (("card", card), ("note", note)) if v})
+    if wall_s is not None:
+        call["wall_s"] = wall_s
     updated = {**item, "state": RESULTS[result], "calls": [*item["calls"], call]}
     return [updated if it["id"] == item_id else it for it in items]
 
