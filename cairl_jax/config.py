@@ -14,6 +14,7 @@ import jax.numpy as jnp
 ADVANTAGE_NORMS = ("batch", "minibatch", "none")
 TARGET_POTENTIALS = ("update", "step")
 OBS_NORMS = ("policy", "pooled")
+OBS_NORM_STATS = ("ema", "cumulative")
 LR_DECAYS = ("none", "policy", "all")
 REWARD_NORMS = ("none", "return")
 POLICY_STDS = ("state", "param")
@@ -94,6 +95,10 @@ class Config:
     # training distribution; App. D.2 does not say which). With "policy", expert states of a goal the
     # policy has left lie many stds out and are clipped at 10.
     obs_norm: str = "policy"
+    # How it weighs the rollouts over time: an EMA of decay obs_norm_decay an iteration ("ema": about the
+    # last 100 rollouts, so the inputs of every network move when the policy's gait changes) or every
+    # rollout so far alike ("cumulative": OpenAI baselines' VecNormalize, brax's running statistics).
+    obs_norm_stats: str = "ema"
     # Iterations of behavioural cloning on the demos that `Trainer.init` runs before the adversarial loop
     # (0: none, the paper's way). Not in the paper: from a BC start CAIRL's policy kept all four goals of
     # `multigoal`, where from a random start every seed commits to one.
@@ -145,7 +150,7 @@ class Config:
         if not 0.0 < self.clip_eps < 1.0:
             raise ValueError(f"config field 'clip_eps' must be in (0, 1), got {self.clip_eps}")
         for name, valid in (("advantage_norm", ADVANTAGE_NORMS), ("target_potential", TARGET_POTENTIALS),
-                            ("obs_norm", OBS_NORMS), ("lr_decay", LR_DECAYS),
+                            ("obs_norm", OBS_NORMS), ("obs_norm_stats", OBS_NORM_STATS), ("lr_decay", LR_DECAYS),
                             ("reward_norm", REWARD_NORMS), ("policy_std", POLICY_STDS)):
             if getattr(self, name) not in valid:
                 raise ValueError(f"config field {name!r} must be one of {', '.join(valid)}; got {getattr(self, name)!r}")

@@ -220,10 +220,11 @@ def make_act(config: Config, env, policy: Policy, n_expert_rows: int) -> Callabl
                                           config.unroll_length, _env_param(config, state.task_param))
         traj = as_terminal(config, traj)
         expert_raw = as_terminal(config, sample_rows(k_exp, expert._replace(extras={}), n_expert_rows))
+        decay = None if config.obs_norm_stats == "cumulative" else config.obs_norm_decay
         if config.obs_norm == "pooled":
-            obs_stats = normalization.update_mixture(state.obs_stats, traj.obs, expert_raw.obs, config.obs_norm_decay)
+            obs_stats = normalization.update_mixture(state.obs_stats, traj.obs, expert_raw.obs, decay)
         else:
-            obs_stats = normalization.update(state.obs_stats, traj.obs, config.obs_norm_decay)
+            obs_stats = normalization.update(state.obs_stats, traj.obs, decay)
 
         def scored(raw_rows):  # log pi_old under the *new* normaliser, so PPO's first ratio is exactly 1
             rows = _normalise(obs_stats, raw_rows)

@@ -128,7 +128,7 @@ def parse_grid(parser, args) -> Grid:
 def add_training_flags(parser, transfer_params: bool = True) -> None:
     """The task parameters and the PPO / CAIRL-target choices of `Config` shared by run, sweep and
     table2: --theta and --k (unless not `transfer_params`), --env-param, --advantage-norm,
-    --value-clip, --target-potential, --timeouts-as-terminals, --obs-norm, --bc-warm-start, --lr-decay,
+    --value-clip, --target-potential, --timeouts-as-terminals, --obs-norm, --obs-norm-stats, --bc-warm-start, --lr-decay,
     --reward-norm, --policy-std, --ppo-target-kl, and the
     update's shape (tasks.UPDATE_SHAPE: --ppo-epochs, --ppo-minibatches, --disc-steps, --disc-minibatch,
     --disc-rollouts; default None, the task's: `ppo_config_fields`)."""

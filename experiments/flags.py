@@ -134,6 +134,11 @@ SPECS = {
     "obs_norm": (dict(choices=config_lib.OBS_NORMS),
                  "what the observation normaliser of every network averages: the policy's rollouts ('policy') "
                  "or those and the expert rows in equal parts ('pooled')"),
+    "obs_norm_stats": (dict(choices=config_lib.OBS_NORM_STATS),
+                       "how the observation normaliser weighs the rollouts over time: an EMA of decay 0.99 an "
+                       "iteration ('ema': about the last 100 rollouts) or every rollout so far alike ('cumulative', "
+                       "as OpenAI baselines' VecNormalize and brax's running statistics, which settle as training "
+                       "goes on)"),
     "bc_warm_start": (dict(type=nonnegative_int, metavar="N"),
                       "N iterations of behavioural cloning on the demos before the first adversarial iteration "
                       "(not in the paper; 0: none). The policy, its observation normaliser and the envs carry on "
@@ -165,7 +170,7 @@ def hparam_default(name: str) -> float:
 
 
 # The flags above that set the `Config` field of their name, with Config's default.
-CONFIG_FLAGS = ("advantage_norm", "value_clip", "target_potential", "timeouts_as_terminals", "obs_norm",
+CONFIG_FLAGS = ("advantage_norm", "value_clip", "target_potential", "timeouts_as_terminals", "obs_norm", "obs_norm_stats",
                 "bc_warm_start", "lr_decay", "reward_norm", "policy_std", "ppo_target_kl")
 
 

@@ -75,6 +75,7 @@ class RunSpec:
     target_potential: str | None = setting(legacy='update', flag=flags.config_default("target_potential"))
     timeouts_as_terminals: bool = setting(False, legacy=False)
     obs_norm: str | None = setting(legacy='policy', flag=flags.config_default("obs_norm"))
+    obs_norm_stats: str | None = setting(legacy='ema', flag=flags.config_default("obs_norm_stats"))
     bc_warm_start: int | None = setting(legacy=0, flag=flags.config_default("bc_warm_start"))
     lr_decay: str | None = setting(legacy='none', flag=flags.config_default("lr_decay"))
     reward_norm: str | None = setting(legacy='none', flag=flags.config_default("reward_norm"))

@@ -52,6 +52,22 @@ def test_subsequent_updates_match_numpy_recursion():
         assert int(s.count) == c
 
 
+def test_cumulative_stats_are_the_moments_of_every_batch_so_far():
+    """decay None: after k equal-size batches the stats are the plain mean and population variance of
+    all k batches pooled (float64 reference), however far the batches' distributions moved."""
+    rng = np.random.default_rng(2)
+    s = nz.init(2)
+    seen = []
+    for i in range(6):
+        x = rng.normal([2.0 * i, -1.0], [1.0, 0.5 + i], size=(32, 2)).astype(np.float32)
+        s = nz.update(s, jnp.asarray(x), decay=None)
+        seen.append(x.astype(np.float64))
+        pooled = np.concatenate(seen)
+        np.testing.assert_allclose(s.mean, pooled.mean(0), rtol=1e-4, atol=1e-5)
+        np.testing.assert_allclose(s.var, pooled.var(0), rtol=1e-4)
+        assert int(s.count) == i + 1
+
+
 def test_mixture_variance_counts_the_mean_shift():
     """Old N(0, 1) stats and a constant batch at 10: var = 0.5 (1 + 25) + 0.5 (0 + 25) = 25.5 for decay 0.5."""
     s = nz.RunningStats(jnp.zeros(1), jnp.ones(1), jnp.ones((), jnp.int32))

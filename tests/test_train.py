@@ -138,6 +138,26 @@ def test_pooled_obs_norm_averages_the_rollout_and_the_expert_rows(tiny_config, e
         make_trainer(Config(obs_norm="expert"), envs_mjx.make("multigoal"), CAIRL)
 
 
+def test_cumulative_obs_norm_stats_weigh_every_rollout_so_far_alike(tiny_config, expert):
+    """obs_norm_stats="cumulative": after two acting stages the normaliser's mean is the plain mean of
+    both rollouts' observations; "ema" (default) keeps 0.99 of the first and 0.01 of the second."""
+    import dataclasses
+
+    hp = HParams().as_arrays()
+    keys = jax.random.split(jax.random.PRNGKey(7), 4)
+    for mode, w in (("cumulative", 0.5), ("ema", 0.99)):
+        trainer = make_trainer(dataclasses.replace(tiny_config, obs_norm_stats=mode), envs_mjx.make("multigoal"), CAIRL)
+        state = trainer.init(jax.random.PRNGKey(4), hp, expert)
+        act = jax.jit(trainer.stages.act)
+        first = act(state, expert, *keys[:2])
+        second = act(state._replace(envs=first.envs, obs_stats=first.obs_stats), expert, *keys[2:])
+        m1, m2 = (np.asarray(a.traj.obs, np.float64).reshape(-1, 2).mean(0) for a in (first, second))
+        assert np.abs(m1 - m2).max() > 1e-3  # the two rollouts differ, so the weights are told apart
+        np.testing.assert_allclose(second.obs_stats.mean, w * m1 + (1 - w) * m2, rtol=1e-4, atol=1e-6)
+    with pytest.raises(ValueError, match="obs_norm_stats"):
+        make_trainer(Config(obs_norm_stats="window"), envs_mjx.make("multigoal"), CAIRL)
+
+
 def test_bc_warm_start_is_the_bc_methods_iterations_on_the_policy_only(tiny_config, expert):
     """bc_warm_start=2: init's policy, normaliser, envs and key are those of two iterations of the BC
     method from the same init; value, estimator, replay and iteration stay at a plain init, and PPO's
