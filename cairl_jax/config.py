@@ -18,6 +18,9 @@ OBS_NORM_STATS = ("ema", "cumulative")
 LR_DECAYS = ("none", "policy", "all")
 REWARD_NORMS = ("none", "return")
 POLICY_STDS = ("state", "param")
+# Adam's (b1, b2) for the policy and value networks: Table 3's Adam(0, 0.99) ("table3"), or Adam's own
+# defaults ("standard": OpenAI baselines' PPO2, brax's PPO), whose momentum averages minibatch gradients.
+PPO_ADAM_BETAS = {"table3": (0.0, 0.99), "standard": (0.9, 0.999)}
 
 
 class HParams(NamedTuple):
@@ -114,6 +117,12 @@ class Config:
     # PPO's update stops early (the rest of its minibatch steps skipped) once a minibatch's approximate
     # KL(pi_old || pi) passes 1.5 x this (Spinning Up's PPO, SB3's target_kl); 0: every step is taken.
     ppo_target_kl: float = 0.0
+    # The policy and value networks' Adam (PPO_ADAM_BETAS); the discriminators keep Table 3's.
+    ppo_adam: str = "table3"
+
+    @property
+    def ppo_adam_betas(self) -> tuple:
+        return PPO_ADAM_BETAS[self.ppo_adam]
 
     @property
     def batch_size(self) -> int:
@@ -151,7 +160,8 @@ class Config:
             raise ValueError(f"config field 'clip_eps' must be in (0, 1), got {self.clip_eps}")
         for name, valid in (("advantage_norm", ADVANTAGE_NORMS), ("target_potential", TARGET_POTENTIALS),
                             ("obs_norm", OBS_NORMS), ("obs_norm_stats", OBS_NORM_STATS), ("lr_decay", LR_DECAYS),
-                            ("reward_norm", REWARD_NORMS), ("policy_std", POLICY_STDS)):
+                            ("reward_norm", REWARD_NORMS), ("policy_std", POLICY_STDS),
+                            ("ppo_adam", tuple(PPO_ADAM_BETAS))):
             if getattr(self, name) not in valid:
                 raise ValueError(f"config field {name!r} must be one of {', '.join(valid)}; got {getattr(self, name)!r}")
         if self.policy not in ("gmm", "gaussian"):

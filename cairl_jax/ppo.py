@@ -1,7 +1,7 @@
 """KL-regularised PPO (App. D.1, Eq. 15-19) and behavioural cloning, as minibatch updates.
 
-The policy and value networks share one Adam(beta1=0, beta2=0.99) optimiser over
-{"policy": ..., "value": ...}; the value network regresses GAE targets.
+The policy and value networks share one Adam optimiser over {"policy": ..., "value": ...} (Table 3's
+beta1=0, beta2=0.99 unless told otherwise); the value network regresses GAE targets.
 """
 from __future__ import annotations
 
@@ -26,8 +26,9 @@ class PPOBatch(NamedTuple):
     old_values: jax.Array  # V_old(s), the value network's output at rollout time (for value clipping)
 
 
-def optimizer(lr, max_grad_norm: float) -> optax.GradientTransformation:
-    return optax.chain(optax.clip_by_global_norm(max_grad_norm), optax.adam(lr, b1=0.0, b2=0.99))
+def optimizer(lr, max_grad_norm: float, betas: tuple = (0.0, 0.99)) -> optax.GradientTransformation:
+    b1, b2 = betas
+    return optax.chain(optax.clip_by_global_norm(max_grad_norm), optax.adam(lr, b1=b1, b2=b2))
 
 
 def value_loss(value, targets, old_values, clip_eps=None):

@@ -129,7 +129,7 @@ def add_training_flags(parser, transfer_params: bool = True) -> None:
     """The task parameters and the PPO / CAIRL-target choices of `Config` shared by run, sweep and
     table2: --theta and --k (unless not `transfer_params`), --env-param, --advantage-norm,
     --value-clip, --target-potential, --timeouts-as-terminals, --obs-norm, --obs-norm-stats, --bc-warm-start, --lr-decay,
-    --reward-norm, --policy-std, --ppo-target-kl, and the
+    --reward-norm, --policy-std, --ppo-target-kl, --ppo-adam, and the
     update's shape (tasks.UPDATE_SHAPE: --ppo-epochs, --ppo-minibatches, --disc-steps, --disc-minibatch,
     --disc-rollouts; default None, the task's: `ppo_config_fields`)."""
     if transfer_params:

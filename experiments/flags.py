@@ -157,6 +157,9 @@ SPECS = {
                       "stop each PPO update early, skipping its later minibatch steps, once a minibatch's "
                       "approximate KL to the rollout's policy passes 1.5 x KL (Spinning Up's PPO, SB3's "
                       "target_kl); 0: every step is taken"),
+    "ppo_adam": (dict(choices=tuple(config_lib.PPO_ADAM_BETAS)),
+                 "the policy and value networks' Adam: Table 3's Adam(0, 0.99) ('table3') or Adam's own betas (0.9, "
+                 "0.999) ('standard', as OpenAI baselines' PPO2 and brax's PPO); the discriminators keep Table 3's"),
 }
 
 # The flags above that set the `HParams` field of their name (a command gives each its default:
@@ -171,7 +174,7 @@ def hparam_default(name: str) -> float:
 
 # The flags above that set the `Config` field of their name, with Config's default.
 CONFIG_FLAGS = ("advantage_norm", "value_clip", "target_potential", "timeouts_as_terminals", "obs_norm", "obs_norm_stats",
-                "bc_warm_start", "lr_decay", "reward_norm", "policy_std", "ppo_target_kl")
+                "bc_warm_start", "lr_decay", "reward_norm", "policy_std", "ppo_target_kl", "ppo_adam")
 
 
 def config_default(name: str):

@@ -81,6 +81,7 @@ class RunSpec:
     reward_norm: str | None = setting(legacy='none', flag=flags.config_default("reward_norm"))
     policy_std: str | None = setting(legacy='state', flag=flags.config_default("policy_std"))
     ppo_target_kl: float | None = setting(legacy=0.0, flag=flags.config_default("ppo_target_kl"))
+    ppo_adam: str | None = setting(legacy='table3', flag=flags.config_default("ppo_adam"))
     ppo_epochs: int | None = setting(legacy=3, text="per task, " + common.task_default_text("ppo_epochs"))
     ppo_minibatches: int | None = setting(legacy=5, text="per task, " + common.task_default_text("ppo_minibatches"))
     disc_steps: int | None = setting(legacy=15, text="per task, " + common.task_default_text("disc_steps"))

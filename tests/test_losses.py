@@ -362,3 +362,24 @@ def test_ppo_clip_objective_stays_finite_where_the_ratio_would_overflow():
     assert bool(jnp.isfinite(value)) and bool(jnp.all(jnp.isfinite(grad)))
     assert float(value) == pytest.approx((-np.exp(20.0) + 2 * np.exp(0.05) - 3 * np.exp(-0.05)) / 3, rel=1e-5)
     np.testing.assert_allclose(grad, [0.0, 2 * np.exp(0.05) / 3, -3 * np.exp(-0.05) / 3], rtol=1e-5)
+
+
+def test_ppo_optimizer_takes_its_adam_betas():
+    """Two steps of ppo.optimizer on fixed gradients against Adam's recursion (eps 1e-8, no clip hit):
+    Table 3's betas (0, 0.99) and Adam's own (0.9, 0.999) give the same first step and different second ones."""
+    from cairl_jax.config import PPO_ADAM_BETAS
+
+    lr, grads = 1e-2, [jnp.array([0.1, -0.2]), jnp.array([0.3, 0.05])]
+    seconds = {}
+    for name, (b1, b2) in PPO_ADAM_BETAS.items():
+        opt = ppo.optimizer(lr, max_grad_norm=10.0, betas=(b1, b2))
+        params, state = jnp.zeros(2), opt.init(jnp.zeros(2))
+        m, v = np.zeros(2), np.zeros(2)
+        for t, g in enumerate(grads, start=1):
+            updates, state = opt.update(g, state, params)
+            params = params + updates
+            m, v = b1 * m + (1 - b1) * np.asarray(g), b2 * v + (1 - b2) * np.asarray(g) ** 2
+            step = -lr * (m / (1 - b1**t)) / (np.sqrt(v / (1 - b2**t)) + 1e-8)
+            np.testing.assert_allclose(updates, step, rtol=1e-4)
+        seconds[name] = np.asarray(updates)
+    assert np.abs(seconds["table3"] - seconds["standard"]).max() > 1e-4

@@ -158,6 +158,26 @@ def test_cumulative_obs_norm_stats_weigh_every_rollout_so_far_alike(tiny_config,
         make_trainer(Config(obs_norm_stats="window"), envs_mjx.make("multigoal"), CAIRL)
 
 
+def test_ppo_adam_reaches_the_policy_update(tiny_config, expert):
+    """ppo_adam="standard" changes the PPO stage's result from the same state and rows (two gradient
+    steps: Adam's first step is the same for any betas); an unknown name is refused."""
+    import dataclasses
+
+    hp = HParams().as_arrays()
+    keys = jax.random.split(jax.random.PRNGKey(8), 3)
+    policies = {}
+    for name in ("table3", "standard"):
+        trainer = make_trainer(dataclasses.replace(tiny_config, ppo_adam=name), envs_mjx.make("multigoal"), CAIRL)
+        state = trainer.init(jax.random.PRNGKey(4), hp, expert)
+        acted = jax.jit(trainer.stages.act)(state, expert, *keys[:2])
+        learned = jax.jit(trainer.stages.update_reward)(state, hp, acted, keys[2])[1]
+        params = jax.jit(trainer.stages.update_policy)(state, hp, acted, learned, keys[2])[0]
+        policies[name] = jax.tree_util.tree_leaves(params["policy"])
+    assert max(float(jnp.abs(a - b).max()) for a, b in zip(*policies.values())) > 0
+    with pytest.raises(ValueError, match="ppo_adam"):
+        make_trainer(Config(ppo_adam="sgd"), envs_mjx.make("multigoal"), CAIRL)
+
+
 def test_bc_warm_start_is_the_bc_methods_iterations_on_the_policy_only(tiny_config, expert):
     """bc_warm_start=2: init's policy, normaliser, envs and key are those of two iterations of the BC
     method from the same init; value, estimator, replay and iteration stay at a plain init, and PPO's
