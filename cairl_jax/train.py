@@ -84,6 +84,12 @@ def make_policy(config: Config, action_size: int) -> Policy:
     return tanh_gaussian_policy(action_size, config.hidden, config.policy_std)
 
 
+def policy_optimizer(config: Config, lr):
+    """The policy and value networks' optimiser (`ppo.optimizer`): Adam at `lr` with config.ppo_adam's betas,
+    gradients clipped to config.max_grad_norm."""
+    return ppo.optimizer(lr, config.max_grad_norm, config.ppo_adam_betas)
+
+
 def _flatten(tree):
     return jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[2:]), tree)
 
@@ -160,7 +166,7 @@ def make_trainer(config: Config, env, method: Method) -> Trainer:
         k_pi, k_v, k_env, k_est, k_next = jax.random.split(key, 5)
         params = {"policy": policy.init(k_pi, env.observation_size),
                   "value": value_net.init(k_v, jnp.zeros((1, env.observation_size)))}
-        opt_state = ppo.optimizer(hp.policy_lr, config.max_grad_norm, config.ppo_adam_betas).init(params)
+        opt_state = policy_optimizer(config, hp.policy_lr).init(params)
         sample = expert._replace(extras={})
         est_state = estimator(hp).init(k_est, jax.tree_util.tree_map(lambda x: x[:2], sample)) if learns_reward else None
         built = jnp.float32(0.0 if env.task_param_value is None else env.task_param_value)
@@ -274,7 +280,7 @@ def make_ppo_update(config: Config, policy: Policy, value_net: MLP, regulariser:
     stop_at_kl = None if config.ppo_target_kl == 0 else (lambda m: ~(m["approx_kl"] <= 1.5 * config.ppo_target_kl))
 
     def ppo_update(state: TrainState, hp: HParams, acted: Acted, learned, k_upd):
-        params, opt = state.params, ppo.optimizer(hp.policy_lr, config.max_grad_norm, config.ppo_adam_betas)
+        params, opt = state.params, policy_optimizer(config, hp.policy_lr)
         pol, traj = acted.policy_rows, acted.traj
         rewards, alpha_shift = regulariser(learned, pol.log_prob, hp.alpha, log_u)
         shape = traj.reward.shape
@@ -312,7 +318,7 @@ def make_bc_update(config: Config, policy: Policy) -> Callable:
     rollout is only measured); same signature as `make_ppo_update`'s."""
 
     def bc_update(state: TrainState, hp: HParams, acted: Acted, learned, k_upd):
-        opt = ppo.optimizer(hp.policy_lr, config.max_grad_norm, config.ppo_adam_betas)
+        opt = policy_optimizer(config, hp.policy_lr)
         params, opt_state, upd_metrics = ppo.minibatch_epochs(
             lambda p, rows: ppo.bc_loss(p, policy, rows.obs, rows.action), opt, state.params, state.opt_state,
             acted.expert_rows, k_upd, config.ppo_epochs, config.ppo_minibatches)
@@ -333,7 +339,7 @@ def make_bc_warm_start(config: Config, env, policy: Policy) -> Callable:
         warm, _ = jax.lax.scan(lambda s, _: (bc_step(s, hp, expert)[0], None), state, None,
                                length=config.bc_warm_start)
         params = {**state.params, "policy": warm.params["policy"]}
-        return state._replace(params=params, opt_state=ppo.optimizer(hp.policy_lr, config.max_grad_norm, config.ppo_adam_betas).init(params),
+        return state._replace(params=params, opt_state=policy_optimizer(config, hp.policy_lr).init(params),
                               obs_stats=warm.obs_stats, envs=warm.envs, key=warm.key)
 
     return warm_start

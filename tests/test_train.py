@@ -106,18 +106,23 @@ def test_discriminator_replay_holds_the_previous_rollouts(tiny_config, expert):
     np.testing.assert_array_equal(acted1.replay.action[0], acted1.traj.action.reshape(n, -1))  # newest first
 
 
+def _multigoal_trainer(config, expert, hp, **fields):
+    """(trainer, state at init with PRNGKey(4)) of CAIRL on multigoal at `config` with `fields` replaced."""
+    import dataclasses
+
+    trainer = make_trainer(dataclasses.replace(config, **fields), envs_mjx.make("multigoal"), CAIRL)
+    return trainer, trainer.init(jax.random.PRNGKey(4), hp, expert)
+
+
 def test_pooled_obs_norm_averages_the_rollout_and_the_expert_rows(tiny_config, expert):
     """obs_norm="pooled": the first update's stats are the equal-parts mixture of the rollout's
     observations and the iteration's expert rows; "policy" (default) the rollout's alone. The
     normalised rows that the discriminators and PPO see use the new stats."""
-    import dataclasses
-
     hp = HParams().as_arrays()
     keys = jax.random.split(jax.random.PRNGKey(5), 2)
     acted = {}
     for mode in ("policy", "pooled"):
-        trainer = make_trainer(dataclasses.replace(tiny_config, obs_norm=mode), envs_mjx.make("multigoal"), CAIRL)
-        state = trainer.init(jax.random.PRNGKey(4), hp, expert)
+        trainer, state = _multigoal_trainer(tiny_config, expert, hp, obs_norm=mode)
         acted[mode] = jax.jit(trainer.stages.act)(state, expert, *keys)
     pol, pooled = acted["policy"], acted["pooled"]
     np.testing.assert_array_equal(pol.traj.obs, pooled.traj.obs)  # same rollout: the stats are updated after it
@@ -141,13 +146,10 @@ def test_pooled_obs_norm_averages_the_rollout_and_the_expert_rows(tiny_config, e
 def test_cumulative_obs_norm_stats_weigh_every_rollout_so_far_alike(tiny_config, expert):
     """obs_norm_stats="cumulative": after two acting stages the normaliser's mean is the plain mean of
     both rollouts' observations; "ema" (default) keeps 0.99 of the first and 0.01 of the second."""
-    import dataclasses
-
     hp = HParams().as_arrays()
     keys = jax.random.split(jax.random.PRNGKey(7), 4)
     for mode, w in (("cumulative", 0.5), ("ema", 0.99)):
-        trainer = make_trainer(dataclasses.replace(tiny_config, obs_norm_stats=mode), envs_mjx.make("multigoal"), CAIRL)
-        state = trainer.init(jax.random.PRNGKey(4), hp, expert)
+        trainer, state = _multigoal_trainer(tiny_config, expert, hp, obs_norm_stats=mode)
         act = jax.jit(trainer.stages.act)
         first = act(state, expert, *keys[:2])
         second = act(state._replace(envs=first.envs, obs_stats=first.obs_stats), expert, *keys[2:])
@@ -161,14 +163,11 @@ def test_cumulative_obs_norm_stats_weigh_every_rollout_so_far_alike(tiny_config,
 def test_ppo_adam_reaches_the_policy_update(tiny_config, expert):
     """ppo_adam="standard" changes the PPO stage's result from the same state and rows (two gradient
     steps: Adam's first step is the same for any betas); an unknown name is refused."""
-    import dataclasses
-
     hp = HParams().as_arrays()
     keys = jax.random.split(jax.random.PRNGKey(8), 3)
     policies = {}
     for name in ("table3", "standard"):
-        trainer = make_trainer(dataclasses.replace(tiny_config, ppo_adam=name), envs_mjx.make("multigoal"), CAIRL)
-        state = trainer.init(jax.random.PRNGKey(4), hp, expert)
+        trainer, state = _multigoal_trainer(tiny_config, expert, hp, ppo_adam=name)
         acted = jax.jit(trainer.stages.act)(state, expert, *keys[:2])
         learned = jax.jit(trainer.stages.update_reward)(state, hp, acted, keys[2])[1]
         params = jax.jit(trainer.stages.update_policy)(state, hp, acted, learned, keys[2])[0]
