@@ -21,6 +21,7 @@ that GPU calls running the cells concurrently brought back.
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import os
 import sys
@@ -119,9 +120,37 @@ def parse(argv=None):
     return args
 
 
+GYM_SCORES = "gymnasium.json"  # a cell's Gymnasium scores, kept beside its run files
+
+
+def cell_gymnasium(args, run_dir: str, env: str, seeds: int, score) -> dict:
+    """{"per_seed": [mean return], "falls", "episodes"} of a cell's policies in Gymnasium v4: scored from
+    its policy files (`outputs.artifact_name`) and written to <run_dir>/gymnasium.json, or, where the
+    policy files are gone (they are not committed), read back from that file if it holds scores made
+    with the same --gym-episodes and --seed. Raises FileNotFoundError naming the policy file otherwise."""
+    cached = os.path.join(run_dir, GYM_SCORES)
+    policies = [os.path.join(run_dir, outputs.artifact_name("policy", i, seeds)) for i in range(seeds)]
+    if not all(os.path.isfile(p) for p in policies) and os.path.isfile(cached):
+        with open(cached) as f:
+            kept = json.load(f)
+        if (kept.get("episodes_per_seed"), kept.get("seed")) == (args.gym_episodes, args.seed):
+            return {k: kept[k] for k in ("per_seed", "falls", "episodes")}
+    missing = [p for p in policies if not os.path.isfile(p)]
+    if missing:
+        raise FileNotFoundError(f"{missing[0]}: no policy file to score in Gymnasium, and no {GYM_SCORES} beside it "
+                                f"with {args.gym_episodes} episodes a seed and --seed {args.seed}")
+    per_seed = [score(p, env) for p in policies]
+    out = {"per_seed": [s["return_mean"] for s in per_seed], "falls": sum(s["falls"] for s in per_seed),
+           "episodes": sum(s["episodes"] for s in per_seed)}
+    with open(cached, "w") as f:
+        json.dump({**out, "episodes_per_seed": args.gym_episodes, "seed": args.seed, "actions": "mean",
+                   "made_by": "python -m experiments.table4 --from-runs ... --gymnasium", "date": datetime.date.today().isoformat()}, f, indent=1)
+    return out
+
+
 def gymnasium_scores(args, results) -> dict:
     """{"expert": {env: summary}, "cells": {(n, env, algo): {"per_seed": [mean return], ...}}}: mean-action
-    returns in Gymnasium v4 of each shipped expert and of each cell's per-seed policies (their policy files, `outputs.artifact_name`)."""
+    returns in Gymnasium v4 of each shipped expert and of each cell's per-seed policies (`cell_gymnasium`)."""
     def score(path, env):
         ns = argparse.Namespace(env=env, episodes=args.gym_episodes, seed=args.seed)
         return evaluation.episode_summary(evaluate.evaluate_gymnasium(ns, path, "mean"))
@@ -130,11 +159,7 @@ def gymnasium_scores(args, results) -> dict:
     for env in sorted({e for _, e, _ in results}):
         out["expert"][env] = score(experts.expert_path(env), env)
     for key, r in results.items():
-        seeds = len(r["per_seed"])
-        per_seed = [score(os.path.join(r["run_dir"], outputs.artifact_name("policy", i, seeds)), key[1])
-                    for i in range(seeds)]
-        out["cells"][key] = {"per_seed": [s["return_mean"] for s in per_seed],
-                             "falls": sum(s["falls"] for s in per_seed), "episodes": sum(s["episodes"] for s in per_seed)}
+        out["cells"][key] = cell_gymnasium(args, r["run_dir"], key[1], len(r["per_seed"]), score)
     return out
 
 
@@ -154,7 +179,7 @@ def seed_stats(ev: dict, reference: float | None):
 
 def normalised_scores(args, results, n):
     """({algo: [seeds, tasks]}, tasks) of the n-demo cells: each seed's mean return over the task
-    expert's own mean-action return, for the tasks where every algo has a cell and the expert one."""
+    expert's own mean-action return, for the tasks where every algo with an n-demo cell has one, and the expert."""
     per_seed = {}
     for algo in args.algos:
         per_seed[algo] = {}
@@ -162,7 +187,8 @@ def normalised_scores(args, results, n):
             ref = reference_return(args, e)
             if (n, e, algo) in results and ref:
                 per_seed[algo][e] = [s["return_mean"] / ref for s in results[(n, e, algo)]["per_seed"]]
-    return aggregate.score_matrices(per_seed, args.envs)
+    # a method with no cell at this demo count (the oracle, run once at one count) stays out of its aggregate
+    return aggregate.score_matrices({a: v for a, v in per_seed.items() if v}, args.envs)
 
 
 def write_profiles(args, results, base, memo=None) -> list:
@@ -229,7 +255,11 @@ def main(argv=None) -> int:
         if isinstance(done, int):
             return done
         results, curves = done
-    gym = gymnasium_scores(args, results) if args.gymnasium else None
+    try:
+        gym = gymnasium_scores(args, results) if args.gymnasium else None
+    except FileNotFoundError as e:
+        print(f"error: --gymnasium: {e}", file=sys.stderr)
+        return 2
     base = write(results, curves, gym, ylabel)
     print(f"wrote {base}.md, .json" + (", _curves.png" if curves else "")
           + (", _profile_d<n>.png" if aggregate.rliable_available() else ""))

@@ -114,7 +114,7 @@ def test_a_failed_run_stops_the_grid_and_writes_no_table(monkeypatch, tmp_path):
     assert code == 3 and not (tmp_path / "out").exists()
 
 
-def test_gymnasium_table_scores_each_seeds_policy_against_the_expert(fake_run, tmp_path):
+def test_gymnasium_table_scores_each_seeds_policy_against_the_expert(fake_run, tmp_path, capsys):
     """--gymnasium: every seed's policy file and the expert act in Gymnasium's Hopper-v4 with mean actions;
     policies that are the expert itself score exactly its return there (same seeds, deterministic)."""
     pytest.importorskip("gymnasium")
@@ -129,6 +129,19 @@ def test_gymnasium_table_scores_each_seeds_policy_against_the_expert(fake_run, t
     assert cell["gymnasium"]["per_seed"] == [expert, expert] and cell["gymnasium"]["falls"] == 0
     md = (out / "table4_g.md").read_text()
     assert "### In Gymnasium v4 (MuJoCo C), 4 expert episodes" in md and f"| gail | {expert:.1f} ± 0.0 (1.00) |" in md
+
+    # The scores are kept beside the cell: without its policy files (not committed) the table is made again
+    # from gymnasium.json; asked for other episodes, it names the missing policy file and writes nothing.
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    for p in run_dir.glob("policy*.npz"):
+        p.unlink()
+    argv = ["--from-runs", str(run_dir), "--gymnasium", "--gym-episodes", "1", "--tag", "_g"]
+    assert table4.main(argv + ["--out", str(tmp_path / "again")]) == 0
+    again = json.loads((tmp_path / "again" / "table4_g.json").read_text())
+    assert again["runs"][0]["gymnasium"]["per_seed"] == [expert, expert]
+    argv[argv.index("1")] = "2"
+    assert table4.main(argv + ["--out", str(tmp_path / "other")]) == 2
+    assert "no policy file to score in Gymnasium" in capsys.readouterr().err and not (tmp_path / "other").exists()
 
 
 def test_a_stopped_grid_continues_without_redoing_its_finished_cells(fake_run, monkeypatch, tmp_path):
@@ -225,6 +238,20 @@ def test_the_table_is_made_again_from_the_run_folders_alone(fake_run, tmp_path, 
         table4.main(["--from-runs", str(runs), "--out", str(tmp_path / "bad")])
     assert exc.value.code == 2 and f"--from-runs: {runs / 'config.json'}: no such file" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
+
+
+def test_a_method_with_no_cell_at_a_demo_count_stays_out_of_that_counts_aggregate(fake_run, tmp_path):
+    """The oracle learns no reward from demos, so its cell is run at one demo count: the other count's IQM
+    is over the methods that have cells there, not dropped for the oracle's missing one."""
+    runs = tmp_path / "runs"
+    for algos, demos in (("gail,oracle", "4"), ("gail", "100")):
+        assert table4.main(["--envs", "hopper", "--algos", algos, "--demos", demos, "--seeds", "2", "--runs", str(runs),
+                            "--out", str(tmp_path / f"out{demos}")]) == 0
+    assert table4.main(["--from-runs", *sorted(str(p) for p in runs.iterdir()), "--out", str(tmp_path / "all")]) == 0
+    ref, _ = common.expert_reference_return("hopper")
+    hundred = (tmp_path / "all" / "table4.md").read_text().split("## 100 expert episodes")[1]
+    assert "| oracle | not run |" in hundred and "No aggregate" not in hundred
+    assert f"| gail | {2 / ref:.3f} | [" in hundred and "| oracle | 0." not in hundred
 
 
 def test_run_folders_with_their_evaluations_give_curves_of_the_score_against_steps_and_time(fake_run, tmp_path):
