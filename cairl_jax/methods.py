@@ -10,6 +10,8 @@ A `Method` is `(estimator, regulariser, description, reward_file)`:
         default the whole estimator state, reloaded through the method itself
         (`reward_io.method_reward_file`); the shipped methods save their reward network
         (`reward_io.network_reward_file`); None: no file.
+    hparams: the method's own defaults for `HParams` fields, as (field, value) pairs, where it departs
+        from Table 3's shared values (`method_hparams`; the command line's flags still win).
 
 `make_trainer(config, env, method)` trains any of them. The registry `METHODS` holds the paper's;
 each is a few lines of public parts, and a user's own is one `Method(...)` (see examples/), which
@@ -51,6 +53,12 @@ class Method(NamedTuple):
     regulariser: Callable = kl_to_uniform
     description: str = ""
     reward_file: Callable | None = method_reward_file
+    hparams: tuple = ()
+
+
+def method_hparams(method: Method, hparams: HParams) -> HParams:
+    """`hparams` with the method's own defaults (`Method.hparams`) in place of the fields they name."""
+    return hparams._replace(**dict(method.hparams))
 
 
 def _steps(c: Config, hp: HParams) -> dict:
@@ -104,10 +112,15 @@ METHODS: dict[str, Method] = {
                           network_reward_file("airl", absorbing=True)),
     "airl_softplus": Method(_airl(softplus=True), no_regulariser, "AIRL with a softplus reward network",
                             network_reward_file("airl", softplus=True)),
-    "gail": Method(lambda c, hp: gail(disc_optimizer(hp.disc_lr), **_steps(c, hp)), entropy_bonus,
-                   "GAIL, reward -log(1-D)", network_reward_file("gail")),
-    "fairl": Method(lambda c, hp: fairl(disc_optimizer(hp.disc_lr), **_steps(c, hp)), entropy_bonus,
-                    "FAIRL, reward exp(d)(-d), clipped", network_reward_file("fairl")),
+    # GAIL's and FAIRL's rewards are 0.2-0.6 a step where the policy's -log pi is 2-4: paid with an entropy
+    # bonus, or at Table 3's gradient penalty 1e-4 (their discriminators saturate), they stand still on hopper
+    # and halfcheetah; without the bonus at a penalty of 1 GAIL hops and runs (the learner results page).
+    "gail": Method(lambda c, hp: gail(disc_optimizer(hp.disc_lr), **_steps(c, hp)), no_regulariser,
+                   "GAIL, reward -log(1-D), no entropy bonus, gradient penalty 1", network_reward_file("gail"),
+                   hparams=(("gp_coef", 1.0),)),
+    "fairl": Method(lambda c, hp: fairl(disc_optimizer(hp.disc_lr), **_steps(c, hp)), no_regulariser,
+                    "FAIRL, reward exp(d)(-d), clipped, no entropy bonus, gradient penalty 1", network_reward_file("fairl"),
+                    hparams=(("gp_coef", 1.0),)),
     "bc": Method(None, no_regulariser, "behavioural cloning (max likelihood on the demos)", None),
 }
 
@@ -148,4 +161,4 @@ def resolve_adversarial(name: str) -> Method:
 
 
 __all__ = ["ENV_REWARD", "METHODS", "Method", "cairl_from_parts", "cairl_parts", "entropy_bonus", "kl_to_uniform",
-           "no_regulariser", "resolve", "resolve_adversarial"]
+           "method_hparams", "no_regulariser", "resolve", "resolve_adversarial"]

@@ -11,6 +11,7 @@ from typing import NamedTuple
 import envs_mjx
 from cairl_jax import tasks
 from cairl_jax.config import HParams
+from cairl_jax.methods import METHODS
 from experiments import flags
 
 
@@ -171,6 +172,17 @@ def task_default_text(field: str) -> str:
     if len(groups) == 1:
         return str(next(iter(groups)))
     return "; ".join(f"{v}: {', '.join(envs)}" for v, envs in groups.items())
+
+
+def method_default_text(field: str) -> str:
+    """The default of an `HParams` field for --help where a method has its own (`Method.hparams`):
+    "1e-4 (Table 3); 1: gail, fairl"."""
+    groups = {}
+    for name, method in METHODS.items():
+        if field in dict(method.hparams):
+            groups.setdefault(dict(method.hparams)[field], []).append(name)
+    shared = f"{HParams._field_defaults[field]:g} (Table 3)"
+    return "; ".join([shared] + [f"{v:g}: {', '.join(names)}" for v, names in groups.items()])
 
 
 # Where each shipped expert's evaluation lives: `python -m experiments.evaluate experts/<task>.npz --physics

@@ -206,6 +206,10 @@ def parse(argv=None):
                  *tasks.UPDATE_SHAPE):
         if getattr(args, flag) is None:
             setattr(args, flag, defaults[flag])
+    own = dict(resolve_algo(args.algo).hparams)  # the method's own defaults (Method.hparams), then HParams'
+    for flag in flags.HPARAM_FLAGS:
+        if getattr(args, flag) is None:
+            setattr(args, flag, own.get(flag, flags.hparam_default(flag)))
     if args.eval_episodes is None:
         args.eval_episodes = 500 if goal_task else 20
     flags.check(parser, args, ("demo_actions",))

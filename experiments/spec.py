@@ -58,7 +58,7 @@ class RunSpec:
     alpha: float | None = setting(text="per task, Table 3: " + common.task_default_text("alpha"))
     policy_lr: float | None = setting(flag=flags.hparam_default("policy_lr"))
     disc_lr: float | None = setting(flag=flags.hparam_default("disc_lr"))
-    gp_coef: float | None = setting(flag=flags.hparam_default("gp_coef"))
+    gp_coef: float | None = setting(text=common.method_default_text("gp_coef"))
     shaping_coef: float | None = setting(flag=flags.hparam_default("shaping_coef"))
     activation_coef: float | None = setting(legacy=0.0, text="1e-4 on MuJoCo tasks, 0 on goal tasks")
     demos: int | None = setting(state=True, text="500 goal tasks, 100 imitation, 1000 transfer tasks")

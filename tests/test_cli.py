@@ -6,7 +6,9 @@ import time
 import numpy as np
 import pytest
 
-from cairl_jax import console, evaluation, experts, tasks
+from cairl_jax import console, evaluation, experts, methods, tasks
+from cairl_jax.config import HParams
+from cairl_jax.methods import METHODS
 from experiments import run
 
 
@@ -385,6 +387,21 @@ def test_activation_coef_defaults_per_task_and_reaches_hparams(tmp_path):
     args, _, hp, _ = run.parse(["--env", "hopper", "--activation-coef", "0", "--out", str(tmp_path)])
     assert hp.activation_coef == 0.0
     assert "activation_coef" in run.RUN_ARGS and run.LEGACY_ARGS["activation_coef"] == 0.0
+
+
+def test_a_methods_own_hparam_defaults_reach_its_run_and_a_flag_still_wins(tmp_path, capsys):
+    """gail and fairl default to a gradient penalty of 1 (Method.hparams), the other methods to Table 3's
+    1e-4, as --help says; --gp-coef overrides either; the value is recorded for a resume."""
+    for algo, gp in (("gail", 1.0), ("fairl", 1.0), ("cairl_softplus", 1e-4), ("airl", 1e-4)):
+        args, _, hp, _ = run.parse(["--env", "hopper", "--algo", algo, "--out", str(tmp_path)])
+        assert args.gp_coef == hp.gp_coef == gp, algo
+    _, _, hp, _ = run.parse(["--env", "hopper", "--algo", "gail", "--gp-coef", "1e-4", "--out", str(tmp_path)])
+    assert hp.gp_coef == 1e-4 and "gp_coef" in run.RUN_ARGS
+    assert methods.method_hparams(METHODS["gail"], HParams()).gp_coef == 1.0
+    assert methods.method_hparams(METHODS["cairl"], HParams()) == HParams()
+    with pytest.raises(SystemExit):
+        run.main(["--help"])
+    assert "gradient penalty eta (default 0.0001 (Table 3); 1: gail, fairl)" in " ".join(capsys.readouterr().out.split())
 
 
 def test_mujoco_summary_closed_form():

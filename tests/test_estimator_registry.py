@@ -49,7 +49,11 @@ def test_registry_names_and_regularisers():
         assert method.regulariser in (methods.kl_to_uniform, methods.entropy_bonus, methods.no_regulariser), name
         assert method.description
     assert METHODS["bc"].estimator is None
-    assert METHODS["cairl"].regulariser is methods.kl_to_uniform and METHODS["gail"].regulariser is methods.entropy_bonus
+    assert METHODS["cairl"].regulariser is methods.kl_to_uniform and METHODS["cairl_nokl"].regulariser is methods.entropy_bonus
+    # GAIL and FAIRL: their reward alone, at their own gradient penalty (the others at HParams' Table 3 values)
+    assert METHODS["gail"].regulariser is METHODS["fairl"].regulariser is methods.no_regulariser
+    assert {n for n, m in METHODS.items() if m.hparams} == {"gail", "fairl"}
+    assert all(f in HParams._fields for m in METHODS.values() for f, _ in m.hparams)
 
 
 @pytest.mark.parametrize("name", sorted(n for n in METHODS if n != "bc"))

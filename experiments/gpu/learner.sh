@@ -22,7 +22,8 @@
 #                 rollouts (--disc-rollouts 10), with the pooled observation normaliser and with PPO's
 #                 updates stopped at a target KL of 0.02 (--ppo-target-kl 0.02)
 #   PART=custom   RUNS="name|flags;name|flags;..." (each flags string is passed to experiments.run as is); with ENV
-#                 (DEMOS, T4_SEED: the runs' --seed, default 100) that task's demos are drawn once before they start
+#                 (DEMOS, T4_SEED: the runs' --seed, default 100) that task's demos are drawn once before they start,
+#                 with DRAW="env:demos,env:demos,..." each of those demo sets (runs of several tasks or demo counts)
 # BUDGET (s, default 430) cuts each run's training (experiments.run --time-budget); ITERS (default 1500).
 # Usage on the device, after `source experiments/gpu/device_setup.sh`:
 #   PART=hopper OUT_DIR=/tmp/o bash experiments/gpu/learner.sh   (writes $OUT/o.tgz: tar xzf o.tgz here)
@@ -109,11 +110,12 @@ esac
 # One process draws the cells' demos (into the demo cache, with experiments.run's key 10_000 + seed) before
 # they start: four processes that each drew their own, with the same key, got four demo sets on halfcheetah
 # (returns 3708-3766 on one H100).
-if [ -n "${ENV:-}" ]; then
+DRAW=${DRAW:-${ENV:+$ENV:${DEMOS:-4}}}
+for pair in ${DRAW//,/ }; do
   python3 -c "import jax, sys; from cairl_jax import experts, tasks
 experts.expert_demos(tasks.env_defaults(sys.argv[1])['source'], jax.random.PRNGKey(10_000 + int(sys.argv[3])),
-                     int(sys.argv[2]), demo_actions='mean', physics='fast')" "$ENV" "${DEMOS:-4}" "${T4_SEED:-100}"
-fi
+                     int(sys.argv[2]), demo_actions='mean', physics='fast')" "${pair%%:*}" "${pair##*:}" "${T4_SEED:-100}"
+done
 IFS=';' read -ra specs <<< "$RUNS"
 n=${#specs[@]}
 frac=$(python3 -c "print(round(0.9 / $n, 3))")
