@@ -46,7 +46,7 @@ from cairl_jax import console, evaluation, experts, multiseed, outputs, report, 
 from cairl_jax.config import Config, HParams
 from cairl_jax.demos import demo_summary, describe_demos, load_demos
 from cairl_jax.methods import METHODS
-from cairl_jax.methods import resolve as resolve_algo
+from cairl_jax.methods import method_hparams, resolve as resolve_algo
 from cairl_jax.train import check_method
 
 import envs_mjx
@@ -206,10 +206,10 @@ def parse(argv=None):
                  *tasks.UPDATE_SHAPE):
         if getattr(args, flag) is None:
             setattr(args, flag, defaults[flag])
-    own = dict(resolve_algo(args.algo).hparams)  # the method's own defaults (Method.hparams), then HParams'
+    own = method_hparams(resolve_algo(args.algo), HParams())  # HParams' defaults, the method's own in their place
     for flag in flags.HPARAM_FLAGS:
         if getattr(args, flag) is None:
-            setattr(args, flag, own.get(flag, flags.hparam_default(flag)))
+            setattr(args, flag, getattr(own, flag))
     if args.eval_episodes is None:
         args.eval_episodes = 500 if goal_task else 20
     flags.check(parser, args, ("demo_actions",))

@@ -144,7 +144,8 @@ def cell_gymnasium(args, run_dir: str, env: str, seeds: int, score) -> dict:
            "episodes": sum(s["episodes"] for s in per_seed)}
     with open(cached, "w") as f:
         json.dump({**out, "episodes_per_seed": args.gym_episodes, "seed": args.seed, "actions": "mean",
-                   "made_by": "python -m experiments.table4 --from-runs ... --gymnasium", "date": datetime.date.today().isoformat()}, f, indent=1)
+                   "made_by": "python -m experiments.table4 --from-runs ... --gymnasium",
+                   "date": datetime.date.today().isoformat()}, f, indent=1)
     return out
 
 

@@ -4,18 +4,18 @@ The demos' actions are clipped to +-0.97 (`demos.bound_actions`): the shipped ho
 tanh bounds, so 78% of its mean-action components sit at exactly +-0.97 after the clip, and 8% of
 halfcheetah's. The policy's sampled actions are tanh(u) in (-1, 1), so a discriminator of (s, a) can tell
 the two apart by |a| > 0.97 alone, a feature the policy cannot remove by imitating (an expert-like
-policy acts beyond 0.97 too). Here both sides reach the discriminator through the same clip: GAIL and
-FAIRL, whose discriminators do not read log pi (AIRL's and CAIRL's do: clipping there would need
-log pi at the clipped action). The bound is $PROBE_ACTION_BOUND (default 0.97).
+policy acts beyond 0.97 too). Here both sides reach GAIL's discriminator through the same clip; GAIL's
+does not read log pi, so nothing else changes. GAIL as it was probed: paid with the entropy bonus, at Table 3's
+gradient penalty (give --gp-coef 1e-4: `gail` now defaults to 1). The bound is $PROBE_ACTION_BOUND (default 0.97).
 
-    python -m experiments.run --env hopper --demos 4 --algo docs.probes.bounded_policy_actions:GAIL_BOUNDED
+    python -m experiments.run --env hopper --demos 4 --gp-coef 1e-4 --algo docs.probes.bounded_policy_actions:GAIL_BOUNDED
 """
 import os
 
 import jax.numpy as jnp
 
 from cairl_jax.estimators import RewardEstimator
-from cairl_jax.methods import METHODS, Method
+from cairl_jax.methods import METHODS, Method, entropy_bonus
 
 BOUND = float(os.environ.get("PROBE_ACTION_BOUND", "0.97"))
 
@@ -29,11 +29,7 @@ def bounded_policy_actions(est: RewardEstimator, bound: float) -> RewardEstimato
                         reward=lambda state, batch: est.reward(state, clip(batch)))
 
 
-def _bounded(name):
-    m = METHODS[name]
-    return Method(lambda c, hp: bounded_policy_actions(m.estimator(c, hp), BOUND), m.regulariser,
-                  m.description + f", the policy's actions clipped to +-{BOUND:g} for the discriminator", m.reward_file)
-
-
-GAIL_BOUNDED = _bounded("gail")
-FAIRL_BOUNDED = _bounded("fairl")
+_GAIL = METHODS["gail"]
+GAIL_BOUNDED = Method(lambda c, hp: bounded_policy_actions(_GAIL.estimator(c, hp), BOUND), entropy_bonus,
+                      f"GAIL with the entropy bonus, the policy's actions clipped to +-{BOUND:g} for the discriminator",
+                      _GAIL.reward_file)
