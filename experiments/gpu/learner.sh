@@ -150,7 +150,9 @@ done
 # (1-2 MB for ten runs; the policies, rewards, checkpoints and metrics.jsonl stay on the device).
 (cd "$O" && find runs \( -name eval.json -o -name config.json -o -name evals.jsonl -o -name metrics.csv \
     -o -name report.md \) | tar czf "${OUT:-/tmp}/o.tgz" -T - ./*.log)
-# Table 4's policies, for their Gymnasium v4 scores back here (about 0.56 MB a seed): a second archive.
+# Table 4's policies, for their Gymnasium v4 scores back here (about 0.56 MB a seed): a second archive of this
+# call's runs only (cells an earlier call left on the warm machine would take it past the 16 MiB a file returns).
 if [ "$PART" = t4 ] || [ -n "${KEEP_POLICIES:-}" ]; then
-  (cd "$O" && find runs -name 'policy*.npz' | tar czf "${OUT:-/tmp}/p.tgz" -T -)
+  (cd "$O" && for spec in "${specs[@]}"; do find "runs/${spec%%|*}" -name 'policy*.npz'; done \
+      | tar czf "${OUT:-/tmp}/p.tgz" -T -)
 fi
