@@ -1,10 +1,11 @@
 """GPU calls run several cells at once as separate processes (experiments/gpu/learner.sh): run side by
 side, sharing the demo cache (made on first use by both at once) and the compile cache, two runs give
-exactly what they give one after the other."""
+exactly what they give one after the other; and what a call sends back is its own cells'."""
 import json
 import os
 import subprocess
 import sys
+import tarfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TINY = ["--env", "multigoal", "--algo", "cairl", "--num-envs", "8", "--unroll-length", "8", "--demos", "20",
@@ -35,3 +36,28 @@ def test_cells_run_concurrently_equal_the_same_cells_run_one_after_another(tmp_p
     for s in (0, 1):
         assert _evaluation(tmp_path, f"together{s}") == _evaluation(tmp_path, f"alone{s}")
     assert _evaluation(tmp_path, "together0") != _evaluation(tmp_path, "together1")  # the seeds differ
+
+
+def test_a_gpu_call_returns_the_policies_of_its_own_cells_and_skips_a_complete_one(tmp_path):
+    """learner.sh's policy archive holds the cells of the call that made it, not those an earlier call on a
+    warm machine left beside them (which took it past the size a file may come back at); a cell an earlier
+    call finished is skipped and still returned."""
+    env = {**os.environ, "PATH": os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""),
+           "CAIRL_JAX_CACHE": str(tmp_path / "demo_cache"), "OUT_DIR": str(tmp_path / "o"), "OUT": str(tmp_path),
+           "PART": "custom", "KEEP_POLICIES": "1", "ITERS": "2"}
+    flags = " ".join(TINY + ["--ppo-minibatches", "4"])
+
+    def call(*names):
+        runs = ";".join(f"{name}|{flags} --seed {i}" for i, name in enumerate(names))
+        done = subprocess.run(["bash", "experiments/gpu/learner.sh"], cwd=ROOT, env={**env, "RUNS": runs},
+                              capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stderr[-2000:]
+        with tarfile.open(tmp_path / "p.tgz") as archive:
+            return sorted(m.name for m in archive.getmembers() if m.isfile()), done.stdout
+
+    first, _ = call("first")
+    assert first == ["runs/first/policy.npz"]
+    second, _ = call("second")
+    assert second == ["runs/second/policy.npz"] and (tmp_path / "o" / "runs" / "first" / "policy.npz").exists()
+    again, log = call("first")
+    assert again == ["runs/first/policy.npz"] and "first: complete, skipped" in log

@@ -93,8 +93,8 @@ def test_the_gpu_scripts_name_only_modules_and_names_that_exist():
 
 def test_a_calls_device_seconds_are_kept_and_summed_per_item_and_in_all(queue_file, capsys):
     item = gpu_queue.next_item(gpu_queue.read(queue_file))["id"]
-    before = gpu_queue.table(gpu_queue.read(queue_file))
-    total = float(before.rsplit("Device seconds recorded: ", 1)[1].split()[0])
+    # the exact sum, not the table's rounded figure (7809.5 prints as 7810; plus 350.6 that is 8160, not 8161)
+    total = sum(c["wall_s"] for i in gpu_queue.read(queue_file) for c in i["calls"] if "wall_s" in c)
     for result, wall in (("stopped", 100.4), ("done", 250.2)):
         assert gpu_queue.main(["--file", queue_file, "record", item, result, "--wall-s", str(wall)]) == 0
     calls = next(i for i in gpu_queue.read(queue_file) if i["id"] == item)["calls"]
