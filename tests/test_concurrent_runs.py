@@ -42,7 +42,9 @@ def test_a_gpu_call_returns_the_policies_of_its_own_cells_and_skips_a_complete_o
     """learner.sh's policy archive holds the cells of the call that made it, not those an earlier call on a
     warm machine left beside them (which took it past the size a file may come back at); a cell an earlier
     call finished is skipped and still returned."""
-    env = {**os.environ, "PATH": os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""),
+    ours = {"ENV", "DEMOS", "DRAW", "BUDGET", "RUN_TIMEOUT", "T4_SEED", "SEEDS", "ALGOS", "RUNS"}  # learner.sh reads them
+    env = {**{k: v for k, v in os.environ.items() if k not in ours},
+           "PATH": os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""),
            "CAIRL_JAX_CACHE": str(tmp_path / "demo_cache"), "OUT_DIR": str(tmp_path / "o"), "OUT": str(tmp_path),
            "PART": "custom", "KEEP_POLICIES": "1", "ITERS": "2"}
     flags = " ".join(TINY + ["--ppo-minibatches", "4"])
@@ -56,7 +58,7 @@ def test_a_gpu_call_returns_the_policies_of_its_own_cells_and_skips_a_complete_o
             return sorted(m.name for m in archive.getmembers() if m.isfile()), done.stdout
 
     first, _ = call("first")
-    assert first == ["runs/first/policy.npz"]
+    assert first == ["runs/first/policy.npz"] and (tmp_path / "o" / "runs" / "first" / "eval.json").exists()
     second, _ = call("second")
     assert second == ["runs/second/policy.npz"] and (tmp_path / "o" / "runs" / "first" / "policy.npz").exists()
     again, log = call("first")

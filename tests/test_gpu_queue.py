@@ -93,7 +93,6 @@ def test_the_gpu_scripts_name_only_modules_and_names_that_exist():
 
 def test_a_calls_device_seconds_are_kept_and_summed_per_item_and_in_all(queue_file, capsys):
     item = gpu_queue.next_item(gpu_queue.read(queue_file))["id"]
-    # the exact sum, not the table's rounded figure (7809.5 prints as 7810; plus 350.6 that is 8160, not 8161)
     total = sum(c["wall_s"] for i in gpu_queue.read(queue_file) for c in i["calls"] if "wall_s" in c)
     for result, wall in (("stopped", 100.4), ("done", 250.2)):
         assert gpu_queue.main(["--file", queue_file, "record", item, result, "--wall-s", str(wall)]) == 0
@@ -105,6 +104,8 @@ def test_a_calls_device_seconds_are_kept_and_summed_per_item_and_in_all(queue_fi
     row = next(line for line in out.splitlines() if f"`{item}`" in line)
     earlier = sum(c.get("wall_s", 0.0) for c in calls[:-2])
     assert row.split(" | ")[4] == f"{earlier + 350.6:.0f}"
-    assert f"Device seconds recorded: {total + 350.6:.0f} over " in out
+    # the exact sum, not the table's rounded figure, which may round the other way once 350.6 is added
+    printed = float(out.rsplit("Device seconds recorded: ", 1)[1].split()[0])
+    assert abs(printed - (total + 350.6)) <= 0.5 + 1e-6
     assert gpu_queue.main(["--file", queue_file, "record", item, "done", "--wall-s", "-1"]) == 2
     assert "--wall-s" in capsys.readouterr().err

@@ -153,6 +153,7 @@ done
 # Table 4's policies, for their Gymnasium v4 scores back here (about 0.56 MB a seed): a second archive of this
 # call's runs only (cells an earlier call left on the warm machine would take it past the 16 MiB a file returns).
 if [ "$PART" = t4 ] || [ -n "${KEEP_POLICIES:-}" ]; then
-  (cd "$O" && for spec in "${specs[@]}"; do find "runs/${spec%%|*}" -name 'policy*.npz'; done \
+  # a cell that failed or was cut before it finished has only runs/.<name>.partial, whose checkpoints stay here
+  (cd "$O" && for spec in "${specs[@]}"; do d="runs/${spec%%|*}"; if [ -d "$d" ]; then find "$d" -name 'policy*.npz'; fi; done \
       | tar czf "${OUT:-/tmp}/p.tgz" -T -)
 fi
