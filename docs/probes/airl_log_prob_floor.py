@@ -14,7 +14,7 @@ import os
 import jax.numpy as jnp
 
 from cairl_jax.estimators import RewardEstimator
-from cairl_jax.methods import METHODS, Method
+from cairl_jax.methods import METHODS
 
 FLOOR = float(os.environ.get("PROBE_LOG_PROB_FLOOR", "-20"))
 
@@ -28,6 +28,6 @@ def floored_expert_log_prob(est: RewardEstimator, floor: float) -> RewardEstimat
 
 
 _AIRL = METHODS["airl"]
-AIRL_LOG_PROB_FLOOR = Method(lambda c, hp: floored_expert_log_prob(_AIRL.estimator(c, hp), FLOOR), _AIRL.regulariser,
-                             _AIRL.description + f", the demos' log pi floored at {FLOOR:g} in its update",
-                             _AIRL.reward_file)
+AIRL_LOG_PROB_FLOOR = _AIRL._replace(
+    estimator=lambda c, hp: floored_expert_log_prob(_AIRL.estimator(c, hp), FLOOR),
+    description=_AIRL.description + f", the demos' log pi floored at {FLOOR:g} in its update")
