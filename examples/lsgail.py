@@ -5,7 +5,7 @@
 """
 from cairl_jax.estimators import disc_optimizer, discriminator, gail_discriminator
 from cairl_jax.losses import weighted_mean
-from cairl_jax.methods import Method, entropy_bonus
+from cairl_jax.methods import METHODS, Method
 
 
 def least_squares_loss(logits_expert, logits_policy, weight_expert=None, weight_policy=None):
@@ -21,7 +21,9 @@ def ls_gail(config, hp):
                          minibatch_size=config.disc_minibatch)
 
 
-LS_GAIL = Method(ls_gail, entropy_bonus, "GAIL with a least-squares discriminator loss")
+# Paid and penalised as the shipped GAIL is (no entropy bonus, gradient penalty 1): only the loss differs.
+GAIL = METHODS["gail"]
+LS_GAIL = Method(ls_gail, GAIL.regulariser, "GAIL with a least-squares discriminator loss", hparams=GAIL.hparams)
 
 if __name__ == "__main__":
     import train_on_multigoal  # beside this file

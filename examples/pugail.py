@@ -9,7 +9,7 @@ import jax.numpy as jnp
 
 from cairl_jax.estimators import disc_optimizer, discriminator, gail_discriminator
 from cairl_jax.losses import weighted_mean
-from cairl_jax.methods import Method, entropy_bonus
+from cairl_jax.methods import METHODS, Method
 
 
 def pu_loss(prior=0.5, beta=0.0):
@@ -29,7 +29,8 @@ def pu_gail(config, hp, prior=0.5):
                          minibatch_size=config.disc_minibatch)
 
 
-PU_GAIL = Method(pu_gail, entropy_bonus, "GAIL with a positive-unlabelled discriminator loss")
+GAIL = METHODS["gail"]  # paid and penalised as the shipped GAIL is: only the loss differs
+PU_GAIL = Method(pu_gail, GAIL.regulariser, "GAIL with a positive-unlabelled discriminator loss", hparams=GAIL.hparams)
 
 if __name__ == "__main__":
     import train_on_multigoal  # beside this file
