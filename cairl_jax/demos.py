@@ -420,6 +420,22 @@ def bound_actions(transitions: Transition, bound: float) -> Transition:
     return transitions._replace(action=jnp.clip(transitions.action, -bound, bound))
 
 
+def lane_transitions(sets, seeds: int) -> Transition:
+    """Demo sets of different sizes as one expert batch per lane: [L = len(sets) x seeds, N, ...],
+    value-major (lane l holds set l // seeds), N the largest set's rows.
+
+    Row i of a lane is row i mod n_k of its set k (n_k rows), so every lane has N rows and the train
+    step, which draws expert rows uniformly from its batch, runs unchanged. That draw is uniform over set
+    k exactly when n_k divides N (episodes of one length, e.g. the MuJoCo demos, whose falls are
+    dropped); otherwise the first N mod n_k rows are drawn (q + 1) / q times as often, q = N // n_k.
+    The set's own rows stay in its order, so no row of another set enters a lane.
+    """
+    sets = [jax.tree_util.tree_map(jnp.asarray, s._replace(extras={})) for s in sets]
+    rows = max(int(s.obs.shape[0]) for s in sets)
+    tiled = [jax.tree_util.tree_map(lambda x, n=int(s.obs.shape[0]): x[jnp.arange(rows) % n], s) for s in sets]
+    return jax.tree_util.tree_map(lambda *xs: jnp.repeat(jnp.stack(xs), seeds, axis=0), *tiled)
+
+
 def save_demos(path: str | os.PathLike, demos: Demos) -> None:
     """Write `demos` to an .npz at exactly `path` (format 2), through a temporary file and a rename."""
     tr = demos.transitions

@@ -27,7 +27,7 @@ def make_env(config: Config):
 
 
 def make_seed_functions(config: Config, seeds: int, base_seed: int = 0, shard: str | None = None, devices=None,
-                        env=None, method=None, keys=None, hp_axes=None):
+                        env=None, method=None, keys=None, hp_axes=None, expert_axis=None):
     """(trainer, per-seed keys, jitted vmapped init, jitted vmapped run) for `seeds` seeds of `config`.
 
     shard: None (default: one device, as JAX places it), "seeds" (the [S] axis split over all local
@@ -36,33 +36,37 @@ def make_seed_functions(config: Config, seeds: int, base_seed: int = 0, shard: s
     device count (ValueError naming the field otherwise). env: the built env (default
     make_env(config)). method: the `cairl_jax.methods.Method` to train (default: config.algo's).
     keys: the seeds' PRNG keys [S] (default: split(PRNGKey(base_seed), seeds)); hp_axes: see
-    `sharding.jit_functions` (e.g. a sweep's lanes, each with its own value of one field).
+    `sharding.jit_functions` (e.g. a sweep's lanes, each with its own value of one field); expert_axis:
+    0 where each seed has its own expert batch (a leading [S] axis: `demos.lane_transitions`), else None.
     """
     env = make_env(config) if env is None else env
     trainer = make_trainer(config, env, resolve_method(config.algo) if method is None else method)
     keys = jax.random.split(jax.random.PRNGKey(base_seed), seeds) if keys is None else keys
     mesh = None if shard is None else sharding.mesh(devices)
-    init, run = sharding.jit_functions(trainer, shard, mesh, seeds=seeds, num_envs=config.num_envs, hp_axes=hp_axes)
+    init, run = sharding.jit_functions(trainer, shard, mesh, seeds=seeds, num_envs=config.num_envs, hp_axes=hp_axes,
+                                       expert_axis=expert_axis)
     return trainer, keys, init, run
 
 
 def lanes(hparams: HParams, seeds: int, base_seed: int = 0, field: str | None = None, values=()):
     """(lane hparams, their vmap axes, lane keys [L]) of `seeds` seeds x `values` of the HParams `field`,
     value-major (L = seeds x len(values)): the seeds' keys split(PRNGKey(base_seed), seeds) are the
-    same for every value. Without a field: the hparams' arrays, no axes (shared), the seeds' keys."""
+    same for every value. Without a field: the hparams' arrays, no axes (shared), the seeds' keys once
+    per value (a grid over what is not an HParams field, e.g. the demo sets of `demos.lane_transitions`)."""
     keys = jax.random.split(jax.random.PRNGKey(base_seed), seeds)
     if field is None:
-        return hparams.as_arrays(), None, keys
+        return hparams.as_arrays(), None, jnp.tile(keys, (max(len(values), 1), 1))
     lane_values = jnp.repeat(jnp.asarray(values, jnp.float32), seeds)
     axes = HParams(*[0 if f == field else None for f in HParams._fields])
     return hparams.as_arrays()._replace(**{field: lane_values}), axes, jnp.tile(keys, (len(values), 1))
 
 
 def state_template(config: Config, hparams: HParams, expert, seeds: int, base_seed: int = 0, keys=None,
-                   hp_axes=None):
-    """The vmapped TrainState's shapes and dtypes (jax.eval_shape of init; nothing is computed); keys
-    and hp_axes as for `make_seed_functions` (hparams: the lanes' own where hp_axes says so)."""
-    trainer, keys, init, _ = make_seed_functions(config, seeds, base_seed, keys=keys, hp_axes=hp_axes)
+                   hp_axes=None, expert_axis=None):
+    """The vmapped TrainState's shapes and dtypes (jax.eval_shape of init; nothing is computed); keys,
+    hp_axes and expert_axis as for `make_seed_functions` (hparams: the lanes' own where hp_axes says so)."""
+    trainer, keys, init, _ = make_seed_functions(config, seeds, base_seed, keys=keys, hp_axes=hp_axes,
+                                                 expert_axis=expert_axis)
     return jax.eval_shape(init, keys, hparams.as_arrays(), expert)
 
 

@@ -109,14 +109,15 @@ def constrain(state, shard: str | None, m: Mesh, seed_axis: bool = True):
 
 
 def jit_functions(trainer, shard: str | None, m: Mesh | None = None, *, seeds: int | None = None,
-                  num_envs: int | None = None, donate: bool = True, hp_axes=None):
+                  num_envs: int | None = None, donate: bool = True, hp_axes=None, expert_axis=None):
     """(init, run), jitted for the layout `shard` on mesh `m` (default: all local devices).
 
     seeds=None: single-seed `trainer.init(key, hp, expert)` / `trainer.run(state, hp, expert, n)`;
     seeds=S: the vmapped ones, with keys [S] and states with a leading [S] axis (as
     a caller's multi-seed set-up); hp_axes: the hyperparameters' vmap axes there (None:
     shared by every seed; an HParams of 0 / None: per-seed values of those fields, e.g. a sweep's
-    grid). `run`'s iteration count is static and its state
+    grid); expert_axis: the expert batch's (None: one batch for every seed; 0: a batch per seed, leading
+    [S] axis, e.g. `demos.lane_transitions`' demo sets of different sizes). `run`'s iteration count is static and its state
     argument is donated unless donate=False. Pass num_envs (and seeds) to have their divisibility
     by the device count checked here, with a ValueError naming the field.
     """
@@ -126,8 +127,8 @@ def jit_functions(trainer, shard: str | None, m: Mesh | None = None, *, seeds: i
         raise ValueError("shard='seeds' needs seeds=S (a vmapped state)")
     init_fn, run_fn = trainer.init, trainer.run
     if vmapped:
-        init_fn = jax.vmap(trainer.init, in_axes=(0, hp_axes, None))
-        run_fn = jax.vmap(trainer.run, in_axes=(0, hp_axes, None, None))
+        init_fn = jax.vmap(trainer.init, in_axes=(0, hp_axes, expert_axis))
+        run_fn = jax.vmap(trainer.run, in_axes=(0, hp_axes, expert_axis, None))
     donate_argnums = (0,) if donate else ()
     if shard is None:
         return (jax.jit(init_fn),

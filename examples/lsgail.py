@@ -21,10 +21,8 @@ def ls_gail(config, hp):
                          minibatch_size=config.disc_minibatch)
 
 
-# Paid and penalised as the shipped GAIL is (no entropy bonus, gradient penalty 1): only the loss differs.
-GAIL = METHODS["gail"]
+GAIL = METHODS["gail"]  # paid and penalised as the shipped GAIL is: only the loss differs
 LS_GAIL = Method(ls_gail, GAIL.regulariser, "GAIL with a least-squares discriminator loss", hparams=GAIL.hparams)
-
 if __name__ == "__main__":
     import train_on_multigoal  # beside this file
 

@@ -9,7 +9,7 @@ import tempfile
 from typing import NamedTuple
 
 import envs_mjx
-from cairl_jax import tasks
+from cairl_jax import grid_runs, tasks
 from cairl_jax.config import HParams
 from cairl_jax.methods import METHODS
 from experiments import flags
@@ -59,7 +59,9 @@ def parse_env_params(parser, env_name: str, items) -> dict:
 # The transfer tasks' parameters (flags of their own), and what --grid may vary: an HParams float or
 # one of them (its value as data, HParams.task_param).
 TASK_FIELDS = ("theta", "k")
-GRID_FIELDS = tuple(f for f in HParams._fields if f != "task_param") + TASK_FIELDS
+# --grid demos=4,100: each lane learns from its own number of expert episodes (`demos.lane_transitions`).
+DEMOS_FIELD = grid_runs.DEMOS
+GRID_FIELDS = tuple(f for f in HParams._fields if f != "task_param") + TASK_FIELDS + (DEMOS_FIELD,)
 
 
 def task_params(parser, args) -> dict:
@@ -85,7 +87,8 @@ def task_params(parser, args) -> dict:
 
 class Grid(NamedTuple):
     """--grid FIELD=V1,V2,...: `field` as written, `hparam` the HParams field it sets ("task_param" for
-    theta / k), `values` in order. The empty grid (no --grid) has field None and no values."""
+    theta / k; None for demos, whose lanes differ in their expert batch), `values` in order. The empty
+    grid (no --grid) has field None and no values."""
 
     field: str | None = None
     hparam: str | None = None
@@ -109,6 +112,10 @@ def parse_grid(parser, args) -> Grid:
         parser.error(f"--grid: values must be comma-separated floats, got {text!r}")
     if not values or any(not (0 <= v < float("inf")) for v in values):
         parser.error(f"--grid: need at least one value, each finite and non-negative, got {text!r}")
+    if field == DEMOS_FIELD:
+        if any(v < 1 or v != int(v) for v in values) or len(set(values)) != len(values):
+            parser.error(f"--grid demos=...: numbers of expert episodes, distinct whole numbers >= 1, got {text!r}")
+        return Grid(field, None, tuple(int(v) for v in values))
     if field not in TASK_FIELDS:
         return Grid(field, field, values)
     built = envs_mjx.make(args.env, **{**envs_mjx.physics_params(args.env, args.physics), **args.task_params})

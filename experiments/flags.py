@@ -96,9 +96,11 @@ SPECS = {
                     "evaluate and finish as usual; eval.json records the iterations done"),
     "grid": (dict(metavar="FIELD=V1,V2,..."),
              "vary one float hyperparameter (an HParams field, e.g. alpha=0.1,1,10) or the task's parameter (theta on "
-             "slope_hopper / slope_walker2d, k on crippled_ant: each lane in its own env) over lanes of the one "
-             "program: every value with every seed (the seeds' keys are the same for each value); eval.json's "
-             "grid holds a summary per value"),
+             "slope_hopper / slope_walker2d, k on crippled_ant: each lane in its own env), or the number of expert "
+             "episodes (experiments.run: demos=4,100, each lane with its own demo set, as --demos N would draw it), "
+             "over lanes of the one program: every value with every seed (the seeds' keys are the same for each "
+             "value); eval.json's grid holds a summary per value (python -m experiments.split_grid makes each "
+             "value's lanes a run folder of its own)"),
     "shard": (dict(choices=("none", "seeds", "envs")),
               "run over all local devices: 'seeds' splits the lanes (seeds x grid values) over them, 'envs' each "
               "lane's env batch (parameters replicated); the count must divide evenly. Same results as one device "

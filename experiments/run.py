@@ -44,7 +44,7 @@ import jax
 
 from cairl_jax import console, evaluation, experts, multiseed, outputs, report, sharding, tasks
 from cairl_jax.config import Config, HParams
-from cairl_jax.demos import demo_summary, describe_demos, load_demos
+from cairl_jax.demos import demo_summary, describe_demos, lane_transitions, load_demos
 from cairl_jax.methods import METHODS
 from cairl_jax.methods import method_hparams, resolve as resolve_algo
 from cairl_jax.train import check_method
@@ -202,6 +202,9 @@ def parse(argv=None):
     goal_task = args.env in tasks.GOAL_TASKS
     if args.resume is None and args.demos_file is not None and args.demos is not None:
         parser.error("--demos and --demos-file exclude each other (the file's episodes are all used)")
+    if args.resume is None and (args.grid or "").partition("=")[0] == common.DEMOS_FIELD and (
+            args.demos is not None or args.demos_file is not None):
+        parser.error("--grid demos=... excludes --demos and --demos-file (the grid gives each lane its demos)")
     for flag in ("iterations", "alpha", "demos", "num_envs", "unroll_length", "demo_action_bound", "activation_coef",
                  *tasks.UPDATE_SHAPE):
         if getattr(args, flag) is None:
@@ -222,6 +225,7 @@ def parse(argv=None):
     args.task_params = common.task_params(parser, args)
     args.grid_spec = common.parse_grid(parser, args)
     args.lanes = args.grid_spec.lanes(args.seeds)
+    args.demos = max(_demo_counts(args))  # config.json's; the memory check's
     config = Config(env=args.env, algo=args.algo, num_envs=args.num_envs, unroll_length=args.unroll_length,
                     num_iterations=args.iterations, policy=defaults["policy"],
                     **common.ppo_config_fields(args, args.env),
@@ -326,8 +330,9 @@ def _check_shard(parser, args, config) -> None:
 def _check_turned_demos(parser, args) -> None:
     """multigoal_ant's default demos (`experts.turned_ant_demos`): a quarter per goal, the ant expert's
     mean actions in episodes that reach the goal, recorded in the run's observation (--env-param)."""
-    if args.demos % 4:
-        parser.error(f"--demos {args.demos}: {args.env}'s demos are turned onto its 4 goals: need a multiple of 4")
+    for n in _demo_counts(args):
+        if n % 4:
+            parser.error(f"--demos {n}: {args.env}'s demos are turned onto its 4 goals: need a multiple of 4")
     if args.demo_actions != "mean" or args.keep_falls:
         parser.error(f"--demo-actions/--keep-falls: {args.env}'s demos take the ant expert's mean actions in episodes "
                      "that reach the goal; for others, make a file (python -m experiments.demos) and pass --demos-file")
@@ -457,7 +462,8 @@ def _restore(args, config, hparams, final_dir):
             _refuse(f"--resume: the checkpoint is at iteration {start}, past --iterations {args.iterations}")
         expert, demos = _make_expert(args)
         lane_hp, axes, keys = _lanes(args, hparams)
-        template = multiseed.state_template(config, lane_hp, expert, args.lanes, args.seed, keys, axes)
+        template = multiseed.state_template(config, lane_hp, expert, args.lanes, args.seed, keys, axes,
+                                            0 if _demos_grid(args) else None)
         try:
             states, _, start, skipped = src.restore_last_good(template)
         except CheckpointMismatch as e:  # a checkpoint of another config: say which, keep the files
@@ -491,7 +497,7 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     # built once: the training, the evaluations during it and the final one share them
     lane_hp, axes, keys = _lanes(args, hparams)
     functions = multiseed.make_seed_functions(config, args.lanes, args.seed, shard=args.shard_axis, keys=keys,
-                                              hp_axes=axes)
+                                              hp_axes=axes, expert_axis=0 if _demos_grid(args) else None)
     trainer, evaluate = functions[0], multiseed.seed_evaluator(functions[0], args.eval_actions)
     states, wall = _train(args, config, lane_hp, expert, rd, {"run_config": run_config}, states, start, functions,
                           evaluate)
@@ -520,10 +526,13 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     return 0
 
 
-def _results(args, config, facts, ev, demos, wall, history, rd) -> dict:
+def _results(args, config, facts, ev, demo_sets, wall, history, rd) -> dict:
     """eval.json: the final evaluation's numbers (`report`), with the last quarter on MuJoCo tasks, the
-    unadapted expert on a transfer task, a row per value of a grid, and where and how long it trained."""
+    unadapted expert on a transfer task, a row per value of a grid (with --grid demos=... its demo set's
+    summary), and where and how long it trained. The expert's figures are of the largest demo set."""
     near = report.near_goals(ev, config)
+    counts = _demo_counts(args)
+    demos = demo_sets[counts.index(max(counts))]
     if args.env in tasks.GOAL_TASKS:
         result = report.goal_results(ev, demos, wall, args.lanes, near)
     else:
@@ -543,6 +552,9 @@ def _results(args, config, facts, ev, demos, wall, history, rd) -> dict:
         result["grid_field"] = args.grid_spec.field
         result["grid"] = report.grid_rows(ev, facts, None if report.is_transfer(args.env)
                                           else result["expert"].get("reference_return"))
+        if _demos_grid(args):
+            for row, d in zip(result["grid"], demo_sets):
+                row["demos"] = demo_summary(d)
     return result
 
 
@@ -615,13 +627,28 @@ def _train(args, config, hparams, expert, rd, meta, states, start, functions, ev
     return states, trained_before + seconds - wall.get("evaluating", 0.0)
 
 
+def _demo_counts(args) -> tuple:
+    """The numbers of expert episodes the lanes learn from: --grid demos=...'s values, else (--demos,)."""
+    return args.grid_spec.values if args.grid_spec.field == common.DEMOS_FIELD else (args.demos,)
+
+
+def _demos_grid(args) -> bool:
+    return args.grid_spec.field == common.DEMOS_FIELD
+
+
 def _make_expert(args):
-    """(training Transition, Demos) for the run's flags; prints what the demos hold."""
-    expert, demos = experts.task_demos(args.env, jax.random.PRNGKey(10_000 + args.seed), args.demos, args.demos_file,
+    """(training Transition, [Demos] per demo count) for the run's flags: one batch for every lane, or
+    with --grid demos=... a batch per lane (`lane_transitions`), each set drawn as `--demos N` alone
+    draws it; prints what each set holds."""
+    made = []
+    for n in _demo_counts(args):
+        made.append(experts.task_demos(args.env, jax.random.PRNGKey(10_000 + args.seed), n, args.demos_file,
                                        args.demo_action_bound, args.demo_actions, args.keep_falls, args.physics,
-                                       task_params=args.task_params)
-    print("demos: " + describe_demos(demo_summary(demos)), file=sys.stderr, flush=True)
-    return expert, demos
+                                       task_params=args.task_params))
+        print("demos: " + describe_demos(demo_summary(made[-1][1])), file=sys.stderr, flush=True)
+    if not _demos_grid(args):
+        return made[0][0], [made[0][1]]
+    return lane_transitions([e for e, _ in made], args.seeds), [d for _, d in made]
 
 
 def _lanes(args, hparams):
@@ -651,7 +678,7 @@ def _facts(args) -> report.RunFacts:
 def _write_artifacts(args, config, hparams, states, result, work_dir, argv, facts) -> None:
     """Each lane's policy and learned reward (`report.save_learned`), a grid lane's value in its metadata."""
     meta = {"command": "python -m experiments.run " + " ".join(sys.argv[1:] if argv is None else argv),
-            "demos": args.demos}
+            "demos": list(_demo_counts(args)) if _demos_grid(args) else args.demos}  # a lane's own: its "grid"
     report.save_learned(work_dir, config, [_lane_hparams(args, hparams, i) for i in range(args.lanes)], states,
                         result, meta, facts)
 

@@ -84,6 +84,9 @@ def parse(argv=None):
     flags.check(p, args, ("seeds", "eval_episodes", "iterations", "num_envs", "unroll_length", "chunk",
                           *tasks.UPDATE_SHAPE))
     grid = common.parse_grid(p, args)
+    if grid.field == common.DEMOS_FIELD:
+        p.error("--grid demos=...: a sweep's methods share one demo set; vary the demos with "
+                "python -m experiments.run --grid demos=...")
     args.field, args.label, args.values = grid.hparam, grid.field, list(grid.values) or [None]
     common.check_output_dir(p, "out", args.out)
     _check_methods(p, args)

@@ -771,3 +771,22 @@ def test_a_resumed_run_keeps_the_evaluation_mode_it_was_made_with(tmp_path):
     assert run._saved_eval_actions(str(tmp_path), {}) == "mean"
     args = run.parse(["--env", "hopper"])[0]
     assert args.eval_actions == "mean" and run.parse(["--env", "multigoal"])[0].eval_actions == "sample"
+
+
+def test_a_demos_grid_takes_whole_distinct_counts_and_excludes_demos_flags(tmp_path, capsys):
+    """--grid demos=... is validated before anything is built: whole distinct numbers >= 1, not beside
+    --demos or --demos-file, and not in a sweep (whose methods share one demo set); exit 2 naming it."""
+    from experiments import sweep
+
+    args, _, _, _ = run.parse(["--env", "hopper", "--grid", "demos=4,100", "--seeds", "2", "--out", str(tmp_path)])
+    assert (args.grid_spec.values, args.lanes, args.demos) == ((4, 100), 4, 100)
+    for argv, message in [(["--grid", "demos=4,4.5"], "distinct whole numbers >= 1"),
+                          (["--grid", "demos=4,4"], "distinct whole numbers >= 1"),
+                          (["--grid", "demos=0"], "distinct whole numbers >= 1"),
+                          (["--grid", "demos=4,100", "--demos", "4"], "excludes --demos and --demos-file")]:
+        with pytest.raises(SystemExit) as e:
+            run.parse(["--env", "hopper", "--out", str(tmp_path)] + argv)
+        assert e.value.code == 2 and message in capsys.readouterr().err, argv
+    with pytest.raises(SystemExit) as e:
+        sweep.parse(["--env", "hopper", "--grid", "demos=4,100"])
+    assert e.value.code == 2 and "a sweep's methods share one demo set" in capsys.readouterr().err

@@ -41,16 +41,16 @@ def test_cells_run_concurrently_equal_the_same_cells_run_one_after_another(tmp_p
 def test_a_gpu_call_returns_the_policies_of_its_own_cells_and_skips_a_complete_one(tmp_path):
     """learner.sh's policy archive holds the cells of the call that made it, not those an earlier call on a
     warm machine left beside them (which took it past the size a file may come back at); a cell an earlier
-    call finished is skipped and still returned."""
+    call finished is skipped and still returned; a run of --grid demos=... comes back as a cell per count."""
     ours = {"ENV", "DEMOS", "DRAW", "BUDGET", "RUN_TIMEOUT", "T4_SEED", "SEEDS", "ALGOS", "RUNS"}  # learner.sh reads them
     env = {**{k: v for k, v in os.environ.items() if k not in ours},
            "PATH": os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""),
            "CAIRL_JAX_CACHE": str(tmp_path / "demo_cache"), "OUT_DIR": str(tmp_path / "o"), "OUT": str(tmp_path),
            "PART": "custom", "KEEP_POLICIES": "1", "ITERS": "2"}
-    flags = " ".join(TINY + ["--ppo-minibatches", "4"])
+    flags = " ".join([f for f in TINY if f not in ("--demos", "20")] + ["--ppo-minibatches", "4"])
 
-    def call(*names):
-        runs = ";".join(f"{name}|{flags} --seed {i}" for i, name in enumerate(names))
+    def call(*names, extra=""):
+        runs = ";".join(f"{name}|{flags}{extra} --seed {i}" for i, name in enumerate(names))
         done = subprocess.run(["bash", "experiments/gpu/learner.sh"], cwd=ROOT, env={**env, "RUNS": runs},
                               capture_output=True, text=True, timeout=600)
         assert done.returncode == 0, done.stderr[-2000:]
@@ -59,7 +59,9 @@ def test_a_gpu_call_returns_the_policies_of_its_own_cells_and_skips_a_complete_o
 
     first, _ = call("first")
     assert first == ["runs/first/policy.npz"] and (tmp_path / "o" / "runs" / "first" / "eval.json").exists()
-    second, _ = call("second")
-    assert second == ["runs/second/policy.npz"] and (tmp_path / "o" / "runs" / "first" / "policy.npz").exists()
+    second, _ = call("second", extra=" --grid demos=5,20")
+    assert second == ["runs/second_demos20/policy.npz", "runs/second_demos5/policy.npz"]
+    assert (tmp_path / "o" / "runs" / "first" / "policy.npz").exists()
+    assert json.loads((tmp_path / "o" / "runs" / "second_demos5" / "config.json").read_text())["demos"] == 5
     again, log = call("first")
     assert again == ["runs/first/policy.npz"] and "first: complete, skipped" in log

@@ -272,3 +272,19 @@ def test_goal_filter_keeps_only_episodes_that_end_at_that_goal_and_map_demos_map
     assert m.episode_goal.tolist() == [3] * 6 and m.metadata["source"] == "mapped"
     with pytest.raises(ValueError, match="ended at goal 7"):
         collect_demos(env, _multigoal_actor(env, 4), (), jax.random.PRNGKey(3), 1, "multigoal", goal=7, max_batch=5)
+
+
+def test_lane_transitions_tile_each_set_to_the_largest_and_repeat_it_per_seed():
+    """Lane l holds set l // seeds, row i its row i mod n: only its own rows, the largest set unchanged."""
+    from cairl_jax.demos import lane_transitions
+    from cairl_jax.types import Transition
+
+    def rows(n, start):
+        x = np.arange(start, start + n, dtype=np.float32)
+        return Transition(obs=x[:, None], action=x[:, None], reward=x, next_obs=x[:, None] + 0.5, terminated=0 * x,
+                          truncated=0 * x, log_prob=0 * x, extras={"ignored": x})
+    small, large = rows(2, 100), rows(6, 0)
+    out = lane_transitions([small, large], seeds=2)
+    assert out.obs.shape == (4, 6, 1) and out.extras == {}
+    np.testing.assert_array_equal(out.reward, [[100, 101] * 3] * 2 + [list(range(6))] * 2)
+    np.testing.assert_array_equal(out.next_obs[..., 0], out.obs[..., 0] + 0.5)  # rows stay whole

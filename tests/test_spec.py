@@ -83,3 +83,39 @@ def test_a_grid_run_trains_each_value_as_its_own_run_would_in_one_program(tmp_pa
         np.testing.assert_allclose(lanes[name][1], alone[name][0], rtol=1e-4, err_msg=name)
         assert not np.allclose(lanes[name][0], lanes[name][1]), name  # the other value trains otherwise
     assert "| 0.5 |" in (tmp_path / "grid" / "report.md").read_text()
+
+
+def test_a_demos_grid_gives_each_lane_its_demo_set_and_splits_into_runs_of_their_own(tmp_path, capsys):
+    """--grid demos=5,20: the lanes learn from 5 and from 20 episodes in one program (the 20-episode
+    lane as a plain --demos 20 run, whose set is the whole batch); split_grid makes each value a run
+    folder that reads back as a plain run of that many demos, with its own lanes as seeds 0..S-1."""
+    from cairl_jax import outputs
+    from experiments import split_grid
+
+    tiny = dict(env="multigoal", algo="cairl", num_envs=4, unroll_length=4, eval_episodes=2, chunk=1,
+                no_plots=True, iterations=2, out=str(tmp_path))
+    grid = run.run(RunSpec(seeds=1, grid="demos=5,20", name="dgrid", **tiny))
+    run.run(RunSpec(seeds=1, demos=20, name="d20", **tiny))
+    assert [(r["value"], r["demos"]["episodes"]) for r in grid.evaluation["grid"]] == [(5.0, 5), (20.0, 20)]
+    assert grid.config["demos"] == 20 and grid.policy(0).metadata["grid"] == {"demos": 5.0}
+    lanes = outputs.read_metrics(str(tmp_path / "dgrid" / "metrics.jsonl"))
+    alone = outputs.read_metrics(str(tmp_path / "d20" / "metrics.jsonl"))
+    for key in ("reward/loss", "expert_log_prob"):
+        name = next(k for k in alone if k.endswith(key))
+        np.testing.assert_allclose(lanes[name][1], alone[name][0], rtol=1e-4, err_msg=name)
+        assert not np.allclose(lanes[name][0], lanes[name][1]), name  # 5 episodes train otherwise
+    paths = split_grid.split(str(tmp_path / "dgrid"))
+    assert [p.rsplit("_", 1)[1] for p in paths] == ["demos5", "demos20"]
+    five = RunResult.read(paths[0])
+    assert (five.config["demos"], five.config["seeds"], len(five.evaluation["per_seed"])) == (5, 1, 1)
+    assert five.evaluation["expert"]["demos"]["episodes"] == 5 and "grid" not in five.evaluation
+    assert five.policy(0).metadata["grid"] == {"demos": 5.0} and len(five.reward_files) == 1
+    twenty = outputs.read_metrics(str(tmp_path / "dgrid_demos20" / "metrics.jsonl"))
+    np.testing.assert_array_equal(twenty["expert_log_prob"], lanes["expert_log_prob"][1:])
+    assert RunResult.read(paths[1]).evaluation["summary"]["success"] == grid.evaluation["grid"][1]["success"]
+    with pytest.raises(SystemExit) as e:
+        split_grid.main([str(tmp_path / "dgrid")])  # its folders exist now
+    assert e.value.code == 2 and "dgrid_demos5 exists" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        split_grid.main([str(tmp_path / "d20")])
+    assert e.value.code == 2 and "not a --grid run" in capsys.readouterr().err

@@ -16,7 +16,9 @@
 #                 walker2d's oracle, hopper AIRL
 #   PART=t4       Table 4 cells at the task's default (its length too, unless ITERS): ENV=hopper DEMOS=4
 #                 [ALGOS="gail fairl airl cairl_softplus"] [SEEDS=5], one process per method (oracle: PPO on the
-#                 true reward), seeds 100-104; the policies come back in $OUT/p.tgz
+#                 true reward), seeds 100-104; the policies come back in $OUT/p.tgz. DEMOS=4,100: each method's
+#                 demo counts as lanes of its one program (--grid demos=4,100, the fastest layout:
+#                 docs/results/table4/throughput.md), split into a cell folder per count (experiments.split_grid)
 #   PART=candidates  the learner's open candidates on hopper at the full length, 5 seeds (100-104) each: CAIRL
 #                 with one log-std vector (--policy-std param), with the discriminators replaying the last 10
 #                 rollouts (--disc-rollouts 10), with the pooled observation normaliser and with PPO's
@@ -34,7 +36,8 @@ O=${OUT_DIR:-/tmp/o}
 mkdir -p "$O/runs"
 # Every run starts from 3 x 5 PPO steps and one discriminator rollout (the settings these calls were made
 # against), whatever the task's default is now; a run's own flags, after these, override them.
-SHAPE="--demos ${DEMOS:-4} --num-envs 64 --unroll-length 32 --ppo-epochs 3 --ppo-minibatches 5 --disc-rollouts 1"
+case "${DEMOS:-4}" in *,*) DEMO_FLAG="" ;; *) DEMO_FLAG="--demos ${DEMOS:-4}" ;; esac  # a list: a --grid's
+SHAPE="$DEMO_FLAG --num-envs 64 --unroll-length 32 --ppo-epochs 3 --ppo-minibatches 5 --disc-rollouts 1"
 SHAPE+=" --iterations ${ITERS:-1500} --time-budget ${BUDGET:-430} --no-plots"
 ORACLE="--algo cairl_jax.methods:ENV_REWARD --alpha 0.1"
 case "${PART:?set PART}" in
@@ -93,7 +96,12 @@ case "${PART:?set PART}" in
     RUNS=""
     for a in ${ALGOS:-gail fairl airl cairl_softplus}; do
       algo=$a; [ "$a" = oracle ] && algo="cairl_jax.methods:ENV_REWARD --alpha 0.1"
-      RUNS+="${ENV:?set ENV}_${a}_d${DEMOS:-4}_t4|--env $ENV --algo $algo $C;"
+      case "${DEMOS:-4}" in
+        *,*) if [ "$a" = oracle ]; then  # PPO on the true reward learns from no demos: one cell
+               RUNS+="${ENV:?set ENV}_oracle_d${DEMOS%%,*}_t4|--env $ENV --algo $algo $C --demos ${DEMOS%%,*};"
+             else RUNS+="${ENV:?set ENV}_${a}_t4|--env $ENV --algo $algo $C --grid demos=$DEMOS;"; fi ;;
+        *) RUNS+="${ENV:?set ENV}_${a}_d${DEMOS:-4}_t4|--env $ENV --algo $algo $C;" ;;
+      esac
     done
     RUNS=${RUNS%;}
     ;;
@@ -110,7 +118,11 @@ esac
 # One process draws the cells' demos (into the demo cache, with experiments.run's key 10_000 + seed) before
 # they start: four processes that each drew their own, with the same key, got four demo sets on halfcheetah
 # (returns 3708-3766 on one H100).
-DRAW=${DRAW:-${ENV:+$ENV:${DEMOS:-4}}}
+if [ -z "${DRAW:-}" ] && [ -n "${ENV:-}" ]; then  # ENV's demo sets, one per count of DEMOS
+  counts=${DEMOS:-4}; DRAW=""
+  for n in ${counts//,/ }; do DRAW+="$ENV:$n,"; done; DRAW=${DRAW%,}
+fi
+DRAW=${DRAW:-}
 for pair in ${DRAW//,/ }; do
   python3 -c "import jax, sys; from cairl_jax import experts, tasks
 experts.expert_demos(tasks.env_defaults(sys.argv[1])['source'], jax.random.PRNGKey(10_000 + int(sys.argv[3])),
@@ -135,14 +147,27 @@ for spec in "${specs[@]}"; do
   elif [ -d "$O/runs/.$name.partial/checkpoints" ]; then
     how=(--resume "$O/runs/.$name.partial" --force --time-budget "${BUDGET:-430}")
   else
+    shape=$SHAPE; case "$flags" in *"--grid demos="*) shape=${SHAPE#"$DEMO_FLAG"} ;; esac  # the grid sets the demos
     # shellcheck disable=SC2206
-    how=($SHAPE $flags --eval-episodes 20 --out "$O/runs" --name "$name" --overwrite)
+    how=($shape $flags --eval-episodes 20 --out "$O/runs" --name "$name" --overwrite)
   fi
   XLA_PYTHON_CLIENT_MEM_FRACTION=$frac timeout "${RUN_TIMEOUT:-560}" python3 -m experiments.run "${how[@]}" \
       >> "$O/$name.log" 2>&1 &
   pids+=($!)
 done
 wait "${pids[@]}"
+# A run of --grid demos=... becomes a cell folder per demo count (<name>_demos<N>, made anew each call).
+cells_of() {  # the folders a spec's policies come back from: its split cells, or the run itself
+  case "$1" in *"--grid demos="*) ls -d "runs/${1%%|*}"_demos* 2>/dev/null ;; *) echo "runs/${1%%|*}" ;; esac
+}
+for spec in "${specs[@]}"; do
+  name=${spec%%|*}
+  case "$spec" in *"--grid demos="*)
+    if [ -f "$O/runs/$name/eval.json" ]; then
+      rm -rf "$O/runs/$name"_demos*; python3 -m experiments.split_grid "$O/runs/$name" >> "$O/$name.log" 2>&1
+    fi ;;
+  esac
+done
 for spec in "${specs[@]}"; do
   name=${spec%%|*}; echo "== $name"; tr '\r' '\n' < "$O/$name.log" | grep -v "^$" | tail -4
 done
@@ -154,6 +179,6 @@ done
 # call's runs only (cells an earlier call left on the warm machine would take it past the 16 MiB a file returns).
 if [ "$PART" = t4 ] || [ -n "${KEEP_POLICIES:-}" ]; then
   # a cell that failed or was cut before it finished has only runs/.<name>.partial, whose checkpoints stay here
-  (cd "$O" && for spec in "${specs[@]}"; do d="runs/${spec%%|*}"; if [ -d "$d" ]; then find "$d" -name 'policy*.npz'; fi; done \
-      | tar czf "${OUT:-/tmp}/p.tgz" -T -)
+  (cd "$O" && for spec in "${specs[@]}"; do for d in $(cells_of "$spec"); do
+      if [ -d "$d" ]; then find "$d" -name 'policy*.npz'; fi; done; done | tar czf "${OUT:-/tmp}/p.tgz" -T -)
 fi
