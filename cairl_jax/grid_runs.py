@@ -2,7 +2,7 @@
 
 A grid run (the command line's --grid FIELD=V1,V2) trains seeds x values lanes as one program; `split(run_dir)`
 writes, per value, a folder that every reader of run folders takes as a plain run of `seeds` seeds at that
-value: config.json with the value set (`demos`, or the hyperparameter or task parameter) and `split_from`
+value: config.json with the value set (`demos`, or the hyperparameter) and `split_from`
 naming the grid run; eval.json with the value's summary (the grid row), its seeds' scores and its own last
 quarter; metrics.jsonl / metrics.csv and evals.jsonl with its lanes as seeds 0..S-1; the lanes' policy and
 reward files. `train_seconds` stays the whole program's (its lanes trained together); `env_steps` is the
@@ -18,6 +18,7 @@ from cairl_jax import evaluation, outputs
 
 # The grid field whose lanes differ in their demo set (`demos.lane_transitions`), not in an HParams field.
 DEMOS = "demos"
+TASK_PARAMS = ("theta", "k")  # grids over the task's parameter: lanes in different envs
 
 
 def _read_grid_run(run_dir: str) -> tuple:
@@ -32,6 +33,12 @@ def _read_grid_run(run_dir: str) -> tuple:
     config, ev = found
     if not ev.get("grid"):
         raise ValueError(f"{os.path.join(run_dir, 'eval.json')}: no 'grid' (not a --grid run)")
+    if ev["grid_field"] in TASK_PARAMS:  # its unadapted expert and its env were measured at one value only
+        raise ValueError(f"{run_dir}: a --grid {ev['grid_field']}=... run is not split (its lanes' envs differ, and "
+                         "its unadapted expert was measured in one of them)")
+    if "last_quarter" in ev and not os.path.isfile(os.path.join(run_dir, "metrics.jsonl")):
+        raise ValueError(f"{os.path.join(run_dir, 'metrics.jsonl')}: no such file (each value's last quarter is "
+                         "computed from it)")
     return config, ev
 
 
@@ -43,12 +50,9 @@ def _value_config(config: dict, field: str, value, lanes: range, run_dir: str) -
     out["args"] = {**out.get("args", {}), "grid": None, "seeds": seeds}
     if field == DEMOS:
         out["demos"] = out["args"]["demos"] = int(value)
-    elif field in out.get("hparams", {}):
+    else:
         out["hparams"][field] = value
         out["args"][field] = value
-    else:  # a task parameter (theta, k)
-        out["args"][field] = value
-        out["config"]["env_params"] = [[k, v] for k, v in out["config"]["env_params"] if k != field] + [[field, value]]
     out["split_from"] = {"run": os.path.abspath(run_dir), "field": field, "value": value,
                          "lanes": [lanes.start, lanes.stop]}
     return out
@@ -65,10 +69,12 @@ def _value_eval(ev: dict, row: dict, lanes: range, total_lanes: int, history: di
     out["summary"] = {k: v for k, v in row.items() if k not in ("value", "seed_returns", "demos")}
     out["per_seed"] = ev["per_seed"][lanes.start:lanes.stop]
     out["env_steps"] = ev["env_steps"] * len(lanes) // total_lanes
-    if "demos" in row:  # --grid demos: the expert's figures are of this value's own demo set
+    if "demos" in row:  # --grid demos: the demos' figures are this value's own set's; the reference stays the run's
         expert = dict(ev["expert"])
         expert.update({k: row["demos"][k] for k in ("return_mean", "return_std", "length_mean") if k in row["demos"]})
         expert["episodes"], expert["demos"] = row["demos"].get("episodes"), row["demos"]
+        if expert.get("reference") == "the demos' mean return":
+            expert["reference"] = "the grid run's largest demo set's mean return"
         out["expert"] = expert
     if "last_quarter" in ev:
         out["last_quarter"] = evaluation.last_quarter(history, ev["iterations_done"],
@@ -105,8 +111,8 @@ def _write_value(run_dir: str, dest: str, config: dict, ev: dict, row: dict, lan
 
 def split(run_dir: str, out_dir: str | None = None) -> list:
     """Writes a folder per grid value of the finished grid run `run_dir` into `out_dir` (default: beside
-    it), named <run>_<field><value>; returns their paths. ValueError naming what is wrong; nothing is
-    written when a folder would be replaced."""
+    it), named <run>_<field><value>; returns their paths. A grid over the task's parameter (theta, k) is
+    refused. ValueError naming what is wrong; nothing is written when a folder would be replaced."""
     config, ev = _read_grid_run(run_dir)
     out_dir = os.path.dirname(os.path.abspath(run_dir)) if out_dir is None else out_dir
     field, seeds = ev["grid_field"], int(config["seeds"])

@@ -311,7 +311,9 @@ def _check_memory(parser, args, config):
     if args.demos_file is None:
         source = args.env if args.env in tasks.GOAL_TASKS else tasks.env_defaults(args.env)["source"]
         env = multiseed.make_env(config)
-        demo_bytes = args.demos * envs_mjx.episode_length(source) * 4 * (2 * env.observation_size + env.action_size + 5)
+        copies = args.lanes if _demos_grid(args) else 1  # a demos grid holds the largest set's rows per lane
+        demo_bytes = copies * args.demos * envs_mjx.episode_length(source) * 4 * (
+            2 * env.observation_size + env.action_size + 5)
         if demo_bytes > have:
             parser.error(f"--demos {args.demos}: {args.demos} episodes of up to {envs_mjx.episode_length(source)} steps "
                          f"need up to {multiseed.gib(demo_bytes)}, more than {what} ({multiseed.gib(have)})")

@@ -8,8 +8,8 @@ docs/results/table4/throughput.md). The tools that read run folders one cell at 
 (`experiments.table4 --from-runs`, `experiments.scoring`, `experiments.evaluate`) read a value's folder
 as a run of `--seeds` seeds at that value (`cairl_jax.grid_runs`): config.json with the value set and
 `split_from` naming the grid run, eval.json with the value's summary, seeds and last quarter, its lanes'
-metrics, evaluations, policies and rewards as seeds 0..S-1. An existing folder is not replaced (exit 2,
-naming it), and nothing is written then.
+metrics, evaluations, policies and rewards as seeds 0..S-1. A run whose value folder exists already is not
+split (exit 2, naming it; runs before it on the command line are); nor is a grid over the task's parameter.
 """
 from __future__ import annotations
 

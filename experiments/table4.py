@@ -80,6 +80,9 @@ def runs_as_cells(p, run_dirs) -> dict:
             result = RunResult.read(path)
         except ValueError as e:
             p.error(f"--from-runs: {e}")
+        if result.evaluation.get("grid"):
+            p.error(f"--from-runs: {path} is a --grid run of several cells; split it first "
+                    f"(python -m experiments.split_grid {path})")
         env, algo = result.config["args"]["env"], result.config["args"]["algo"]
         if env not in TABLE4_ENVS:
             p.error(f"--from-runs: {path} is a run on {env!r}, not a Table 4 task ({', '.join(TABLE4_ENVS)})")

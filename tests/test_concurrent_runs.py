@@ -54,8 +54,11 @@ def test_a_gpu_call_returns_the_policies_of_its_own_cells_and_skips_a_complete_o
         done = subprocess.run(["bash", "experiments/gpu/learner.sh"], cwd=ROOT, env={**env, "RUNS": runs},
                               capture_output=True, text=True, timeout=600)
         assert done.returncode == 0, done.stderr[-2000:]
-        with tarfile.open(tmp_path / "p.tgz") as archive:
-            return sorted(m.name for m in archive.getmembers() if m.isfile()), done.stdout
+        names = []
+        for path in sorted(tmp_path.glob("p_*.tgz")):  # an archive a run
+            with tarfile.open(path) as archive:
+                names += [m.name for m in archive.getmembers() if m.isfile()]
+        return sorted(names), done.stdout
 
     first, _ = call("first")
     assert first == ["runs/first/policy.npz"] and (tmp_path / "o" / "runs" / "first" / "eval.json").exists()

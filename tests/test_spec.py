@@ -119,3 +119,9 @@ def test_a_demos_grid_gives_each_lane_its_demo_set_and_splits_into_runs_of_their
     with pytest.raises(SystemExit) as e:
         split_grid.main([str(tmp_path / "d20")])
     assert e.value.code == 2 and "not a --grid run" in capsys.readouterr().err
+    theta = tmp_path / "theta"  # a grid over the task's parameter: its lanes' envs differ
+    theta.mkdir()
+    (theta / "config.json").write_text(json.dumps(grid.config))
+    (theta / "eval.json").write_text(json.dumps({**grid.evaluation, "grid_field": "theta"}))
+    with pytest.raises(ValueError, match="--grid theta=... run is not split"):
+        split_grid.split(str(theta))

@@ -238,6 +238,12 @@ def test_the_table_is_made_again_from_the_run_folders_alone(fake_run, tmp_path, 
         table4.main(["--from-runs", str(runs), "--out", str(tmp_path / "bad")])
     assert exc.value.code == 2 and f"--from-runs: {runs / 'config.json'}: no such file" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
+    lanes = next(p for p in runs.iterdir() if "gail" in p.name)  # a --grid run holds several cells: refused
+    ev = json.loads((lanes / "eval.json").read_text())
+    (lanes / "eval.json").write_text(json.dumps({**ev, "grid_field": "demos", "grid": [{"value": 4.0}]}))
+    with pytest.raises(SystemExit) as exc:
+        table4.main(["--from-runs", str(lanes), "--out", str(tmp_path / "bad")])
+    assert exc.value.code == 2 and "split it first (python -m experiments.split_grid" in capsys.readouterr().err
 
 
 def test_a_method_with_no_cell_at_a_demo_count_stays_out_of_that_counts_aggregate(fake_run, tmp_path):

@@ -16,7 +16,7 @@
 #                 walker2d's oracle, hopper AIRL
 #   PART=t4       Table 4 cells at the task's default (its length too, unless ITERS): ENV=hopper DEMOS=4
 #                 [ALGOS="gail fairl airl cairl_softplus"] [SEEDS=5], one process per method (oracle: PPO on the
-#                 true reward), seeds 100-104; the policies come back in $OUT/p.tgz. DEMOS=4,100: each method's
+#                 true reward), seeds 100-104; the policies come back in $OUT/p_<run>.tgz. DEMOS=4,100: each method's
 #                 demo counts as lanes of its one program (--grid demos=4,100, the fastest layout:
 #                 docs/results/table4/throughput.md), split into a cell folder per count (experiments.split_grid)
 #   PART=candidates  the learner's open candidates on hopper at the full length, 5 seeds (100-104) each: CAIRL
@@ -36,7 +36,10 @@ O=${OUT_DIR:-/tmp/o}
 mkdir -p "$O/runs"
 # Every run starts from 3 x 5 PPO steps and one discriminator rollout (the settings these calls were made
 # against), whatever the task's default is now; a run's own flags, after these, override them.
-case "${DEMOS:-4}" in *,*) DEMO_FLAG="" ;; *) DEMO_FLAG="--demos ${DEMOS:-4}" ;; esac  # a list: a --grid's
+case "${DEMOS:-4}" in  # a list of counts: each method's --grid demos=... (PART=t4), or DRAW's sets (custom)
+  *,*) DEMO_FLAG=""; case "$PART" in t4|custom) ;; *) echo "DEMOS=$DEMOS: a list only with PART=t4 or custom"; exit 2 ;; esac ;;
+  *) DEMO_FLAG="--demos ${DEMOS:-4}" ;;
+esac
 SHAPE="$DEMO_FLAG --num-envs 64 --unroll-length 32 --ppo-epochs 3 --ppo-minibatches 5 --disc-rollouts 1"
 SHAPE+=" --iterations ${ITERS:-1500} --time-budget ${BUDGET:-430} --no-plots"
 ORACLE="--algo cairl_jax.methods:ENV_REWARD --alpha 0.1"
@@ -147,6 +150,7 @@ for spec in "${specs[@]}"; do
   elif [ -d "$O/runs/.$name.partial/checkpoints" ]; then
     how=(--resume "$O/runs/.$name.partial" --force --time-budget "${BUDGET:-430}")
   else
+    rm -rf "$O/runs/$name"_demos*  # a demos grid's cells of an earlier call: made anew once it finishes
     shape=$SHAPE; case "$flags" in *"--grid demos="*) shape=${SHAPE#"$DEMO_FLAG"} ;; esac  # the grid sets the demos
     # shellcheck disable=SC2206
     how=($shape $flags --eval-episodes 20 --out "$O/runs" --name "$name" --overwrite)
@@ -175,10 +179,14 @@ done
 # (1-2 MB for ten runs; the policies, rewards, checkpoints and metrics.jsonl stay on the device).
 (cd "$O" && find runs \( -name eval.json -o -name config.json -o -name evals.jsonl -o -name metrics.csv \
     -o -name report.md \) | tar czf "${OUT:-/tmp}/o.tgz" -T - ./*.log)
-# Table 4's policies, for their Gymnasium v4 scores back here (about 0.56 MB a seed): a second archive of this
-# call's runs only (cells an earlier call left on the warm machine would take it past the 16 MiB a file returns).
+# Table 4's policies, for their Gymnasium v4 scores back here (about 0.56 MB a seed): an archive per run of this
+# call, p_<name>.tgz (cells an earlier call left on the warm machine, or ten lanes of four methods in one archive,
+# would take it past the 16 MiB a file returns).
 if [ "$PART" = t4 ] || [ -n "${KEEP_POLICIES:-}" ]; then
+  rm -f "${OUT:-/tmp}"/p_*.tgz
   # a cell that failed or was cut before it finished has only runs/.<name>.partial, whose checkpoints stay here
-  (cd "$O" && for spec in "${specs[@]}"; do for d in $(cells_of "$spec"); do
-      if [ -d "$d" ]; then find "$d" -name 'policy*.npz'; fi; done; done | tar czf "${OUT:-/tmp}/p.tgz" -T -)
+  for spec in "${specs[@]}"; do
+    (cd "$O" && for d in $(cells_of "$spec"); do if [ -d "$d" ]; then find "$d" -name 'policy*.npz'; fi; done \
+        | tar czf "${OUT:-/tmp}/p_${spec%%|*}.tgz" -T -)
+  done
 fi
