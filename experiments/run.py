@@ -465,7 +465,7 @@ def _restore(args, config, hparams, final_dir):
         expert, demos = _make_expert(args)
         lane_hp, axes, keys = _lanes(args, hparams)
         template = multiseed.state_template(config, lane_hp, expert, args.lanes, args.seed, keys, axes,
-                                            0 if _demos_grid(args) else None)
+                                            _expert_axis(args))
         try:
             states, _, start, skipped = src.restore_last_good(template)
         except CheckpointMismatch as e:  # a checkpoint of another config: say which, keep the files
@@ -499,7 +499,7 @@ def _train_and_write(args, config, hparams, argv, rd, restored) -> int:
     # built once: the training, the evaluations during it and the final one share them
     lane_hp, axes, keys = _lanes(args, hparams)
     functions = multiseed.make_seed_functions(config, args.lanes, args.seed, shard=args.shard_axis, keys=keys,
-                                              hp_axes=axes, expert_axis=0 if _demos_grid(args) else None)
+                                              hp_axes=axes, expert_axis=_expert_axis(args))
     trainer, evaluate = functions[0], multiseed.seed_evaluator(functions[0], args.eval_actions)
     states, wall = _train(args, config, lane_hp, expert, rd, {"run_config": run_config}, states, start, functions,
                           evaluate)
@@ -629,13 +629,18 @@ def _train(args, config, hparams, expert, rd, meta, states, start, functions, ev
     return states, trained_before + seconds - wall.get("evaluating", 0.0)
 
 
-def _demo_counts(args) -> tuple:
-    """The numbers of expert episodes the lanes learn from: --grid demos=...'s values, else (--demos,)."""
-    return args.grid_spec.values if args.grid_spec.field == common.DEMOS_FIELD else (args.demos,)
-
-
 def _demos_grid(args) -> bool:
     return args.grid_spec.field == common.DEMOS_FIELD
+
+
+def _demo_counts(args) -> tuple:
+    """The numbers of expert episodes the lanes learn from: --grid demos=...'s values, else (--demos,)."""
+    return args.grid_spec.values if _demos_grid(args) else (args.demos,)
+
+
+def _expert_axis(args):
+    """The expert batch's vmap axis: 0 with --grid demos=... (a batch per lane), else None (one for all)."""
+    return 0 if _demos_grid(args) else None
 
 
 def _make_expert(args):
